@@ -1,0 +1,87 @@
+"""Small input checks shared by the public entry points. Each raises :class:`InputError`."""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+
+import numpy as np
+
+from cnmpc.errors import InputError
+
+
+def _fmt(value: object) -> str:
+    text = np.array2string(np.asarray(value), precision=4, threshold=12) if _arraylike(value) else repr(value)
+    return text if len(text) < 200 else text[:197] + "..."
+
+
+def _arraylike(value: object) -> bool:
+    return isinstance(value, np.ndarray | list | tuple)
+
+
+def as_array(name: str, value: object, shape: Sequence[int | None]) -> np.ndarray:
+    """Return ``value`` as a finite float array of ``shape`` (``None`` matches any length)."""
+    try:
+        arr = np.array(value, dtype=float)
+    except (TypeError, ValueError):
+        raise InputError(f"{name} must be numeric with shape {_shape(shape)}, got {_fmt(value)}") from None
+    if arr.ndim != len(shape) or any(s is not None and s != a for s, a in zip(shape, arr.shape, strict=True)):
+        raise InputError(f"{name} must have shape {_shape(shape)}, got shape {arr.shape}")
+    if not np.all(np.isfinite(arr)):
+        raise InputError(f"{name} must be finite, got {_fmt(arr)}")
+    return arr
+
+
+def as_vector(name: str, value: object, n: int) -> np.ndarray:
+    """Return ``value`` as a finite float vector of length ``n``; a scalar is broadcast."""
+    if np.ndim(value) == 0:
+        return as_array(name, np.full(n, value, dtype=float) if _is_number(value) else value, (n,))
+    return as_array(name, value, (n,))
+
+
+def as_nonneg_vector(name: str, value: object, n: int) -> np.ndarray:
+    """A finite vector of length ``n`` with every entry ≥ 0 (diagonal of a PSD weight)."""
+    arr = as_vector(name, value, n)
+    if np.any(arr < 0):
+        raise InputError(f"{name} must be ≥ 0 (a positive semi-definite diagonal), got {_fmt(arr)}")
+    return arr
+
+
+def positive(name: str, value: object) -> float:
+    """A finite number > 0."""
+    if not _is_number(value) or not np.isfinite(value) or value <= 0:
+        raise InputError(f"{name} must be a finite number > 0, got {_fmt(value)}")
+    return float(value)
+
+
+def nonneg(name: str, value: object) -> float:
+    """A finite number ≥ 0."""
+    if not _is_number(value) or not np.isfinite(value) or value < 0:
+        raise InputError(f"{name} must be a finite number ≥ 0, got {_fmt(value)}")
+    return float(value)
+
+
+def positive_int(name: str, value: object) -> int:
+    """An integer ≥ 1."""
+    if isinstance(value, bool) or not isinstance(value, int | np.integer) or value < 1:
+        raise InputError(f"{name} must be an integer ≥ 1, got {_fmt(value)}")
+    return int(value)
+
+
+def _is_number(value: object) -> bool:
+    return isinstance(value, int | float | np.integer | np.floating) and not isinstance(value, bool)
+
+
+def _shape(shape: Sequence[int | None]) -> str:
+    return "(" + ", ".join("n" if s is None else str(s) for s in shape) + ("," if len(shape) == 1 else "") + ")"
+
+
+def finite_or_none(name: str, value: object) -> float | None:
+    """``None``, or a finite number > 0."""
+    return None if value is None else positive(name, value)
+
+
+def finite_time(value: object, name: str = "t") -> float:
+    """A finite time [s]."""
+    if not _is_number(value) or not np.isfinite(value):
+        raise InputError(f"{name} must be a finite time in seconds, got {_fmt(value)}")
+    return float(value)

@@ -1,0 +1,51 @@
+"""What one control step returns."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from enum import Enum
+
+import numpy as np
+
+
+class StepStatus(str, Enum):
+    """How the command of a step was obtained."""
+
+    SOLVED = "solved"  # the solver converged
+    FALLBACK = "fallback"  # solver failed or was late: next velocity of the previous plan
+    STOPPING = "stopping"  # no valid plan left: decelerating to a stop
+
+
+@dataclass(frozen=True, eq=False)
+class Command:
+    """The receding-horizon output of :meth:`Controller.step`.
+
+    Attributes:
+        v: joint velocities to apply now, ``v*(0)`` [rad/s or m/s], finite and within limits.
+        q_next: predicted joint positions after one sample, ``q(1)``.
+        status: see :class:`StepStatus`.
+        solver_status: the backend's own status text.
+        solve_time_ms: wall time of the whole step [ms].
+        iterations: solver iterations.
+        q_pred: predicted joint trajectory (Np+1, n), ``q(0..Np)``.
+        v_pred: predicted velocities (Np, n).
+        theta, v_theta: path parameter θ(0) and its velocity v_θ(0) (path tasks, else None).
+        platform_velocity: for a mobile robot, (v_x, v_y, v_yaw) in the platform frame (38).
+    """
+
+    v: np.ndarray
+    q_next: np.ndarray
+    status: StepStatus
+    solver_status: str
+    solve_time_ms: float
+    iterations: int
+    q_pred: np.ndarray
+    v_pred: np.ndarray
+    theta: float | None = None
+    v_theta: float | None = None
+    platform_velocity: np.ndarray | None = None
+
+    @property
+    def ok(self) -> bool:
+        """True when the solver produced this command."""
+        return self.status is StepStatus.SOLVED

@@ -1,0 +1,71 @@
+"""The control problem, independent of how it is transcribed or solved."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+from cnmpc._validate import nonneg, positive, positive_int
+from cnmpc.errors import InputError
+from cnmpc.ocp.obstacles import ObstacleSettings
+from cnmpc.ocp.weights import Weights
+from cnmpc.robot import RobotModel, TestPoint
+from cnmpc.tasks import Path, PoseTarget, Task, Trajectory
+
+
+@dataclass(frozen=True, eq=False)
+class Problem:
+    """A Cartesian NMPC problem (paper eq. 12–17, 23–31, 34–37).
+
+    Attributes:
+        robot: the kinematic chain.
+        task: a :class:`PoseTarget`, :class:`Trajectory` or :class:`Path`.
+        Ts: sample time [s]; the model is ``q(k+1) = q(k) + Ts·v(k)`` (8).
+        horizon: prediction steps Np.
+        weights: cost weights.
+        obstacles: how obstacles enter the problem.
+        v_theta_min, v_theta_max: path speed bounds [θ units/s] (28); ``v_theta_min ≥ 0``
+            allows forward motion only.
+    """
+
+    robot: RobotModel
+    task: Task
+    Ts: float = 0.1
+    horizon: int = 10
+    weights: Weights = field(default_factory=Weights)
+    obstacles: ObstacleSettings = field(default_factory=ObstacleSettings)
+    v_theta_min: float = 0.0
+    v_theta_max: float = 0.5
+
+    def __post_init__(self) -> None:
+        if not isinstance(self.robot, RobotModel):
+            raise InputError(f"robot must be a cnmpc.RobotModel, got {type(self.robot).__name__}")
+        if not isinstance(self.task, PoseTarget | Trajectory | Path):
+            raise InputError(
+                f"task must be a PoseTarget, Trajectory or Path, got {type(self.task).__name__}"
+            )
+        positive("Ts", self.Ts)
+        positive_int("horizon", self.horizon)
+        if not isinstance(self.weights, Weights):
+            raise InputError(f"weights must be a cnmpc.Weights, got {type(self.weights).__name__}")
+        self.weights.check(self.robot.n_joints)
+        if not isinstance(self.obstacles, ObstacleSettings):
+            raise InputError(
+                f"obstacles must be a cnmpc.ObstacleSettings, got {type(self.obstacles).__name__}"
+            )
+        nonneg("v_theta_min", self.v_theta_min)
+        positive("v_theta_max", self.v_theta_max)
+        if self.v_theta_min > self.v_theta_max:
+            raise InputError(f"v_theta_min ({self.v_theta_min}) must be ≤ v_theta_max ({self.v_theta_max})")
+        if self.obstacles.mode.value != "none" and not self.test_points:
+            raise InputError("obstacle mode needs test points: the robot has none and none were given")
+
+    @property
+    def is_path(self) -> bool:
+        """True for path following (θ is optimised)."""
+        return isinstance(self.task, Path)
+
+    @property
+    def test_points(self) -> tuple[TestPoint, ...]:
+        """The test points in use: the obstacle settings' or the robot's defaults."""
+        tp = self.obstacles.test_points
+        return self.robot.test_points if tp is None else tp

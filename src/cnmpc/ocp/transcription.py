@@ -1,0 +1,329 @@
+"""One stage-ordered multiple-shooting transcription of a :class:`Problem`, shared by every
+solver backend.
+
+Variables ``w = [x_0, u_0, x_1, u_1, …, u_{N−1}, x_N]`` with, per stage,
+
+* state ``x_k = (q_k, θ_k, σ_k)``: joints; the path parameter (path tasks); the obstacle
+  constraint slack (constraint modes);
+* input ``u_k = (v_k, v_θ,k, s_k)`` with ``x_{k+1} = (q_k + Ts·v_k, θ_k + Ts·v_θ,k, s_k)``.
+
+``x_0`` is pinned to the measurement by equal bounds. Constraints are ordered stage by stage:
+the dynamics of stage k, then the path constraints of stage k+1 (obstacles, eq. 37). The
+structure-exploiting solvers (fatrop, HPIPM) need exactly this order.
+
+The cost is ``‖r(w, p)‖² + lᵀw``: every term is a named, weighted residual (crocoddyl's
+idea), so IPOPT sees the exact cost and a Gauss–Newton method sees ``2JᵀJ`` without
+approximating anything but curvature. ``l`` holds the exact-penalty weight of the slacks.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import casadi as cs
+import numpy as np
+
+from cnmpc.ocp.barrier import barrier_residual
+from cnmpc.ocp.obstacles import Obstacles, nearest_slots
+from cnmpc.ocp.problem import Problem
+from cnmpc.tasks.pose import Pose
+from cnmpc.tasks.pose_error import N_RESIDUAL, pose_residual, residual_weights
+
+FAR_AWAY = 1e3  # [m] where unused obstacle slots are parked
+SLACK_QUADRATIC = 1.0  # small quadratic slack weight, keeps the QP Hessian positive definite
+
+
+@dataclass(frozen=True, eq=False)
+class ParamLayout:
+    """Where each parameter lives in ``p``."""
+
+    home: slice
+    refs: slice  # N × 12 reference poses (reference tasks); empty for paths
+    obstacles: slice  # nR × K × 7 (position, velocity, active)
+    n_points: int
+    slots: int
+
+    @property
+    def size(self) -> int:
+        return self.obstacles.stop
+
+
+@dataclass(frozen=True, eq=False)
+class Transcription:
+    """The NLP ``min ‖r‖² + lᵀw  s.t.  lbg ≤ g ≤ ubg,  lbw ≤ w ≤ ubw`` of a problem.
+
+    Attributes:
+        problem: what was transcribed.
+        w, p: decision variables and parameters (SX column vectors).
+        residual: stacked weighted residuals r(w, p).
+        linear_cost: l, shape (len(w),).
+        g, lbg, ubg: stage-ordered constraints and their bounds.
+        x_idx, u_idx: indices of x_k (k = 0..N) and u_k (k = 0..N−1) in w.
+        ng: path-constraint rows per stage (k = 0..N), for structured solvers.
+        terms: name → residual rows, for reporting cost terms.
+        params: layout of p.
+    """
+
+    problem: Problem
+    w: cs.SX
+    p: cs.SX
+    residual: cs.SX
+    linear_cost: np.ndarray
+    g: cs.SX
+    lbg: np.ndarray
+    ubg: np.ndarray
+    x_idx: tuple[np.ndarray, ...]
+    u_idx: tuple[np.ndarray, ...]
+    ng: tuple[int, ...]
+    terms: dict[str, np.ndarray]
+    params: ParamLayout
+
+    # -- sizes --------------------------------------------------------------------------------
+    @property
+    def N(self) -> int:
+        return self.problem.horizon
+
+    @property
+    def nx(self) -> int:
+        return len(self.x_idx[0])
+
+    @property
+    def nu(self) -> int:
+        return len(self.u_idx[0])
+
+    @property
+    def n_w(self) -> int:
+        return self.w.numel()
+
+    @property
+    def n_g(self) -> int:
+        return self.g.numel()
+
+    @property
+    def has_slack(self) -> bool:
+        return self.problem.obstacles.mode.constraint
+
+    def cost(self) -> cs.SX:
+        """The scalar objective ``‖r‖² + lᵀw``."""
+        return cs.sumsqr(self.residual) + cs.dot(cs.DM(self.linear_cost), self.w)
+
+    def nlp(self) -> dict[str, cs.SX]:
+        """The NLP as CasADi's ``nlpsol`` takes it."""
+        return {"x": self.w, "p": self.p, "f": self.cost(), "g": self.g}
+
+    # -- numeric data per step ----------------------------------------------------------------
+    def bounds(self, q0: np.ndarray, theta0: float = 0.0) -> tuple[np.ndarray, np.ndarray]:
+        """Variable bounds for the measured ``q0`` (and path parameter ``theta0``).
+
+        A joint measured outside its limits (encoder noise, overshoot) would make
+        ``q_min ≤ q(k)`` infeasible; its bound is relaxed to what half its speed limit
+        reaches by step k, so the solution moves it back inside.
+        """
+        pb = self.problem
+        robot = pb.robot
+        n = robot.n_joints
+        lbw = np.empty(self.n_w)
+        ubw = np.empty(self.n_w)
+        x0 = np.concatenate([q0, [theta0] if pb.is_path else [], [0.0] if self.has_slack else []])
+        lbw[self.x_idx[0]] = ubw[self.x_idx[0]] = x0
+        for k in range(1, self.N + 1):
+            reach = 0.5 * k * pb.Ts * robot.v_max
+            lo = np.minimum(robot.q_min, q0 + reach)
+            hi = np.maximum(robot.q_max, q0 - reach)
+            xl, xu = [lo], [hi]
+            if pb.is_path:
+                xl.append([pb.task.theta_min])
+                xu.append([pb.task.theta_max])
+            if self.has_slack:
+                xl.append([0.0])
+                xu.append([np.inf])
+            lbw[self.x_idx[k]] = np.concatenate(xl)
+            ubw[self.x_idx[k]] = np.concatenate(xu)
+        ul = [-robot.v_max]
+        uu = [robot.v_max]
+        if pb.is_path:
+            ul.append([pb.v_theta_min])
+            uu.append([pb.v_theta_max])
+        if self.has_slack:
+            ul.append([0.0])
+            uu.append([np.inf])
+        ul_v, uu_v = np.concatenate(ul), np.concatenate(uu)
+        for k in range(self.N):
+            lbw[self.u_idx[k]] = ul_v
+            ubw[self.u_idx[k]] = uu_v
+        return lbw, ubw
+
+    def pack_params(
+        self,
+        out: np.ndarray,
+        *,
+        home: np.ndarray,
+        refs: list[Pose] | None = None,
+        obstacles: Obstacles | None = None,
+        predicted_points: np.ndarray | None = None,
+    ) -> np.ndarray:
+        """Write the parameter vector into ``out`` (preallocated, length ``params.size``).
+
+        Args:
+            home: home configuration q_h.
+            refs: reference poses for stages 1..N (reference tasks).
+            obstacles: obstacle points now.
+            predicted_points: test-point positions (h, nR, 3) over the last plan, used to pick
+                each test point's nearest obstacle points.
+        """
+        lay = self.params
+        out[lay.home] = home
+        if refs is not None:
+            block = out[lay.refs].reshape(self.N, N_RESIDUAL)
+            for k, ref in enumerate(refs):
+                block[k, :3] = ref.p
+                block[k, 3:] = ref.R.T.ravel()  # column-major
+            out[lay.refs] = block.ravel()
+        if lay.n_points:
+            obs = obstacles if obstacles is not None else Obstacles(np.zeros((0, 3)))
+            assert predicted_points is not None
+            pos, vel, active = nearest_slots(predicted_points, obs, lay.slots)
+            pos[active == 0] = FAR_AWAY
+            out[lay.obstacles] = np.concatenate([pos, vel, active[..., None]], axis=-1).ravel()
+        return out
+
+
+def transcribe(problem: Problem) -> Transcription:
+    """Build the NLP of ``problem`` symbolically, once."""
+    pb = problem
+    robot = pb.robot
+    n, N, Ts = robot.n_joints, pb.horizon, pb.Ts
+    wts = pb.weights
+    points = pb.test_points if pb.obstacles.mode.value != "none" else ()
+    n_r, K = len(points), pb.obstacles.slots
+    path = pb.task if pb.is_path else None
+    slack = pb.obstacles.mode.constraint
+
+    # Parameters.
+    p_home = cs.SX.sym("q_home", n)
+    p_refs = cs.SX.sym("refs", N_RESIDUAL * N) if path is None else cs.SX(0, 1)
+    p_obs = cs.SX.sym("obstacles", n_r * K * 7)
+    p = cs.vertcat(p_home, p_refs, p_obs)
+    lay = ParamLayout(
+        home=slice(0, n),
+        refs=slice(n, n + p_refs.numel()),
+        obstacles=slice(n + p_refs.numel(), p.numel()),
+        n_points=n_r,
+        slots=K,
+    )
+    obs = cs.reshape(p_obs, 7, n_r * K) if n_r else None  # column (i*K + j)
+
+    # Variables, stage by stage.
+    nx = n + (1 if path else 0) + (1 if slack else 0)
+    nu = nx
+    xs = [cs.SX.sym(f"x{k}", nx) for k in range(N + 1)]
+    us = [cs.SX.sym(f"u{k}", nu) for k in range(N)]
+    w_parts, x_idx, u_idx, offset = [], [], [], 0
+    for k in range(N + 1):
+        w_parts.append(xs[k])
+        x_idx.append(np.arange(offset, offset + nx))
+        offset += nx
+        if k < N:
+            w_parts.append(us[k])
+            u_idx.append(np.arange(offset, offset + nu))
+            offset += nu
+    w = cs.vertcat(*w_parts)
+
+    q_sym = cs.SX.sym("q", n)
+    frames = cs.Function("frames", [q_sym], robot.link_frames_sym(q_sym))
+    point_links = [robot.link_index(tp.link) for tp in points]
+
+    terms: dict[str, list[cs.SX]] = {}
+
+    def add(name: str, weight: np.ndarray | float, r: cs.SX) -> None:
+        sw = np.sqrt(np.broadcast_to(np.asarray(weight, dtype=float), (r.numel(),)))
+        if np.any(sw > 0):
+            terms.setdefault(name, []).append(cs.DM(sw) * r)
+
+    Qv, Qq, Rq = (wts.per_joint(k, n) for k in ("Qv", "Qq", "Rq"))
+    Qe, Re = residual_weights(wts.pose("Qe")), residual_weights(wts.pose("Re"))
+    q_vth, q_th, r_th, r_O = (wts.scalar(k) for k in ("q_vtheta", "q_theta", "r_theta", "r_O"))
+    margin = pb.obstacles.barrier_margin
+
+    g_parts, lbg, ubg, ng = [], [], [], [0]
+    lin = np.zeros(offset)
+    for k in range(N):
+        u = us[k]
+        add("velocity", Qv, u[:n])
+        if path:
+            add("path_speed", q_vth, u[n])
+        # Dynamics of stage k.
+        nxt = [xs[k][:n] + Ts * u[:n]]
+        if path:
+            nxt.append(xs[k][n] + Ts * u[n])
+        if slack:
+            nxt.append(u[nx - 1])
+        g_parts.append(xs[k + 1] - cs.vertcat(*nxt))
+        lbg.append(np.zeros(nx))
+        ubg.append(np.zeros(nx))
+
+        # Stage k+1: costs and path constraints on x_{k+1}.
+        j = k + 1
+        x = xs[j]
+        q = x[:n]
+        fr = frames(q)
+        ee = fr[-1]
+        if path:
+            p_d, R_d = path.pose_sym(x[n])
+        else:
+            ref = p_refs[N_RESIDUAL * k : N_RESIDUAL * (k + 1)]
+            p_d, R_d = ref[:3], cs.reshape(ref[3:], 3, 3)
+        e = pose_residual(ee[:3, 3], ee[:3, :3], p_d, R_d)
+        add("posture", Qq, q - p_home)
+        add("pose", Qe, e)
+        if path:
+            add("path_progress", q_th, x[n] - path.theta_max)
+        if j == N:
+            add("terminal_posture", Rq, q - p_home)
+            add("terminal_pose", Re, e)
+            if path:
+                add("terminal_path_progress", r_th, x[n] - path.theta_max)
+        cons = []
+        for i, tp in enumerate(points):
+            T = fr[point_links[i]]
+            pr = T[:3, :3] @ cs.DM(tp.offset) + T[:3, 3]
+            for jj in range(K):
+                col = obs[:, i * K + jj]
+                o = col[0:3] + j * Ts * col[3:6]
+                s = cs.sumsqr(pr - o) - tp.d_min**2
+                if pb.obstacles.mode.cost:
+                    r = cs.sqrt(col[6]) * barrier_residual(s, tp.c, margin * tp.d_min**2)
+                    add("obstacle", 1.0, r)
+                    if j == N:
+                        add("terminal_obstacle", r_O, r)
+                if slack:
+                    cons.append(s + x[nx - 1])
+        if slack:
+            add("slack", SLACK_QUADRATIC, x[nx - 1])
+            lin[x_idx[j][nx - 1]] = pb.obstacles.slack_weight
+            g_parts.append(cs.vertcat(*cons))
+            lbg.append(np.zeros(len(cons)))
+            ubg.append(np.full(len(cons), np.inf))
+        ng.append(len(cons) if slack else 0)
+
+    rows, residual, start = {}, [], 0
+    for name, parts in terms.items():
+        r = cs.vertcat(*parts)
+        rows[name] = np.arange(start, start + r.numel())
+        start += r.numel()
+        residual.append(r)
+    return Transcription(
+        problem=pb,
+        w=w,
+        p=p,
+        residual=cs.vertcat(*residual),
+        linear_cost=lin,
+        g=cs.vertcat(*g_parts),
+        lbg=np.concatenate(lbg),
+        ubg=np.concatenate(ubg),
+        x_idx=tuple(x_idx),
+        u_idx=tuple(u_idx),
+        ng=tuple(ng),
+        terms=rows,
+        params=lay,
+    )

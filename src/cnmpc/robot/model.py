@@ -1,0 +1,251 @@
+"""RobotModel: a serial chain of revolute and prismatic joints with numeric and symbolic kinematics."""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from dataclasses import dataclass, field, replace
+from functools import cached_property
+from pathlib import Path
+
+import casadi as cs
+import numpy as np
+
+from cnmpc._validate import as_array, as_vector
+from cnmpc.errors import RobotModelError
+from cnmpc.robot import transforms as tf
+from cnmpc.robot.joint import Joint, JointKind
+from cnmpc.robot.test_point import TestPoint
+
+BASE_LINK = "base"
+TOOL_LINK = "tool"
+
+
+@dataclass(frozen=True, eq=False)
+class RobotModel:
+    """A kinematic chain ``T(q) = base · Π_i (placement_i · motion_i(q_i) · post_i) · tool``.
+
+    Attributes:
+        name: a short name, e.g. ``"lwr4"``.
+        joints: the joints from base to tip.
+        base: 4×4 transform from the world to the chain's base frame.
+        tool: 4×4 transform from the last link frame to the tool (end-effector) frame.
+        home: home configuration ``q_h`` [rad or m], pulled towards by the ``Qq`` term.
+        test_points: default test points for obstacle avoidance.
+        n_platform: number of leading omnidirectional-platform joints (0, or 3 for x, y, yaw).
+
+    Link frames are named: ``"base"`` (frame 0), each joint's ``link`` (frame i), and
+    ``"tool"`` (the end effector).
+    """
+
+    name: str
+    joints: tuple[Joint, ...]
+    base: np.ndarray = field(default_factory=lambda: np.eye(4))
+    tool: np.ndarray = field(default_factory=lambda: np.eye(4))
+    home: np.ndarray | None = None
+    test_points: tuple[TestPoint, ...] = ()
+    n_platform: int = 0
+
+    def __post_init__(self) -> None:
+        if not self.joints:
+            raise RobotModelError("a robot needs at least one joint")
+        for name in ("base", "tool"):
+            if not tf.is_transform(getattr(self, name)):
+                raise RobotModelError(f"RobotModel.{name} must be a 4×4 rigid transform")
+        for j in self.joints:
+            if not j.lower <= j.upper:
+                raise RobotModelError(
+                    f"joint {j.name!r}: lower limit {j.lower} must be ≤ upper limit {j.upper}"
+                )
+            if not (np.isfinite(j.velocity) and j.velocity > 0):
+                raise RobotModelError(f"joint {j.name!r}: velocity limit must be finite and > 0, got {j.velocity}")
+        names = [BASE_LINK, *(j.link for j in self.joints)]
+        if len(set(names)) != len(names) or TOOL_LINK in names:
+            raise RobotModelError(f"link names must be unique and not {TOOL_LINK!r}, got {names}")
+        home = np.zeros(self.n_joints) if self.home is None else as_vector("home", self.home, self.n_joints)
+        home = np.clip(home, self.q_min, self.q_max)
+        object.__setattr__(self, "home", home)
+        for p in self.test_points:
+            self.link_index(p.link)
+
+    # -- construction ---------------------------------------------------------------------------
+    @classmethod
+    def from_dh(
+        cls,
+        rows: Sequence[Sequence[float]],
+        *,
+        kinds: Sequence[str] | None = None,
+        q_min: Sequence[float] | None = None,
+        q_max: Sequence[float] | None = None,
+        v_max: Sequence[float] | float = 1.0,
+        base: np.ndarray | None = None,
+        tool: np.ndarray | None = None,
+        home: Sequence[float] | None = None,
+        name: str = "dh-robot",
+        test_points: Sequence[TestPoint] = (),
+    ) -> RobotModel:
+        """Build a robot from standard DH rows ``(a [m], alpha [rad], d [m], theta [rad])``.
+
+        ``kinds`` gives ``"revolute"`` (default) or ``"prismatic"`` per row. Limits in rad or m,
+        velocity limits in rad/s or m/s.
+        """
+        from cnmpc.robot.dh import dh_joints
+
+        joints = dh_joints(rows, kinds=kinds, q_min=q_min, q_max=q_max, v_max=v_max)
+        return cls(
+            name=name,
+            joints=joints,
+            base=np.eye(4) if base is None else as_array("base", base, (4, 4)),
+            tool=np.eye(4) if tool is None else as_array("tool", tool, (4, 4)),
+            home=None if home is None else np.asarray(home, dtype=float),
+            test_points=tuple(test_points),
+        )
+
+    @classmethod
+    def from_urdf(
+        cls, path: str | Path, tip_link: str, base_link: str | None = None, **kwargs: object
+    ) -> RobotModel:
+        """Read the chain from ``base_link`` (default: the URDF root) to ``tip_link`` of a URDF."""
+        from cnmpc.robot.urdf import load_urdf
+
+        return load_urdf(path, tip_link=tip_link, base_link=base_link, **kwargs)
+
+    def with_omni_base(
+        self,
+        mount: np.ndarray | None = None,
+        *,
+        v_xy: float = 0.8,
+        v_yaw: float = 1.0,
+        platform_points: Sequence[TestPoint] = (),
+        name: str | None = None,
+    ) -> RobotModel:
+        """This arm on an omnidirectional platform: prismatic x, prismatic y, revolute yaw.
+
+        Args:
+            mount: 4×4 transform from the platform frame to the arm's base frame.
+            v_xy: platform translation speed limit per axis [m/s].
+            v_yaw: platform yaw rate limit [rad/s].
+            platform_points: test points on the platform, in link ``"platform"``.
+        """
+        if self.n_platform:
+            raise RobotModelError(f"robot {self.name!r} already has an omnidirectional base")
+        mount = np.eye(4) if mount is None else as_array("mount", mount, (4, 4))
+        ex, ey, ez = np.eye(3)
+        platform = (
+            Joint("base_x", JointKind.PRISMATIC, ex, velocity=v_xy, link="platform_x"),
+            Joint("base_y", JointKind.PRISMATIC, ey, velocity=v_xy, link="platform_y"),
+            Joint("base_yaw", JointKind.REVOLUTE, ez, velocity=v_yaw, link="platform"),
+        )
+        first = replace(self.joints[0], placement=mount @ self.base @ self.joints[0].placement)
+        # Points on the arm's fixed base now ride on the platform.
+        arm_base = mount @ self.base
+        arm_points = tuple(
+            replace(p, link="platform", offset=arm_base[:3, :3] @ p.offset + arm_base[:3, 3])
+            if p.link == BASE_LINK
+            else p
+            for p in self.test_points
+        )
+        home = np.concatenate([np.zeros(3), self.home])
+        return RobotModel(
+            name=name or f"mobile-{self.name}",
+            joints=(*platform, first, *self.joints[1:]),
+            tool=self.tool,
+            home=home,
+            test_points=(*platform_points, *arm_points),
+            n_platform=3,
+        )
+
+    # -- sizes and limits -----------------------------------------------------------------------
+    @property
+    def n_joints(self) -> int:
+        """Number of joints n."""
+        return len(self.joints)
+
+    @cached_property
+    def q_min(self) -> np.ndarray:
+        """Lower position limits [rad or m], shape (n,)."""
+        return np.array([j.lower for j in self.joints])
+
+    @cached_property
+    def q_max(self) -> np.ndarray:
+        """Upper position limits [rad or m], shape (n,)."""
+        return np.array([j.upper for j in self.joints])
+
+    @cached_property
+    def v_max(self) -> np.ndarray:
+        """Velocity limits [rad/s or m/s], shape (n,)."""
+        return np.array([j.velocity for j in self.joints])
+
+    @cached_property
+    def link_names(self) -> tuple[str, ...]:
+        """Names of the link frames 0..n, then ``"tool"``."""
+        return (BASE_LINK, *(j.link for j in self.joints), TOOL_LINK)
+
+    def link_index(self, link: str | int) -> int:
+        """Index of a link frame (0 = base, n = last link, n+1 = tool)."""
+        if isinstance(link, int | np.integer) and not isinstance(link, bool):
+            if 0 <= link <= self.n_joints + 1:
+                return int(link)
+            raise RobotModelError(f"link index {link} out of range 0..{self.n_joints + 1}")
+        try:
+            return self.link_names.index(link)
+        except ValueError:
+            raise RobotModelError(
+                f"robot {self.name!r} has no link {link!r}; links are {list(self.link_names)}"
+            ) from None
+
+    def check_q(self, q: object, name: str = "q") -> np.ndarray:
+        """``q`` as a finite vector of length n, or an :class:`InputError` naming it."""
+        return as_array(name, q, (self.n_joints,))
+
+    # -- kinematics -----------------------------------------------------------------------------
+    def link_frames_sym(self, q: cs.SX) -> list[cs.SX]:
+        """Symbolic 4×4 world poses of the frames 0..n and the tool, for symbolic ``q`` (n×1)."""
+        T: tf.Matrix = cs.SX(self.base)
+        frames = [T]
+        for i, j in enumerate(self.joints):
+            T = tf.compose(tf.compose(tf.compose(T, cs.SX(j.placement)), j.motion(q[i])), cs.SX(j.post))
+            frames.append(T)
+        frames.append(tf.compose(T, cs.SX(self.tool)))
+        return frames
+
+    def frame_sym(self, q: cs.SX, link: str | int = TOOL_LINK) -> cs.SX:
+        """Symbolic 4×4 world pose of one link frame."""
+        return self.link_frames_sym(q)[self.link_index(link)]
+
+    def point_sym(self, q: cs.SX, link: str | int, offset: np.ndarray) -> cs.SX:
+        """Symbolic world position (3×1) of a point fixed at ``offset`` [m] in a link frame (33)."""
+        T = self.frame_sym(q, link)
+        return T[:3, :3] @ cs.DM(np.asarray(offset, dtype=float)) + T[:3, 3]
+
+    @cached_property
+    def _q_sym(self) -> cs.SX:
+        return cs.SX.sym("q", self.n_joints)
+
+    @cached_property
+    def _fk_fun(self) -> cs.Function:
+        q = self._q_sym
+        return cs.Function("fk", [q], self.link_frames_sym(q))
+
+    def fk(self, q: object, link: str | int = TOOL_LINK) -> np.ndarray:
+        """World pose (4×4) of a link frame, by default the end effector, at ``q``."""
+        q = self.check_q(q)
+        return np.array(self._fk_fun(q)[self.link_index(link)])
+
+    def frames(self, q: object) -> list[np.ndarray]:
+        """World poses (4×4) of every frame 0..n and the tool at ``q``."""
+        return [np.array(T) for T in self._fk_fun(self.check_q(q))]
+
+    def test_point_positions(self, q: object, points: Sequence[TestPoint] | None = None) -> np.ndarray:
+        """World positions (m, 3) of test points at ``q`` [m]."""
+        pts = self.test_points if points is None else points
+        frames = self.frames(q)
+        return np.array(
+            [frames[self.link_index(p.link)][:3, :3] @ p.offset + frames[self.link_index(p.link)][:3, 3] for p in pts]
+        ).reshape(-1, 3)
+
+    def platform_command(self, q: np.ndarray, v: np.ndarray) -> np.ndarray | None:
+        """Platform velocity (v_x, v_y, v_yaw) in the platform frame, eq. (38); None if fixed."""
+        if not self.n_platform:
+            return None
+        c, s = np.cos(q[2]), np.sin(q[2])
+        return np.array([c * v[0] + s * v[1], -s * v[0] + c * v[1], v[2]])

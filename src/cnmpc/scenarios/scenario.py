@@ -1,0 +1,52 @@
+"""A scenario: a problem, a start, a duration and what counts as success."""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from cnmpc.ocp.obstacles import Obstacles
+from cnmpc.ocp.problem import Problem
+
+
+@dataclass(frozen=True, eq=False)
+class Scenario:
+    """Everything a closed-loop run needs.
+
+    Attributes:
+        name: registry name, e.g. ``"fixed-pose"``.
+        description: one line for ``cnmpc scenarios``.
+        problem: the control problem.
+        q0: start configuration [rad or m].
+        duration: simulated time [s].
+        obstacles: ``f(t) -> Obstacles`` [m]; ``None`` for none.
+        position_tol: final position error counted as reached [m].
+        orientation_tol: final orientation error counted as reached [rad].
+        solver: default backend.
+        paper: what the paper reports for it (for ``cnmpc reproduce``).
+    """
+
+    name: str
+    description: str
+    problem: Problem
+    q0: np.ndarray
+    duration: float
+    obstacles: Callable[[float], Obstacles] | None = None
+    position_tol: float = 1e-3
+    orientation_tol: float = 1e-2
+    solver: str = "ipopt"
+    paper: str = ""
+    notes: tuple[str, ...] = field(default_factory=tuple)
+
+    @property
+    def steps(self) -> int:
+        """Control steps in ``duration``."""
+        return round(self.duration / self.problem.Ts)
+
+
+def static_obstacles(points: np.ndarray) -> Callable[[float], Obstacles]:
+    """An obstacle source that returns the same points (m, 3) [m] at every time."""
+    obs = Obstacles(np.asarray(points, dtype=float))
+    return lambda t: obs

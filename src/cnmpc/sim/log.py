@@ -1,0 +1,57 @@
+"""The closed-loop record of a run, saved as ``log.npz``."""
+
+from __future__ import annotations
+
+from dataclasses import asdict, dataclass, fields
+from pathlib import Path
+
+import numpy as np
+
+
+@dataclass(frozen=True, eq=False)
+class RunLog:
+    """Per-step arrays of a closed-loop run (K steps, n joints).
+
+    Attributes:
+        t: time (K,) [s].
+        q: measured joint positions (K, n).
+        v: commanded joint velocities (K, n).
+        ee_p, ee_R: end-effector position (K, 3) [m] and rotation (K, 3, 3).
+        ref_p, ref_R: reference pose at t, same shapes.
+        solve_ms: wall time of each controller step (K,) [ms].
+        iterations: solver iterations (K,).
+        status: step status (K,) as text (``solved``, ``fallback``, ``stopping``).
+        solver_status: the solver's status text (K,).
+        q_pred: predicted joint trajectories (K, Np+1, n).
+        theta, v_theta: path parameter and its speed (K,), NaN for other tasks.
+        clearance: min over test points and obstacles of d − d_min per step (K,) [m],
+            +inf without obstacles.
+        obstacles: obstacle points per step, padded with NaN (K, m_max, 3) [m].
+    """
+
+    t: np.ndarray
+    q: np.ndarray
+    v: np.ndarray
+    ee_p: np.ndarray
+    ee_R: np.ndarray
+    ref_p: np.ndarray
+    ref_R: np.ndarray
+    solve_ms: np.ndarray
+    iterations: np.ndarray
+    status: np.ndarray
+    solver_status: np.ndarray
+    q_pred: np.ndarray
+    theta: np.ndarray
+    v_theta: np.ndarray
+    clearance: np.ndarray
+    obstacles: np.ndarray
+
+    def save(self, path: str | Path) -> None:
+        """Write every array to one ``.npz`` file."""
+        np.savez_compressed(path, **asdict(self))
+
+    @classmethod
+    def load(cls, path: str | Path) -> RunLog:
+        """Read a file written by :meth:`save`."""
+        with np.load(path, allow_pickle=False) as data:
+            return cls(**{f.name: data[f.name] for f in fields(cls)})

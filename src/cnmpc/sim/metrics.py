@@ -1,0 +1,78 @@
+"""Summary metrics of a run, as written to ``metrics.json`` (other tools read these keys)."""
+
+from __future__ import annotations
+
+from typing import Any
+
+import numpy as np
+
+from cnmpc.scenarios.scenario import Scenario
+from cnmpc.sim.log import RunLog
+from cnmpc.tasks import Path, PoseTarget
+from cnmpc.tasks.pose_error import orientation_error_angle
+
+
+def _f(x: float) -> float:
+    return float(x)
+
+
+def limit_violation(log: RunLog, scenario: Scenario) -> dict[str, float]:
+    """Largest amount beyond a position or velocity limit over the run (0.0 when none)."""
+    robot = scenario.problem.robot
+    with np.errstate(invalid="ignore"):
+        pos = np.maximum(np.nan_to_num(robot.q_min - log.q, nan=0.0, neginf=0.0), np.nan_to_num(log.q - robot.q_max, nan=0.0, neginf=0.0))
+    vel = np.abs(log.v) - robot.v_max
+    return {"position": _f(max(pos.max(initial=0.0), 0.0)), "velocity": _f(max(vel.max(initial=0.0), 0.0))}
+
+
+def compute_metrics(log: RunLog, scenario: Scenario, solver: str) -> dict[str, Any]:
+    """The metrics.json dictionary of a run."""
+    pb = scenario.problem
+    pos_err = np.linalg.norm(log.ee_p - log.ref_p, axis=1)
+    ori_err = np.array([orientation_error_angle(R, Rd) for R, Rd in zip(log.ee_R, log.ref_R, strict=True)])
+    after = log.t - log.t[0] >= 1.0 - 1e-9
+    ms = log.solve_ms
+    task = pb.task
+    final_pos, final_ori = _f(pos_err[-1]), _f(ori_err[-1])
+    reached_pose = final_pos <= scenario.position_tol and final_ori <= scenario.orientation_tol
+    if isinstance(task, PoseTarget):
+        reached = reached_pose
+    elif isinstance(task, Path):
+        reached = reached_pose and log.theta[-1] >= task.theta_max * 0.999
+    else:
+        reached = reached_pose and log.t[-1] >= task.t_end
+    cl = log.clearance
+    has_obs = scenario.obstacles is not None and pb.obstacles.mode.value != "none" and np.isfinite(cl).any()
+    metrics: dict[str, Any] = {
+        "scenario": scenario.name,
+        "robot": pb.robot.name,
+        "n_joints": pb.robot.n_joints,
+        "solver": solver,
+        "Ts": pb.Ts,
+        "horizon": pb.horizon,
+        "steps": len(log.t),
+        "solve_time_ms": {
+            "median": _f(np.median(ms)),
+            "p95": _f(np.percentile(ms, 95)),
+            "max": _f(ms.max()),
+            "first": _f(ms[0]),
+        },
+        "position_error_m": {
+            "max": _f(pos_err.max()),
+            "max_after_1s": _f(pos_err[after].max()) if after.any() else None,
+            "final": final_pos,
+        },
+        "orientation_error_rad": {"max": _f(ori_err.max()), "final": final_ori},
+        "limit_violation": limit_violation(log, scenario),
+        "reached": bool(reached),
+        "solver_failures": int(np.sum(log.status != "solved")),
+        "fallback_steps": int(np.sum(log.status == "fallback")),
+        "min_clearance_m": _f(cl.min()) if has_obs else None,
+        "collision_steps": int(np.sum(cl < 0)) if has_obs else None,
+        "path_progress": None,
+    }
+    if isinstance(task, Path):
+        metrics["path_progress"] = _f((log.theta[-1] - task.theta_min) / (task.theta_max - task.theta_min))
+        dist = np.array([task.distance_to(p) for p in log.ee_p])
+        metrics["path_distance_m"] = {"max": _f(dist.max()), "mean": _f(dist.mean())}
+    return metrics

@@ -1,0 +1,44 @@
+"""Plants: what the controller drives. A simulator or a real robot implements :class:`Plant`."""
+
+from __future__ import annotations
+
+from typing import Protocol
+
+import numpy as np
+
+
+class Plant(Protocol):
+    """A joint-velocity-controlled robot, sampled at the controller's rate.
+
+    A real robot implements the same three calls: read the joint positions, send joint
+    velocities, and wait until the next sample.
+    """
+
+    def reset(self, q0: np.ndarray) -> None:
+        """Start at joint positions ``q0`` [rad or m]."""
+        ...
+
+    def read(self) -> np.ndarray:
+        """Measured joint positions (n,) [rad or m]."""
+        ...
+
+    def apply(self, v: np.ndarray, dt: float) -> None:
+        """Hold joint velocities ``v`` [rad/s or m/s] for ``dt`` [s]."""
+        ...
+
+
+class KinematicPlant:
+    """The controller's own model: ``q(k+1) = q(k) + Ts·v(k)`` (8), exact integration of
+    ``q̇ = v`` with ``v`` held over the sample."""
+
+    def __init__(self) -> None:
+        self._q = np.zeros(0)
+
+    def reset(self, q0: np.ndarray) -> None:
+        self._q = np.array(q0, dtype=float)
+
+    def read(self) -> np.ndarray:
+        return self._q.copy()
+
+    def apply(self, v: np.ndarray, dt: float) -> None:
+        self._q = self._q + dt * np.asarray(v, dtype=float)

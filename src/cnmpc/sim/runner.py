@@ -1,0 +1,95 @@
+"""The closed loop: measure, step the controller, apply, record."""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+
+import numpy as np
+
+from cnmpc.control import Command, Controller
+from cnmpc.ocp.obstacles import Obstacles
+from cnmpc.sim.clearance import clearance
+from cnmpc.sim.log import RunLog
+from cnmpc.sim.plant import KinematicPlant, Plant
+from cnmpc.tasks import Path
+
+ObstacleSource = Callable[[float], Obstacles]
+
+
+def simulate(
+    controller: Controller,
+    q0: np.ndarray,
+    steps: int,
+    *,
+    plant: Plant | None = None,
+    obstacles: ObstacleSource | None = None,
+    t0: float = 0.0,
+    on_step: Callable[[int, Command], None] | None = None,
+) -> RunLog:
+    """Run ``steps`` control steps of ``controller`` from ``q0``.
+
+    Args:
+        controller: a built controller (it is reset first).
+        q0: start configuration [rad or m].
+        steps: number of control steps (each ``Ts`` long).
+        plant: what is driven; the kinematic model by default.
+        obstacles: ``f(t) -> Obstacles`` giving the obstacle points at time t [s].
+        t0: start time [s].
+        on_step: called after every step with its index and command (progress bars).
+    """
+    pb = controller.problem
+    robot = pb.robot
+    plant = plant or KinematicPlant()
+    plant.reset(controller.robot.check_q(q0, "q0"))
+    controller.reset()
+    points = pb.test_points
+    rec: dict[str, list] = {k: [] for k in ("t", "q", "v", "ee", "ref", "ms", "it", "st", "sst", "qp", "th", "vth", "cl", "obs")}
+    for k in range(steps):
+        t = t0 + k * pb.Ts
+        q = plant.read()
+        obs = obstacles(t) if obstacles is not None else Obstacles.coerce(None)
+        cmd = controller.step(q, t, obs)
+        plant.apply(cmd.v, pb.Ts)
+        ee = robot.fk(q)
+        if isinstance(pb.task, Path):
+            ref = pb.task.pose(cmd.theta)
+        else:
+            ref = pb.task.reference(t)
+        rec["t"].append(t)
+        rec["q"].append(q)
+        rec["v"].append(cmd.v)
+        rec["ee"].append(ee)
+        rec["ref"].append(ref)
+        rec["ms"].append(cmd.solve_time_ms)
+        rec["it"].append(cmd.iterations)
+        rec["st"].append(cmd.status.value)
+        rec["sst"].append(cmd.solver_status)
+        rec["qp"].append(cmd.q_pred)
+        rec["th"].append(np.nan if cmd.theta is None else cmd.theta)
+        rec["vth"].append(np.nan if cmd.v_theta is None else cmd.v_theta)
+        rec["cl"].append(clearance(robot, q, points, obs.points))
+        rec["obs"].append(obs.points)
+        if on_step is not None:
+            on_step(k, cmd)
+    m_max = max((len(o) for o in rec["obs"]), default=0)
+    obs_arr = np.full((steps, m_max, 3), np.nan)
+    for k, o in enumerate(rec["obs"]):
+        obs_arr[k, : len(o)] = o
+    return RunLog(
+        t=np.array(rec["t"]),
+        q=np.array(rec["q"]),
+        v=np.array(rec["v"]),
+        ee_p=np.array([T[:3, 3] for T in rec["ee"]]),
+        ee_R=np.array([T[:3, :3] for T in rec["ee"]]),
+        ref_p=np.array([r.p for r in rec["ref"]]),
+        ref_R=np.array([r.R for r in rec["ref"]]),
+        solve_ms=np.array(rec["ms"]),
+        iterations=np.array(rec["it"]),
+        status=np.array(rec["st"]),
+        solver_status=np.array(rec["sst"]),
+        q_pred=np.array(rec["qp"]),
+        theta=np.array(rec["th"]),
+        v_theta=np.array(rec["vth"]),
+        clearance=np.array(rec["cl"]),
+        obstacles=obs_arr,
+    )

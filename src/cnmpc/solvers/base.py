@@ -1,0 +1,51 @@
+"""The solver-backend interface: every backend solves the same :class:`Transcription`."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Protocol
+
+import numpy as np
+
+from cnmpc.ocp.transcription import Transcription
+
+
+@dataclass(frozen=True, eq=False)
+class Guess:
+    """A primal-dual starting point (dual parts may be ``None``)."""
+
+    w: np.ndarray
+    lam_w: np.ndarray | None = None
+    lam_g: np.ndarray | None = None
+
+
+@dataclass(frozen=True, eq=False)
+class SolveResult:
+    """What a backend returns for one solve.
+
+    Attributes:
+        w, lam_w, lam_g: primal solution and multipliers.
+        success: the solver reports a usable solution.
+        status: the solver's own status text.
+        iterations: iterations (QPs for RTI).
+        solve_time_ms: wall time of the solver call [ms].
+    """
+
+    w: np.ndarray
+    lam_w: np.ndarray
+    lam_g: np.ndarray
+    success: bool
+    status: str
+    iterations: int
+    solve_time_ms: float
+
+
+class Backend(Protocol):
+    """A solver for one transcription, built once and called every control step."""
+
+    name: str
+    transcription: Transcription
+
+    def solve(self, p: np.ndarray, lbw: np.ndarray, ubw: np.ndarray, guess: Guess) -> SolveResult:
+        """Solve for parameters ``p`` and variable bounds, from ``guess``."""
+        ...

@@ -1,0 +1,70 @@
+"""IPOPT through CasADi with exact Hessians: the paper's solver and our reference."""
+
+from __future__ import annotations
+
+import time
+from collections.abc import Mapping
+from typing import Any
+
+import casadi as cs
+import numpy as np
+
+from cnmpc.ocp.transcription import Transcription
+from cnmpc.solvers.base import Guess, SolveResult
+
+#: IPOPT settings measured to matter on these problems (docs/solver-notes): a warm start from
+#: the shifted primal-dual solution with small bound pushes and a small initial barrier.
+DEFAULT_OPTIONS: dict[str, Any] = {
+    "tol": 1e-8,
+    "acceptable_tol": 1e-6,
+    "max_iter": 200,
+    "print_level": 0,
+    "linear_solver": "mumps",
+    "mu_strategy": "adaptive",
+}
+WARM_OPTIONS: dict[str, Any] = {
+    "warm_start_init_point": "yes",
+    "mu_init": 1e-4,
+    "warm_start_bound_push": 1e-6,
+    "warm_start_slack_bound_push": 1e-6,
+    "warm_start_mult_bound_push": 1e-6,
+}
+_OK = {"Solve_Succeeded", "Solved_To_Acceptable_Level"}
+
+
+class IpoptBackend:
+    """IPOPT with exact Hessians. The first solve starts cold; later ones warm."""
+
+    name = "ipopt"
+
+    def __init__(self, transcription: Transcription, options: Mapping[str, Any] | None = None) -> None:
+        self.transcription = transcription
+        user = dict(options or {})
+        opts = {**DEFAULT_OPTIONS, **user}
+        base = {"ipopt": opts, "print_time": False, "error_on_fail": False}
+        nlp = transcription.nlp()
+        self._cold = cs.nlpsol("ipopt_cold", "ipopt", nlp, base)
+        warm = {**opts, **{k: v for k, v in WARM_OPTIONS.items() if k not in user}}
+        self._warm = cs.nlpsol("ipopt_warm", "ipopt", nlp, {**base, "ipopt": warm})
+        self._lbg, self._ubg = transcription.lbg, transcription.ubg
+
+    def solve(self, p: np.ndarray, lbw: np.ndarray, ubw: np.ndarray, guess: Guess) -> SolveResult:
+        warm = guess.lam_g is not None
+        solver = self._warm if warm else self._cold
+        args = {"x0": guess.w, "p": p, "lbx": lbw, "ubx": ubw, "lbg": self._lbg, "ubg": self._ubg}
+        if warm:
+            args["lam_x0"], args["lam_g0"] = guess.lam_w, guess.lam_g
+        t0 = time.perf_counter()
+        sol = solver(**args)
+        dt = (time.perf_counter() - t0) * 1e3
+        stats = solver.stats()
+        status = str(stats.get("return_status", "unknown"))
+        return SolveResult(
+            w=np.asarray(sol["x"]).ravel(),
+            lam_w=np.asarray(sol["lam_x"]).ravel(),
+            lam_g=np.asarray(sol["lam_g"]).ravel(),
+            success=status in _OK,
+            status=status,
+            iterations=int(stats.get("iter_count", 0)),
+            solve_time_ms=dt,
+        )

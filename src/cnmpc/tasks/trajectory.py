@@ -1,0 +1,57 @@
+"""A Cartesian trajectory ``y_t(t)`` (paper eq. 5): time-stamped poses or a callable."""
+
+from __future__ import annotations
+
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass
+
+import numpy as np
+
+from cnmpc._validate import as_array
+from cnmpc.errors import InputError
+from cnmpc.tasks.pose import Pose
+from cnmpc.tasks.spline import PoseSpline
+
+
+@dataclass(frozen=True, eq=False)
+class Trajectory:
+    """Desired pose as a function of time. Before the first and after the last time stamp the
+    end poses are held.
+
+    Build it with :meth:`from_poses` (C² interpolation) or :meth:`from_callable`.
+    """
+
+    fn: Callable[[float], Pose]
+    t_start: float
+    t_end: float
+
+    @classmethod
+    def from_poses(cls, times: Sequence[float], poses: Sequence[Pose]) -> Trajectory:
+        """Interpolate poses at strictly increasing ``times`` [s]: C² in position, smooth in
+        rotation (see :mod:`cnmpc.tasks.spline`)."""
+        t = as_array("trajectory times", times, (None,))
+        if len(poses) != len(t):
+            raise InputError(f"trajectory needs one pose per time stamp: {len(t)} times, {len(poses)} poses")
+        spline = PoseSpline.fit(t, np.array([p.p for p in poses]), np.array([p.R for p in poses]))
+        return cls(lambda s: Pose(*spline.pose(s)), float(t[0]), float(t[-1]))
+
+    @classmethod
+    def from_callable(cls, fn: Callable[[float], Pose], t_end: float, t_start: float = 0.0) -> Trajectory:
+        """Wrap ``fn(t) -> Pose`` defined on ``[t_start, t_end]`` [s]."""
+        if not callable(fn):
+            raise InputError(f"trajectory function must be callable, got {fn!r}")
+        if not t_end > t_start:
+            raise InputError(f"trajectory t_end must be > t_start, got {t_end} ≤ {t_start}")
+        return cls(fn, float(t_start), float(t_end))
+
+    def reference(self, t: float) -> Pose:
+        """The desired pose at time ``t`` [s]."""
+        pose = self.fn(float(np.clip(t, self.t_start, self.t_end)))
+        if not isinstance(pose, Pose):
+            raise InputError(f"trajectory function must return a cnmpc.Pose, got {type(pose).__name__}")
+        return pose
+
+    @property
+    def duration(self) -> float:
+        """Time until the end of the trajectory [s]."""
+        return self.t_end
