@@ -124,13 +124,14 @@ def _numeric(value: object) -> bool:
 
 
 def nearest_slots(
-    robot_points: np.ndarray, obstacles: Obstacles, k: int
+    robot_points: np.ndarray | None, obstacles: Obstacles, k: int, n_points: int | None = None
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Choose, for each test point, its ``k`` nearest obstacle points.
 
     Args:
         robot_points: test-point positions (h, nR, 3) [m] over the predicted horizon; distance is
             the minimum over those h instants, so a point the plan approaches is not missed.
+            Only needed when there are more than k obstacle points.
         obstacles: the measured obstacle points.
         k: slots per test point.
 
@@ -138,7 +139,9 @@ def nearest_slots(
         positions (nR, k, 3) [m], velocities (nR, k, 3) [m/s] and an activity mask (nR, k);
         unused slots are inactive.
     """
-    n_r = robot_points.shape[1]
+    n_r = robot_points.shape[1] if robot_points is not None else n_points
+    if n_r is None:
+        raise ValueError("nearest_slots needs robot_points or n_points")
     pos = np.zeros((n_r, k, 3))
     vel = np.zeros((n_r, k, 3))
     active = np.zeros((n_r, k))
@@ -149,6 +152,8 @@ def nearest_slots(
     if m <= k:
         pos[:, :m], vel[:, :m], active[:, :m] = obstacles.points, v_all, 1.0
         return pos, vel, active
+    if robot_points is None:
+        raise ValueError(f"{m} obstacle points for {k} slots: robot_points are needed to choose")
     # (h, nR, m) squared distances, minimum over the horizon.
     d2 = ((robot_points[:, :, None, :] - obstacles.points[None, None, :, :]) ** 2).sum(-1).min(0)
     idx = np.argpartition(d2, k - 1, axis=1)[:, :k]

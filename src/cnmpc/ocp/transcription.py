@@ -39,7 +39,7 @@ class ParamLayout:
 
     home: slice
     refs: slice  # N × 12 reference poses (reference tasks); empty for paths
-    obstacles: slice  # nR × K × 7 (position, velocity, active)
+    obstacles: slice  # nR × K × 7 (position, velocity, active ∈ {0, 1})
     n_points: int
     slots: int
 
@@ -181,8 +181,7 @@ class Transcription:
             out[lay.refs] = block.ravel()
         if lay.n_points:
             obs = obstacles if obstacles is not None else Obstacles(np.zeros((0, 3)))
-            assert predicted_points is not None
-            pos, vel, active = nearest_slots(predicted_points, obs, lay.slots)
+            pos, vel, active = nearest_slots(predicted_points, obs, lay.slots, lay.n_points)
             pos[active == 0] = FAR_AWAY
             out[lay.obstacles] = np.concatenate([pos, vel, active[..., None]], axis=-1).ravel()
         return out
@@ -292,7 +291,7 @@ def transcribe(problem: Problem) -> Transcription:
                 o = col[0:3] + j * Ts * col[3:6]
                 s = cs.sumsqr(pr - o) - tp.d_min**2
                 if pb.obstacles.mode.cost:
-                    r = cs.sqrt(col[6]) * barrier_residual(s, tp.c, margin * tp.d_min**2)
+                    r = col[6] * barrier_residual(s, tp.c, margin * tp.d_min**2)  # col[6]: 1 active, 0 not
                     add("obstacle", 1.0, r)
                     if j == N:
                         add("terminal_obstacle", r_O, r)

@@ -14,6 +14,9 @@ _BUILTIN: dict[str, Callable[[], Scenario]] = {
     "mobile-trajectory": paper.mobile_trajectory,
     "mobile-trajectory-cost": paper.mobile_trajectory_cost,
     "mobile-trajectory-constrained": paper.mobile_trajectory_constrained,
+    "mobile-path": paper.mobile_path,
+    "mobile-path-cost": paper.mobile_path_cost,
+    "mobile-path-constrained": paper.mobile_path_constrained,
 }
 
 

@@ -22,12 +22,12 @@ MOBILE_WEIGHTS = Weights(Qv=1.0, Qq=np.r_[0.0, 0.0, 0.0, np.full(7, 0.01)], Qe=1
 #: VI-B/C obstacles: six points beside and below the trajectory where it dips, y ∈ [2.5, 3.2].
 MOBILE_OBSTACLES = np.array(
     [
-        [1.00, 2.55, 0.35],
-        [1.00, 2.85, 0.35],
-        [1.00, 3.15, 0.35],
-        [0.35, 2.70, 1.05],
-        [0.35, 3.00, 1.05],
-        [1.45, 2.85, 0.75],
+        [-0.55, 2.80, 0.30],  # two low points in the platform's way
+        [-0.55, 3.10, 0.30],
+        [0.75, 2.75, 1.30],  # two above the elbow's way
+        [0.75, 3.05, 1.30],
+        [1.30, 2.90, 0.50],  # two beside the tool where the trajectory dips
+        [1.30, 3.20, 0.55],
     ]
 )
 
@@ -54,34 +54,39 @@ def fixed_pose() -> Scenario:
     )
 
 
-def fixed_pose_obstacles(mode: ObstacleMode = ObstacleMode.COST) -> Scenario:
-    """VI-A with two obstacle points beside the no-obstacle motion (Fig. 1 c)."""
-    base = fixed_pose()
-    pts = fixed_obstacles()
+def fixed_pose_obstacles() -> Scenario:
+    """VI-A with two obstacle points beside the elbow's no-obstacle motion (Fig. 1 c).
+
+    Choices (measured, see docs/scenarios.md): obstacles in the cost *and* the constraints, arm
+    barrier weight c = 0.01 and pose weights Qe = 1000, Re = 10000. With the cost alone and
+    VI-B's weights the arm either stops 2–20 cm short of the pose or brushes an obstacle
+    (clearance −1 cm): the barrier guarantees nothing, as the paper says.
+    """
+    robot = robots.lwr4()
+    obstacles = ObstacleSettings(mode=ObstacleMode.BOTH, test_points=robots.lwr4_test_points(c=0.01))
     pb = Problem(
-        base.problem.robot,
-        base.problem.task,
+        robot,
+        PoseTarget(fixed_target()),
         Ts=TS,
         horizon=NP,
-        weights=base.problem.weights,
-        obstacles=ObstacleSettings(mode=mode),
+        weights=Weights(Qe=1000.0, Re=10000.0),
+        obstacles=obstacles,
     )
     return Scenario(
         "fixed-pose-obstacles",
-        "VI-A: LWR IV to the same pose around two obstacle points (cost)",
+        "VI-A: LWR IV to the same pose around two obstacle points (cost + constraints)",
         pb,
         FIXED_Q0,
         duration=10.0,
-        obstacles=static_obstacles(pts),
+        obstacles=static_obstacles(FIXED_OBSTACLES),
         position_tol=1e-2,
-        orientation_tol=5e-2,
+        orientation_tol=1e-2,
         paper="reaches the pose, farther from the obstacles; max compute < 70 ms per step",
     )
 
 
-def fixed_obstacles() -> np.ndarray:
-    """Two points near the elbow's and forearm's no-obstacle path (see tests)."""
-    return np.array([[-0.35, 0.25, 0.85], [-0.05, 0.45, 0.75]])
+#: Two points that the no-obstacle motion of ``fixed-pose`` passes within 7 cm of d_min.
+FIXED_OBSTACLES = np.array([[-0.632, 0.205, 0.265], [-0.674, 0.298, 0.343]])
 
 
 def mobile_pose_at(y: float) -> Pose:
@@ -114,7 +119,8 @@ def _mobile(name: str, desc: str, mode: ObstacleMode, paper: str) -> Scenario:
         MOBILE_Q0,
         duration=32.0,
         obstacles=None if mode is ObstacleMode.NONE else static_obstacles(MOBILE_OBSTACLES),
-        position_tol=1e-2,
+        # With obstacles the barrier still pulls at the end (paper: "acceptable deviations").
+        position_tol=1e-2 if mode is ObstacleMode.NONE else 5e-2,
         orientation_tol=5e-2,
         paper=paper,
     )
@@ -138,3 +144,45 @@ def mobile_trajectory_constrained() -> Scenario:
 def mobile_path_task() -> Path:
     """The VI-B geometry without timing: poses every 0.1 m of y, arc-length parametrised."""
     return Path.from_poses([mobile_pose_at(y) for y in np.linspace(0.0, 4.0, 41)])
+
+
+def _mobile_path(name: str, desc: str, mode: ObstacleMode, paper: str) -> Scenario:
+    """VI-C: the same geometry as a path; θ is arc length [m], v_θ ∈ [0, 0.3] m/s.
+
+    Path weights (not given in the paper): q_vθ 0, q_θ 1, r_θ 10.
+    """
+    pb = Problem(
+        robots.mobile_lwr4(),
+        mobile_path_task(),
+        Ts=TS,
+        horizon=NP,
+        weights=MOBILE_WEIGHTS,
+        obstacles=ObstacleSettings(mode=mode),
+        v_theta_max=0.3,
+    )
+    return Scenario(
+        name,
+        desc,
+        pb,
+        MOBILE_Q0,
+        duration=40.0,
+        obstacles=None if mode is ObstacleMode.NONE else static_obstacles(MOBILE_OBSTACLES),
+        position_tol=1e-2 if mode is ObstacleMode.NONE else 5e-2,
+        orientation_tol=5e-2,
+        paper=paper,
+    )
+
+
+def mobile_path() -> Scenario:
+    """VI-C case 1: path following without obstacles."""
+    return _mobile_path("mobile-path", "VI-C case 1: 10-DoF mobile LWR IV follows a path (no timing)", ObstacleMode.NONE, "deviation < 1.0 cm; ~40 ms per step; slows down smoothly at the end")
+
+
+def mobile_path_cost() -> Scenario:
+    """VI-C case 2: path with the six obstacle points in the cost."""
+    return _mobile_path("mobile-path-cost", "VI-C case 2: path, obstacles in the cost", ObstacleMode.COST, "(not in the extracted text)")
+
+
+def mobile_path_constrained() -> Scenario:
+    """VI-C case 3: path with obstacles in cost and constraints."""
+    return _mobile_path("mobile-path-constrained", "VI-C case 3: path, obstacles in cost and constraints", ObstacleMode.BOTH, "(not in the extracted text)")

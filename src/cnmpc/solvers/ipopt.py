@@ -41,7 +41,7 @@ class IpoptBackend:
         self.transcription = transcription
         user = dict(options or {})
         opts = {**DEFAULT_OPTIONS, **user}
-        base = {"ipopt": opts, "print_time": False, "error_on_fail": False}
+        base = {"ipopt": opts, "print_time": False, "error_on_fail": False, "calc_lam_p": False}
         nlp = transcription.nlp()
         self._cold = cs.nlpsol("ipopt_cold", "ipopt", nlp, base)
         warm = {**opts, **{k: v for k, v in WARM_OPTIONS.items() if k not in user}}

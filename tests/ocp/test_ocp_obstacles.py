@@ -1,0 +1,197 @@
+"""Tests of cnmpc.ocp.obstacles: Obstacles, nearest_slots, and how pack_params uses them."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from cnmpc import ObstacleMode, Obstacles, ObstacleSettings, PoseTarget, Problem
+from cnmpc.errors import InputError
+from cnmpc.ocp.obstacles import nearest_slots
+from cnmpc.ocp.transcription import FAR_AWAY, transcribe
+from cnmpc.robots import lwr4
+from cnmpc.tasks import Pose
+
+
+# -- Obstacles -----------------------------------------------------------------------------------
+def test_obstacles_accepts_points_and_velocities():
+    rng = np.random.default_rng(0)
+    pts, vel = rng.normal(size=(5, 3)), rng.normal(size=(5, 3))
+    obs = Obstacles(pts.tolist(), vel.tolist())
+    assert len(obs) == 5
+    np.testing.assert_array_equal(obs.points, pts)
+    np.testing.assert_array_equal(obs.velocities, vel)
+    np.testing.assert_allclose(obs.at(0.3), pts + 0.3 * vel)
+    static = Obstacles(pts)
+    assert static.velocities is None
+    np.testing.assert_array_equal(static.at(2.0), pts)
+
+
+@pytest.mark.parametrize("empty", [[], np.zeros((0, 3)), np.zeros(0), ()])
+def test_obstacles_empty_is_ok(empty):
+    obs = Obstacles(empty)
+    assert len(obs) == 0
+    assert obs.points.shape == (0, 3)
+
+
+def test_obstacles_coerce():
+    assert len(Obstacles.coerce(None)) == 0
+    obs = Obstacles(np.ones((2, 3)))
+    assert Obstacles.coerce(obs) is obs
+    np.testing.assert_array_equal(Obstacles.coerce([[1, 2, 3]]).points, [[1.0, 2.0, 3.0]])
+    with pytest.raises(InputError, match="obstacles"):
+        Obstacles.coerce([[1, 2]])
+
+
+@pytest.mark.parametrize(
+    "points",
+    [
+        [[0.0, np.nan, 0.0]],
+        [[np.inf, 0.0, 0.0], [0.0, 0.0, 0.0]],
+        np.zeros((3, 2)),
+        np.zeros(3),
+        np.zeros((2, 3, 1)),
+        "points",
+        [[1.0, "a", 2.0]],
+    ],
+)
+def test_obstacles_invalid_points_raise(points):
+    with pytest.raises(InputError, match="obstacles"):
+        Obstacles(points)
+
+
+def test_obstacles_invalid_velocities_raise():
+    pts = np.zeros((3, 3))
+    with pytest.raises(InputError, match="one row per point"):
+        Obstacles(pts, np.zeros((2, 3)))
+    with pytest.raises(InputError, match="obstacle velocities"):
+        Obstacles(pts, np.zeros((3, 2)))
+    with pytest.raises(InputError, match="obstacle velocities must be finite"):
+        Obstacles(pts, np.full((3, 3), np.nan))
+
+
+# -- nearest_slots -------------------------------------------------------------------------------
+def _brute_force(robot_points, points, k):
+    """For each test point, the indices of its k nearest obstacles by min over the horizon."""
+    h, n_r, _ = robot_points.shape
+    out = []
+    for i in range(n_r):
+        d = [min(np.linalg.norm(robot_points[t, i] - o) for t in range(h)) for o in points]
+        out.append(np.argsort(d)[:k])
+    return out
+
+
+@pytest.mark.parametrize(("h", "n_r", "m", "k"), [(1, 4, 20, 3), (6, 3, 15, 5), (11, 10, 40, 6)])
+def test_nearest_slots_picks_k_nearest(h, n_r, m, k):
+    rng = np.random.default_rng(h + m)
+    robot_points = rng.normal(size=(h, n_r, 3))
+    points, vel = rng.normal(size=(m, 3)) * 2, rng.normal(size=(m, 3))
+    pos, v, active = nearest_slots(robot_points, Obstacles(points, vel), k)
+    assert pos.shape == v.shape == (n_r, k, 3)
+    assert active.shape == (n_r, k)
+    np.testing.assert_array_equal(active, 1.0)
+    for i, idx in enumerate(_brute_force(robot_points, points, k)):
+        # Same set of points (slot order is free), each with its own velocity.
+        chosen = {tuple(p) for p in pos[i]}
+        assert chosen == {tuple(points[j]) for j in idx}
+        for slot in range(k):
+            j = int(np.flatnonzero((points == pos[i, slot]).all(axis=1))[0])
+            np.testing.assert_array_equal(v[i, slot], vel[j])
+
+
+def test_nearest_slots_uses_min_over_horizon():
+    # One test point that moves from the origin to x = 10 over the horizon. Obstacle B is near
+    # its end position only: it must win over A, which is moderately near the start.
+    robot_points = np.array([[[0.0, 0, 0]], [[5.0, 0, 0]], [[10.0, 0, 0]]])
+    a, b, c = [0.0, 2.0, 0], [10.0, 0.5, 0], [0.0, 3.0, 0]
+    pos, _, _ = nearest_slots(robot_points, Obstacles(np.array([a, c, b])), 2)
+    assert {tuple(p) for p in pos[0]} == {tuple(a), tuple(b)}
+    # Only the final instant: b is the nearest.
+    pos, _, _ = nearest_slots(robot_points[-1:], Obstacles(np.array([a, c, b])), 1)
+    np.testing.assert_array_equal(pos[0, 0], b)
+
+
+def test_nearest_slots_fewer_obstacles_than_slots():
+    rng = np.random.default_rng(5)
+    robot_points = rng.normal(size=(4, 3, 3))
+    points, vel = rng.normal(size=(2, 3)), rng.normal(size=(2, 3))
+    pos, v, active = nearest_slots(robot_points, Obstacles(points, vel), 5)
+    np.testing.assert_array_equal(active, np.tile([1.0, 1, 0, 0, 0], (3, 1)))
+    for i in range(3):
+        assert {tuple(p) for p in pos[i, :2]} == {tuple(p) for p in points}
+        for slot in range(2):
+            j = int(np.flatnonzero((points == pos[i, slot]).all(axis=1))[0])
+            np.testing.assert_array_equal(v[i, slot], vel[j])
+    # Static obstacles: zero velocity.
+    _, v, _ = nearest_slots(robot_points, Obstacles(points), 5)
+    np.testing.assert_array_equal(v, 0.0)
+    # No obstacles: nothing active.
+    _, _, active = nearest_slots(robot_points, Obstacles(np.zeros((0, 3))), 5)
+    np.testing.assert_array_equal(active, 0.0)
+
+
+def test_nearest_slots_exactly_k_obstacles():
+    rng = np.random.default_rng(6)
+    robot_points = rng.normal(size=(2, 2, 3))
+    points = rng.normal(size=(4, 3))
+    pos, _, active = nearest_slots(robot_points, Obstacles(points), 4)
+    np.testing.assert_array_equal(active, 1.0)
+    for i in range(2):
+        assert {tuple(p) for p in pos[i]} == {tuple(p) for p in points}
+
+
+# -- pack_params ---------------------------------------------------------------------------------
+@pytest.fixture(scope="module")
+def small_transcription():
+    robot = lwr4()
+    pb = Problem(
+        robot,
+        PoseTarget(Pose(np.array([0.4, 0.0, 0.6]), np.eye(3))),
+        horizon=2,
+        obstacles=ObstacleSettings(mode=ObstacleMode.COST, slots=3),
+    )
+    return transcribe(pb)
+
+
+def test_pack_params_parks_inactive_slots_far_away(small_transcription):
+    tr = small_transcription
+    lay = tr.params
+    n_r, K = lay.n_points, lay.slots
+    assert (n_r, K) == (8, 3)
+    pts = np.array([[0.5, 0.1, 0.4], [-0.2, 0.3, 0.9]])
+    vel = np.array([[0.1, 0.0, 0.0], [0.0, -0.2, 0.05]])
+    out = np.full(lay.size, np.nan)
+    robot = tr.problem.robot
+    refs = [Pose(np.array([0.4, 0.0, 0.6]), np.eye(3))] * tr.N
+    tr.pack_params(
+        out,
+        home=robot.home,
+        refs=refs,
+        obstacles=Obstacles(pts, vel),
+        predicted_points=np.zeros((tr.N + 1, n_r, 3)),
+    )
+    assert np.all(np.isfinite(out))
+    np.testing.assert_array_equal(out[lay.home], robot.home)
+    block = out[lay.obstacles].reshape(n_r, K, 7)
+    for i in range(n_r):
+        assert {tuple(p) for p in block[i, :2, :3]} == {tuple(p) for p in pts}
+        for slot in range(2):
+            j = int(np.flatnonzero((pts == block[i, slot, :3]).all(axis=1))[0])
+            np.testing.assert_array_equal(block[i, slot, 3:6], vel[j])
+        np.testing.assert_array_equal(block[i, :2, 6], 1.0)
+        # The unused slot: inactive, parked far from anything, static.
+        np.testing.assert_array_equal(block[i, 2, :3], FAR_AWAY)
+        np.testing.assert_array_equal(block[i, 2, 3:6], 0.0)
+        assert block[i, 2, 6] == 0.0
+        assert np.linalg.norm(block[i, 2, :3]) > 100.0
+    # With no obstacles every slot is parked.
+    tr.pack_params(
+        out,
+        home=robot.home,
+        refs=refs,
+        obstacles=None,
+        predicted_points=np.zeros((tr.N + 1, n_r, 3)),
+    )
+    block = out[lay.obstacles].reshape(n_r, K, 7)
+    np.testing.assert_array_equal(block[..., :3], FAR_AWAY)
+    np.testing.assert_array_equal(block[..., 6], 0.0)
