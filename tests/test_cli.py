@@ -22,9 +22,24 @@ def test_scenarios_lists_builtins(capsys: pytest.CaptureFixture[str]) -> None:
 def test_run_writes_metrics_log_and_plots(tmp_path: Path) -> None:
     assert main(["run", "fixed-pose", "--out", str(tmp_path), "--steps", "12"]) == 0
     m = json.loads((tmp_path / "metrics.json").read_text())
-    for key in ("scenario", "robot", "n_joints", "solver", "Ts", "horizon", "steps", "solve_time_ms",
-                "position_error_m", "orientation_error_rad", "limit_violation", "reached",
-                "solver_failures", "min_clearance_m", "collision_steps", "path_progress"):
+    for key in (
+        "scenario",
+        "robot",
+        "n_joints",
+        "solver",
+        "Ts",
+        "horizon",
+        "steps",
+        "solve_time_ms",
+        "position_error_m",
+        "orientation_error_rad",
+        "limit_violation",
+        "reached",
+        "solver_failures",
+        "min_clearance_m",
+        "collision_steps",
+        "path_progress",
+    ):
         assert key in m
     assert m["steps"] == 12 and m["solver"] == "ipopt" and m["n_joints"] == 7
     with np.load(tmp_path / "log.npz") as log:
@@ -44,7 +59,9 @@ def test_run_writes_metrics_log_and_plots(tmp_path: Path) -> None:
     ],
 )
 def test_errors_exit_2_with_one_line(argv: list[str], message: str) -> None:
-    proc = subprocess.run([sys.executable, "-m", "cnmpc.cli", *argv], capture_output=True, text=True, timeout=120)
+    proc = subprocess.run(
+        [sys.executable, "-m", "cnmpc.cli", *argv], capture_output=True, text=True, timeout=120
+    )
     assert proc.returncode == 2
     lines = [ln for ln in proc.stderr.splitlines() if ln.strip()]
     assert message in proc.stderr

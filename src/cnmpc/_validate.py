@@ -10,7 +10,11 @@ from cnmpc.errors import InputError
 
 
 def _fmt(value: object) -> str:
-    text = np.array2string(np.asarray(value), precision=4, threshold=12) if _arraylike(value) else repr(value)
+    text = (
+        np.array2string(np.asarray(value), precision=4, threshold=12)
+        if _arraylike(value)
+        else repr(value)
+    )
     return text if len(text) < 200 else text[:197] + "..."
 
 
@@ -23,8 +27,12 @@ def as_array(name: str, value: object, shape: Sequence[int | None]) -> np.ndarra
     try:
         arr = np.array(value, dtype=float)
     except (TypeError, ValueError):
-        raise InputError(f"{name} must be numeric with shape {_shape(shape)}, got {_fmt(value)}") from None
-    if arr.ndim != len(shape) or any(s is not None and s != a for s, a in zip(shape, arr.shape, strict=True)):
+        raise InputError(
+            f"{name} must be numeric with shape {_shape(shape)}, got {_fmt(value)}"
+        ) from None
+    if arr.ndim != len(shape) or any(
+        s is not None and s != a for s, a in zip(shape, arr.shape, strict=True)
+    ):
         raise InputError(f"{name} must have shape {_shape(shape)}, got shape {arr.shape}")
     if not np.all(np.isfinite(arr)):
         raise InputError(f"{name} must be finite, got {_fmt(arr)}")
@@ -72,7 +80,12 @@ def _is_number(value: object) -> bool:
 
 
 def _shape(shape: Sequence[int | None]) -> str:
-    return "(" + ", ".join("n" if s is None else str(s) for s in shape) + ("," if len(shape) == 1 else "") + ")"
+    return (
+        "("
+        + ", ".join("n" if s is None else str(s) for s in shape)
+        + ("," if len(shape) == 1 else "")
+        + ")"
+    )
 
 
 def finite_or_none(name: str, value: object) -> float | None:

@@ -16,14 +16,18 @@ class _Parser(argparse.ArgumentParser):
 
 
 def _parser() -> argparse.ArgumentParser:
-    p = _Parser(prog="cnmpc", description="Cartesian NMPC of redundant manipulators around obstacles.")
+    p = _Parser(
+        prog="cnmpc", description="Cartesian NMPC of redundant manipulators around obstacles."
+    )
     sub = p.add_subparsers(dest="command", required=True, parser_class=_Parser)
     sub.add_parser("scenarios", help="list the built-in scenarios")
     run = sub.add_parser("run", help="run one scenario in closed loop and write its outputs")
     run.add_argument("name", help="a built-in scenario (see `cnmpc scenarios`)")
     run.add_argument("--out", type=Path, default=None, help="output directory [out/NAME]")
     run.add_argument("--solver", default=None, help="solver backend [the scenario's]")
-    run.add_argument("--steps", type=int, default=None, help="number of control steps [whole scenario]")
+    run.add_argument(
+        "--steps", type=int, default=None, help="number of control steps [whole scenario]"
+    )
     rep = sub.add_parser("reproduce", help="run all paper scenarios, write figures and report.md")
     rep.add_argument("--out", type=Path, default=Path("out"), help="output directory [out]")
     rep.add_argument("--solver", default=None, help="solver backend [each scenario's]")
@@ -67,7 +71,9 @@ def _run(args: argparse.Namespace) -> int:
 
     scenario = get_scenario(args.name)
     if args.solver is not None and args.solver not in available_backends():
-        raise CnmpcError(f"unknown solver {args.solver!r}; available: {', '.join(available_backends())}")
+        raise CnmpcError(
+            f"unknown solver {args.solver!r}; available: {', '.join(available_backends())}"
+        )
     if args.steps is not None and args.steps < 1:
         raise CnmpcError(f"--steps must be an integer ≥ 1, got {args.steps}")
     steps = args.steps or scenario.steps

@@ -32,9 +32,17 @@ def reproduce(out: Path, solver: str | None = None) -> dict[str, RunResult]:
     for group, names in GROUPS.items():
         logs = {case: results[n].log for case, n in zip(CASES, names, strict=True)}
         plot_yz(logs, out / f"{group}_yz.png", f"End-effector path in the y–z plane ({group})")
-        plot_compute_times(logs, out / f"{group}_compute_time.png", f"Compute time per step ({group})")
-    plot_path_velocity({c: results[n].log for c, n in zip(CASES, GROUPS["path"], strict=True)}, out / "path_velocity.png", "Path velocity v_θ")
-    (out / "summary.json").write_text(json.dumps({n: r.metrics for n, r in results.items()}, indent=2) + "\n")
+        plot_compute_times(
+            logs, out / f"{group}_compute_time.png", f"Compute time per step ({group})"
+        )
+    plot_path_velocity(
+        {c: results[n].log for c, n in zip(CASES, GROUPS["path"], strict=True)},
+        out / "path_velocity.png",
+        "Path velocity v_θ",
+    )
+    (out / "summary.json").write_text(
+        json.dumps({n: r.metrics for n, r in results.items()}, indent=2) + "\n"
+    )
     (out / "report.md").write_text(report(results))
     console.print(f"[bold green]report written to {out / 'report.md'}")
     return results
@@ -52,20 +60,35 @@ def _measured(m: dict) -> str:
         f"solve median {m['solve_time_ms']['median']:.1f} ms, max {m['solve_time_ms']['max']:.1f} ms",
     ]
     if m.get("min_clearance_m") is not None:
-        parts.append(f"min clearance {_mm(m['min_clearance_m'])}, collision steps {m['collision_steps']}")
+        parts.append(
+            f"min clearance {_mm(m['min_clearance_m'])}, collision steps {m['collision_steps']}"
+        )
     if m.get("path_progress") is not None:
-        parts.append(f"progress {m['path_progress']:.4f}, path distance max {_mm(m['path_distance_m']['max'])}")
+        parts.append(
+            f"progress {m['path_progress']:.4f}, path distance max {_mm(m['path_distance_m']['max'])}"
+        )
     return "; ".join(parts)
 
 
 def _differs(m: dict, name: str) -> str:
     notes = []
     if m["solve_time_ms"]["max"] < 20:
-        notes.append("Faster than the paper: CasADi's exact derivatives and a primal-dual warm start on a current CPU.")
-    if "obstacles" not in name and "cost" not in name and "constrained" not in name and m["position_error_m"]["max_after_1s"] is not None:
-        notes.append("Tracking is tighter than reported: the same weights, but every solve converges to 1e-8.")
+        notes.append(
+            "Faster than the paper: CasADi's exact derivatives and a primal-dual warm start on a current CPU."
+        )
+    if (
+        "obstacles" not in name
+        and "cost" not in name
+        and "constrained" not in name
+        and m["position_error_m"]["max_after_1s"] is not None
+    ):
+        notes.append(
+            "Tracking is tighter than reported: the same weights, but every solve converges to 1e-8."
+        )
     if ("cost" in name or "constrained" in name) and m.get("collision_steps") == 0:
-        notes.append("No collision, as in the paper; the obstacle layout is ours (the paper gives no coordinates).")
+        notes.append(
+            "No collision, as in the paper; the obstacle layout is ours (the paper gives no coordinates)."
+        )
     if not m["reached"]:
         notes.append("Did not reach the end within the scenario's tolerance: see the figures.")
     return " ".join(notes) or "Agrees with the paper."
@@ -84,7 +107,9 @@ def report(results: dict[str, RunResult]) -> str:
     ]
     for name, r in results.items():
         m = r.metrics
-        lines.append(f"| `{name}` ({m['solver']}) | {r.scenario.paper} | {_measured(m)} | {_differs(m, name)} |")
+        lines.append(
+            f"| `{name}` ({m['solver']}) | {r.scenario.paper} | {_measured(m)} | {_differs(m, name)} |"
+        )
     lines += [
         "",
         "## Figures",

@@ -65,4 +65,6 @@ def mobile_lwr4() -> RobotModel:
         TestPoint("platform", np.array([0.3, 0.0, 0.35]), 0.6, 1.0),
         TestPoint("platform", np.array([-0.3, 0.0, 0.35]), 0.6, 1.0),
     )
-    return lwr4().with_omni_base(PLATFORM_MOUNT, platform_points=platform_points, name="mobile-lwr4")
+    return lwr4().with_omni_base(
+        PLATFORM_MOUNT, platform_points=platform_points, name="mobile-lwr4"
+    )

@@ -41,7 +41,10 @@ def test_closed_loop_converges_to_reachable_target(lwr_controller: cnmpc.Control
 def test_commands_respect_velocity_limits_far_from_target() -> None:
     robot = robots.lwr4()
     far = cnmpc.Pose.from_rpy(robot.fk(FIXED_Q0)[:3, 3] + [0.6, 0.6, 0.0], [0, 0, 2.0])
-    ctrl = cnmpc.Controller(cnmpc.Problem(robot, cnmpc.PoseTarget(far), weights=cnmpc.Weights(Qv=0.0)), solver_options=QUIET)
+    ctrl = cnmpc.Controller(
+        cnmpc.Problem(robot, cnmpc.PoseTarget(far), weights=cnmpc.Weights(Qv=0.0)),
+        solver_options=QUIET,
+    )
     q = FIXED_Q0.copy()
     saturated = False
     for k in range(15):
@@ -56,8 +59,8 @@ def test_commands_respect_velocity_limits_far_from_target() -> None:
 def test_command_contents_and_platform_frame() -> None:
     robot = robots.mobile_lwr4()
     q0 = np.r_[0.0, 0.0, 0.7, np.deg2rad([0, -50, 0, 70, 0, -60, 0])]
-    target = cnmpc.Pose.from_matrix(robot.fk(q0) @ np.diag([1, 1, 1, 1.0]))
-    target = cnmpc.Pose(target.p + [0.0, 0.5, 0.0], target.R)
+    start = cnmpc.Pose.from_matrix(robot.fk(q0))
+    target = cnmpc.Pose(start.p + np.array([0.0, 0.5, 0.0]), start.R)
     ctrl = cnmpc.Controller(cnmpc.Problem(robot, cnmpc.PoseTarget(target)), solver_options=QUIET)
     cmd = ctrl.step(q0, 0.0)
     assert cmd.q_pred.shape == (11, 10) and cmd.v_pred.shape == (10, 10)
@@ -66,7 +69,9 @@ def test_command_contents_and_platform_frame() -> None:
     c, s = np.cos(0.7), np.sin(0.7)
     vx, vy = cmd.platform_velocity[:2]
     # (38): world-frame prismatic velocities seen in the rotated platform frame.
-    np.testing.assert_allclose([vx, vy], [c * cmd.v[0] + s * cmd.v[1], -s * cmd.v[0] + c * cmd.v[1]])
+    np.testing.assert_allclose(
+        [vx, vy], [c * cmd.v[0] + s * cmd.v[1], -s * cmd.v[0] + c * cmd.v[1]]
+    )
     np.testing.assert_allclose(np.hypot(vx, vy), np.hypot(cmd.v[0], cmd.v[1]))
 
 
@@ -78,7 +83,9 @@ def test_command_contents_and_platform_frame() -> None:
         ("abc", "numeric"),
     ],
 )
-def test_bad_measurement_is_rejected(lwr_controller: cnmpc.Controller, q: object, match: str) -> None:
+def test_bad_measurement_is_rejected(
+    lwr_controller: cnmpc.Controller, q: object, match: str
+) -> None:
     with pytest.raises(cnmpc.InputError, match=match):
         lwr_controller.step(q, 0.0)
 
@@ -131,7 +138,8 @@ def test_solver_failure_falls_back_then_stops(nan: bool) -> None:
     assert statuses[2:11] == [StepStatus.FALLBACK] * 9  # the rest of the last plan
     assert set(statuses[11:]) == {StepStatus.STOPPING}
     assert speeds[-1] == 0.0
-    assert all(b <= a + 1e-12 for a, b in zip(speeds[11:], speeds[12:], strict=False))
+    tail = speeds[11:]
+    assert all(tail[i + 1] <= tail[i] + 1e-12 for i in range(len(tail) - 1))
 
 
 def test_clamp_velocity_keeps_joints_inside_limits() -> None:

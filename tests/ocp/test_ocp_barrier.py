@@ -33,12 +33,6 @@ def test_equals_c_over_s_above_s0(c, s0):
         np.testing.assert_allclose(d2, 2 * c / s**3, rtol=1e-12)
 
 
-@pytest.mark.xfail(
-    strict=True,
-    reason="barrier.py:17: at s == s0 the branch c/fmax(s, s0) is taken and CasADi splits the "
-    "derivative of fmax at a tie (½·1 + ½·0), so the gradient is halved and the Hessian quartered;"
-    " fix: `cs.if_else(s > s0, ...)` (the Taylor branch has the exact derivatives at s0)",
-)
 @pytest.mark.parametrize(("c", "s0"), CASES)
 def test_derivatives_exactly_at_s0(c, s0):
     f, _ = _funs(c, s0)

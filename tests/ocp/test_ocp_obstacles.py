@@ -195,3 +195,9 @@ def test_pack_params_parks_inactive_slots_far_away(small_transcription):
     block = out[lay.obstacles].reshape(n_r, K, 7)
     np.testing.assert_array_equal(block[..., :3], FAR_AWAY)
     np.testing.assert_array_equal(block[..., 6], 0.0)
+
+
+def test_obstacles_empty_points_with_empty_velocities():
+    obs = Obstacles([], [])
+    assert len(obs) == 0
+    assert obs.velocities.shape == (0, 3)

@@ -3,12 +3,12 @@
 from __future__ import annotations
 
 from dataclasses import dataclass
-from enum import Enum
+from enum import StrEnum
 
 import numpy as np
 
 
-class StepStatus(str, Enum):
+class StepStatus(StrEnum):
     """How the command of a step was obtained."""
 
     SOLVED = "solved"  # the solver converged

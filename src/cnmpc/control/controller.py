@@ -9,10 +9,10 @@ from typing import Any
 import numpy as np
 
 from cnmpc._validate import as_array, finite_or_none, finite_time
-from cnmpc.errors import InputError
 from cnmpc.control.command import Command, StepStatus
 from cnmpc.control.safety import clamp_velocity, decelerate
 from cnmpc.control.warm_start import shift_guess
+from cnmpc.errors import InputError
 from cnmpc.ocp.obstacles import Obstacles
 from cnmpc.ocp.problem import Problem
 from cnmpc.ocp.transcription import transcribe
@@ -61,7 +61,9 @@ class Controller:
         self._plan: np.ndarray | None = None  # velocities still usable after a failure
         self._last_v = np.zeros(self.robot.n_joints)
         task = self.problem.task
-        self._theta = (task.theta_min if theta0 is None else float(theta0)) if isinstance(task, Path) else 0.0
+        self._theta = (
+            (task.theta_min if theta0 is None else float(theta0)) if isinstance(task, Path) else 0.0
+        )
 
     # -- one control step ---------------------------------------------------------------------
     def step(self, q: object, t: float = 0.0, obstacles: object = None) -> Command:
@@ -88,7 +90,9 @@ class Controller:
         predicted = None
         if tr.params.n_points and len(obs) > tr.params.slots:
             predicted = self._predicted_points(guess.w)
-        tr.pack_params(self._p, home=robot.home, refs=refs, obstacles=obs, predicted_points=predicted)
+        tr.pack_params(
+            self._p, home=robot.home, refs=refs, obstacles=obs, predicted_points=predicted
+        )
         lbw, ubw = tr.bounds(q, self._theta)
         res = self.backend.solve(self._p, lbw, ubw, guess)
 
@@ -117,7 +121,9 @@ class Controller:
         theta_now = self._theta
         if pb.is_path:
             task = pb.task
-            self._theta = float(np.clip(theta_now + pb.Ts * v_theta, task.theta_min, task.theta_max))
+            self._theta = float(
+                np.clip(theta_now + pb.Ts * v_theta, task.theta_min, task.theta_max)
+            )
         X = w[np.stack(tr.x_idx)][:, :n] if finite else np.tile(q, (N + 1, 1))
         V = w[np.stack(tr.u_idx)][:, :n] if finite else np.zeros((N, n))
         return Command(

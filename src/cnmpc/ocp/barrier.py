@@ -14,7 +14,8 @@ def barrier(s: cs.SX, c: float, s0: float) -> cs.SX:
     """
     ds = s - s0
     taylor = c / s0 - c / s0**2 * ds + c / s0**3 * ds**2
-    return cs.if_else(s >= s0, c / cs.fmax(s, s0), taylor)
+    # Strict ">": at s == s0 the Taylor branch has the exact derivatives (fmax splits a tie).
+    return cs.if_else(s > s0, c / cs.fmax(s, s0), taylor)
 
 
 def barrier_residual(s: cs.SX, c: float, s0: float) -> cs.SX:

@@ -2,9 +2,8 @@
 
 from __future__ import annotations
 
-from collections.abc import Sequence
 from dataclasses import dataclass
-from enum import Enum
+from enum import StrEnum
 
 import numpy as np
 
@@ -13,7 +12,7 @@ from cnmpc.errors import InputError
 from cnmpc.robot.test_point import TestPoint
 
 
-class ObstacleMode(str, Enum):
+class ObstacleMode(StrEnum):
     """How obstacles enter the OCP: not at all, as a barrier cost (34–36), as constraints (37),
     or both."""
 
@@ -102,9 +101,18 @@ class Obstacles:
         pts = as_array("obstacles", pts, (None, 3))
         object.__setattr__(self, "points", pts)
         if self.velocities is not None:
-            vel = as_array("obstacle velocities", self.velocities, (None, 3))
+            vel = (
+                np.asarray(self.velocities, dtype=float)
+                if _numeric(self.velocities)
+                else self.velocities
+            )
+            if isinstance(vel, np.ndarray) and vel.size == 0:
+                vel = np.zeros((0, 3))
+            vel = as_array("obstacle velocities", vel, (None, 3))
             if len(vel) != len(pts):
-                raise InputError(f"obstacle velocities must have one row per point ({len(pts)}), got {len(vel)}")
+                raise InputError(
+                    f"obstacle velocities must have one row per point ({len(pts)}), got {len(vel)}"
+                )
             object.__setattr__(self, "velocities", vel)
 
     def __len__(self) -> int:
@@ -161,5 +169,3 @@ def nearest_slots(
     vel[:] = v_all[idx]
     active[:] = 1.0
     return pos, vel, active
-
-

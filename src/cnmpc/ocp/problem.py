@@ -55,9 +55,13 @@ class Problem:
         nonneg("v_theta_min", self.v_theta_min)
         positive("v_theta_max", self.v_theta_max)
         if self.v_theta_min > self.v_theta_max:
-            raise InputError(f"v_theta_min ({self.v_theta_min}) must be ≤ v_theta_max ({self.v_theta_max})")
+            raise InputError(
+                f"v_theta_min ({self.v_theta_min}) must be ≤ v_theta_max ({self.v_theta_max})"
+            )
         if self.obstacles.mode.value != "none" and not self.test_points:
-            raise InputError("obstacle mode needs test points: the robot has none and none were given")
+            raise InputError(
+                "obstacle mode needs test points: the robot has none and none were given"
+            )
 
     @property
     def is_path(self) -> bool:

@@ -121,7 +121,6 @@ class Transcription:
         """
         pb = self.problem
         robot = pb.robot
-        n = robot.n_joints
         lbw = np.empty(self.n_w)
         ubw = np.empty(self.n_w)
         x0 = np.concatenate([q0, [theta0] if pb.is_path else [], [0.0] if self.has_slack else []])
@@ -291,7 +290,9 @@ def transcribe(problem: Problem) -> Transcription:
                 o = col[0:3] + j * Ts * col[3:6]
                 s = cs.sumsqr(pr - o) - tp.d_min**2
                 if pb.obstacles.mode.cost:
-                    r = col[6] * barrier_residual(s, tp.c, margin * tp.d_min**2)  # col[6]: 1 active, 0 not
+                    r = col[6] * barrier_residual(
+                        s, tp.c, margin * tp.d_min**2
+                    )  # col[6]: 1 active, 0 not
                     add("obstacle", 1.0, r)
                     if j == N:
                         add("terminal_obstacle", r_O, r)

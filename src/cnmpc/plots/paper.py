@@ -42,14 +42,27 @@ def plot_yz(logs: Mapping[str, RunLog], out: str | Path, title: str = "") -> Pat
         raise ValueError("plot_yz needs at least one run")
     fig, (ax,) = new_figure(1, height=4.4, width=8.0)
     first = next(iter(logs.values()))
-    ax.plot(first.ref_p[:, 1], first.ref_p[:, 2], color="k", ls="--", lw=1.5, label="reference",
-            zorder=5)
+    ax.plot(
+        first.ref_p[:, 1],
+        first.ref_p[:, 2],
+        color="k",
+        ls="--",
+        lw=1.5,
+        label="reference",
+        zorder=5,
+    )
     for i, (label, log) in enumerate(logs.items()):
         ax.plot(log.ee_p[:, 1], log.ee_p[:, 2], color=_color(i), lw=_width(i), label=label)
     obs = _obstacle_points(logs)
     if len(obs):
-        ax.plot(obs[:, 1], obs[:, 2], "o", color=OBSTACLE_COLOR, ms=6,
-                label="obstacle points (y–z projection)")
+        ax.plot(
+            obs[:, 1],
+            obs[:, 2],
+            "o",
+            color=OBSTACLE_COLOR,
+            ms=6,
+            label="obstacle points (y–z projection)",
+        )
     ax.set_xlabel("y [m]")
     ax.set_ylabel("z [m]")
     fig.legend(loc="outside lower center", ncol=min(len(logs) + 2, 3), fontsize=9)
@@ -62,11 +75,19 @@ def plot_compute_times(logs: Mapping[str, RunLog], out: str | Path, title: str =
     fig, (ax,) = new_figure(1, height=4.2, width=9.0)
     for i, (label, log) in enumerate(logs.items()):
         ms = log.solve_ms
-        ax.semilogy(log.t, ms, color=_color(i), lw=1.1, marker=".", ms=2,
-                    label=f"{label} (median {np.median(ms):.1f} ms, max {ms.max():.0f} ms)")
+        ax.semilogy(
+            log.t,
+            ms,
+            color=_color(i),
+            lw=1.1,
+            marker=".",
+            ms=2,
+            label=f"{label} (median {np.median(ms):.1f} ms, max {ms.max():.0f} ms)",
+        )
     Ts = [np.median(np.diff(log.t)) for log in logs.values() if len(log.t) > 1]
     if Ts:
-        ax.axhline(Ts[0] * 1e3, color="0.3", ls=":", lw=1.2, label=f"sample time {Ts[0] * 1e3:.0f} ms")
+        ms = Ts[0] * 1e3
+        ax.axhline(ms, color="0.3", ls=":", lw=1.2, label=f"sample time {ms:.0f} ms")
     ax.set_xlabel("t [s]")
     ax.set_ylabel("computation time [ms]")
     fig.legend(loc="outside lower center", ncol=2, fontsize=8)

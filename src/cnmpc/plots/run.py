@@ -44,7 +44,8 @@ def save_figure(fig: Figure, out: str | Path) -> Path:
 def tracking_errors(log: RunLog) -> tuple[np.ndarray, np.ndarray]:
     """Position error ‖p − p_ref‖ (K,) [m] and orientation error angle (K,) [rad] per step."""
     pos = np.linalg.norm(log.ee_p - log.ref_p, axis=1)
-    ori = np.array([orientation_error_angle(R, Rd) for R, Rd in zip(log.ee_R, log.ref_R, strict=True)])
+    pairs = zip(log.ee_R, log.ref_R, strict=True)
+    ori = np.array([orientation_error_angle(R, Rd) for R, Rd in pairs]).reshape(-1)
     return pos, ori
 
 
@@ -68,8 +69,10 @@ def _errors(log: RunLog, name: str, out: Path) -> Path:
     a2.semilogy(log.t, _positive(np.rad2deg(ori)), color="tab:red", lw=1.4)
     a2.set_ylabel("orientation error [deg]")
     a2.set_xlabel("t [s]")
-    a1.set_title(f"{name}: tracking error (max {pos.max() * 1e3:.1f} mm, "
-                 f"{np.rad2deg(ori.max()):.1f}°; final {pos[-1] * 1e3:.2g} mm)")
+    a1.set_title(
+        f"{name}: tracking error (max {pos.max() * 1e3:.1f} mm, "
+        f"{np.rad2deg(ori.max()):.1f}°; final {pos[-1] * 1e3:.2g} mm)"
+    )
     return save_figure(fig, out)
 
 
@@ -80,8 +83,13 @@ def _compute_time(log: RunLog, name: str, Ts: float, out: Path) -> Path:
     if bad.any():
         ax.plot(log.t[bad], log.solve_ms[bad], "x", color="tab:red", ms=6, label="not solved")
     ax.axhline(Ts * 1e3, color="0.3", ls=":", lw=1.2, label=f"sample time {Ts * 1e3:.0f} ms")
-    ax.axhline(np.median(log.solve_ms), color="tab:orange", ls="--", lw=1.0,
-               label=f"median {np.median(log.solve_ms):.1f} ms")
+    ax.axhline(
+        np.median(log.solve_ms),
+        color="tab:orange",
+        ls="--",
+        lw=1.0,
+        label=f"median {np.median(log.solve_ms):.1f} ms",
+    )
     ax.set_ylim(0.0, max(log.solve_ms.max(), Ts * 1e3) * 1.08)
     ax.set_xlabel("t [s]")
     ax.set_ylabel("computation time [ms]")

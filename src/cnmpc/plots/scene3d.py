@@ -54,14 +54,18 @@ def platform_box(robot: RobotModel, q: np.ndarray) -> np.ndarray:
 
     T = robot.frames(q)[robot.link_index("platform")]
     hx, hy, hz = (s / 2.0 for s in PLATFORM_SIZE)
-    c = np.array([[sx * hx, sy * hy, hz + sz * hz] for sx in (-1, 1) for sy in (-1, 1) for sz in (-1, 1)])
+    signs = [(sx, sy, sz) for sx in (-1, 1) for sy in (-1, 1) for sz in (-1, 1)]
+    c = np.array([[sx * hx, sy * hy, hz + sz * hz] for sx, sy, sz in signs])
     c = c @ T[:3, :3].T + T[:3, 3]
     # Corner index = 4·(x>0) + 2·(y>0) + (z>0).
     faces = [(0, 1, 3, 2), (4, 5, 7, 6), (0, 1, 5, 4), (2, 3, 7, 6), (0, 2, 6, 4), (1, 3, 7, 5)]
     return np.array([[c[i] for i in f] for f in faces])
 
 
-def _sphere(ax: Axes3D, centre: np.ndarray, r: float, color: str, alpha: float, zorder: int) -> None:
+def _sphere(
+    ax: Axes3D, centre: np.ndarray, r: float, color: str, alpha: float, zorder: int
+) -> None:
+    """A sphere of radius ``r`` [m] around ``centre`` (3,) [m]."""
     x, y, z = centre[:, None, None] + r * _SPHERE
     ax.plot_surface(x, y, z, color=color, alpha=alpha, linewidth=0, shade=True, zorder=zorder)
 
@@ -108,7 +112,7 @@ def plot_scene(
     obstacles = obstacles[np.all(np.isfinite(obstacles), axis=1)]
     ref = None if reference is None else np.asarray(reference, dtype=float).reshape(-1, 3)
     scenes = []
-    extent = [obstacles] + ([ref] if ref is not None else []) + ([trace] if trace is not None else [])
+    extent = [obstacles] + [a for a in (ref, trace) if a is not None]
     for q in q_list:
         line, joints = robot_polyline(robot, q)
         tp = robot.test_point_positions(q, test_points)
@@ -128,8 +132,11 @@ def plot_scene(
     for k, (line, joints, tp, r, box) in enumerate(scenes):
         ax = fig.add_subplot(*grid, k + 1, projection="3d", computed_zorder=False)
         if box is not None:
-            ax.add_collection3d(Poly3DCollection(
-                box, facecolor="0.6", edgecolor="0.3", alpha=0.25, linewidth=0.6, zorder=1))
+            ax.add_collection3d(
+                Poly3DCollection(
+                    box, facecolor="0.6", edgecolor="0.3", alpha=0.25, linewidth=0.6, zorder=1
+                )
+            )
         for c, rad in zip(tp, r[:, 0], strict=True):
             _sphere(ax, c, rad, SPHERE_COLOR, 0.15, zorder=2)
         if ref is not None and len(ref) > 1:
@@ -143,12 +150,21 @@ def plot_scene(
         for c in obstacles:
             _sphere(ax, c, OBSTACLE_RADIUS, OBSTACLE_COLOR, 0.95, zorder=7)
         if ref is not None and len(ref) == 1:
-            ax.scatter(*ref.T, color=REFERENCE_COLOR, marker="*", s=220, edgecolor="k",
-                       depthshade=False, zorder=8)
-        _equal_box(ax, lo, hi, zoom=1.6 if long else 1.15)
+            ax.scatter(
+                *ref.T,
+                color=REFERENCE_COLOR,
+                marker="*",
+                s=220,
+                edgecolor="k",
+                depthshade=False,
+                zorder=8,
+            )
+        _equal_box(ax, lo, hi, zoom=1.6 if long else 1.05)
         ax.view_init(elev=22, azim=-32 if long else -55)
+        ax.set_proj_type("ortho")
         for artist in (*ax.collections, *ax.lines):  # zoomed views reach past the square axes
             artist.set_clip_on(False)
+            artist.set_in_layout(False)
         ax.set_xlabel("x [m]")
         ax.set_ylabel("y [m]")
         ax.set_zlabel("z [m]")
@@ -156,16 +172,27 @@ def plot_scene(
         ax.set_title(labels[k] if k < len(labels) else f"configuration {k + 1}")
     handles = [
         Line2D([], [], color=ROBOT_COLOR, lw=5, marker="o", mfc="k", mec="k", ms=4, label="robot"),
-        Line2D([], [], ls="", marker="o", ms=10, color=SPHERE_COLOR, alpha=0.35,
-               label="test points (radius $d_\\mathrm{min}$)"),
+        Line2D(
+            [],
+            [],
+            ls="",
+            marker="o",
+            ms=10,
+            color=SPHERE_COLOR,
+            alpha=0.35,
+            label="test points (radius $d_\\mathrm{min}$)",
+        ),
     ]
     if len(obstacles):
         handles.append(Line2D([], [], ls="", marker="o", color=OBSTACLE_COLOR, label="obstacles"))
     if ref is not None and len(ref) > 1:
         handles.append(Line2D([], [], color=REFERENCE_COLOR, lw=2.5, label="reference"))
     elif ref is not None:
-        handles.append(Line2D([], [], ls="", marker="*", ms=12, mfc=REFERENCE_COLOR, mec="k",
-                              label="reference"))
+        handles.append(
+            Line2D(
+                [], [], ls="", marker="*", ms=12, mfc=REFERENCE_COLOR, mec="k", label="reference"
+            )
+        )
     if trace is not None:
         handles.append(Line2D([], [], color="k", lw=0.9, ls=":", label="end-effector path"))
     fig.legend(handles=handles, loc="outside lower center", ncol=len(handles), fontsize=9)

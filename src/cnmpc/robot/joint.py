@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 from dataclasses import dataclass, field
-from enum import Enum
+from enum import StrEnum
 
 import casadi as cs
 import numpy as np
@@ -11,7 +11,7 @@ import numpy as np
 from cnmpc.robot import transforms as tf
 
 
-class JointKind(str, Enum):
+class JointKind(StrEnum):
     """Revolute joints rotate [rad], prismatic joints translate [m]."""
 
     REVOLUTE = "revolute"

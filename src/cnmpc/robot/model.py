@@ -57,11 +57,17 @@ class RobotModel:
                     f"joint {j.name!r}: lower limit {j.lower} must be ≤ upper limit {j.upper}"
                 )
             if not (np.isfinite(j.velocity) and j.velocity > 0):
-                raise RobotModelError(f"joint {j.name!r}: velocity limit must be finite and > 0, got {j.velocity}")
+                raise RobotModelError(
+                    f"joint {j.name!r}: velocity limit must be finite and > 0, got {j.velocity}"
+                )
         names = [BASE_LINK, *(j.link for j in self.joints)]
         if len(set(names)) != len(names) or TOOL_LINK in names:
             raise RobotModelError(f"link names must be unique and not {TOOL_LINK!r}, got {names}")
-        home = np.zeros(self.n_joints) if self.home is None else as_vector("home", self.home, self.n_joints)
+        home = (
+            np.zeros(self.n_joints)
+            if self.home is None
+            else as_vector("home", self.home, self.n_joints)
+        )
         home = np.clip(home, self.q_min, self.q_max)
         object.__setattr__(self, "home", home)
         for p in self.test_points:
@@ -203,7 +209,9 @@ class RobotModel:
         T: tf.Matrix = cs.SX(self.base)
         frames = [T]
         for i, j in enumerate(self.joints):
-            T = tf.compose(tf.compose(tf.compose(T, cs.SX(j.placement)), j.motion(q[i])), cs.SX(j.post))
+            T = tf.compose(
+                tf.compose(tf.compose(T, cs.SX(j.placement)), j.motion(q[i])), cs.SX(j.post)
+            )
             frames.append(T)
         frames.append(tf.compose(T, cs.SX(self.tool)))
         return frames
@@ -235,12 +243,18 @@ class RobotModel:
         """World poses (4×4) of every frame 0..n and the tool at ``q``."""
         return [np.array(T) for T in self._fk_fun(self.check_q(q))]
 
-    def test_point_positions(self, q: object, points: Sequence[TestPoint] | None = None) -> np.ndarray:
+    def test_point_positions(
+        self, q: object, points: Sequence[TestPoint] | None = None
+    ) -> np.ndarray:
         """World positions (m, 3) of test points at ``q`` [m]."""
         pts = self.test_points if points is None else points
         frames = self.frames(q)
         return np.array(
-            [frames[self.link_index(p.link)][:3, :3] @ p.offset + frames[self.link_index(p.link)][:3, 3] for p in pts]
+            [
+                frames[self.link_index(p.link)][:3, :3] @ p.offset
+                + frames[self.link_index(p.link)][:3, 3]
+                for p in pts
+            ]
         ).reshape(-1, 3)
 
     def platform_command(self, q: np.ndarray, v: np.ndarray) -> np.ndarray | None:

@@ -68,10 +68,18 @@ def compose(A: Matrix, B: Matrix) -> Matrix:
 def is_rotation(R: np.ndarray, tol: float = 1e-6) -> bool:
     """True when ``R`` is a proper rotation matrix to ``tol``."""
     R = np.asarray(R, dtype=float)
-    return R.shape == (3, 3) and np.allclose(R.T @ R, np.eye(3), atol=tol) and abs(np.linalg.det(R) - 1) < tol
+    return (
+        R.shape == (3, 3)
+        and np.allclose(R.T @ R, np.eye(3), atol=tol)
+        and abs(np.linalg.det(R) - 1) < tol
+    )
 
 
 def is_transform(T: np.ndarray, tol: float = 1e-6) -> bool:
     """True when ``T`` is a 4×4 rigid transform to ``tol``."""
     T = np.asarray(T, dtype=float)
-    return T.shape == (4, 4) and is_rotation(T[:3, :3], tol) and np.allclose(T[3], [0, 0, 0, 1], atol=tol)
+    return (
+        T.shape == (4, 4)
+        and is_rotation(T[:3, :3], tol)
+        and np.allclose(T[3], [0, 0, 0, 1], atol=tol)
+    )

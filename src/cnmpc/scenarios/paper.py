@@ -17,7 +17,9 @@ FIXED_Q0 = np.deg2rad([0.0, 30.0, 0.0, -60.0, 0.0, 60.0, 0.0])
 MOBILE_Q0 = np.concatenate([[0.0, 0.0, 0.0], np.deg2rad([0.0, -50.0, 0.0, 70.0, 0.0, -60.0, 0.0])])
 
 #: VI-B weights (paper): Qv 1, Qq 0.01 (arm) / 0 (platform), Qe 100, Rq 0, Re 1000.
-MOBILE_WEIGHTS = Weights(Qv=1.0, Qq=np.r_[0.0, 0.0, 0.0, np.full(7, 0.01)], Qe=100.0, Rq=0.0, Re=1000.0)
+MOBILE_WEIGHTS = Weights(
+    Qv=1.0, Qq=np.r_[0.0, 0.0, 0.0, np.full(7, 0.01)], Qe=100.0, Rq=0.0, Re=1000.0
+)
 
 #: VI-B/C obstacles: six points beside and below the trajectory where it dips, y ∈ [2.5, 3.2].
 MOBILE_OBSTACLES = np.array(
@@ -63,7 +65,9 @@ def fixed_pose_obstacles() -> Scenario:
     (clearance −1 cm): the barrier guarantees nothing, as the paper says.
     """
     robot = robots.lwr4()
-    obstacles = ObstacleSettings(mode=ObstacleMode.BOTH, test_points=robots.lwr4_test_points(c=0.01))
+    obstacles = ObstacleSettings(
+        mode=ObstacleMode.BOTH, test_points=robots.lwr4_test_points(c=0.01)
+    )
     pb = Problem(
         robot,
         PoseTarget(fixed_target()),
@@ -111,7 +115,14 @@ def mobile_trajectory_task() -> Trajectory:
 
 def _mobile(name: str, desc: str, mode: ObstacleMode, paper: str) -> Scenario:
     obstacles = ObstacleSettings(mode=mode)
-    pb = Problem(robots.mobile_lwr4(), mobile_trajectory_task(), Ts=TS, horizon=NP, weights=MOBILE_WEIGHTS, obstacles=obstacles)
+    pb = Problem(
+        robots.mobile_lwr4(),
+        mobile_trajectory_task(),
+        Ts=TS,
+        horizon=NP,
+        weights=MOBILE_WEIGHTS,
+        obstacles=obstacles,
+    )
     return Scenario(
         name,
         desc,
@@ -128,17 +139,32 @@ def _mobile(name: str, desc: str, mode: ObstacleMode, paper: str) -> Scenario:
 
 def mobile_trajectory() -> Scenario:
     """VI-B case 1: the 10-DoF robot follows the trajectory, no obstacles."""
-    return _mobile("mobile-trajectory", "VI-B case 1: 10-DoF mobile LWR IV follows a 30 s trajectory", ObstacleMode.NONE, "max deviation 3.9 cm; compute < 20 ms per step (except the first)")
+    return _mobile(
+        "mobile-trajectory",
+        "VI-B case 1: 10-DoF mobile LWR IV follows a 30 s trajectory",
+        ObstacleMode.NONE,
+        "max deviation 3.9 cm; compute < 20 ms per step (except the first)",
+    )
 
 
 def mobile_trajectory_cost() -> Scenario:
     """VI-B case 2: six obstacle points in the cost."""
-    return _mobile("mobile-trajectory-cost", "VI-B case 2: trajectory, six obstacle points in the cost", ObstacleMode.COST, "no collision; larger deviation near y ∈ [2.5, 3.2] m; compute slightly above case 1")
+    return _mobile(
+        "mobile-trajectory-cost",
+        "VI-B case 2: trajectory, six obstacle points in the cost",
+        ObstacleMode.COST,
+        "no collision; larger deviation near y ∈ [2.5, 3.2] m; compute slightly above case 1",
+    )
 
 
 def mobile_trajectory_constrained() -> Scenario:
     """VI-B case 3: six obstacle points in cost and constraints."""
-    return _mobile("mobile-trajectory-constrained", "VI-B case 3: trajectory, obstacles in cost and constraints", ObstacleMode.BOTH, "no collision; compute < 80 ms per step")
+    return _mobile(
+        "mobile-trajectory-constrained",
+        "VI-B case 3: trajectory, obstacles in cost and constraints",
+        ObstacleMode.BOTH,
+        "no collision; compute < 80 ms per step",
+    )
 
 
 def mobile_path_task() -> Path:
@@ -175,14 +201,29 @@ def _mobile_path(name: str, desc: str, mode: ObstacleMode, paper: str) -> Scenar
 
 def mobile_path() -> Scenario:
     """VI-C case 1: path following without obstacles."""
-    return _mobile_path("mobile-path", "VI-C case 1: 10-DoF mobile LWR IV follows a path (no timing)", ObstacleMode.NONE, "deviation < 1.0 cm; ~40 ms per step; slows down smoothly at the end")
+    return _mobile_path(
+        "mobile-path",
+        "VI-C case 1: 10-DoF mobile LWR IV follows a path (no timing)",
+        ObstacleMode.NONE,
+        "deviation < 1.0 cm; ~40 ms per step; slows down smoothly at the end",
+    )
 
 
 def mobile_path_cost() -> Scenario:
     """VI-C case 2: path with the six obstacle points in the cost."""
-    return _mobile_path("mobile-path-cost", "VI-C case 2: path, obstacles in the cost", ObstacleMode.COST, "(not in the extracted text)")
+    return _mobile_path(
+        "mobile-path-cost",
+        "VI-C case 2: path, obstacles in the cost",
+        ObstacleMode.COST,
+        "(not in the extracted text)",
+    )
 
 
 def mobile_path_constrained() -> Scenario:
     """VI-C case 3: path with obstacles in cost and constraints."""
-    return _mobile_path("mobile-path-constrained", "VI-C case 3: path, obstacles in cost and constraints", ObstacleMode.BOTH, "(not in the extracted text)")
+    return _mobile_path(
+        "mobile-path-constrained",
+        "VI-C case 3: path, obstacles in cost and constraints",
+        ObstacleMode.BOTH,
+        "(not in the extracted text)",
+    )

@@ -20,16 +20,24 @@ def limit_violation(log: RunLog, scenario: Scenario) -> dict[str, float]:
     """Largest amount beyond a position or velocity limit over the run (0.0 when none)."""
     robot = scenario.problem.robot
     with np.errstate(invalid="ignore"):
-        pos = np.maximum(np.nan_to_num(robot.q_min - log.q, nan=0.0, neginf=0.0), np.nan_to_num(log.q - robot.q_max, nan=0.0, neginf=0.0))
+        pos = np.maximum(
+            np.nan_to_num(robot.q_min - log.q, nan=0.0, neginf=0.0),
+            np.nan_to_num(log.q - robot.q_max, nan=0.0, neginf=0.0),
+        )
     vel = np.abs(log.v) - robot.v_max
-    return {"position": _f(max(pos.max(initial=0.0), 0.0)), "velocity": _f(max(vel.max(initial=0.0), 0.0))}
+    return {
+        "position": _f(max(pos.max(initial=0.0), 0.0)),
+        "velocity": _f(max(vel.max(initial=0.0), 0.0)),
+    }
 
 
 def compute_metrics(log: RunLog, scenario: Scenario, solver: str) -> dict[str, Any]:
     """The metrics.json dictionary of a run."""
     pb = scenario.problem
     pos_err = np.linalg.norm(log.ee_p - log.ref_p, axis=1)
-    ori_err = np.array([orientation_error_angle(R, Rd) for R, Rd in zip(log.ee_R, log.ref_R, strict=True)])
+    ori_err = np.array(
+        [orientation_error_angle(R, Rd) for R, Rd in zip(log.ee_R, log.ref_R, strict=True)]
+    )
     after = log.t - log.t[0] >= 1.0 - 1e-9
     ms = log.solve_ms
     task = pb.task
@@ -42,7 +50,11 @@ def compute_metrics(log: RunLog, scenario: Scenario, solver: str) -> dict[str, A
     else:
         reached = reached_pose and log.t[-1] >= task.t_end
     cl = log.clearance
-    has_obs = scenario.obstacles is not None and pb.obstacles.mode.value != "none" and np.isfinite(cl).any()
+    has_obs = (
+        scenario.obstacles is not None
+        and pb.obstacles.mode.value != "none"
+        and np.isfinite(cl).any()
+    )
     metrics: dict[str, Any] = {
         "scenario": scenario.name,
         "robot": pb.robot.name,
@@ -72,7 +84,9 @@ def compute_metrics(log: RunLog, scenario: Scenario, solver: str) -> dict[str, A
         "path_progress": None,
     }
     if isinstance(task, Path):
-        metrics["path_progress"] = _f((log.theta[-1] - task.theta_min) / (task.theta_max - task.theta_min))
+        metrics["path_progress"] = _f(
+            (log.theta[-1] - task.theta_min) / (task.theta_max - task.theta_min)
+        )
         dist = np.array([task.distance_to(p) for p in log.ee_p])
         metrics["path_distance_m"] = {"max": _f(dist.max()), "mean": _f(dist.mean())}
     return metrics

@@ -43,7 +43,25 @@ def simulate(
     plant.reset(controller.robot.check_q(q0, "q0"))
     controller.reset()
     points = pb.test_points
-    rec: dict[str, list] = {k: [] for k in ("t", "q", "v", "ee", "ref", "ms", "it", "st", "sst", "qp", "th", "vth", "cl", "obs")}
+    rec: dict[str, list] = {
+        k: []
+        for k in (
+            "t",
+            "q",
+            "v",
+            "ee",
+            "ref",
+            "ms",
+            "it",
+            "st",
+            "sst",
+            "qp",
+            "th",
+            "vth",
+            "cl",
+            "obs",
+        )
+    }
     for k in range(steps):
         t = t0 + k * pb.Ts
         q = plant.read()
@@ -51,10 +69,7 @@ def simulate(
         cmd = controller.step(q, t, obs)
         plant.apply(cmd.v, pb.Ts)
         ee = robot.fk(q)
-        if isinstance(pb.task, Path):
-            ref = pb.task.pose(cmd.theta)
-        else:
-            ref = pb.task.reference(t)
+        ref = pb.task.pose(cmd.theta) if isinstance(pb.task, Path) else pb.task.reference(t)
         rec["t"].append(t)
         rec["q"].append(q)
         rec["v"].append(cmd.v)

@@ -37,7 +37,9 @@ class IpoptBackend:
 
     name = "ipopt"
 
-    def __init__(self, transcription: Transcription, options: Mapping[str, Any] | None = None) -> None:
+    def __init__(
+        self, transcription: Transcription, options: Mapping[str, Any] | None = None
+    ) -> None:
         self.transcription = transcription
         user = dict(options or {})
         opts = {**DEFAULT_OPTIONS, **user}

@@ -26,7 +26,9 @@ def available_backends() -> list[str]:
     return sorted(BACKENDS)
 
 
-def make_backend(name: str, transcription: Transcription, options: Mapping[str, Any] | None = None) -> Backend:
+def make_backend(
+    name: str, transcription: Transcription, options: Mapping[str, Any] | None = None
+) -> Backend:
     """Build the backend ``name`` for ``transcription``."""
     if not isinstance(name, str) or name not in BACKENDS:
         raise InputError(f"unknown solver {name!r}; available: {', '.join(available_backends())}")

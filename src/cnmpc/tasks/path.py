@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import itertools
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 
@@ -31,7 +32,9 @@ class Path:
     theta_max: float
 
     @classmethod
-    def from_poses(cls, poses: Sequence[Pose], rotation_length: float = 0.1, refine: int = 3) -> Path:
+    def from_poses(
+        cls, poses: Sequence[Pose], rotation_length: float = 0.1, refine: int = 3
+    ) -> Path:
         """Interpolate a sequence of poses, C² in position, parametrised by arc length [m].
 
         θ at each knot is the arc length of the interpolated position curve, found by fixed-point
@@ -50,14 +53,15 @@ class Path:
         knots = np.concatenate([[0.0], np.cumsum(seg)])
         for _ in range(refine):
             spline = PoseSpline.fit(knots, P, R)
-            vel = spline.position.derivative()
-            arc = [quad(lambda s: float(np.linalg.norm(vel(s))), a, b)[0] for a, b in zip(knots[:-1], knots[1:], strict=True)]
+            arc = _segment_lengths(spline, knots)
             knots = np.concatenate([[0.0], np.cumsum(np.maximum(arc, rho * turn))])
         spline = PoseSpline.fit(knots, P, R)
         return cls(spline.pose_sym, 0.0, float(knots[-1]))
 
     @classmethod
-    def from_callable(cls, pose_sym: SymbolicPose, theta_max: float, theta_min: float = 0.0) -> Path:
+    def from_callable(
+        cls, pose_sym: SymbolicPose, theta_max: float, theta_min: float = 0.0
+    ) -> Path:
         """Wrap ``pose_sym(θ) -> (p, R)`` written with CasADi operations (it must accept SX)."""
         if not callable(pose_sym):
             raise InputError(f"path function must be callable, got {pose_sym!r}")
@@ -101,3 +105,11 @@ class Path:
     def duration(self) -> float:
         """A path has no timing [s]."""
         return 0.0
+
+
+def _segment_lengths(spline: PoseSpline, knots: np.ndarray) -> list[float]:
+    """Arc length [m] of the position curve between consecutive knots (adaptive quadrature)."""
+    vel = spline.position.derivative()
+    return [
+        quad(lambda s: float(np.linalg.norm(vel(s))), a, b)[0] for a, b in itertools.pairwise(knots)
+    ]

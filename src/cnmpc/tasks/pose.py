@@ -23,7 +23,9 @@ class Pose:
         object.__setattr__(self, "p", as_array("pose position", self.p, (3,)))
         R = as_array("pose rotation", self.R, (3, 3))
         if not is_rotation(R, 1e-6):
-            raise InputError(f"pose rotation must be a proper rotation matrix (RᵀR = I, det R = 1), got {R}")
+            raise InputError(
+                f"pose rotation must be a proper rotation matrix (RᵀR = I, det R = 1), got {R}"
+            )
         object.__setattr__(self, "R", R)
 
     @classmethod
@@ -44,7 +46,9 @@ class Pose:
     def from_rpy(cls, p: object, rpy: object, degrees: bool = False) -> Pose:
         """From a position [m] and roll-pitch-yaw: ``R = Rz(yaw)·Ry(pitch)·Rx(roll)``."""
         rpy = as_array("roll-pitch-yaw", rpy, (3,))
-        return cls(np.asarray(p, dtype=float), Rotation.from_euler("xyz", rpy, degrees=degrees).as_matrix())
+        return cls(
+            np.asarray(p, dtype=float), Rotation.from_euler("xyz", rpy, degrees=degrees).as_matrix()
+        )
 
     def matrix(self) -> np.ndarray:
         """4×4 homogeneous transform."""

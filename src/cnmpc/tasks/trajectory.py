@@ -31,12 +31,16 @@ class Trajectory:
         rotation (see :mod:`cnmpc.tasks.spline`)."""
         t = as_array("trajectory times", times, (None,))
         if len(poses) != len(t):
-            raise InputError(f"trajectory needs one pose per time stamp: {len(t)} times, {len(poses)} poses")
+            raise InputError(
+                f"trajectory needs one pose per time stamp: {len(t)} times, {len(poses)} poses"
+            )
         spline = PoseSpline.fit(t, np.array([p.p for p in poses]), np.array([p.R for p in poses]))
         return cls(lambda s: Pose(*spline.pose(s)), float(t[0]), float(t[-1]))
 
     @classmethod
-    def from_callable(cls, fn: Callable[[float], Pose], t_end: float, t_start: float = 0.0) -> Trajectory:
+    def from_callable(
+        cls, fn: Callable[[float], Pose], t_end: float, t_start: float = 0.0
+    ) -> Trajectory:
         """Wrap ``fn(t) -> Pose`` defined on ``[t_start, t_end]`` [s]."""
         if not callable(fn):
             raise InputError(f"trajectory function must be callable, got {fn!r}")
@@ -48,7 +52,9 @@ class Trajectory:
         """The desired pose at time ``t`` [s]."""
         pose = self.fn(float(np.clip(t, self.t_start, self.t_end)))
         if not isinstance(pose, Pose):
-            raise InputError(f"trajectory function must return a cnmpc.Pose, got {type(pose).__name__}")
+            raise InputError(
+                f"trajectory function must return a cnmpc.Pose, got {type(pose).__name__}"
+            )
         return pose
 
     @property
