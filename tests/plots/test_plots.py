@@ -70,9 +70,15 @@ def test_plot_run_fixed_with_obstacles(fixed: tuple[RunLog, Scenario], tmp_path:
 
 def test_plot_run_mobile_and_path(mobile: tuple[RunLog, Scenario], tmp_path: Path) -> None:
     log, sc = mobile
-    assert {p.name for p in plot_run(log, sc, tmp_path / "a")} >= {"clearance.png", "scene.png"}
-    paths = plot_run(_as_path_run(log), sc, tmp_path / "b")
-    assert "path_velocity.png" in [p.name for p in paths]
+    paths = plot_run(_as_path_run(log), sc, tmp_path)
+    assert {p.name for p in paths} == {
+        "position.png",
+        "errors.png",
+        "compute_time.png",
+        "clearance.png",
+        "path_velocity.png",
+        "scene.png",
+    }
     for p in paths:
         _check_png(p)
 

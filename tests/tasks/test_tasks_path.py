@@ -161,12 +161,6 @@ def test_errors():
         Path.from_poses([pose, Pose(np.ones(3), np.eye(3))], rotation_length=0.0)
 
 
-@pytest.mark.xfail(
-    strict=True,
-    reason="path.py:44: from_poses reads p.p / p.R without checking that each entry is a Pose, "
-    "so e.g. 4×4 matrices give AttributeError, not InputError; fix: validate the entries "
-    "(isinstance(p, Pose)) and raise InputError naming the index",
-)
 def test_from_poses_rejects_non_poses_with_input_error():
     with pytest.raises(InputError, match="Pose"):
         Path.from_poses([np.eye(4), 2 * np.eye(4)])

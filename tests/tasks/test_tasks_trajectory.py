@@ -98,12 +98,6 @@ def test_from_callable_errors():
         Trajectory.from_callable(lambda t: Pose(np.zeros(3), np.eye(3)), t_end=1.0, t_start=1.0)
 
 
-@pytest.mark.xfail(
-    strict=True,
-    reason="trajectory.py:35: from_poses reads p.p / p.R without checking that each entry is a "
-    "Pose, so e.g. 4×4 matrices give AttributeError, not InputError; fix: raise InputError "
-    "('trajectory poses must be cnmpc.Pose, got ndarray at index 0') before fitting",
-)
 def test_from_poses_rejects_non_poses_with_input_error():
     with pytest.raises(InputError, match="Pose"):
         Trajectory.from_poses([0.0, 1.0], [np.eye(4), np.eye(4)])

@@ -19,9 +19,12 @@ SPHERE_COLOR = "tab:blue"
 OBSTACLE_COLOR = "#1a9a1a"
 REFERENCE_COLOR = "#e6b800"
 OBSTACLE_RADIUS = 0.04  # drawn radius of an obstacle point [m]
+_DOT = {"ls": "", "marker": "o"}
+_STAR = {"marker": "*", "color": REFERENCE_COLOR, "mec": "k", "ls": ""}
+_TP_LABEL = "test points (radius $d_\\mathrm{min}$)"
 
 # Unit-sphere mesh shared by every sphere.
-_U, _V = np.meshgrid(np.linspace(0.0, 2.0 * np.pi, 24), np.linspace(0.0, np.pi, 13))
+_U, _V = np.meshgrid(np.linspace(0.0, 2.0 * np.pi, 21), np.linspace(0.0, np.pi, 11))
 _SPHERE = np.stack([np.cos(_U) * np.sin(_V), np.sin(_U) * np.sin(_V), np.cos(_V)])
 
 
@@ -41,11 +44,9 @@ def robot_polyline(robot: RobotModel, q: np.ndarray) -> tuple[np.ndarray, np.nda
     for i, jp in zip(range(robot.n_platform, robot.n_joints), joints, strict=True):
         pts += [jp, frames[i + 1][:3, 3]]
     pts.append(frames[-1][:3, 3])
-    keep = [pts[0]]
-    for p in pts[1:]:
-        if np.linalg.norm(p - keep[-1]) > 1e-9:
-            keep.append(p)
-    return np.array(keep), np.array(joints).reshape(-1, 3)
+    line = np.array(pts)
+    moved = np.r_[True, np.linalg.norm(np.diff(line, axis=0), axis=1) > 1e-9]
+    return line[moved], np.array(joints).reshape(-1, 3)
 
 
 def platform_box(robot: RobotModel, q: np.ndarray) -> np.ndarray:
@@ -71,13 +72,27 @@ def _sphere(
 
 
 def _equal_box(ax: Axes3D, lo: np.ndarray, hi: np.ndarray, zoom: float = 1.0) -> None:
-    span = np.maximum(hi - lo, 0.05)
-    mid = (lo + hi) / 2.0
-    lo, hi = mid - span / 2.0, mid + span / 2.0
-    ax.set_xlim(lo[0], hi[0])
-    ax.set_ylim(lo[1], hi[1])
-    ax.set_zlim(lo[2], hi[2])
+    """Axis limits around [lo, hi] [m] with equal scale on x, y and z."""
+    span, mid = np.maximum(hi - lo, 0.05), (lo + hi) / 2.0
+    a, b = mid - span / 2.0, mid + span / 2.0
+    ax.set(xlim=(a[0], b[0]), ylim=(a[1], b[1]), zlim=(a[2], b[2]))
     ax.set_box_aspect(tuple(span), zoom=zoom)
+
+
+def _legend_handles(obstacles: bool, ref: np.ndarray | None, trace: bool) -> list[Line2D]:
+    h = [
+        Line2D([], [], color=ROBOT_COLOR, lw=5, marker="o", mfc="k", mec="k", ms=4, label="robot"),
+        Line2D([], [], **_DOT, ms=10, color=SPHERE_COLOR, alpha=0.35, label=_TP_LABEL),
+    ]
+    if obstacles:
+        h.append(Line2D([], [], **_DOT, color=OBSTACLE_COLOR, label="obstacles"))
+    if ref is not None and len(ref) > 1:
+        h.append(Line2D([], [], color=REFERENCE_COLOR, lw=2.5, label="reference"))
+    elif ref is not None:
+        h.append(Line2D([], [], **_STAR, ms=12, label="reference"))
+    if trace:
+        h.append(Line2D([], [], color="k", lw=0.9, ls=":", label="end-effector path"))
+    return h
 
 
 def plot_scene(
@@ -112,7 +127,7 @@ def plot_scene(
     obstacles = obstacles[np.all(np.isfinite(obstacles), axis=1)]
     ref = None if reference is None else np.asarray(reference, dtype=float).reshape(-1, 3)
     scenes = []
-    extent = [obstacles] + [a for a in (ref, trace) if a is not None]
+    extent = [obstacles] + [np.asarray(a).reshape(-1, 3) for a in (ref, trace) if a is not None]
     for q in q_list:
         line, joints = robot_polyline(robot, q)
         tp = robot.test_point_positions(q, test_points)
@@ -150,51 +165,17 @@ def plot_scene(
         for c in obstacles:
             _sphere(ax, c, OBSTACLE_RADIUS, OBSTACLE_COLOR, 0.95, zorder=7)
         if ref is not None and len(ref) == 1:
-            ax.scatter(
-                *ref.T,
-                color=REFERENCE_COLOR,
-                marker="*",
-                s=220,
-                edgecolor="k",
-                depthshade=False,
-                zorder=8,
-            )
+            ax.plot(*ref.T, **_STAR, ms=16, zorder=8)
         _equal_box(ax, lo, hi, zoom=1.6 if long else 1.05)
         ax.view_init(elev=22, azim=-32 if long else -55)
         ax.set_proj_type("ortho")
         for artist in (*ax.collections, *ax.lines):  # zoomed views reach past the square axes
             artist.set_clip_on(False)
             artist.set_in_layout(False)
-        ax.set_xlabel("x [m]")
-        ax.set_ylabel("y [m]")
-        ax.set_zlabel("z [m]")
+        ax.set(xlabel="x [m]", ylabel="y [m]", zlabel="z [m]")
         ax.tick_params(labelsize=8)
         ax.set_title(labels[k] if k < len(labels) else f"configuration {k + 1}")
-    handles = [
-        Line2D([], [], color=ROBOT_COLOR, lw=5, marker="o", mfc="k", mec="k", ms=4, label="robot"),
-        Line2D(
-            [],
-            [],
-            ls="",
-            marker="o",
-            ms=10,
-            color=SPHERE_COLOR,
-            alpha=0.35,
-            label="test points (radius $d_\\mathrm{min}$)",
-        ),
-    ]
-    if len(obstacles):
-        handles.append(Line2D([], [], ls="", marker="o", color=OBSTACLE_COLOR, label="obstacles"))
-    if ref is not None and len(ref) > 1:
-        handles.append(Line2D([], [], color=REFERENCE_COLOR, lw=2.5, label="reference"))
-    elif ref is not None:
-        handles.append(
-            Line2D(
-                [], [], ls="", marker="*", ms=12, mfc=REFERENCE_COLOR, mec="k", label="reference"
-            )
-        )
-    if trace is not None:
-        handles.append(Line2D([], [], color="k", lw=0.9, ls=":", label="end-effector path"))
+    handles = _legend_handles(len(obstacles) > 0, ref, trace is not None)
     fig.legend(handles=handles, loc="outside lower center", ncol=len(handles), fontsize=9)
     if title:
         fig.suptitle(title)

@@ -12,7 +12,7 @@ from scipy.integrate import quad
 
 from cnmpc._validate import positive
 from cnmpc.errors import InputError
-from cnmpc.tasks.pose import Pose
+from cnmpc.tasks.pose import Pose, check_poses
 from cnmpc.tasks.pose_error import orientation_error_angle
 from cnmpc.tasks.spline import PoseSpline
 
@@ -41,6 +41,7 @@ class Path:
         iteration (``refine`` re-fits). Where the path only turns, a segment counts
         ``rotation_length`` [m per rad] of its rotation angle, so that θ still increases.
         """
+        poses = check_poses("path poses", poses)
         if len(poses) < 2:
             raise InputError(f"a path needs at least 2 poses, got {len(poses)}")
         rho = positive("rotation_length", rotation_length)

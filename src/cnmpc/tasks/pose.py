@@ -55,3 +55,14 @@ class Pose:
         T = np.eye(4)
         T[:3, :3], T[:3, 3] = self.R, self.p
         return T
+
+
+def check_poses(name: str, poses: object) -> list[Pose]:
+    """``poses`` as a list of :class:`Pose`, or an :class:`InputError` naming the bad entry."""
+    items = list(poses) if isinstance(poses, list | tuple) else None
+    if items is None:
+        raise InputError(f"{name} must be a list of cnmpc.Pose, got {type(poses).__name__}")
+    for i, p in enumerate(items):
+        if not isinstance(p, Pose):
+            raise InputError(f"{name}[{i}] must be a cnmpc.Pose, got {type(p).__name__}")
+    return items

@@ -9,7 +9,7 @@ import numpy as np
 
 from cnmpc._validate import as_array
 from cnmpc.errors import InputError
-from cnmpc.tasks.pose import Pose
+from cnmpc.tasks.pose import Pose, check_poses
 from cnmpc.tasks.spline import PoseSpline
 
 
@@ -30,6 +30,7 @@ class Trajectory:
         """Interpolate poses at strictly increasing ``times`` [s]: C² in position, smooth in
         rotation (see :mod:`cnmpc.tasks.spline`)."""
         t = as_array("trajectory times", times, (None,))
+        poses = check_poses("trajectory poses", poses)
         if len(poses) != len(t):
             raise InputError(
                 f"trajectory needs one pose per time stamp: {len(t)} times, {len(poses)} poses"
