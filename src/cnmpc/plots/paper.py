@@ -18,7 +18,7 @@ def _color(i: int) -> str:
 
 def _width(i: int) -> float:
     """Line width of case i: later cases thinner, so that coinciding paths stay visible."""
-    return max(2.4 - 0.6 * i, 1.0)
+    return max(3.0 - 0.9 * i, 1.0)
 
 
 def _obstacle_points(logs: Mapping[str, RunLog]) -> np.ndarray:

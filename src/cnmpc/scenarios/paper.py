@@ -35,7 +35,8 @@ MOBILE_OBSTACLES = np.array(
 
 
 def fixed_target() -> Pose:
-    """A reachable pose 0.58 m from the start's tool, turned by about 70°."""
+    """A reachable pose 0.58 m from the start's tool, turned by about 178° (a test of the
+    pose error's unique minimum: the classic cross-product error vanishes near 180°)."""
     start = robots.lwr4().fk(FIXED_Q0)
     return Pose.from_rpy(start[:3, 3] + np.array([0.3, 0.4, -0.3]), [0.5, 0.3, 1.0])
 
