@@ -114,6 +114,24 @@ def mobile_trajectory_task() -> Trajectory:
     return Trajectory.from_poses(times, [mobile_reference(t) for t in times])
 
 
+def _mobile_scenario(
+    name: str, desc: str, pb: Problem, mode: ObstacleMode, duration: float, paper: str
+) -> Scenario:
+    """A VI-B/C scenario from its problem: the common start, obstacles and tolerances."""
+    return Scenario(
+        name,
+        desc,
+        pb,
+        MOBILE_Q0,
+        duration=duration,
+        obstacles=None if mode is ObstacleMode.NONE else static_obstacles(MOBILE_OBSTACLES),
+        # With obstacles the barrier still pulls at the end (paper: "acceptable deviations").
+        position_tol=1e-2 if mode is ObstacleMode.NONE else 5e-2,
+        orientation_tol=5e-2,
+        paper=paper,
+    )
+
+
 def _mobile(name: str, desc: str, mode: ObstacleMode, paper: str) -> Scenario:
     obstacles = ObstacleSettings(mode=mode)
     pb = Problem(
@@ -124,18 +142,7 @@ def _mobile(name: str, desc: str, mode: ObstacleMode, paper: str) -> Scenario:
         weights=MOBILE_WEIGHTS,
         obstacles=obstacles,
     )
-    return Scenario(
-        name,
-        desc,
-        pb,
-        MOBILE_Q0,
-        duration=32.0,
-        obstacles=None if mode is ObstacleMode.NONE else static_obstacles(MOBILE_OBSTACLES),
-        # With obstacles the barrier still pulls at the end (paper: "acceptable deviations").
-        position_tol=1e-2 if mode is ObstacleMode.NONE else 5e-2,
-        orientation_tol=5e-2,
-        paper=paper,
-    )
+    return _mobile_scenario(name, desc, pb, mode, 32.0, paper)
 
 
 def mobile_trajectory() -> Scenario:
@@ -187,17 +194,7 @@ def _mobile_path(name: str, desc: str, mode: ObstacleMode, paper: str) -> Scenar
         obstacles=ObstacleSettings(mode=mode),
         v_theta_max=0.3,
     )
-    return Scenario(
-        name,
-        desc,
-        pb,
-        MOBILE_Q0,
-        duration=40.0,
-        obstacles=None if mode is ObstacleMode.NONE else static_obstacles(MOBILE_OBSTACLES),
-        position_tol=1e-2 if mode is ObstacleMode.NONE else 5e-2,
-        orientation_tol=5e-2,
-        paper=paper,
-    )
+    return _mobile_scenario(name, desc, pb, mode, 40.0, paper)
 
 
 def mobile_path() -> Scenario:
