@@ -1,0 +1,3 @@
+from cnmpc.cli import main
+
+raise SystemExit(main())
