@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+from dataclasses import replace
+
 import numpy as np
 
 from cnmpc import robots
@@ -20,6 +22,9 @@ MOBILE_Q0 = np.concatenate([[0.0, 0.0, 0.0], np.deg2rad([0.0, -50.0, 0.0, 70.0, 
 MOBILE_WEIGHTS = Weights(
     Qv=1.0, Qq=np.r_[0.0, 0.0, 0.0, np.full(7, 0.01)], Qe=100.0, Rq=0.0, Re=1000.0
 )
+
+#: VI-C weights: VI-B's plus a path progress pull strong enough to pass the obstacles.
+PATH_WEIGHTS = replace(MOBILE_WEIGHTS, q_vtheta=30.0, q_theta=10.0, r_theta=100.0)
 
 #: VI-B/C obstacles: six points beside and below the trajectory where it dips, y ∈ [2.5, 3.2].
 MOBILE_OBSTACLES = np.array(
@@ -181,18 +186,23 @@ def mobile_path_task() -> Path:
 
 
 def _mobile_path(name: str, desc: str, mode: ObstacleMode, paper: str) -> Scenario:
-    """VI-C: the same geometry as a path; θ is arc length [m], v_θ ∈ [0, 0.3] m/s.
+    """VI-C: the same geometry as a path; θ is arc length [m], v_θ ∈ [0, 0.2] m/s.
 
-    Path weights (not given in the paper): q_vθ 0, q_θ 1, r_θ 10.
+    Path weights (not given in the paper, measured): q_vθ 30, q_θ 10, r_θ 100. With q_θ 1 and
+    r_θ 10 the progress pull loses to the obstacle barrier and the robot stalls halfway
+    (θ/θ_max 0.54). Near the end v_θ decays like exp(−λt) with λ ≈ √(q_θ/(q_vθ + q_robot));
+    q_vθ 0 gives λ ≈ 3/s, a visible kink (v_θ 0.2 → 0.11 m/s in 0.2 s), q_vθ 30 a smooth stop
+    (largest change 0.5 mm/s per step). v_θ,max 0.3 m/s lets the tool lag the path by up to
+    5.9 mm in the dips, 0.2 m/s by 2.9 mm (the 30 s trajectory peaks at 0.28 m/s).
     """
     pb = Problem(
         robots.mobile_lwr4(),
         mobile_path_task(),
         Ts=TS,
         horizon=NP,
-        weights=MOBILE_WEIGHTS,
+        weights=PATH_WEIGHTS,
         obstacles=ObstacleSettings(mode=mode),
-        v_theta_max=0.3,
+        v_theta_max=0.2,
     )
     return _mobile_scenario(name, desc, pb, mode, 40.0, paper)
 
