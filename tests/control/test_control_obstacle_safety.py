@@ -136,7 +136,7 @@ def test_obstacles_change_the_command() -> None:
     elbow = _elbow(robot, FIXED_Q0)
     cmd_free = ctrl.step(FIXED_Q0, 0.0, None)  # only the small posture term acts
     ctrl.reset()
-    cmd_obs = ctrl.step(FIXED_Q0, 0.0, (elbow + [0.0, 0.0, 0.25])[None])
+    cmd_obs = ctrl.step(FIXED_Q0, 0.0, (elbow + np.array([0.0, 0.0, 0.25]))[None])
     assert np.linalg.norm(cmd_obs.v) > 10 * np.linalg.norm(cmd_free.v)
     # The elbow moves away from the point above it.
     q1 = FIXED_Q0 + 0.1 * cmd_obs.v
