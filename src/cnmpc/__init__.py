@@ -4,6 +4,8 @@ from cnmpc.control import Command, Controller, StepStatus
 from cnmpc.errors import CnmpcError, InputError
 from cnmpc.ocp import ObstacleMode, Obstacles, ObstacleSettings, Problem, Weights
 from cnmpc.robot import Joint, JointKind, RobotModel, TestPoint
+from cnmpc.scenarios.files import LoadedScenario, dump_scenario, load_scenario
+from cnmpc.sim import simulate
 from cnmpc.tasks import Path, Pose, PoseTarget, Trajectory
 
 __version__ = "0.1.0"
@@ -15,6 +17,7 @@ __all__ = [
     "InputError",
     "Joint",
     "JointKind",
+    "LoadedScenario",
     "ObstacleMode",
     "ObstacleSettings",
     "Obstacles",
@@ -27,4 +30,7 @@ __all__ = [
     "TestPoint",
     "Trajectory",
     "Weights",
+    "dump_scenario",
+    "load_scenario",
+    "simulate",
 ]

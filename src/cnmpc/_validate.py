@@ -98,3 +98,10 @@ def finite_time(value: object, name: str = "t") -> float:
     if not _is_number(value) or not np.isfinite(value):
         raise InputError(f"{name} must be a finite time in seconds, got {_fmt(value)}")
     return float(value)
+
+
+def finite(name: str, value: object) -> float:
+    """A finite number."""
+    if not _is_number(value) or not np.isfinite(value):
+        raise InputError(f"{name} must be a finite number, got {_fmt(value)}")
+    return float(value)

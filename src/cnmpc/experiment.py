@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import time
 from collections.abc import Callable, Mapping
 from dataclasses import dataclass
 from pathlib import Path
@@ -11,19 +12,23 @@ from typing import Any
 from cnmpc._validate import positive_int
 from cnmpc.control import Command, Controller
 from cnmpc.scenarios.scenario import Scenario
-from cnmpc.sim import RunLog, simulate
+from cnmpc.sim import Plant, RunLog, simulate
 from cnmpc.sim.metrics import compute_metrics
+from cnmpc.sim.plants import PlantSpec, make_plant, plant_label
 
 QUIET = {"ipopt": {"sb": "yes"}}  # no IPOPT banner in the CLI's output
 
 
 @dataclass(frozen=True, eq=False)
 class RunResult:
-    """A finished run: its log, its metrics and the controller's build time [s]."""
+    """A finished run: its log, its metrics, the controller and its build time [s]
+    (``Controller(...)``: transcription and solver build)."""
 
     scenario: Scenario
     log: RunLog
     metrics: dict[str, Any]
+    controller: Controller | None = None
+    build_time_s: float = 0.0
 
 
 def run_scenario(
@@ -32,14 +37,35 @@ def run_scenario(
     steps: int | None = None,
     solver_options: Mapping[str, Any] | None = None,
     on_step: Callable[[int, Command], None] | None = None,
+    plant: Plant | PlantSpec | str | None = None,
 ) -> RunResult:
-    """Simulate ``scenario`` in closed loop with the kinematic plant."""
+    """Simulate ``scenario`` in closed loop.
+
+    ``plant``: a :class:`Plant`, a plant name (``"kinematic"``, ``"mujoco"``) or a
+    :class:`PlantSpec` (with noise and delay); the kinematic plant by default.
+    """
     name = solver or scenario.solver
-    opts = {**QUIET.get(name, {}), **(solver_options or {})}
+    # The scenario's own options are for its own solver only.
+    own = scenario.solver_options if name == scenario.solver else {}
+    opts = {**QUIET.get(name, {}), **own, **(solver_options or {})}
     n_steps = scenario.steps if steps is None else positive_int("steps", steps)
+    t_build = time.perf_counter()
     controller = Controller(scenario.problem, solver=name, solver_options=opts)
-    log = simulate(controller, scenario.q0, n_steps, obstacles=scenario.obstacles, on_step=on_step)
-    return RunResult(scenario, log, compute_metrics(log, scenario, name))
+    build_time_s = time.perf_counter() - t_build
+    spec = plant if isinstance(plant, PlantSpec | str) else None
+    driven = make_plant(spec, scenario.problem.robot) if spec is not None else plant
+    log = simulate(
+        controller,
+        scenario.q0,
+        n_steps,
+        plant=driven,
+        obstacles=scenario.obstacles,
+        on_step=on_step,
+        scenario=scenario.name,
+    )
+    metrics = compute_metrics(log, scenario, name)
+    metrics["plant"] = plant_label(plant)
+    return RunResult(scenario, log, metrics, controller, build_time_s)
 
 
 def write_outputs(result: RunResult, out: Path) -> list[Path]:

@@ -68,3 +68,103 @@ def mobile_lwr4() -> RobotModel:
     return lwr4().with_omni_base(
         PLATFORM_MOUNT, platform_points=platform_points, name="mobile-lwr4"
     )
+
+
+def _omni_platform_points() -> tuple[TestPoint, ...]:
+    """The OmniRob box's two test points (d_min 0.6 m, c = 1.0), front and back."""
+    return (
+        TestPoint("platform", np.array([0.3, 0.0, 0.35]), 0.6, 1.0),
+        TestPoint("platform", np.array([-0.3, 0.0, 0.35]), 0.6, 1.0),
+    )
+
+
+# -- robots of the optional example-robot-data package (pip install 'cnmpc[robots]') ----------
+PANDA_URDF = "panda_description/urdf/panda.urdf"
+#: Franka's "ready" configuration, mid-range in every joint (q = 0 violates joint 4's limits).
+PANDA_HOME = np.array([0.0, -np.pi / 4, 0.0, -3 * np.pi / 4, 0.0, np.pi / 2, np.pi / 4])
+XARM7_URDF = "xarm_description/urdf/xarm7.urdf"
+#: xArm 7 with the forearm level and the flange pointing down (q = 0 folds the forearm down).
+XARM7_HOME = np.array([0.0, 0.0, 0.0, np.pi / 2, 0.0, np.pi / 2, 0.0])
+
+
+def panda_test_points(d_min: float = 0.15, c: float = 0.1) -> tuple[TestPoint, ...]:
+    """Nine points along the Panda (URDF link frames): the base column, shoulder, the middle
+    of the 0.316 m upper arm, elbow, the middle of the 0.384 m forearm, wrist, flange, hand and
+    finger tips (the tool frame is the hand's TCP, 0.1034 m beyond the hand flange)."""
+    spec = (
+        ("base", (0.0, 0.0, 0.15)),
+        ("panda_link2", (0.0, 0.0, 0.0)),  # shoulder, 0.333 m above the base
+        ("panda_link2", (0.0, -0.158, 0.0)),  # upper arm
+        ("panda_link4", (0.0, 0.0, 0.0)),  # elbow
+        ("panda_link4", (-0.041, 0.192, 0.0)),  # forearm
+        ("panda_link5", (0.0, 0.0, 0.0)),  # wrist
+        ("panda_link7", (0.0, 0.0, 0.0)),  # flange
+        ("tool", (0.0, 0.0, -0.06)),  # hand
+        ("tool", (0.0, 0.0, 0.0)),  # finger tips
+    )
+    return tuple(TestPoint(link, np.array(offset), d_min, c) for link, offset in spec)
+
+
+def panda(*, home: np.ndarray | None = None) -> RobotModel:
+    """7-DoF Franka Emika Panda from example-robot-data's URDF; tool frame ``panda_hand_tcp``.
+
+    Needs ``pip install 'cnmpc[robots]'``; home defaults to Franka's ready pose.
+    """
+    from cnmpc.robot.example_data import example_robot_urdf
+
+    return RobotModel.from_urdf(
+        example_robot_urdf(PANDA_URDF),
+        "panda_hand_tcp",
+        name="panda",
+        home=PANDA_HOME if home is None else home,
+        test_points=panda_test_points(),
+    )
+
+
+def mobile_panda() -> RobotModel:
+    """10-DoF mobile Panda: the Panda on the OmniRob-sized platform of :func:`mobile_lwr4`
+    (same mount, speed limits and two platform test points)."""
+    return panda().with_omni_base(
+        PLATFORM_MOUNT, platform_points=_omni_platform_points(), name="mobile-panda"
+    )
+
+
+def xarm7_test_points(d_min: float = 0.15, c: float = 0.1) -> tuple[TestPoint, ...]:
+    """Seven points along the xArm 7 (URDF link frames): base column, shoulder, the middle of
+    the 0.293 m upper arm, elbow, the middle of the 0.35 m forearm, wrist and flange."""
+    spec = (
+        ("base", (0.0, 0.0, 0.15)),
+        ("link2", (0.0, 0.0, 0.0)),  # shoulder, 0.267 m above the base
+        ("link2", (0.0, -0.147, 0.0)),  # upper arm
+        ("link4", (0.0, 0.0, 0.0)),  # elbow
+        ("link4", (0.039, -0.171, 0.0)),  # forearm
+        ("link5", (0.0, 0.0, 0.0)),  # wrist
+        ("link7", (0.0, 0.0, 0.0)),  # flange
+    )
+    return tuple(TestPoint(link, np.array(offset), d_min, c) for link, offset in spec)
+
+
+def xarm7(*, home: np.ndarray | None = None) -> RobotModel:
+    """7-DoF UFACTORY xArm 7 from example-robot-data's URDF; tool frame the flange ``link7``.
+
+    Needs ``pip install 'cnmpc[robots]'``.
+    """
+    from cnmpc.robot.example_data import example_robot_urdf
+
+    return RobotModel.from_urdf(
+        example_robot_urdf(XARM7_URDF),
+        "link7",
+        name="xarm7",
+        home=XARM7_HOME if home is None else home,
+        test_points=xarm7_test_points(),
+    )
+
+
+#: Preset names (as in scenario files' ``[robot] preset``) → factories.
+PRESETS = {
+    "lwr4": lwr4,
+    "mobile-lwr4": mobile_lwr4,
+    "panda": panda,
+    "mobile-panda": mobile_panda,
+    "xarm7": xarm7,
+}

@@ -10,12 +10,30 @@ import sys
 from collections.abc import Sequence
 from types import ModuleType
 
-from cnmpc.cli import reproduce_cmd, run_cmd, scenarios_cmd
+from cnmpc.cli import (
+    bench_cmd,
+    campaign_cmd,
+    init_cmd,
+    replay_cmd,
+    reproduce_cmd,
+    run_cmd,
+    scenarios_cmd,
+    soak_cmd,
+)
 from cnmpc.cli._parser import Parser
 from cnmpc.errors import CnmpcError
 
 #: Subcommands in the order ``cnmpc --help`` lists them.
-COMMANDS: tuple[ModuleType, ...] = (scenarios_cmd, run_cmd, reproduce_cmd)
+COMMANDS: tuple[ModuleType, ...] = (
+    scenarios_cmd,
+    init_cmd,
+    run_cmd,
+    replay_cmd,
+    reproduce_cmd,
+    bench_cmd,
+    campaign_cmd,
+    soak_cmd,
+)
 
 
 def build_parser() -> argparse.ArgumentParser:

@@ -1,4 +1,4 @@
-"""``cnmpc run NAME``: one scenario in closed loop, with its outputs written."""
+"""``cnmpc run NAME|FILE.toml``: one scenario in closed loop, with its outputs written."""
 
 from __future__ import annotations
 
@@ -10,22 +10,54 @@ from cnmpc.errors import CnmpcError
 
 def register(sub: argparse._SubParsersAction) -> argparse.ArgumentParser:
     run = sub.add_parser("run", help="run one scenario in closed loop and write its outputs")
-    run.add_argument("name", help="a built-in scenario (see `cnmpc scenarios`)")
+    run.add_argument(
+        "name", help="a built-in scenario (see `cnmpc scenarios`) or a scenario file FILE.toml"
+    )
     run.add_argument("--out", type=Path, default=None, help="output directory [out/NAME]")
     run.add_argument("--solver", default=None, help="solver backend [the scenario's]")
     run.add_argument(
         "--steps", type=int, default=None, help="number of control steps [whole scenario]"
+    )
+    run.add_argument(
+        "--codegen",
+        action="store_true",
+        help="solver functions as compiled C, cached in $CNMPC_CACHE_DIR or ~/.cache/cnmpc "
+        "(the first build can take minutes)",
+    )
+    run.add_argument(
+        "--plant",
+        choices=("kinematic", "mujoco"),
+        default="kinematic",
+        help="what is driven: the controller's own model, or MuJoCo physics [kinematic]",
+    )
+    run.add_argument(
+        "--noise", type=float, default=0.0, help="measurement noise std [rad or m] [0]"
+    )
+    run.add_argument(
+        "--delay",
+        type=int,
+        nargs="?",
+        const=1,
+        default=0,
+        help="command delay [samples]; --delay alone is 1 [0]",
+    )
+    run.add_argument("--seed", type=int, default=0, help="seed of the measurement noise [0]")
+    run.add_argument("--view", action="store_true", help="show the run live in a 3-D viewer")
+    run.add_argument("--view-host", default="127.0.0.1", help="address of the viewer [127.0.0.1]")
+    run.add_argument(
+        "--view-port", type=int, default=8080, help="port of the viewer [8080, or the next free]"
     )
     return run
 
 
 def run(args: argparse.Namespace) -> int:
     from cnmpc.experiment import run_scenario, write_outputs
-    from cnmpc.scenarios import get_scenario
+    from cnmpc.scenarios import resolve_scenario
+    from cnmpc.sim.plants import PlantSpec, make_plant
     from cnmpc.solvers import available_backends
     from cnmpc.ui import progress, summary
 
-    scenario = get_scenario(args.name)
+    scenario = resolve_scenario(args.name)
     if args.solver is not None and args.solver not in available_backends():
         raise CnmpcError(
             f"unknown solver {args.solver!r}; available: {', '.join(available_backends())}"
@@ -34,8 +66,31 @@ def run(args: argparse.Namespace) -> int:
         raise CnmpcError(f"--steps must be an integer ≥ 1, got {args.steps}")
     steps = args.steps or scenario.steps
     out = args.out or Path("out") / scenario.name
+    spec = PlantSpec(args.plant, noise=args.noise, delay=args.delay, seed=args.seed)
+    plant = make_plant(spec, scenario.problem.robot)  # before the solver build: fail early
+    view = None
+    if args.view:
+        from cnmpc.viz.live import view_scenario
+
+        view = view_scenario(scenario, args.view_host, args.view_port)
     with progress(f"{scenario.name}", steps) as advance:
-        result = run_scenario(scenario, args.solver, steps, on_step=lambda k, cmd: advance())
+
+        def on_step(k: int, cmd: object) -> None:
+            advance()
+            if view is not None:
+                view[1](k, cmd)
+
+        result = run_scenario(
+            scenario,
+            args.solver,
+            steps,
+            solver_options={"codegen": True} if args.codegen else None,
+            on_step=on_step,
+            plant=plant,
+        )
     write_outputs(result, out)
     summary(result.metrics, out)
+    if view is not None:
+        print(f"the run stays in the viewer at {view[0].url} (Ctrl-C to stop)")
+        view[0].wait()
     return 0

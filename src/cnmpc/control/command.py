@@ -25,12 +25,18 @@ class Command:
         q_next: predicted joint positions after one sample, ``q(1)``.
         status: see :class:`StepStatus`.
         solver_status: the backend's own status text.
-        solve_time_ms: wall time of the whole step [ms].
+        solve_time_ms: wall time of the whole step [ms]: ``Controller.step()`` from entry to
+            return (input checks, warm start, parameters, solver, command).
         iterations: solver iterations.
         q_pred: predicted joint trajectory (Np+1, n), ``q(0..Np)``.
         v_pred: predicted velocities (Np, n).
         theta, v_theta: path parameter θ(0) and its velocity v_θ(0) (path tasks, else None).
         platform_velocity: for a mobile robot, (v_x, v_y, v_yaw) in the platform frame (38).
+        feedback_time_ms: for a backend split into preparation and feedback (``rti``), the part
+            of the step that needs the measured state [ms]: bounds from q, the QP, the command.
+            The preparation (linearisation at the shifted guess) needs only the previous plan,
+            the time and the obstacles, so a real-time loop runs it before the measurement:
+            this is the measurement-to-command latency. ``None`` for other backends.
     """
 
     v: np.ndarray
@@ -44,6 +50,7 @@ class Command:
     theta: float | None = None
     v_theta: float | None = None
     platform_velocity: np.ndarray | None = None
+    feedback_time_ms: float | None = None
 
     @property
     def ok(self) -> bool:

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import contextlib
 import time
 from collections.abc import Mapping
 from typing import Any
@@ -16,7 +17,8 @@ from cnmpc.errors import InputError
 from cnmpc.ocp.obstacles import Obstacles
 from cnmpc.ocp.problem import Problem
 from cnmpc.ocp.transcription import transcribe
-from cnmpc.solvers import Guess, make_backend
+from cnmpc.solvers import Guess, SolveResult, make_backend
+from cnmpc.solvers.base import SplitBackend
 from cnmpc.tasks import Path
 from cnmpc.tasks.pose import Pose
 
@@ -47,7 +49,15 @@ class Controller:
         self.problem = problem
         self.max_solve_time = finite_or_none("max_solve_time", max_solve_time)
         self.transcription = transcribe(problem)
+        if (
+            solver == "ipopt"
+            and self.max_solve_time is not None
+            and (solver_options is None or isinstance(solver_options, Mapping))
+        ):
+            # IPOPT stops at the budget itself, so a late solve costs no more than the budget.
+            solver_options = {"max_wall_time": self.max_solve_time / 1e3, **(solver_options or {})}
         self.backend = make_backend(solver, self.transcription, solver_options)
+        self._split = isinstance(self.backend, SplitBackend)  # real-time iteration: see step()
         self._p = np.zeros(self.transcription.params.size)
         self.reset()
 
@@ -58,6 +68,7 @@ class Controller:
     def reset(self, theta0: float | None = None) -> None:
         """Forget the previous solution (and restart a path at θ_min, or ``theta0``)."""
         self._guess: Guess | None = None
+        self._ref_cache: dict[int, Pose] = {}
         self._plan: np.ndarray | None = None  # velocities still usable after a failure
         self._last_v = np.zeros(self.robot.n_joints)
         task = self.problem.task
@@ -86,15 +97,20 @@ class Controller:
         N, n = pb.horizon, robot.n_joints
 
         guess = self._warm_guess(q)
-        refs = None if pb.is_path else [pb.task.reference(t + k * pb.Ts) for k in range(1, N + 1)]
+        refs = None if pb.is_path else self._references(t)
         predicted = None
         if tr.params.n_points and len(obs) > tr.params.slots:
             predicted = self._predicted_points(guess.w)
         tr.pack_params(
             self._p, home=robot.home, refs=refs, obstacles=obs, predicted_points=predicted
         )
+        if self._split:  # linearise at the shifted guess: needs no measurement (docs/solvers.md)
+            self._prepare(guess)
+        t_feedback = time.perf_counter()  # from here on the step needs the measured q
         lbw, ubw = tr.bounds(q, self._theta)
-        res = self.backend.solve(self._p, lbw, ubw, guess)
+        res = self._solve(lbw, ubw, guess)
+        if predicted is not None and res.success and np.all(np.isfinite(res.w)):
+            res = self._resolve_if_slots_change(res, obs, refs, lbw, ubw)
 
         elapsed = (time.perf_counter() - t_start) * 1e3
         late = self.max_solve_time is not None and elapsed > self.max_solve_time
@@ -106,8 +122,8 @@ class Controller:
             V = w[np.stack(tr.u_idx)]
             self._plan = V[1:, :n]
             status, v = StepStatus.SOLVED, V[0, :n]
-            if pb.is_path:
-                v_theta = float(V[0, n])
+            if pb.is_path:  # IPOPT may overshoot a bound by its relaxation (1e-8)
+                v_theta = float(np.clip(V[0, n], pb.v_theta_min, pb.v_theta_max))
         else:
             self._guess = Guess(w) if finite else None
             if self._plan is not None and len(self._plan):
@@ -126,12 +142,14 @@ class Controller:
             )
         X = w[np.stack(tr.x_idx)][:, :n] if finite else np.tile(q, (N + 1, 1))
         V = w[np.stack(tr.u_idx)][:, :n] if finite else np.zeros((N, n))
+        t_end = time.perf_counter()
         return Command(
             v=v,
             q_next=q + pb.Ts * v,
             status=status,
             solver_status=res.status,
-            solve_time_ms=(time.perf_counter() - t_start) * 1e3,
+            solve_time_ms=(t_end - t_start) * 1e3,
+            feedback_time_ms=(t_end - t_feedback) * 1e3 if self._split else None,
             iterations=res.iterations,
             q_pred=X,
             v_pred=V,
@@ -141,6 +159,69 @@ class Controller:
         )
 
     # -- helpers ------------------------------------------------------------------------------
+    def _resolve_if_slots_change(
+        self,
+        res: SolveResult,
+        obs: Obstacles,
+        refs: list[Pose] | None,
+        lbw: np.ndarray,
+        ubw: np.ndarray,
+    ) -> SolveResult:
+        """Choose the obstacle slots again along the new plan; if another point has become one
+        of a test point's K nearest, solve once more with it. Without this, a cold start (the
+        plan is the robot standing still) can give every slot to one nearby cluster and plan a
+        sweep into another that no slot sees."""
+        tr, robot = self.transcription, self.robot
+        before = self._p[tr.params.obstacles].copy()
+        tr.pack_params(
+            self._p,
+            home=robot.home,
+            refs=refs,
+            obstacles=obs,
+            predicted_points=self._predicted_points(res.w),
+        )
+        if _same_slots(before, self._p[tr.params.obstacles], tr.params.n_points):
+            return res
+        guess = Guess(res.w, res.lam_w, res.lam_g)
+        if self._split:
+            self._prepare(guess)
+        again = self._solve(lbw, ubw, guess)
+        return again if again.success else res
+
+    def _solve(self, lbw: np.ndarray, ubw: np.ndarray, guess: Guess) -> SolveResult:
+        """The backend's result; an error inside the solver counts as a failed solve, so that
+        the robot still gets a safe command (fallback or stop) instead of an exception."""
+        try:
+            if self._split:
+                return self.backend.feedback(lbw, ubw)
+            return self.backend.solve(self._p, lbw, ubw, guess)
+        except (RuntimeError, ArithmeticError, np.linalg.LinAlgError) as exc:
+            nan = np.full(self.transcription.n_w, np.nan)
+            return SolveResult(nan, nan, np.zeros(0), False, f"backend error: {exc}", 0, 0.0)
+
+    def _references(self, t: float) -> list[Pose]:
+        """Reference poses of stages 1..N, at ``t + k·Ts``. One costs about 0.1 ms (spline and
+        rotation checks) and consecutive steps share N−1 of them, so they are cached by time."""
+        pb, cache = self.problem, self._ref_cache
+        refs = []
+        for k in range(1, pb.horizon + 1):
+            key = round((t + k * pb.Ts) * 1e6)  # [µs]
+            pose = cache.get(key)
+            if pose is None:
+                pose = cache[key] = pb.task.reference(t + k * pb.Ts)
+            refs.append(pose)
+        if len(cache) > 2 * pb.horizon:  # drop the past
+            now = round(t * 1e6)
+            for key in [key for key in cache if key <= now]:
+                del cache[key]
+        return refs
+
+    def _prepare(self, guess: Guess) -> None:
+        """The preparation of a split backend; an error in it leaves nothing prepared, which
+        makes the feedback fail (and the step fall back)."""
+        with contextlib.suppress(RuntimeError, ArithmeticError, np.linalg.LinAlgError):
+            self.backend.prepare(self._p, guess)
+
     def _warm_guess(self, q: np.ndarray) -> Guess:
         tr = self.transcription
         if self._guess is None:
@@ -165,3 +246,12 @@ class Controller:
 def as_pose(value: object) -> Pose:
     """A :class:`Pose` from a Pose or a 4×4 matrix."""
     return value if isinstance(value, Pose) else Pose.from_matrix(as_array("pose", value, (4, 4)))
+
+
+def _same_slots(a: np.ndarray, b: np.ndarray, n_points: int) -> bool:
+    """Whether two packed obstacle-slot blocks hold the same points per test point, in any
+    order."""
+    a, b = a.reshape(n_points, -1, 7), b.reshape(n_points, -1, 7)
+    return all(
+        np.array_equal(np.unique(a[i], axis=0), np.unique(b[i], axis=0)) for i in range(n_points)
+    )

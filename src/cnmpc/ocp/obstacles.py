@@ -69,6 +69,16 @@ class ObstacleSettings:
         positive("obstacles.barrier_margin", self.barrier_margin)
         positive("obstacles.slack_weight", self.slack_weight)
         if self.test_points is not None:
+            if not isinstance(self.test_points, list | tuple):
+                raise InputError(
+                    "obstacles.test_points must be a sequence of cnmpc.TestPoint or None, "
+                    f"got {type(self.test_points).__name__}"
+                )
+            for tp in self.test_points:
+                if not isinstance(tp, TestPoint):
+                    raise InputError(
+                        f"obstacles.test_points must hold cnmpc.TestPoint, got {type(tp).__name__}"
+                    )
             object.__setattr__(self, "test_points", tuple(self.test_points))
 
 
@@ -132,16 +142,33 @@ def _numeric(value: object) -> bool:
 
 
 def nearest_slots(
-    robot_points: np.ndarray | None, obstacles: Obstacles, k: int, n_points: int | None = None
+    robot_points: np.ndarray | None,
+    obstacles: Obstacles,
+    k: int,
+    n_points: int | None = None,
+    dt: float = 0.0,
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """Choose, for each test point, its ``k`` nearest obstacle points.
+    """Choose, for each test point, its ``k`` nearest obstacle points over the predicted motion.
+
+    Soundness: with ``D_ij = min_s ‖p_i(s) − o_j(s)‖`` over the stages s = 0..h−1 of the
+    predicted motion (obstacles moved by their velocities), test point i gets the k points of
+    smallest ``D_ij``. Any point j left out has ``D_ij ≥ D_i(k)`` (the k-th smallest), so at
+    *every* stage it is at least as far from the test point as the k-th chosen point is at its
+    closest: no point outside the slots is nearer than the slots' farthest at any stage of the
+    predicted motion. The guarantee is about the predicted motion (the shifted last plan, whose
+    stage 0 is the measurement); the choice is made again every step, from the new measurement
+    and plan, so a plan that swerves towards a left-out point has it chosen next step.
+
+    Cost: one BLAS product per chunk of stages, O(h·nR·m); measured faster than a
+    ``scipy.spatial.cKDTree`` up to ~1000 points and h ≈ 80 (docs/benchmarks.md).
 
     Args:
-        robot_points: test-point positions (h, nR, 3) [m] over the predicted horizon; distance is
-            the minimum over those h instants, so a point the plan approaches is not missed.
-            Only needed when there are more than k obstacle points.
+        robot_points: test-point positions (h, nR, 3) [m] over the predicted horizon, stage 0
+            first. Only needed when there are more than k obstacle points.
         obstacles: the measured obstacle points.
         k: slots per test point.
+        n_points: number of test points nR when ``robot_points`` is ``None``.
+        dt: time between predicted stages [s], to move obstacle points by their velocities.
 
     Returns:
         positions (nR, k, 3) [m], velocities (nR, k, 3) [m/s] and an activity mask (nR, k);
@@ -162,10 +189,41 @@ def nearest_slots(
         return pos, vel, active
     if robot_points is None:
         raise ValueError(f"{m} obstacle points for {k} slots: robot_points are needed to choose")
-    # (h, nR, m) squared distances, minimum over the horizon.
-    d2 = ((robot_points[:, :, None, :] - obstacles.points[None, None, :, :]) ** 2).sum(-1).min(0)
+    d2 = _min_squared_distances(np.asarray(robot_points, dtype=float), obstacles, dt)
     idx = np.argpartition(d2, k - 1, axis=1)[:, :k]
     pos[:] = obstacles.points[idx]
     vel[:] = v_all[idx]
     active[:] = 1.0
     return pos, vel, active
+
+
+_CHUNK = 1 << 21  # distance-matrix entries per chunk of stages (16 MB of float64)
+
+
+def _min_squared_distances(robot_points: np.ndarray, obstacles: Obstacles, dt: float) -> np.ndarray:
+    """``min_s ‖p_i(s) − o_j(s)‖²`` (nR, m) [m²] over the stages of ``robot_points`` (h, nR, 3).
+
+    Uses ``‖a − b‖² = ‖a‖² + ‖b‖² − 2a·b`` (a matrix product), about the robot points' centre to
+    keep the rounding error far below any distance that matters (~1e-15 m² at metre scale).
+    """
+    h, n_r, _ = robot_points.shape
+    centre = robot_points.reshape(-1, 3).mean(axis=0)
+    P = robot_points - centre
+    o = obstacles.points - centre
+    moving = obstacles.velocities is not None and dt != 0.0
+    best = np.full((n_r, len(o)), np.inf)
+    step = max(1, _CHUNK // max(1, n_r * len(o)))
+    for s0 in range(0, h, step):
+        Pc = P[s0 : s0 + step]  # (c, nR, 3)
+        if moving:
+            shift = dt * np.arange(s0, s0 + len(Pc))[:, None, None]
+            oc = o[None] + shift * obstacles.velocities[None]  # (c, m, 3)
+            d2 = (
+                (Pc**2).sum(-1)[:, :, None]
+                + (oc**2).sum(-1)[:, None, :]
+                - 2.0 * Pc @ oc.transpose(0, 2, 1)
+            )
+        else:
+            d2 = (Pc**2).sum(-1)[:, :, None] + (o**2).sum(-1)[None, None, :] - 2.0 * Pc @ o.T
+        np.minimum(best, d2.min(axis=0), out=best)
+    return best

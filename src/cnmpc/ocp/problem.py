@@ -58,6 +58,8 @@ class Problem:
             raise InputError(
                 f"v_theta_min ({self.v_theta_min}) must be ≤ v_theta_max ({self.v_theta_max})"
             )
+        for tp in self.test_points:
+            self.robot.link_index(tp.link)  # a test point on a link the robot lacks
         if self.obstacles.mode.value != "none" and not self.test_points:
             raise InputError(
                 "obstacle mode needs test points: the robot has none and none were given"

@@ -180,7 +180,9 @@ class Transcription:
             out[lay.refs] = block.ravel()
         if lay.n_points:
             obs = obstacles if obstacles is not None else Obstacles(np.zeros((0, 3)))
-            pos, vel, active = nearest_slots(predicted_points, obs, lay.slots, lay.n_points)
+            pos, vel, active = nearest_slots(
+                predicted_points, obs, lay.slots, lay.n_points, dt=self.problem.Ts
+            )
             pos[active == 0] = FAR_AWAY
             out[lay.obstacles] = np.concatenate([pos, vel, active[..., None]], axis=-1).ravel()
         return out

@@ -7,6 +7,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from cnmpc._validate import as_nonneg_vector, nonneg
+from cnmpc.errors import InputError
 
 ArrayLike = float | list[float] | tuple[float, ...] | np.ndarray
 
@@ -36,6 +37,18 @@ class Weights:
     q_theta: float = 1.0
     r_theta: float = 10.0
     r_O: float = 1.0
+
+    def __post_init__(self) -> None:
+        # Shapes depend on the robot (checked by Problem); values can be checked now.
+        for name in ("Qv", "Qq", "Qe", "Rq", "Re"):
+            value = getattr(self, name)
+            if np.ndim(value) > 1:
+                raise InputError(
+                    f"weights.{name} must be a scalar or a 1-D diagonal, got shape {np.shape(value)}"
+                )
+            as_nonneg_vector(f"weights.{name}", value, max(np.size(value), 1))
+        for name in ("q_vtheta", "q_theta", "r_theta", "r_O"):
+            self.scalar(name)
 
     def per_joint(self, name: str, n: int) -> np.ndarray:
         """The joint-space weight ``name`` (Qv, Qq or Rq) as a checked vector of length n."""

@@ -44,8 +44,8 @@ def dh_joints(
     for k in kinds:
         if k not in allowed:
             raise RobotModelError(f"joint kind must be one of {sorted(allowed)}, got {k!r}")
-    lo = np.full(n, -np.inf) if q_min is None else np.array(q_min, dtype=float)
-    hi = np.full(n, np.inf) if q_max is None else np.array(q_max, dtype=float)
+    lo = np.full(n, -np.inf) if q_min is None else _limits("q_min", q_min)
+    hi = np.full(n, np.inf) if q_max is None else _limits("q_max", q_max)
     if lo.shape != (n,) or hi.shape != (n,) or np.isnan(lo).any() or np.isnan(hi).any():
         raise RobotModelError(f"q_min and q_max must have {n} entries (one per DH row)")
     vel = as_vector("v_max", v_max, n)
@@ -62,3 +62,13 @@ def dh_joints(
         )
         for i in range(n)
     )
+
+
+def _limits(name: str, value: object) -> np.ndarray:
+    """Position limits as floats (±inf allowed: unlimited)."""
+    try:
+        return np.array(value, dtype=float)
+    except (TypeError, ValueError):
+        raise RobotModelError(
+            f"{name} must be numbers [rad or m] (±inf: unlimited), got {value!r}"
+        ) from None

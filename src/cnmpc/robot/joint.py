@@ -8,6 +8,8 @@ from enum import StrEnum
 import casadi as cs
 import numpy as np
 
+from cnmpc._validate import as_array
+from cnmpc.errors import RobotModelError
 from cnmpc.robot import transforms as tf
 
 
@@ -45,6 +47,27 @@ class Joint:
     upper: float = np.inf
     velocity: float = 1.0
     link: str = ""
+
+    def __post_init__(self) -> None:
+        if not isinstance(self.name, str):
+            raise RobotModelError(f"joint name must be a string, got {self.name!r}")
+        try:
+            object.__setattr__(self, "kind", JointKind(self.kind))
+        except ValueError:
+            raise RobotModelError(
+                f"joint {self.name!r}: kind must be one of {[k.value for k in JointKind]}, "
+                f"got {self.kind!r}"
+            ) from None
+        axis = as_array(f"joint {self.name!r} axis", self.axis, (3,))
+        norm = float(np.linalg.norm(axis))
+        if norm < 1e-9:
+            raise RobotModelError(f"joint {self.name!r}: axis must be non-zero, got {axis}")
+        object.__setattr__(self, "axis", axis / norm)
+        for attr in ("placement", "post"):
+            if not tf.is_transform(getattr(self, attr)):
+                raise RobotModelError(f"joint {self.name!r}: {attr} must be a 4×4 rigid transform")
+        if not isinstance(self.link, str):
+            raise RobotModelError(f"joint {self.name!r}: link must be a string, got {self.link!r}")
 
     def motion(self, q: float | cs.SX) -> tf.Matrix:
         """The joint's own motion by ``q`` [rad or m] as a 4×4 transform."""

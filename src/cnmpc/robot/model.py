@@ -46,8 +46,14 @@ class RobotModel:
     n_platform: int = 0
 
     def __post_init__(self) -> None:
+        if not isinstance(self.name, str):
+            raise RobotModelError(f"robot name must be a string, got {self.name!r}")
+        object.__setattr__(self, "joints", tuple(self.joints))
         if not self.joints:
             raise RobotModelError("a robot needs at least one joint")
+        for j in self.joints:
+            if not isinstance(j, Joint):
+                raise RobotModelError(f"joints must be cnmpc.Joint, got {type(j).__name__}")
         for name in ("base", "tool"):
             if not tf.is_transform(getattr(self, name)):
                 raise RobotModelError(f"RobotModel.{name} must be a 4×4 rigid transform")
@@ -70,7 +76,12 @@ class RobotModel:
         )
         home = np.clip(home, self.q_min, self.q_max)
         object.__setattr__(self, "home", home)
+        object.__setattr__(self, "test_points", tuple(self.test_points))
         for p in self.test_points:
+            if not isinstance(p, TestPoint):
+                raise RobotModelError(
+                    f"test_points must be cnmpc.TestPoint, got {type(p).__name__}"
+                )
             self.link_index(p.link)
 
     # -- construction ---------------------------------------------------------------------------
@@ -135,6 +146,8 @@ class RobotModel:
         if self.n_platform:
             raise RobotModelError(f"robot {self.name!r} already has an omnidirectional base")
         mount = np.eye(4) if mount is None else as_array("mount", mount, (4, 4))
+        if not tf.is_transform(mount):
+            raise RobotModelError("mount must be a 4×4 rigid transform")
         ex, ey, ez = np.eye(3)
         platform = (
             Joint("base_x", JointKind.PRISMATIC, ex, velocity=v_xy, link="platform_x"),

@@ -7,6 +7,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from cnmpc._validate import as_vector, positive
+from cnmpc.errors import InputError
 
 
 @dataclass(frozen=True, eq=False)
@@ -28,6 +29,10 @@ class TestPoint:
     c: float = 0.1
 
     def __post_init__(self) -> None:
+        if isinstance(self.link, bool) or not isinstance(self.link, str | int | np.integer):
+            raise InputError(
+                f"TestPoint.link must be a link name (str) or index (int), got {self.link!r}"
+            )
         object.__setattr__(self, "offset", as_vector("TestPoint.offset", self.offset, 3))
         object.__setattr__(self, "d_min", positive("TestPoint.d_min", self.d_min))
         object.__setattr__(self, "c", positive("TestPoint.c", self.c))

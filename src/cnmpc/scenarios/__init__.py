@@ -4,8 +4,7 @@ from __future__ import annotations
 
 from collections.abc import Callable
 
-from cnmpc.errors import ScenarioError
-from cnmpc.scenarios import paper
+from cnmpc.scenarios import files, paper
 from cnmpc.scenarios.scenario import Scenario, static_obstacles
 
 _BUILTIN: dict[str, Callable[[], Scenario]] = {
@@ -25,11 +24,30 @@ def scenario_names() -> list[str]:
     return list(_BUILTIN)
 
 
+def builtin_names() -> list[str]:
+    """Every built-in scenario: the paper's, then the other shipped files (Panda, ...)."""
+    return files.builtin_names()
+
+
 def get_scenario(name: str) -> Scenario:
-    """The built-in scenario ``name``."""
-    if name not in _BUILTIN:
-        raise ScenarioError(f"unknown scenario {name!r}; built-in scenarios: {', '.join(_BUILTIN)}")
-    return _BUILTIN[name]()
+    """The built-in scenario ``name`` (one of :func:`builtin_names`)."""
+    if name in _BUILTIN:
+        return _BUILTIN[name]()
+    return files.load_scenario(files.builtin_path(name)).scenario()
 
 
-__all__ = ["Scenario", "get_scenario", "scenario_names", "static_obstacles"]
+def resolve_scenario(name_or_path: str) -> Scenario:
+    """A built-in scenario by name, or a scenario file by a path ending in ``.toml``."""
+    if str(name_or_path).endswith(".toml"):
+        return files.load_scenario(name_or_path).scenario()
+    return get_scenario(name_or_path)
+
+
+__all__ = [
+    "Scenario",
+    "builtin_names",
+    "get_scenario",
+    "resolve_scenario",
+    "scenario_names",
+    "static_obstacles",
+]

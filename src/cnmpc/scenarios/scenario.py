@@ -2,8 +2,9 @@
 
 from __future__ import annotations
 
-from collections.abc import Callable
+from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field
+from typing import Any
 
 import numpy as np
 
@@ -25,6 +26,7 @@ class Scenario:
         position_tol: final position error counted as reached [m].
         orientation_tol: final orientation error counted as reached [rad].
         solver: default backend.
+        solver_options: options for that backend (merged over the runner's defaults).
         paper: what the paper reports for it (for ``cnmpc reproduce``).
     """
 
@@ -37,6 +39,7 @@ class Scenario:
     position_tol: float = 1e-3
     orientation_tol: float = 1e-2
     solver: str = "ipopt"
+    solver_options: Mapping[str, Any] = field(default_factory=dict)
     paper: str = ""
     notes: tuple[str, ...] = field(default_factory=tuple)
 
@@ -50,3 +53,10 @@ def static_obstacles(points: np.ndarray) -> Callable[[float], Obstacles]:
     """An obstacle source that returns the same points (m, 3) [m] at every time."""
     obs = Obstacles(np.asarray(points, dtype=float))
     return lambda t: obs
+
+
+def moving_obstacles(points: np.ndarray, velocities: np.ndarray) -> Callable[[float], Obstacles]:
+    """An obstacle source for points (m, 3) [m] at t = 0 moving at constant velocities
+    (m, 3) [m/s]: at time t they are at ``points + t·velocities``."""
+    p0 = Obstacles(np.asarray(points, dtype=float), np.asarray(velocities, dtype=float))
+    return lambda t: Obstacles(p0.points + t * p0.velocities, p0.velocities)

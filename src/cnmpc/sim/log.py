@@ -27,6 +27,8 @@ class RunLog:
         clearance: min over test points and obstacles of d − d_min per step (K,) [m],
             +inf without obstacles.
         obstacles: obstacle points per step, padded with NaN (K, m_max, 3) [m].
+        scenario: the scenario's name or file, for ``cnmpc replay``; "" if unknown (logs
+            written before it was stored).
     """
 
     t: np.ndarray
@@ -45,6 +47,7 @@ class RunLog:
     v_theta: np.ndarray
     clearance: np.ndarray
     obstacles: np.ndarray
+    scenario: str = ""
 
     def save(self, path: str | Path) -> None:
         """Write every array to one ``.npz`` file."""
@@ -54,4 +57,6 @@ class RunLog:
     def load(cls, path: str | Path) -> RunLog:
         """Read a file written by :meth:`save`."""
         with np.load(path, allow_pickle=False) as data:
-            return cls(**{f.name: data[f.name] for f in fields(cls)})
+            arrays = {f.name: data[f.name] for f in fields(cls) if f.name != "scenario"}
+            scenario = str(data["scenario"]) if "scenario" in data else ""
+        return cls(**arrays, scenario=scenario)

@@ -31,6 +31,33 @@ def limit_violation(log: RunLog, scenario: Scenario) -> dict[str, float]:
     }
 
 
+#: A step counts as a collision when its clearance d − d_min is below −COLLISION_TOL [m]: an
+#: active constraint (37) is met to IPOPT's tolerance (≈1e-8 m² on d² − d_min², i.e. a few
+#: 1e-8 m), which is no collision the controller could have avoided. min_clearance_m keeps
+#: the raw value.
+COLLISION_TOL = 1e-6
+
+#: A run that ends at rest (every |v| below this fraction of its limit over the last second)
+#: short of its target, with no obstacle within NEAR_OBSTACLE of a minimum distance, has
+#: tracked "as close as it can": the target is reported unreachable.
+REST_FRACTION = 0.01
+NEAR_OBSTACLE = 0.05  # [m]
+
+
+def target_unreachable(log: RunLog, scenario: Scenario, reached: bool) -> bool:
+    """True when the run stopped short of the target at rest and not held back by an obstacle:
+    out of the workspace, beyond the joint limits, or a local minimum of the pose error."""
+    if reached:
+        return False
+    robot = scenario.problem.robot
+    last = log.t - log.t[-1] >= -1.0 + 1e-9
+    at_rest = bool(np.all(np.abs(log.v[last]) <= REST_FRACTION * robot.v_max))
+    near = np.isfinite(log.clearance[last]) & (log.clearance[last] < NEAR_OBSTACLE)
+    task = scenario.problem.task
+    finished = isinstance(task, PoseTarget | Path) or log.t[-1] >= task.t_end
+    return at_rest and finished and not bool(near.any())
+
+
 def compute_metrics(log: RunLog, scenario: Scenario, solver: str) -> dict[str, Any]:
     """The metrics.json dictionary of a run."""
     pb = scenario.problem
@@ -79,8 +106,10 @@ def compute_metrics(log: RunLog, scenario: Scenario, solver: str) -> dict[str, A
         "reached": bool(reached),
         "solver_failures": int(np.sum(log.status != "solved")),
         "fallback_steps": int(np.sum(log.status == "fallback")),
+        "stopping_steps": int(np.sum(log.status == "stopping")),
+        "target_unreachable": target_unreachable(log, scenario, bool(reached)),
         "min_clearance_m": _f(cl.min()) if has_obs else None,
-        "collision_steps": int(np.sum(cl < 0)) if has_obs else None,
+        "collision_steps": int(np.sum(cl < -COLLISION_TOL)) if has_obs else None,
         "path_progress": None,
     }
     if isinstance(task, Path):

@@ -10,8 +10,9 @@ import numpy as np
 class Plant(Protocol):
     """A joint-velocity-controlled robot, sampled at the controller's rate.
 
-    A real robot implements the same three calls: read the joint positions, send joint
-    velocities, and wait until the next sample.
+    Simulated plants: :class:`KinematicPlant`, :class:`~cnmpc.sim.mujoco_plant.MujocoPlant`,
+    by name from :func:`cnmpc.sim.plants.make_plant`. A real robot, which cannot be reset or
+    stepped, implements :class:`cnmpc.sim.realtime.RobotIO` for the fixed-rate loop instead.
     """
 
     def reset(self, q0: np.ndarray) -> None:

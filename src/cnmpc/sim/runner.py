@@ -6,7 +6,9 @@ from collections.abc import Callable
 
 import numpy as np
 
+from cnmpc._validate import finite_time, positive_int
 from cnmpc.control import Command, Controller
+from cnmpc.errors import InputError
 from cnmpc.ocp.obstacles import Obstacles
 from cnmpc.sim.clearance import clearance
 from cnmpc.sim.log import RunLog
@@ -25,6 +27,7 @@ def simulate(
     obstacles: ObstacleSource | None = None,
     t0: float = 0.0,
     on_step: Callable[[int, Command], None] | None = None,
+    scenario: str = "",
 ) -> RunLog:
     """Run ``steps`` control steps of ``controller`` from ``q0``.
 
@@ -36,7 +39,16 @@ def simulate(
         obstacles: ``f(t) -> Obstacles`` giving the obstacle points at time t [s].
         t0: start time [s].
         on_step: called after every step with its index and command (progress bars).
+        scenario: the scenario's name or file, stored in the log for ``cnmpc replay``.
     """
+    if not isinstance(controller, Controller):
+        raise InputError(f"controller must be a cnmpc.Controller, got {type(controller).__name__}")
+    steps = positive_int("steps", steps)
+    if obstacles is not None and not callable(obstacles):
+        raise InputError(
+            f"obstacles must be a function f(t) -> Obstacles or None, got {type(obstacles).__name__}"
+        )
+    t0 = finite_time(t0, "t0")
     pb = controller.problem
     robot = pb.robot
     plant = plant or KinematicPlant()
@@ -107,4 +119,5 @@ def simulate(
         v_theta=np.array(rec["vth"]),
         clearance=np.array(rec["cl"]),
         obstacles=obs_arr,
+        scenario=str(scenario),
     )

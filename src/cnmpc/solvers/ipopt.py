@@ -11,6 +11,7 @@ import numpy as np
 
 from cnmpc.ocp.transcription import Transcription
 from cnmpc.solvers.base import Guess, SolveResult
+from cnmpc.solvers.codegen import as_codegen_options, compiled_nlpsol
 
 #: IPOPT settings measured to matter on these problems (docs/solver-notes): a warm start from
 #: the shifted primal-dual solution with small bound pushes and a small initial barrier.
@@ -33,7 +34,16 @@ _OK = {"Solve_Succeeded", "Solved_To_Acceptable_Level"}
 
 
 class IpoptBackend:
-    """IPOPT with exact Hessians. The first solve starts cold; later ones warm."""
+    """IPOPT with exact Hessians. The first solve starts cold; later ones warm.
+
+    Options: IPOPT's own plus ``codegen``: ``True`` or a
+    :class:`~cnmpc.solvers.codegen.CodegenOptions` to evaluate the NLP's functions as compiled
+    C (cached on disk, see ``docs/solvers.md``).
+
+    Attributes:
+        build_time_s: generating and compiling C [s]; 0.0 on a cache hit or without codegen.
+        load_time_s: loading the compiled library into the solvers [s]; 0.0 without codegen.
+    """
 
     name = "ipopt"
 
@@ -42,12 +52,21 @@ class IpoptBackend:
     ) -> None:
         self.transcription = transcription
         user = dict(options or {})
+        codegen = as_codegen_options(user.pop("codegen", False))
         opts = {**DEFAULT_OPTIONS, **user}
         base = {"ipopt": opts, "print_time": False, "error_on_fail": False, "calc_lam_p": False}
         nlp = transcription.nlp()
-        self._cold = cs.nlpsol("ipopt_cold", "ipopt", nlp, base)
         warm = {**opts, **{k: v for k, v in WARM_OPTIONS.items() if k not in user}}
-        self._warm = cs.nlpsol("ipopt_warm", "ipopt", nlp, {**base, "ipopt": warm})
+        self.build_time_s = self.load_time_s = 0.0
+        if codegen is None:
+            self._cold = cs.nlpsol("ipopt_cold", "ipopt", nlp, base)
+            self._warm = cs.nlpsol("ipopt_warm", "ipopt", nlp, {**base, "ipopt": warm})
+        else:  # both solvers share one compiled library (IPOPT's options are not in its key)
+            cold = compiled_nlpsol("ipopt_cold", "ipopt", nlp, base, codegen)
+            hot = compiled_nlpsol("ipopt_warm", "ipopt", nlp, {**base, "ipopt": warm}, codegen)
+            self._cold, self._warm = cold.solver, hot.solver
+            self.build_time_s = cold.build_time_s + hot.build_time_s
+            self.load_time_s = cold.load_time_s + hot.load_time_s
         self._lbg, self._ubg = transcription.lbg, transcription.ubg
 
     def solve(self, p: np.ndarray, lbw: np.ndarray, ubw: np.ndarray, guess: Guess) -> SolveResult:

@@ -18,7 +18,19 @@ def _ipopt(tr: Transcription, opts: Mapping[str, Any] | None) -> Backend:
     return IpoptBackend(tr, opts)
 
 
-BACKENDS: dict[str, Factory] = {"ipopt": _ipopt}
+def _fatrop(tr: Transcription, opts: Mapping[str, Any] | None) -> Backend:
+    from cnmpc.solvers.fatrop import FatropBackend
+
+    return FatropBackend(tr, opts)
+
+
+def _rti(tr: Transcription, opts: Mapping[str, Any] | None) -> Backend:
+    from cnmpc.solvers.rti import RtiBackend
+
+    return RtiBackend(tr, opts)
+
+
+BACKENDS: dict[str, Factory] = {"ipopt": _ipopt, "fatrop": _fatrop, "rti": _rti}
 
 
 def available_backends() -> list[str]:
@@ -32,7 +44,17 @@ def make_backend(
     """Build the backend ``name`` for ``transcription``."""
     if not isinstance(name, str) or name not in BACKENDS:
         raise InputError(f"unknown solver {name!r}; available: {', '.join(available_backends())}")
+    if options is not None and not isinstance(options, Mapping):
+        raise InputError(
+            f"solver_options must be a mapping of option names to values or None, "
+            f"got {type(options).__name__}"
+        )
     try:
         return BACKENDS[name](transcription, options)
     except ImportError as exc:  # an optional dependency is missing
         raise BackendUnavailableError(f"solver {name!r} needs a missing package: {exc}") from exc
+    except RuntimeError as exc:  # CasADi rejects an option while building the solver
+        detail = str(exc).strip().splitlines()[-1][:300]
+        raise InputError(
+            f"solver {name!r} rejected solver_options {dict(options or {})}: {detail}"
+        ) from None

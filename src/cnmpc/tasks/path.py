@@ -10,7 +10,7 @@ import casadi as cs
 import numpy as np
 from scipy.integrate import quad
 
-from cnmpc._validate import positive
+from cnmpc._validate import finite, positive
 from cnmpc.errors import InputError
 from cnmpc.tasks.pose import Pose, check_poses
 from cnmpc.tasks.pose_error import orientation_error_angle
@@ -45,6 +45,8 @@ class Path:
         if len(poses) < 2:
             raise InputError(f"a path needs at least 2 poses, got {len(poses)}")
         rho = positive("rotation_length", rotation_length)
+        if isinstance(refine, bool) or not isinstance(refine, int) or refine < 0:
+            raise InputError(f"refine must be an integer ≥ 0, got {refine!r}")
         P = np.array([p.p for p in poses])
         R = np.array([p.R for p in poses])
         turn = np.array([orientation_error_angle(R[i], R[i + 1]) for i in range(len(poses) - 1)])
@@ -66,6 +68,8 @@ class Path:
         """Wrap ``pose_sym(θ) -> (p, R)`` written with CasADi operations (it must accept SX)."""
         if not callable(pose_sym):
             raise InputError(f"path function must be callable, got {pose_sym!r}")
+        theta_max = finite("path theta_max", theta_max)
+        theta_min = finite("path theta_min", theta_min)
         if not theta_max > theta_min:
             raise InputError(f"path theta_max must be > theta_min, got {theta_max} ≤ {theta_min}")
         return cls(pose_sym, float(theta_min), float(theta_max))

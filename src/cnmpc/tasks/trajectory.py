@@ -7,7 +7,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from cnmpc._validate import as_array
+from cnmpc._validate import as_array, finite_time
 from cnmpc.errors import InputError
 from cnmpc.tasks.pose import Pose, check_poses
 from cnmpc.tasks.spline import PoseSpline
@@ -45,6 +45,7 @@ class Trajectory:
         """Wrap ``fn(t) -> Pose`` defined on ``[t_start, t_end]`` [s]."""
         if not callable(fn):
             raise InputError(f"trajectory function must be callable, got {fn!r}")
+        t_end, t_start = finite_time(t_end, "t_end"), finite_time(t_start, "t_start")
         if not t_end > t_start:
             raise InputError(f"trajectory t_end must be > t_start, got {t_end} ≤ {t_start}")
         return cls(fn, float(t_start), float(t_end))

@@ -1,0 +1,217 @@
+"""Random scenes for the reliability campaign, drawn reproducibly from ``(seed, index)``.
+
+A scene is a robot (the fixed or the mobile LWR IV), a start inside the joint limits, a task
+(pose, trajectory or path) towards a random target, obstacle points near the tool's straight
+way to the target, and an obstacle mode: ``cost`` (the barrier, eq. 34-36) or ``constrained``
+(the constraints (37) alone, softened by the exact-penalty slack).
+
+Choices, and why:
+
+* About one target in ten (:data:`FAR_FRACTION`) lies beyond the arm's reach on purpose, so
+  that the campaign also exercises the "unreachable" outcome.
+* Obstacle points are drawn beside the tool's straight way (:data:`OBSTACLE_GAP` beyond a
+  minimum distance) and rejected when they lie within :data:`START_MARGIN` of any
+  test point's minimum distance at the start configuration (a collision at step 0 would be
+  the scene's, not the controller's) or at the configuration the target was drawn from (so
+  that a collision-free way to the target's end configuration exists at least at its end).
+  An obstacle may still lie across the way; the scene then reports ``blocked``.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, replace
+
+import numpy as np
+from scipy.spatial.transform import Rotation, Slerp
+
+from cnmpc import robots
+from cnmpc.ocp import ObstacleMode, ObstacleSettings, Problem, Weights
+from cnmpc.robot import RobotModel
+from cnmpc.scenarios.paper import MOBILE_Q0, MOBILE_WEIGHTS
+from cnmpc.scenarios.scenario import Scenario, static_obstacles
+from cnmpc.sim.clearance import clearance
+from cnmpc.tasks import Path, Pose, PoseTarget, Trajectory
+
+TS, NP = 0.1, 10  # [s], steps: the paper's 1 s horizon
+MODES = ("cost", "constrained")
+TASKS = ("pose", "trajectory", "path")
+MOBILE_FRACTION = 0.3
+FAR_FRACTION = 0.1
+START_MARGIN = 0.05  # [m] obstacles at least this far outside every d_min at the start
+OBSTACLE_GAP = (0.05, 0.35)  # [m] beyond d_min, beside the tool's way
+PATH_PROGRESS = 100.0  # q_θ (and r_θ = 10 q_θ) of path tasks [1/m²]
+SHOULDER = np.array([0.0, 0.0, 0.3105])  # LWR IV axis 2 in its base frame [m]
+REACH = 0.4 + 0.39 + 0.078  # LWR IV shoulder to flange, stretched [m]
+ARM_STEP = 0.6  # [rad] largest joint offset of the target configuration from the start
+SPEED = 0.15  # [m/s] of the tool along trajectories
+POSITION_TOL, ORIENTATION_TOL = 1e-2, 5e-2  # [m], [rad] counted as reached
+BARRIER_SCALE = 0.1
+_MODE = {"cost": ObstacleMode.COST, "constrained": ObstacleMode.CONSTRAINT}
+
+
+@dataclass(frozen=True, eq=False)
+class SceneSpec:
+    """A drawn scene, as plain data (picklable, printable).
+
+    Attributes:
+        index: scene number within the campaign.
+        robot: ``"fixed"`` (7-DoF LWR IV) or ``"mobile"`` (10-DoF, omnidirectional base).
+        task: ``"pose"``, ``"trajectory"`` or ``"path"``.
+        mode: ``"cost"`` or ``"constrained"``.
+        q0: start configuration [rad, m].
+        start: start tool pose (4×4) [m].
+        target: target tool pose (4×4) [m].
+        far: the target was drawn beyond the arm's reach on purpose.
+        obstacles: obstacle points (m, 3) [m].
+        duration: simulated time [s].
+    """
+
+    index: int
+    robot: str
+    task: str
+    mode: str
+    q0: np.ndarray
+    start: np.ndarray
+    target: np.ndarray
+    far: bool
+    obstacles: np.ndarray
+    duration: float
+
+    @property
+    def steps(self) -> int:
+        return round(self.duration / TS)
+
+
+def make_robot(kind: str) -> RobotModel:
+    """The campaign's robots: ``"fixed"`` or ``"mobile"``."""
+    return robots.mobile_lwr4() if kind == "mobile" else robots.lwr4()
+
+
+def draw_scene(seed: int, index: int) -> SceneSpec:
+    """Scene ``index`` of the campaign with ``seed``; the same pair gives the same scene."""
+    rng = np.random.default_rng([seed, index])
+    kind = "mobile" if rng.random() < MOBILE_FRACTION else "fixed"
+    task = TASKS[rng.integers(len(TASKS))]
+    mode = MODES[index % 2]  # alternate, so both modes get the same number of scenes
+    robot = make_robot(kind)
+    q0 = _draw_start(rng, robot, kind)
+    start = robot.fk(q0)
+    far = bool(rng.random() < FAR_FRACTION)
+    target, q_goal = _draw_target(rng, robot, q0, start, kind, far)
+    dist = float(np.linalg.norm(target[:3, 3] - start[:3, 3]))
+    duration = round(float(np.clip(dist / SPEED, 2.0, 12.0)) + 3.0, 1)
+    keep_free = [q0] if q_goal is None else [q0, q_goal]
+    obstacles = _draw_obstacles(rng, robot, keep_free, start[:3, 3], target[:3, 3])
+    return SceneSpec(index, kind, task, mode, q0, start, target, far, obstacles, duration)
+
+
+def build_scenario(spec: SceneSpec, mode: str | None = None) -> Scenario:
+    """The :class:`Scenario` of a scene; ``mode="none"`` drops the obstacles (the free-space
+    reference run that tells "unreachable" from "blocked")."""
+    mode = spec.mode if mode is None else mode
+    robot = make_robot(spec.robot)
+    obs_mode = ObstacleMode.NONE if mode == "none" else _MODE[mode]
+    # The fixed-pose-obstacles tuning (docs/scenarios.md): barrier weights c / 10 and pose
+    # weights × 10; with the paper's VI-B values the barrier holds the tool 5-15 cm short.
+    base = MOBILE_WEIGHTS if spec.robot == "mobile" else Weights()
+    weights = replace(base, Qe=10 * np.asarray(base.Qe), Re=10 * np.asarray(base.Re))
+    points = tuple(replace(tp, c=BARRIER_SCALE * tp.c) for tp in robot.test_points)
+    if spec.task == "path":  # short paths: progress must weigh like the pose error
+        weights = replace(weights, q_theta=PATH_PROGRESS, r_theta=10 * PATH_PROGRESS)
+    pb = Problem(
+        robot,
+        _task(spec),
+        Ts=TS,
+        horizon=NP,
+        weights=weights,
+        obstacles=ObstacleSettings(mode=obs_mode, test_points=points),
+    )
+    return Scenario(
+        name=f"scene-{spec.index}",
+        description=f"{spec.robot} {spec.task} {mode}",
+        problem=pb,
+        q0=spec.q0,
+        duration=spec.duration,
+        obstacles=None if obs_mode is ObstacleMode.NONE else static_obstacles(spec.obstacles),
+        position_tol=POSITION_TOL,
+        orientation_tol=ORIENTATION_TOL,
+    )
+
+
+# -- drawing ----------------------------------------------------------------------------------
+def _draw_start(rng: np.random.Generator, robot: RobotModel, kind: str) -> np.ndarray:
+    if kind == "mobile":
+        q0 = MOBILE_Q0.copy()
+        q0[2] = rng.uniform(-np.pi, np.pi)
+        q0[3:] += rng.uniform(-0.3, 0.3, 7)
+        return np.clip(q0, 0.9 * robot.q_min, 0.9 * robot.q_max)
+    return rng.uniform(0.7 * robot.q_min, 0.7 * robot.q_max)
+
+
+def _draw_target(
+    rng: np.random.Generator,
+    robot: RobotModel,
+    q0: np.ndarray,
+    start: np.ndarray,
+    kind: str,
+    far: bool,
+) -> tuple[np.ndarray, np.ndarray | None]:
+    """The tool pose of a random configuration near ``q0`` (so reachable) and that
+    configuration, or, when ``far``, a position beyond the reach of the arm and ``None``."""
+    q = q0 + rng.uniform(-ARM_STEP, ARM_STEP, robot.n_joints)
+    if kind == "mobile":
+        q[:2] = q0[:2] + rng.uniform(-1.5, 1.5, 2)
+        q[2] = q0[2] + rng.uniform(-np.pi / 2, np.pi / 2)
+    q = np.clip(q, 0.9 * robot.q_min, 0.9 * robot.q_max)
+    T = robot.fk(q)
+    if far and kind == "mobile":
+        T[2, 3] = 2.5  # a tool height no arm on the platform reaches (at most ≈ 1.9 m)
+    elif far:
+        T[:3, 3] = SHOULDER + _unit(rng) * rng.uniform(1.1, 1.4) * REACH
+    return T, None if far else q
+
+
+def _draw_obstacles(
+    rng: np.random.Generator,
+    robot: RobotModel,
+    keep_free: list[np.ndarray],
+    a: np.ndarray,
+    b: np.ndarray,
+) -> np.ndarray:
+    """1–3 points beside the straight way from ``a`` to ``b`` [m], each at least
+    START_MARGIN outside every minimum distance at the configurations ``keep_free``."""
+    points = robot.test_points
+    d_tool = points[-1].d_min
+    way = b - a
+    pts: list[np.ndarray] = []
+    for _ in range(int(rng.integers(1, 4))):
+        for _attempt in range(50):
+            side = _unit(rng)
+            side -= side @ way / max(way @ way, 1e-12) * way  # across the way
+            if np.linalg.norm(side) < 1e-6:
+                continue
+            side /= np.linalg.norm(side)
+            o = a + rng.uniform(0.2, 0.8) * way + side * (d_tool + rng.uniform(*OBSTACLE_GAP))
+            if all(clearance(robot, q, points, o[None]) >= START_MARGIN for q in keep_free):
+                pts.append(o)
+                break
+    return np.array(pts).reshape(-1, 3)
+
+
+def _task(spec: SceneSpec) -> PoseTarget | Trajectory | Path:
+    start, target = Pose.from_matrix(spec.start), Pose.from_matrix(spec.target)
+    if spec.task == "pose":
+        return PoseTarget(target)
+    T_move = spec.duration - 3.0
+    s = np.linspace(0.0, 1.0, 7)
+    law = 10 * s**3 - 15 * s**4 + 6 * s**5  # quintic: at rest at both ends
+    slerp = Slerp([0.0, 1.0], Rotation.from_matrix([start.R, target.R]))
+    poses = [Pose(start.p + u * (target.p - start.p), slerp(u).as_matrix()) for u in law]
+    if spec.task == "trajectory":
+        return Trajectory.from_poses(list(s * T_move), poses)
+    return Path.from_poses([poses[0], *poses[2:-2], poses[-1]])
+
+
+def _unit(rng: np.random.Generator) -> np.ndarray:
+    v = rng.normal(size=3)
+    return v / np.linalg.norm(v)

@@ -1,0 +1,60 @@
+"""Controller and run settings of a scenario file, as typed objects."""
+
+from __future__ import annotations
+
+from collections.abc import Mapping
+from dataclasses import dataclass, field
+from types import MappingProxyType
+from typing import Any
+
+from cnmpc._validate import nonneg, positive, positive_int
+from cnmpc.errors import InputError
+
+
+@dataclass(frozen=True)
+class ControllerSettings:
+    """How the MPC is set up.
+
+    Attributes:
+        Ts: sample time [s].
+        Np: prediction horizon [steps].
+        solver: backend name.
+        solver_options: options passed to the backend (read-only mapping).
+        v_theta_min, v_theta_max: path speed bounds [m/s] (path tasks).
+    """
+
+    Ts: float = 0.1
+    Np: int = 10
+    solver: str = "ipopt"
+    solver_options: Mapping[str, Any] = field(default_factory=dict)
+    v_theta_min: float = 0.0
+    v_theta_max: float = 0.5
+
+    def __post_init__(self) -> None:
+        positive("controller.Ts", self.Ts)
+        positive_int("controller.Np", self.Np)
+        if not isinstance(self.solver, str):
+            raise InputError(f"controller.solver must be a string, got {self.solver!r}")
+        nonneg("controller.v_theta_min", self.v_theta_min)
+        positive("controller.v_theta_max", self.v_theta_max)
+        object.__setattr__(self, "solver_options", MappingProxyType(dict(self.solver_options)))
+
+
+@dataclass(frozen=True)
+class RunSettings:
+    """The closed-loop run and what counts as success.
+
+    Attributes:
+        duration: simulated time [s].
+        position_tol: final position error counted as reached [m].
+        orientation_tol: final orientation error counted as reached [rad].
+    """
+
+    duration: float
+    position_tol: float = 1e-3
+    orientation_tol: float = 1e-2
+
+    def __post_init__(self) -> None:
+        positive("run.duration", self.duration)
+        positive("run.position_tol", self.position_tol)
+        positive("run.orientation_tol", self.orientation_tol)

@@ -1,0 +1,131 @@
+"""The physics plant: the robot simulated by MuJoCo behind joint-velocity servos at 1 kHz."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from cnmpc._validate import positive
+from cnmpc.errors import InputError
+from cnmpc.robot import RobotModel
+from cnmpc.sim.mjcf import (
+    INT_ACT,
+    VEL_ACT,
+    BodySettings,
+    BuiltModel,
+    ServoSettings,
+    build_model,
+    import_mujoco,
+)
+
+#: The servo's integral term is updated every 5 MuJoCo steps (200 Hz, 50× its corner frequency),
+#: so that stepping runs in MuJoCo's C loop; the P term and the physics run at 1 kHz.
+INTEGRAL_STEPS = 5
+
+
+class MujocoPlant:
+    """A :class:`~cnmpc.sim.plant.Plant` simulated with rigid-body dynamics and gravity.
+
+    The velocity command is the servos' set point (clipped to the velocity limits, as a robot's
+    interface does) and is held for the whole ``dt`` of :meth:`apply`, over ``dt/timestep``
+    MuJoCo steps. :meth:`read` returns the true joint positions; measurement noise and command
+    delay are added by :func:`cnmpc.sim.plants.make_plant` for every plant alike.
+
+    Args:
+        robot: the kinematic model to simulate.
+        body: link geometry and masses.
+        servo: the velocity servos.
+        timestep: MuJoCo's step [s] (1 kHz by default).
+    """
+
+    def __init__(
+        self,
+        robot: RobotModel,
+        *,
+        body: BodySettings | None = None,
+        servo: ServoSettings | None = None,
+        timestep: float = 1e-3,
+    ) -> None:
+        self._mj = import_mujoco()
+        self.robot = robot
+        self.built: BuiltModel = build_model(robot, body, servo, timestep)
+        self.model = self.built.model
+        self.data = self._mj.MjData(self.model)
+        mj = self._mj
+        self._vel_act = np.array(
+            [
+                mj.mj_name2id(self.model, mj.mjtObj.mjOBJ_ACTUATOR, VEL_ACT + j.name)
+                for j in robot.joints
+            ]
+        )
+        self._int_act = np.array(
+            [
+                mj.mj_name2id(self.model, mj.mjtObj.mjOBJ_ACTUATOR, INT_ACT + j.name)
+                for j in robot.joints
+            ]
+        )
+        self._integral = np.zeros(robot.n_joints)  # ∫(v − q̇)dt of each servo [rad or m]
+        self.peak_effort = np.zeros(robot.n_joints)
+        self.saturated_steps = 0
+        self.steps = 0
+        self.reset(robot.home)
+
+    label = "mujoco"  # the plant's name in metrics.json
+
+    @property
+    def timestep(self) -> float:
+        """MuJoCo's integration step [s]."""
+        return float(self.model.opt.timestep)
+
+    def reset(self, q0: np.ndarray) -> None:
+        """At rest at ``q0``, the servos' position set points at ``q0``."""
+        q0 = self.robot.check_q(q0, "q0")
+        mj = self._mj
+        mj.mj_resetData(self.model, self.data)
+        self.data.qpos[self.built.qpos_adr] = q0
+        self._integral[:] = 0.0
+        mj.mj_forward(self.model, self.data)
+        self.peak_effort[:] = 0.0
+        self.saturated_steps = 0
+        self.steps = 0
+
+    def read(self) -> np.ndarray:
+        """True joint positions (n,) [rad or m]."""
+        return self.data.qpos[self.built.qpos_adr].copy()
+
+    def velocity(self) -> np.ndarray:
+        """True joint velocities (n,) [rad/s or m/s]."""
+        return self.data.qvel[self.built.dof_adr].copy()
+
+    def apply(self, v: np.ndarray, dt: float) -> None:
+        """Servo to joint velocities ``v`` [rad/s or m/s] for ``dt`` [s], a multiple of the
+        time step."""
+        v = self.robot.check_q(v, "v")
+        dt = positive("dt", dt)
+        n_sub = round(dt / self.timestep)
+        if n_sub < 1 or abs(n_sub * self.timestep - dt) > 1e-9:
+            raise InputError(
+                f"dt must be a whole multiple of the MuJoCo time step {self.timestep} s, got {dt}"
+            )
+        v = np.clip(v, -self.robot.v_max, self.robot.v_max)
+        data, dof, effort, kp = self.data, self.built.dof_adr, self.built.effort, self.built.kp
+        qadr = self.built.qpos_adr
+        data.ctrl[self._vel_act] = v
+        done = 0
+        while done < n_sub:
+            chunk = min(INTEGRAL_STEPS, n_sub - done)
+            tau = data.qfrc_actuator[dof]  # total servo effort now
+            saturated = np.abs(tau) >= effort * (1 - 1e-9)
+            # Anti-windup: a saturated servo stops integrating an error that pushes it further.
+            grow = ~saturated | (np.sign(v - data.qvel[dof]) != np.sign(tau))
+            data.ctrl[self._int_act] = kp * self._integral
+            q_before = data.qpos[qadr].copy()
+            self._mj.mj_step(self.model, data, chunk)
+            # ∫(v − q̇)dt over the chunk, exactly: v·Δt − Δq.
+            self._integral += np.where(
+                grow, v * chunk * self.timestep - (data.qpos[qadr] - q_before), 0.0
+            )
+            tau = np.abs(data.qfrc_actuator[dof])
+            self.peak_effort = np.maximum(self.peak_effort, tau)
+            self.saturated_steps += chunk * bool(np.any(tau >= effort * (1 - 1e-9)))
+            done += chunk
+        self.steps += n_sub

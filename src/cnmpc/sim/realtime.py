@@ -1,0 +1,289 @@
+"""Driving a real robot: a fixed-rate loop around :meth:`Controller.step` with a deadline.
+
+A robot's driver implements :class:`RobotIO` (read joint positions, send joint velocities,
+stop); :func:`run_realtime` calls the controller once per period, sends its command, and when
+a step misses its deadline sends a safe, decelerating command instead and counts the overrun.
+:class:`PlantIO` turns any simulated :class:`~cnmpc.sim.plant.Plant` into a RobotIO that moves
+in wall-clock time, to try the loop without hardware.
+"""
+
+from __future__ import annotations
+
+import logging
+import math
+import time
+from collections import deque
+from collections.abc import Callable
+from dataclasses import dataclass
+from typing import Any, Protocol
+
+import numpy as np
+
+from cnmpc._validate import positive
+from cnmpc.control import Command, Controller
+from cnmpc.control.safety import decelerate
+from cnmpc.errors import InputError
+from cnmpc.ocp.obstacles import Obstacles
+from cnmpc.sim.plant import Plant
+
+LOG = logging.getLogger("cnmpc.realtime")
+SPIN = 2e-3  # [s] the last part of a wait is spent spinning: time.sleep overshoots ~0.1–1 ms
+
+
+class RobotIO(Protocol):
+    """What a robot's driver provides to the loop (all calls must return quickly)."""
+
+    def read(self) -> np.ndarray:
+        """The latest measured joint positions (n,) [rad or m]."""
+        ...
+
+    def send(self, v: np.ndarray) -> None:
+        """Command joint velocities (n,) [rad/s or m/s], held until the next send."""
+        ...
+
+    def stop(self) -> None:
+        """Bring the robot to rest (zero velocity, brakes); called once when the loop ends."""
+        ...
+
+
+class StepController(Protocol):
+    """What the loop needs of a controller (:class:`~cnmpc.control.Controller` is one)."""
+
+    def step(self, q: object, t: float = 0.0, obstacles: object = None) -> Command: ...
+
+
+@dataclass(frozen=True, eq=False)
+class RealtimeReport:
+    """What happened in a real-time run of K cycles.
+
+    Attributes:
+        period: the cycle period [s].
+        t: scheduled start of each cycle, from the loop's start (K,) [s].
+        q: measured joint positions (K, n).
+        v: velocities sent (K, n).
+        compute_ms: time from the cycle's start to the command being ready (K,) [ms].
+        late_ms: how late each cycle started after its scheduled time (K,) [ms].
+        overrun: True where the step missed the deadline and the safe command was sent (K,).
+        missed_ticks: periods skipped entirely because a step ran past the next start.
+        stopped_by: ``"duration"``, ``"interrupt"`` (Ctrl-C) or ``"error"``.
+    """
+
+    period: float
+    t: np.ndarray
+    q: np.ndarray
+    v: np.ndarray
+    compute_ms: np.ndarray
+    late_ms: np.ndarray
+    overrun: np.ndarray
+    missed_ticks: int
+    stopped_by: str
+
+    @property
+    def cycles(self) -> int:
+        """Number of cycles run."""
+        return len(self.t)
+
+    @property
+    def overruns(self) -> int:
+        """Number of cycles whose step missed the deadline."""
+        return int(self.overrun.sum())
+
+
+def sleep_until(
+    target: float,
+    clock: Callable[[], float] = time.perf_counter,
+    sleep: Callable[[float], None] = time.sleep,
+) -> None:
+    """Wait until ``clock() ≥ target`` [s]: sleep most of the way, spin the last ``SPIN``."""
+    while (remaining := target - clock()) > 0:
+        if remaining > SPIN:
+            sleep(remaining - SPIN)
+
+
+def run_realtime(
+    controller: StepController,
+    io: RobotIO,
+    duration: float,
+    *,
+    period: float | None = None,
+    v_max: np.ndarray | None = None,
+    deadline: float | None = None,
+    obstacles: Callable[[float], Obstacles] | None = None,
+    clock: Callable[[], float] = time.perf_counter,
+    sleep: Callable[[float], None] = time.sleep,
+) -> RealtimeReport:
+    """Run ``controller`` on ``io`` at a fixed rate for ``duration`` [s], then stop the robot.
+
+    Each cycle k starts at ``k·period``: read q, ``controller.step(q, t_k, obstacles(t_k))``,
+    send its velocity. A step that is not done within ``deadline`` of the cycle's start is
+    discarded and a decelerating command (towards rest at ``v_max/0.5 s``) is sent instead; a
+    step that runs past later starts skips them (counted in ``missed_ticks``). Ctrl-C or an
+    error in the controller or the driver ends the loop, ``io.stop()`` is called in every case,
+    and an error is raised again after it.
+
+    Args:
+        controller: e.g. a :class:`~cnmpc.control.Controller` (built before the loop).
+        io: the robot's driver.
+        duration: run time [s].
+        period: cycle period [s]; the controller's ``problem.Ts`` by default.
+        v_max: velocity limits for the safe command (n,) [rad/s or m/s]; the controller's
+            ``robot.v_max`` by default.
+        deadline: time after a cycle's start by which the command must be ready [s];
+            ``period`` by default.
+        obstacles: obstacle points at time t [s], or None.
+        clock, sleep: monotonic clock [s] and sleep function (tests inject fake ones).
+    """
+    if period is None or v_max is None:
+        problem = getattr(controller, "problem", None)
+        if problem is None:
+            raise InputError("period and v_max are needed for a controller without a .problem")
+        period = problem.Ts if period is None else period
+        v_max = problem.robot.v_max if v_max is None else v_max
+    period = positive("period", period)
+    duration = positive("duration", duration)
+    deadline = period if deadline is None else positive("deadline", deadline)
+    v_max = np.asarray(v_max, dtype=float)
+    n_cycles = max(1, math.floor(duration / period + 1e-9))
+    rec: dict[str, list] = {k: [] for k in ("t", "q", "v", "ms", "late", "over")}
+    v_last = np.zeros_like(v_max)
+    missed, stopped_by, k = 0, "duration", 0
+    start = clock()
+    try:
+        while k < n_cycles:
+            tick = start + k * period
+            sleep_until(tick, clock, sleep)
+            now = clock()
+            q = np.asarray(io.read(), dtype=float)
+            t = k * period
+            obs = obstacles(t) if obstacles is not None else None
+            cmd = controller.step(q, t, obs)
+            done = clock()
+            late = done - tick > deadline
+            if late:
+                v = decelerate(v_last, v_max, period)
+                LOG.warning(
+                    "cycle %d overran: command ready %.1f ms after the start, deadline %.1f ms",
+                    k,
+                    1e3 * (done - tick),
+                    1e3 * deadline,
+                )
+            else:
+                v = np.asarray(cmd.v, dtype=float)
+            io.send(v)
+            v_last = v
+            for key, val in zip(
+                rec, (t, q, v, 1e3 * (done - tick), 1e3 * (now - tick), late), strict=True
+            ):
+                rec[key].append(val)
+            # The next start still ahead; starts already past are skipped, not caught up.
+            nxt = max(k + 1, math.ceil((clock() - start) / period - 1e-9))
+            missed += nxt - (k + 1)
+            k = nxt
+    except KeyboardInterrupt:
+        stopped_by = "interrupt"
+    except BaseException:
+        stopped_by = "error"
+        raise
+    finally:
+        io.stop()
+        if stopped_by != "duration":
+            LOG.warning("real-time loop stopped by %s after %d cycles", stopped_by, len(rec["t"]))
+    n = len(v_max)
+    return RealtimeReport(
+        period=period,
+        t=np.array(rec["t"]),
+        q=np.array(rec["q"]).reshape(-1, n),
+        v=np.array(rec["v"]).reshape(-1, n),
+        compute_ms=np.array(rec["ms"]),
+        late_ms=np.array(rec["late"]),
+        overrun=np.array(rec["over"], dtype=bool),
+        missed_ticks=missed,
+        stopped_by=stopped_by,
+    )
+
+
+class DelayCompensatedController(Controller):
+    """A :class:`~cnmpc.control.Controller` for a robot whose commands arrive ``delay``
+    samples late: it plans from where the robot will be when its command takes effect,
+    ``q̂ = q + Ts·Σ v`` over the commands still on their way, for the reference at
+    ``t + delay·Ts`` (a Smith-predictor-like step).
+
+    Without it the NMPC plans from a stale state; with stiff pose weights a one-sample delay
+    makes it oscillate about the target, and the joint-limit clamp acts on the wrong position
+    (measured in ``docs/physics.md``).
+    """
+
+    def __init__(self, *args: Any, delay: int = 1, **kwargs: Any) -> None:
+        if isinstance(delay, bool) or not isinstance(delay, int) or delay < 0:
+            raise InputError(f"delay must be an integer ≥ 0 (samples), got {delay!r}")
+        self.delay = delay
+        super().__init__(*args, **kwargs)
+
+    def reset(self, theta0: float | None = None) -> None:
+        super().reset(theta0)
+        self._pending: deque[np.ndarray] = deque(
+            (np.zeros(self.robot.n_joints) for _ in range(self.delay)), maxlen=self.delay
+        )
+
+    def step(self, q: object, t: float = 0.0, obstacles: object = None) -> Command:
+        q = self.robot.check_q(q)
+        Ts = self.problem.Ts
+        q_hat = q + Ts * sum(self._pending, np.zeros_like(q))
+        cmd = super().step(q_hat, t + self.delay * Ts, obstacles)  # plan from when it acts
+        if self.delay:
+            self._pending.append(cmd.v)
+        return cmd
+
+
+class PlantIO:
+    """A :class:`RobotIO` over a simulated plant that moves in wall-clock time.
+
+    Between calls the plant integrates the last sent velocity over the elapsed time, in whole
+    steps of ``step`` [s] when given (1 ms for :class:`~cnmpc.sim.mujoco_plant.MujocoPlant`).
+    """
+
+    def __init__(
+        self,
+        plant: Plant,
+        q0: np.ndarray,
+        *,
+        step: float | None = None,
+        clock: Callable[[], float] = time.perf_counter,
+    ) -> None:
+        self.plant = plant
+        self.step = None if step is None else positive("step", step)
+        self._clock = clock
+        plant.reset(q0)
+        self._v = np.zeros(len(np.atleast_1d(q0)))
+        self._t = clock()
+        self._pending = 0.0  # elapsed time not yet simulated [s]
+        self.sent: list[np.ndarray] = []
+        self.stopped = False
+
+    def _advance(self) -> None:
+        now = self._clock()
+        self._pending += now - self._t
+        self._t = now
+        if self.step is None:
+            if self._pending > 0:
+                self.plant.apply(self._v, self._pending)
+            self._pending = 0.0
+            return
+        n = math.floor(self._pending / self.step + 1e-9)
+        if n > 0:
+            self.plant.apply(self._v, n * self.step)
+            self._pending -= n * self.step
+
+    def read(self) -> np.ndarray:
+        self._advance()
+        return self.plant.read()
+
+    def send(self, v: np.ndarray) -> None:
+        self._advance()
+        self._v = np.array(v, dtype=float)
+        self.sent.append(self._v)
+
+    def stop(self) -> None:
+        self._advance()
+        self._v = np.zeros_like(self._v)
+        self.stopped = True

@@ -1,0 +1,326 @@
+"""CasADi C code generation, compiled once and cached on disk.
+
+Generated C for these NLPs is large (a 10-stage problem with obstacles is ~7 MB, mostly the
+Lagrangian Hessian) and gcc needs minutes for it on a loaded 2-core machine, so the compiled
+library is kept under ``$CNMPC_CACHE_DIR`` (default ``~/.cache/cnmpc``) and reused. The key
+hashes everything the machine code depends on: the serialized CasADi functions (their whole
+expression graphs), the CasADi version, the compiler and its version, the flags and, with
+``-march=native``, the host CPU. A changed problem gets a new key; nothing is ever
+overwritten, so a library path always holds the same code (``dlopen`` caches by path).
+
+Each function goes into its own C file so that the files compile in parallel; they are linked
+into one shared library per key.
+"""
+
+from __future__ import annotations
+
+import functools
+import hashlib
+import json
+import os
+import platform
+import re
+import shutil
+import subprocess
+import tempfile
+import time
+from collections.abc import Mapping, Sequence
+from concurrent.futures import ThreadPoolExecutor
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any, NamedTuple
+
+import casadi as cs
+
+from cnmpc.errors import BackendUnavailableError, CnmpcError, InputError
+from cnmpc.ocp.transcription import Transcription
+
+CACHE_ENV = "CNMPC_CACHE_DIR"
+#: Bump when the layout of the cache or of the generated files changes.
+FORMAT_VERSION = 1
+#: Measured on fixed-pose-obstacles (docs/solvers.md): -O1 compiles about as fast as -O0 and
+#: gives most of -O3's speed; -O2/-O3 add compile time for little gain on this straight-line code.
+DEFAULT_FLAGS: tuple[str, ...] = ("-O1", "-march=native")
+
+
+@dataclass(frozen=True)
+class CodegenOptions:
+    """How to compile generated code.
+
+    Attributes:
+        compiler: C compiler executable.
+        flags: optimisation flags (``-fPIC -shared`` are added).
+        cache_dir: where libraries are kept; ``None``: ``$CNMPC_CACHE_DIR`` or
+            ``~/.cache/cnmpc``.
+        jobs: compiler processes run in parallel; ``None``: the CPU count.
+    """
+
+    compiler: str = "gcc"
+    flags: tuple[str, ...] = DEFAULT_FLAGS
+    cache_dir: Path | None = None
+    jobs: int | None = None
+
+    def __post_init__(self) -> None:
+        if not isinstance(self.compiler, str) or not self.compiler:
+            raise InputError(f"codegen compiler must be a non-empty string, got {self.compiler!r}")
+        if not isinstance(self.flags, tuple) or not all(isinstance(f, str) for f in self.flags):
+            raise InputError(f"codegen flags must be a tuple of strings, got {self.flags!r}")
+        if self.jobs is not None and (not isinstance(self.jobs, int) or self.jobs < 1):
+            raise InputError(f"codegen jobs must be an integer ≥ 1 or None, got {self.jobs!r}")
+
+
+class Library(NamedTuple):
+    """A loaded compiled library.
+
+    Attributes:
+        path: the shared library.
+        functions: name → :func:`casadi.external` function.
+        build_time_s: generating and compiling C [s]; 0.0 when it came from the cache.
+        load_time_s: loading it [s].
+        cached: it was already compiled (no compiler call).
+    """
+
+    path: Path
+    functions: dict[str, cs.Function]
+    build_time_s: float
+    load_time_s: float
+    cached: bool
+
+
+class CompiledSolver(NamedTuple):
+    """An ``nlpsol`` on compiled code, with the times of getting there [s]."""
+
+    solver: cs.Function
+    path: Path
+    build_time_s: float
+    load_time_s: float
+    cached: bool
+
+
+@dataclass(frozen=True)
+class _Build:
+    """What one library build needs: its key and its functions."""
+
+    name: str
+    key: str
+    functions: tuple[cs.Function, ...] = field(default_factory=tuple)
+
+
+def as_codegen_options(value: object) -> CodegenOptions | None:
+    """The ``codegen`` backend option: ``False``/``None`` (off), ``True`` (defaults) or a
+    :class:`CodegenOptions`."""
+    if value is None or value is False:
+        return None
+    if value is True:
+        return CodegenOptions()
+    if isinstance(value, CodegenOptions):
+        return value
+    raise InputError(f"codegen must be True, False or a CodegenOptions, got {value!r}")
+
+
+def cache_root(opts: CodegenOptions | None = None) -> Path:
+    """The cache directory: ``opts.cache_dir``, ``$CNMPC_CACHE_DIR`` or ``~/.cache/cnmpc``."""
+    if opts is not None and opts.cache_dir is not None:
+        return Path(opts.cache_dir)
+    env = os.environ.get(CACHE_ENV)
+    return Path(env) if env else Path.home() / ".cache" / "cnmpc"
+
+
+@functools.cache
+def host_cpu() -> str:
+    """The CPU model and its instruction-set flags (what ``-march=native`` compiles for)."""
+    try:
+        text = Path("/proc/cpuinfo").read_text()
+    except OSError:
+        return f"{platform.machine()} {platform.processor()}"
+    model = re.search(r"^model name\s*:\s*(.*)$", text, re.M)
+    flags = re.search(r"^(?:flags|Features)\s*:\s*(.*)$", text, re.M)
+    return " ".join(m.group(1).strip() for m in (model, flags) if m) or platform.machine()
+
+
+@functools.cache
+def compiler_version(compiler: str) -> str:
+    """``compiler --version``'s first line; raises if the compiler is missing."""
+    exe = shutil.which(compiler)
+    if exe is None:
+        raise BackendUnavailableError(
+            f"code generation needs the C compiler {compiler!r}, which is not on PATH "
+            "(install gcc, or pass CodegenOptions(compiler=...))"
+        )
+    out = subprocess.run([exe, "--version"], capture_output=True, text=True, check=False)
+    return (out.stdout.splitlines() or ["unknown"])[0]
+
+
+def cache_key(payload: Sequence[str], opts: CodegenOptions) -> str:
+    """A hex digest of ``payload`` (serialized functions, solver settings) and the build
+    environment."""
+    h = hashlib.sha256()
+    env = [
+        f"format={FORMAT_VERSION}",
+        f"casadi={cs.__version__}",
+        f"compiler={compiler_version(opts.compiler)}",
+        f"flags={' '.join(opts.flags)}",
+        f"cpu={host_cpu() if any(f.startswith('-march=native') for f in opts.flags) else ''}",
+    ]
+    for part in (*env, *payload):
+        h.update(part.encode())
+        h.update(b"\0")
+    return h.hexdigest()
+
+
+def _safe(name: str) -> str:
+    return re.sub(r"[^A-Za-z0-9_.-]", "_", name)[:60] or "lib"
+
+
+def _function_payload(functions: Sequence[cs.Function]) -> list[str]:
+    return [f"{f.name()}:{f.serialize()}" for f in functions]
+
+
+def _compile(build: _Build, so: Path, opts: CodegenOptions) -> None:
+    """Generate one C file per function, compile them in parallel, link ``so`` atomically."""
+    so.parent.mkdir(parents=True, exist_ok=True)
+    with tempfile.TemporaryDirectory(dir=so.parent, prefix=".build-") as tmp:
+        work = Path(tmp)
+        sources = []
+        for f in build.functions:
+            cg = cs.CodeGenerator(f"{f.name()}.c", {"with_header": False})
+            cg.add(f)
+            cg.generate(str(work) + os.sep)
+            sources.append(work / f"{f.name()}.c")
+        cc = [opts.compiler, "-fPIC", *opts.flags]
+
+        def obj(src: Path) -> Path:
+            out = src.with_suffix(".o")
+            _run([*cc, "-c", str(src), "-o", str(out)])
+            return out
+
+        jobs = min(len(sources), opts.jobs or os.cpu_count() or 1)
+        with ThreadPoolExecutor(max_workers=jobs) as pool:
+            objects = list(pool.map(obj, sources))
+        tmp_so = work / so.name
+        _run([*cc, "-shared", *map(str, objects), "-o", str(tmp_so), "-lm"])
+        os.replace(tmp_so, so)  # atomic: a concurrent reader sees no half-written library
+
+
+def _run(cmd: list[str]) -> None:
+    res = subprocess.run(cmd, capture_output=True, text=True, check=False)
+    if res.returncode != 0:
+        raise CnmpcError(f"compiling generated code failed ({' '.join(cmd[:3])} …): {res.stderr}")
+
+
+def _library_path(build: _Build, opts: CodegenOptions) -> Path:
+    return cache_root(opts) / f"{_safe(build.name)}-{build.key[:20]}" / "lib.so"
+
+
+def _ensure_built(build: _Build, opts: CodegenOptions) -> tuple[Path, float, bool]:
+    so = _library_path(build, opts)
+    if so.exists():
+        return so, 0.0, True
+    t0 = time.perf_counter()
+    _compile(build, so, opts)
+    meta = {"name": build.name, "key": build.key, "flags": list(opts.flags)}
+    (so.parent / "meta.json").write_text(json.dumps(meta, indent=2) + "\n")
+    return so, time.perf_counter() - t0, False
+
+
+def compile_library(
+    name: str, functions: Sequence[cs.Function], opts: CodegenOptions | None = None
+) -> Library:
+    """Compile ``functions`` into one cached shared library and load each of them.
+
+    Args:
+        name: a label for the cache directory (not part of the key).
+        functions: CasADi functions with distinct names.
+        opts: compiler settings; ``None``: :class:`CodegenOptions` defaults.
+    """
+    opts = opts or CodegenOptions()
+    funcs = tuple(functions)
+    if not funcs or not all(isinstance(f, cs.Function) for f in funcs):
+        raise InputError("compile_functions needs a non-empty sequence of casadi.Function")
+    names = [f.name() for f in funcs]
+    if len(set(names)) != len(names):
+        raise InputError(f"functions to compile must have distinct names, got {names}")
+    build = _Build(name, cache_key(_function_payload(funcs), opts), funcs)
+    so, build_s, cached = _ensure_built(build, opts)
+    t0 = time.perf_counter()
+    loaded = {n: cs.external(n, str(so)) for n in names}
+    return Library(so, loaded, build_s, time.perf_counter() - t0, cached)
+
+
+def compile_functions(name: str, functions: Sequence[cs.Function]) -> dict[str, cs.Function]:
+    """Compiled (cached) versions of ``functions``, by function name; same inputs and outputs.
+
+    The stable entry point for backends; :func:`compile_library` also reports times.
+    """
+    return compile_library(name, functions).functions
+
+
+def _nlp_dict(nlp: Transcription | Mapping[str, cs.SX]) -> dict[str, cs.SX]:
+    return nlp.nlp() if isinstance(nlp, Transcription) else dict(nlp)
+
+
+def _key_options(plugin: str, opts: Mapping[str, Any]) -> str:
+    """The solver options that shape the generated functions: all but the plugin's own
+    option dict and printing (those only steer the solver at run time)."""
+    skip = {plugin, "print_time", "error_on_fail", "verbose"}
+    shaped = {k: v for k, v in opts.items() if k not in skip and not k.startswith(f"{plugin}.")}
+    return json.dumps(shaped, sort_keys=True, default=repr)
+
+
+def _nlpsol_build(
+    plugin: str, nlp: Mapping[str, cs.SX], opts: Mapping[str, Any], codegen: CodegenOptions
+) -> _Build:
+    oracle = cs.Function("nlp", [nlp["x"], nlp["p"]], [nlp["f"], nlp["g"]])
+    payload = [f"plugin={plugin}", _key_options(plugin, opts), *_function_payload([oracle])]
+    # Labelled by plugin, not solver name: solvers differing only in run-time options share it.
+    return _Build(f"nlpsol_{plugin}", cache_key(payload, codegen))
+
+
+def nlpsol_library_path(
+    plugin: str,
+    transcription: Transcription | Mapping[str, cs.SX],
+    opts: Mapping[str, Any],
+    codegen: CodegenOptions | None = None,
+) -> Path:
+    """Where :func:`compiled_nlpsol` keeps (or will keep) the library of this NLP."""
+    codegen = codegen or CodegenOptions()
+    return _library_path(_nlpsol_build(plugin, _nlp_dict(transcription), opts, codegen), codegen)
+
+
+def compiled_nlpsol(
+    name: str,
+    plugin: str,
+    transcription: Transcription | Mapping[str, cs.SX],
+    opts: Mapping[str, Any],
+    codegen: CodegenOptions | None = None,
+) -> CompiledSolver:
+    """``nlpsol(name, plugin, nlp, opts)`` on compiled code, cached on disk.
+
+    On a cache miss the solver is built symbolically, its oracle and derivative functions
+    (what ``solver.generate_dependencies`` writes) are compiled into one library, and the
+    solver is rebuilt on that library with ``nlpsol(name, plugin, "lib.so", opts)``. On a hit
+    only the last step runs. ``expand`` is dropped for the compiled solver: it would turn
+    the compiled oracle back into an SX graph.
+
+    Args:
+        name: solver name.
+        plugin: ``"ipopt"``, ``"fatrop"``, … (an ``nlpsol`` plugin).
+        transcription: a :class:`Transcription` or an ``nlpsol`` problem dict (``x, p, f, g``).
+        opts: ``nlpsol`` options.
+        codegen: compiler settings; ``None``: defaults.
+    """
+    codegen = codegen or CodegenOptions()
+    nlp = _nlp_dict(transcription)
+    build = _nlpsol_build(plugin, nlp, opts, codegen)
+    so = _library_path(build, codegen)
+    build_s, cached = 0.0, so.exists()
+    if not cached:
+        t0 = time.perf_counter()
+        symbolic = cs.nlpsol(name, plugin, nlp, dict(opts))
+        deps = [symbolic.oracle()] + [symbolic.get_function(n) for n in symbolic.get_function()]
+        _, build_s, cached = _ensure_built(_Build(build.name, build.key, tuple(deps)), codegen)
+        build_s = time.perf_counter() - t0
+    t0 = time.perf_counter()
+    compiled_opts = {k: v for k, v in opts.items() if k != "expand"}
+    solver = cs.nlpsol(name, plugin, str(so), compiled_opts)
+    return CompiledSolver(solver, so, build_s, time.perf_counter() - t0, cached)

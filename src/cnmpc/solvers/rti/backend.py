@@ -1,0 +1,195 @@
+"""The ``rti`` backend: SQP real-time iteration, split into preparation and feedback.
+
+``prepare(p, guess)`` linearises at the (shifted) guess: residual and constraint Jacobians, the
+Gauss–Newton Hessian, the QP gradient and constraint bounds. None of it needs the measured
+state, so a real-time loop runs it before the measurement arrives. ``feedback(lbw, ubw)`` then
+only solves the QP for the bounds that pin ``x_0`` to the measurement, takes the full step and
+returns the QP's multipliers. ``solve`` is both, for the :class:`~cnmpc.solvers.base.Backend`
+protocol. Every evaluation works in place on preallocated NumPy arrays (:mod:`.buffers`); the
+QP reads the linearisation's outputs without a copy.
+"""
+
+from __future__ import annotations
+
+import importlib
+import time
+from collections.abc import Mapping
+from typing import Any
+
+import casadi as cs
+import numpy as np
+
+from cnmpc.errors import BackendUnavailableError, InputError
+from cnmpc.ocp.transcription import Transcription
+from cnmpc.solvers.base import Guess, SolveResult
+from cnmpc.solvers.rti.buffers import Evaluator
+from cnmpc.solvers.rti.layout import qp_layout
+from cnmpc.solvers.rti.linearise import (
+    clip_eigenvalues,
+    exact_hessian,
+    gauss_newton_qp,
+    stage_blocks,
+)
+from cnmpc.solvers.rti.options import RtiOptions
+from cnmpc.solvers.rti.qp import make_qp
+from cnmpc.solvers.rti.screening import screen
+
+EXACT_FLOOR = 1e-6  # eigenvalue floor of the convexified exact Hessian (demonstration only)
+
+
+class RtiBackend:
+    """Gauss–Newton SQP real-time iteration with a structured QP (HPIPM).
+
+    Attributes:
+        build_time_s: building the CasADi Functions and the QP solver [s].
+        load_time_s: of that, compiling or loading generated code (``codegen=True``) [s].
+    """
+
+    name = "rti"
+
+    def __init__(
+        self, transcription: Transcription, options: Mapping[str, Any] | None = None
+    ) -> None:
+        t0 = time.perf_counter()
+        self.transcription = tr = transcription
+        self.options = opts = RtiOptions.from_mapping(options)
+        self.layout = lay = qp_layout(tr)
+        lin, sp_a = gauss_newton_qp(tr, lay, opts.regularization, compiled=opts.codegen)
+        m = opts.max_constraints_per_stage
+        self._screen = screen(tr, lay, sp_a, m) if m is not None else None
+        self._blocks = stage_blocks(tr)
+        self._exact = exact_hessian(tr, lay) if opts.hessian == "exact" else None
+        self.load_time_s = 0.0
+        if opts.codegen:
+            t_load = time.perf_counter()
+            lin = _compiled(lin, tr)
+            self.load_time_s = time.perf_counter() - t_load
+        sp_h = lin.sparsity_out(0) if self._exact is None else _block_sparsity(self._blocks, tr)
+        self._sp_h = sp_h
+        qp_sp_a, qp_lay = sp_a, lay
+        if self._screen is not None:
+            qp_sp_a, qp_lay = self._screen.sparsity, self._screen.layout
+        try:
+            qp = make_qp("rti_qp", sp_h, qp_sp_a, qp_lay, opts)
+        except RuntimeError as exc:
+            detail = str(exc).strip().splitlines()[-1][:300]
+            raise InputError(f"rti: QP solver {opts.qp_solver!r} rejected: {detail}") from None
+        self._lin, self._qp = Evaluator(lin), Evaluator(qp)
+        # The QP reads the linearisation's outputs in place (no copies, no DM).
+        shared = ["g"] + (["h"] if self._exact is None else [])
+        if self._screen is None:
+            shared += ["a", "lba", "uba"]
+        for name in shared:
+            self._qp.share(name, self._lin.outs[name])
+        self._rows: np.ndarray | None = None  # full QP row of each screened row
+        self._ready = False
+        self._prepare_ms = 0.0
+        self.build_time_s = time.perf_counter() - t0
+
+    # -- the split ----------------------------------------------------------------------------
+    def prepare(self, p: np.ndarray, guess: Guess) -> None:
+        """Linearise at ``guess.w`` for parameters ``p`` (everything but the measurement)."""
+        t0 = time.perf_counter()
+        lin = self._lin
+        np.copyto(lin.ins["w"], guess.w)
+        np.copyto(lin.ins["p"], p)
+        self._ready = False
+        if lin() != 0:
+            raise RuntimeError("rti: evaluating the linearisation failed")
+        if self._exact is not None:
+            self._qp.ins["h"][:] = self._convexified(guess.w, p, guess.lam_g)
+        if self._screen is not None:
+            self._screened()
+        self._ready = True
+        self._prepare_ms = (time.perf_counter() - t0) * 1e3
+
+    def feedback(self, lbw: np.ndarray, ubw: np.ndarray) -> SolveResult:
+        """Solve the prepared QP for this step's variable bounds (``x_0`` = measurement)."""
+        if not self._ready:
+            raise RuntimeError("rti: feedback() needs a prepare() first")
+        t0 = time.perf_counter()
+        self._ready = False  # one feedback per linearisation
+        qp, w = self._qp, self._lin.ins["w"]
+        np.subtract(lbw, w, out=qp.ins["lbx"])
+        np.subtract(ubw, w, out=qp.ins["ubx"])
+        # The QP goes through a normal call: evaluated on a FunctionBuffer, CasADi's HPIPM
+        # interface keeps state from one solve to the next (measured: wrong steps).
+        fn = qp.fn
+        sol = fn.call({k: cs.DM(fn.sparsity_in(k), v) for k, v in qp.ins.items() if v.size})
+        stats = fn.stats()
+        dw = sol["x"].full().ravel()
+        if not stats.get("success", False) or not np.all(np.isfinite(dw)):
+            return self._failed(w, str(stats.get("return_status", "unknown")), t0)
+        return SolveResult(
+            w=w + dw,
+            lam_w=sol["lam_x"].full().ravel(),
+            lam_g=self.layout.to_nlp(self._full_rows(sol["lam_a"].full().ravel())),
+            success=True,
+            status="qp_solved",
+            iterations=1,
+            solve_time_ms=self._prepare_ms + (time.perf_counter() - t0) * 1e3,
+        )
+
+    def solve(self, p: np.ndarray, lbw: np.ndarray, ubw: np.ndarray, guess: Guess) -> SolveResult:
+        self.prepare(p, guess)
+        return self.feedback(lbw, ubw)
+
+    # -- helpers ------------------------------------------------------------------------------
+    def _screened(self) -> None:
+        """Write the QP's constraint data with only the kept rows (see :mod:`.screening`)."""
+        sc, out, qp_in = self._screen, self._lin.outs, self._qp.ins
+        rows, keep = sc.select(out["lba"])
+        self._rows = rows
+        qp_in["a"][:] = sc.a_nonzeros(out["a"], keep)
+        np.take(out["lba"], rows, out=qp_in["lba"])
+        np.take(out["uba"], rows, out=qp_in["uba"])
+
+    def _full_rows(self, lam: np.ndarray) -> np.ndarray:
+        """Multipliers of the QP's rows on the full rows (0 on rows left out by screening)."""
+        if self._screen is None:
+            return lam
+        full = np.zeros(self.transcription.n_g)
+        full[self._rows] = lam
+        return full
+
+    def _failed(self, w: np.ndarray, why: str, t0: float) -> SolveResult:
+        tr = self.transcription
+        return SolveResult(
+            w=w.copy(),
+            lam_w=np.zeros(tr.n_w),
+            lam_g=np.zeros(tr.n_g),
+            success=False,
+            status=f"qp_failed: {why}",
+            iterations=1,
+            solve_time_ms=self._prepare_ms + (time.perf_counter() - t0) * 1e3,
+        )
+
+    def _convexified(self, w: np.ndarray, p: np.ndarray, lam_g: np.ndarray | None) -> np.ndarray:
+        """Nonzeros of the exact Lagrangian Hessian with each stage block's eigenvalues
+        clipped (demonstration of the hazard, not for use)."""
+        tr = self.transcription
+        lam = np.zeros(tr.n_g) if lam_g is None else lam_g
+        H = self._exact.call([w, p, lam])[0].full()
+        H = clip_eigenvalues(H, self._blocks, max(EXACT_FLOOR, self.options.regularization))
+        rows, cols = self._sp_h.get_triplet()
+        return H[rows, cols]
+
+
+def _block_sparsity(blocks: list[np.ndarray], tr: Transcription) -> cs.Sparsity:
+    """Dense diagonal blocks on the stage blocks."""
+    pattern = cs.DM(tr.n_w, tr.n_w)
+    for idx in blocks:
+        pattern[idx.tolist(), idx.tolist()] = 1
+    return pattern.sparsity()
+
+
+def _compiled(lin: cs.Function, tr: Transcription) -> cs.Function:
+    """``lin`` as compiled C through ``cnmpc.solvers.codegen`` (cached on disk)."""
+    try:
+        codegen = importlib.import_module("cnmpc.solvers.codegen")
+    except ImportError:
+        raise BackendUnavailableError(
+            "rti codegen=True needs cnmpc.solvers.codegen, which is not installed"
+        ) from None
+    tag = f"rti_{tr.problem.robot.name}_N{tr.N}_w{tr.n_w}_g{tr.n_g}".replace("-", "_")
+    return codegen.compile_functions(tag, [lin])[lin.name()]

@@ -1,0 +1,42 @@
+"""Zero-copy evaluation of CasADi Functions on preallocated NumPy arrays.
+
+Below a millisecond, converting between NumPy and CasADi's DM costs more than the numerics
+(30–50 ns per element each way, ~0.1 ms per step here). ``Function.buffer()`` evaluates on
+memory we own instead: inputs and outputs are the nonzeros of each argument, in place.
+"""
+
+from __future__ import annotations
+
+import casadi as cs
+import numpy as np
+
+
+class Evaluator:
+    """A Function bound to NumPy arrays: ``ins[name]`` and ``outs[name]`` are the nonzeros of
+    each input and output; ``__call__`` evaluates in place and returns CasADi's return code."""
+
+    def __init__(self, fn: cs.Function) -> None:
+        self.fn = fn
+        self.ins = {fn.name_in(i): np.zeros(fn.sparsity_in(i).nnz()) for i in range(fn.n_in())}
+        self.outs = {fn.name_out(i): np.zeros(fn.sparsity_out(i).nnz()) for i in range(fn.n_out())}
+        self._buf, self._eval = fn.buffer()
+        for i in range(fn.n_in()):
+            self._buf.set_arg(i, memoryview(self.ins[fn.name_in(i)]))
+        for i in range(fn.n_out()):
+            self._buf.set_res(i, memoryview(self.outs[fn.name_out(i)]))
+
+    def __call__(self) -> int:
+        self._eval()
+        return self._buf.ret()
+
+    def stats(self) -> dict:
+        return self._buf.stats()
+
+    def share(self, name: str, array: np.ndarray) -> None:
+        """Read input ``name`` from ``array`` (owned by the caller) instead of our copy."""
+        if array.shape != self.ins[name].shape or array.dtype != np.float64:
+            raise ValueError(f"input {name}: expected {self.ins[name].shape} float64")
+        if not array.flags.c_contiguous:
+            raise ValueError(f"input {name}: array must be contiguous")
+        self.ins[name] = array
+        self._buf.set_arg(self.fn.index_in(name), memoryview(array))

@@ -1,0 +1,10 @@
+"""3-D viewer: live (``cnmpc run NAME --view``) and self-contained HTML replays
+(``cnmpc replay DIR/log.npz --html out.html``), both drawn with viser (the ``viz`` extra).
+
+:mod:`cnmpc.viz.scene` describes what is drawn without any 3-D library; the viser parts are
+imported only when used.
+"""
+
+from cnmpc.viz.scene import Box, Capsule, Frame, Mesh, Replay, Scene, build_scene, replay_from_log
+
+__all__ = ["Box", "Capsule", "Frame", "Mesh", "Replay", "Scene", "build_scene", "replay_from_log"]

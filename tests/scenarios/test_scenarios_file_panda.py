@@ -1,0 +1,40 @@
+"""The shipped Panda scenarios in closed loop (URDF robots of example-robot-data)."""
+
+from __future__ import annotations
+
+import dataclasses
+
+import numpy as np
+
+from cnmpc.experiment import run_scenario
+from cnmpc.ocp import ObstacleSettings
+from cnmpc.scenarios.files import builtin_path, load_scenario
+from cnmpc.sim.clearance import clearance
+
+
+def test_panda_pose_obstacles_reaches_its_target_without_collision() -> None:
+    sc = load_scenario(builtin_path("panda-pose-obstacles"))
+    m = run_scenario(sc.scenario()).metrics
+    assert m["reached"] and m["position_error_m"]["final"] < 1e-2
+    assert m["collision_steps"] == 0 and m["min_clearance_m"] >= 0.0
+    assert m["solver_failures"] == 0
+    assert m["limit_violation"] == {"position": 0.0, "velocity": 0.0}
+    # The obstacles matter: without them the arm's motion passes inside d_min of both points.
+    free = dataclasses.replace(sc, obstacle_settings=ObstacleSettings(), run=sc.run)
+    log = run_scenario(free.scenario(), steps=25).log
+    robot, pts = sc.robot, sc.obstacles.points
+    tps = sc.obstacle_settings.test_points
+    for p in pts:
+        assert min(clearance(robot, q, tps, p[None]) for q in log.q) < -0.03
+
+
+def test_mobile_panda_tracks_its_trajectory_and_sees_the_moving_point() -> None:
+    sc = load_scenario(builtin_path("mobile-panda-trajectory"))
+    assert sc.robot.n_joints == 10 and sc.obstacles.velocities is not None
+    res = run_scenario(sc.scenario(), steps=40)
+    m, log = res.metrics, res.log
+    assert m["position_error_m"]["max"] < 0.01 and m["collision_steps"] == 0
+    assert m["solver_failures"] == 0
+    # The logged point moved with its velocity: 5 cm/s along −x over 3.9 s.
+    np.testing.assert_allclose(log.obstacles[-1, 0] - log.obstacles[0, 0], [-0.195, 0.0, 0.0])
+    assert log.ee_p[-1, 1] > 0.2  # 0.23 m along y by t = 3.9 s

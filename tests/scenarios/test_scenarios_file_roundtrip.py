@@ -1,0 +1,106 @@
+"""Every shipped scenario file: load → objects → dump → load builds the same problem, and the
+paper's eight build the same problems as ``cnmpc.scenarios.paper``."""
+
+from __future__ import annotations
+
+import dataclasses
+import tomllib
+from collections.abc import Callable
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from cnmpc.ocp import Obstacles
+from cnmpc.robot.urdf import bundled_urdf
+from cnmpc.scenarios import paper
+from cnmpc.scenarios.files import (
+    builtin_names,
+    builtin_path,
+    dump_scenario,
+    load_scenario,
+    loads_scenario,
+    scenario_document,
+)
+from cnmpc.scenarios.files.builtin import PAPER
+from cnmpc.tasks import Pose, PoseTarget
+
+#: A small problem (3 joints, one test point, one slot) for the check's own test.
+SMALL = """
+[robot]
+dh = { rows = [[0.0, 1.5708, 0.3, 0.0], [0.4, 0.0, 0.0, 0.0], [0.3, 0.0, 0.0, 0.0]] }
+q0 = [0.1, 0.5, -0.5]
+[task]
+kind = "pose"
+pose = { position = [0.3, 0.2, 0.4], quat_wxyz = [1.0, 0.0, 0.0, 0.0] }
+[obstacles]
+mode = "both"
+slots = 1
+points = [{ position = [0.4, 0.0, 0.3] }]
+test_points = [{ link = "link2", offset = [0.2, 0.0, 0.0], d_min = 0.1 }]
+[controller]
+Np = 4
+[run]
+duration = 1.0
+"""
+
+
+@pytest.mark.parametrize("name", builtin_names())
+def test_round_trip_builds_the_same_problem(name: str, same_scenario: Callable[..., None]) -> None:
+    path = builtin_path(name)
+    a = load_scenario(path)
+    text = dump_scenario(a, base_dir=path.parent)
+    b = loads_scenario(text, source=f"{name}-dumped.toml")
+    # The paper's scenarios also build what paper.py builds (its pose lists, weights, ...).
+    ref = [getattr(paper, name.replace("-", "_"))()] if name in PAPER else []
+    same_scenario(a.scenario(), b.scenario(), *ref, seed=len(name))
+    assert scenario_document(b) == scenario_document(a)
+    assert b.name == a.name == name  # each file names itself as its file does
+    # Dumped with every default written out, it reads as TOML with all six sections.
+    assert set(tomllib.loads(text)) >= {
+        "robot",
+        "task",
+        "obstacles",
+        "weights",
+        "controller",
+        "run",
+    }
+
+
+def test_round_trip_keeps_a_relative_urdf_usable(
+    tmp_path: Path, same_scenario: Callable[..., None]
+) -> None:
+    (tmp_path / "arm.urdf").write_bytes(bundled_urdf("lwr4").read_bytes())
+    text = builtin_path("panda-pose-obstacles").read_text()
+    text = text.replace('preset = "panda"', 'urdf = { path = "arm.urdf", tip_link = "link7" }')
+    text = text.replace("panda_link", "link")  # test points on the LWR's links
+    text = text.replace(
+        "q0 = [0.0, -0.7853981633974483, 0.0, -2.356194490192345,", "q0 = [0.0, 0.5, 0.0, -1.0,"
+    )
+    (tmp_path / "s.toml").write_text(text)
+    a = load_scenario(tmp_path / "s.toml")
+    elsewhere = tmp_path / "other"
+    elsewhere.mkdir()
+    (elsewhere / "s.toml").write_text(dump_scenario(a, base_dir=tmp_path))
+    same_scenario(a.scenario(), load_scenario(elsewhere / "s.toml").scenario())
+
+
+def test_the_comparison_sees_a_changed_weight_point_or_pose(
+    same_scenario: Callable[..., None],
+) -> None:
+    """The round trip's check can fail: each change below is caught."""
+    a = loads_scenario(SMALL)
+    target = a.task.reference(0.0)
+    changed = [
+        dataclasses.replace(a, weights=dataclasses.replace(a.weights, Qe=1001.0)),
+        dataclasses.replace(
+            a, obstacles=Obstacles(a.obstacles.points + np.array([0.0, 0.0, 1e-4]))
+        ),
+        dataclasses.replace(
+            a, task=PoseTarget(Pose(target.p + np.array([1e-4, 0.0, 0.0]), target.R))
+        ),
+        dataclasses.replace(a, q0=np.asarray(a.q0) + 1e-4),
+    ]
+    for b in changed:
+        with pytest.raises(AssertionError):
+            same_scenario(a.scenario(), b.scenario())

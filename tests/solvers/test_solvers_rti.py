@@ -1,0 +1,217 @@
+"""The ``rti`` backend: its QP against a second QP solver, convergence to IPOPT's optimum, the
+closed loop on the paper's scenarios, and the exact-Hessian hazard on a barrier cost."""
+
+from __future__ import annotations
+
+import dataclasses
+from functools import cache
+
+import casadi as cs
+import numpy as np
+import pytest
+
+import cnmpc
+from cnmpc import robots
+from cnmpc.errors import InputError
+from cnmpc.experiment import RunResult, run_scenario
+from cnmpc.ocp import ObstacleSettings, Problem, Weights
+from cnmpc.ocp.transcription import Transcription, transcribe
+from cnmpc.scenarios import get_scenario, scenario_names
+from cnmpc.scenarios.paper import FIXED_OBSTACLES, FIXED_Q0, fixed_target
+from cnmpc.scenarios.scenario import Scenario, static_obstacles
+from cnmpc.solvers import Guess, make_backend
+from cnmpc.solvers.rti import RtiBackend
+from cnmpc.tasks import Path, PoseTarget
+
+QUIET = {"ipopt": {"sb": "yes", "print_level": 0}}
+
+
+def _point(sc: Scenario, tr: Transcription) -> tuple[np.ndarray, np.ndarray, np.ndarray, Guess]:
+    """Parameters, bounds and a cold guess (q0 held) at the scenario's start."""
+    pb = sc.problem
+    p = np.zeros(tr.params.size)
+    refs = None if pb.is_path else [pb.task.reference(0.1 * k) for k in range(1, tr.N + 1)]
+    obs = sc.obstacles(0.0) if sc.obstacles else None
+    tr.pack_params(p, home=pb.robot.home, refs=refs, obstacles=obs)
+    lbw, ubw = tr.bounds(sc.q0)
+    w = np.zeros(tr.n_w)
+    for idx in tr.x_idx:
+        w[idx[: len(sc.q0)]] = sc.q0
+    return p, lbw, ubw, Guess(w)
+
+
+@pytest.mark.parametrize("name", ["fixed-pose-obstacles", "mobile-trajectory-cost"])
+@pytest.mark.parametrize("screened", [False, True])
+def test_qp_matches_a_second_qp_solver(name: str, screened: bool) -> None:
+    """HPIPM on our stage layout (rows reordered, gaps negated, optionally screened) solves the
+    same QP as DAQP on the plain sparse one: same step, same objective."""
+    sc = get_scenario(name)
+    tr = transcribe(sc.problem)
+    p, lbw, ubw, guess = _point(sc, tr)
+    opts = {"max_constraints_per_stage": 4} if screened else {}
+    hp = RtiBackend(tr, opts).solve(p, lbw, ubw, guess)
+    ref = RtiBackend(tr, {"qp_solver": "daqp"}).solve(p, lbw, ubw, guess)
+    assert hp.success and ref.success
+    step = np.abs(ref.w - guess.w).max()
+    assert step > 0.1  # a real step, not a trivial QP
+    assert np.abs(hp.w - ref.w).max() <= 1e-4 * step
+
+
+@cache
+def _ipopt_optimum(name: str) -> tuple[Transcription, np.ndarray, np.ndarray, np.ndarray, Guess]:
+    sc = get_scenario(name)
+    tr = transcribe(sc.problem)
+    p, lbw, ubw, guess = _point(sc, tr)
+    ip = make_backend("ipopt", tr, {"print_level": 0, "sb": "yes", "tol": 1e-10})
+    sol = ip.solve(p, lbw, ubw, guess)
+    assert sol.success
+    return tr, p, lbw, ubw, Guess(sol.w, sol.lam_w, sol.lam_g)
+
+
+@pytest.mark.parametrize("name", ["fixed-pose", "fixed-pose-obstacles"])
+def test_iterated_rti_reaches_ipopts_optimum(name: str) -> None:
+    """Gauss–Newton SQP with full steps has the NLP's KKT points as fixed points (only the
+    Hessian is approximate): iterating the RTI on one fixed problem from a perturbed optimum
+    (the warm-start regime the RTI lives in) lands on IPOPT's optimum, and its multipliers
+    satisfy the NLP's stationarity condition."""
+    tr, p, lbw, ubw, opt = _ipopt_optimum(name)
+    rti = RtiBackend(tr)
+    w0 = opt.w + 0.05 * np.random.default_rng(0).standard_normal(tr.n_w)
+    w0[tr.x_idx[0]] = opt.w[tr.x_idx[0]]
+    guess = Guess(np.clip(w0, lbw, ubw))
+    for _ in range(60):
+        res = rti.solve(p, lbw, ubw, guess)
+        assert res.success
+        assert np.all(res.w >= lbw - 1e-8) and np.all(res.w <= ubw + 1e-8)
+        if np.abs(res.w - guess.w).max() < 1e-7:
+            break
+        guess = Guess(res.w)
+    # Up to HPIPM's tolerances (absolute 1e-5 on residuals of gradients of order 10⁴).
+    assert np.abs(res.w - opt.w).max() < 1e-3
+    f = cs.Function("f", [tr.w, tr.p], [tr.cost()])
+    assert float(f(res.w, p)) == pytest.approx(float(f(opt.w, p)), rel=1e-6)
+    # ∇f + J_gᵀλ_g + λ_w = 0 with the QP's multipliers mapped back to our constraint order.
+    grad = cs.Function(
+        "grad", [tr.w, tr.p], [cs.gradient(tr.cost(), tr.w), cs.jacobian(tr.g, tr.w)]
+    )
+    gf, jg = (np.asarray(v.full()) for v in grad(res.w, p))
+    kkt = gf.ravel() + jg.T @ res.lam_g + res.lam_w
+    assert np.abs(kkt).max() < 1e-3 * max(1.0, np.abs(gf).max())
+
+
+#: Closed-loop steps per scenario: the whole run, or a prefix covering the obstacles
+#: (trajectory: they are passed around t ≈ 15–22 s; path: around θ ≈ 2.5–3.5 m).
+STEPS = {
+    "fixed-pose": 60,
+    "fixed-pose-obstacles": 60,
+    "mobile-trajectory": 60,
+    "mobile-trajectory-cost": 230,
+    "mobile-trajectory-constrained": 230,
+    "mobile-path": 60,
+    "mobile-path-cost": 150,
+    "mobile-path-constrained": 150,
+}
+
+
+@cache
+def _run(name: str, solver: str) -> RunResult:
+    return run_scenario(get_scenario(name), solver, STEPS[name], solver_options=QUIET.get(solver))
+
+
+def _tracking(res: RunResult) -> float:
+    """Tracking error [m]: final pose error for a pose target, largest error after the first
+    second for a trajectory, largest distance to the path for a path."""
+    m, task = res.metrics, res.scenario.problem.task
+    if isinstance(task, PoseTarget):
+        return m["position_error_m"]["final"]
+    if isinstance(task, Path):
+        return m["path_distance_m"]["max"]
+    return m["position_error_m"]["max_after_1s"]
+
+
+def test_every_paper_scenario_is_covered() -> None:
+    assert sorted(STEPS) == sorted(scenario_names())
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("name", list(STEPS))
+def test_closed_loop_matches_ipopt(name: str) -> None:
+    rti, ipopt = _run(name, "rti"), _run(name, "ipopt")
+    m = rti.metrics
+    assert m["solver_failures"] == 0
+    assert m["limit_violation"] == {"position": 0.0, "velocity": 0.0}
+    if m["collision_steps"] is not None:
+        assert m["collision_steps"] == 0 and m["min_clearance_m"] >= 0.0
+    assert _tracking(rti) <= 1.5 * _tracking(ipopt) + 1e-4
+    assert np.all(rti.log.iterations == 1)
+
+
+def _barrier_only() -> Scenario:
+    """The LWR IV to the VI-A pose past two obstacle points that are only in the cost (barrier
+    weight c = 0.03): nothing hard keeps it out, only the barrier's curvature model."""
+    pb = Problem(
+        robots.lwr4(),
+        PoseTarget(fixed_target()),
+        weights=Weights(),
+        obstacles=ObstacleSettings(mode="cost", test_points=robots.lwr4_test_points(c=0.03)),
+    )
+    return Scenario("barrier-only", "", pb, FIXED_Q0, 8.0, static_obstacles(FIXED_OBSTACLES))
+
+
+def test_gauss_newton_keeps_clear_where_exact_hessian_walks_in() -> None:
+    """The exact-Hessian hazard: the Lagrangian Hessian of c/s, convexified by eigenvalue
+    clipping, loses the barrier's curvature along the obstacle direction, and that RTI steps
+    inside the minimum distance. The Gauss–Newton RTI (2JᵀJ of r = sqrt(c/s)) keeps clear."""
+    sc = _barrier_only()
+    gn = run_scenario(sc, "rti").metrics
+    exact = run_scenario(sc, "rti", solver_options={"hessian": "exact"}).metrics
+    assert gn["collision_steps"] == 0 and gn["min_clearance_m"] > 0.0
+    assert exact["collision_steps"] > 0 and exact["min_clearance_m"] < -0.02
+
+
+def test_split_equals_solve_and_needs_prepare() -> None:
+    sc = get_scenario("fixed-pose")
+    tr = transcribe(sc.problem)
+    p, lbw, ubw, guess = _point(sc, tr)
+    rti = RtiBackend(tr)
+    whole = rti.solve(p, lbw, ubw, guess)
+    rti.prepare(p, guess)
+    split = rti.feedback(lbw, ubw)
+    np.testing.assert_array_equal(whole.w, split.w)
+    with pytest.raises(RuntimeError, match="prepare"):
+        rti.feedback(lbw, ubw)  # one feedback per preparation
+    assert rti.build_time_s > 0 and rti.load_time_s == 0.0
+
+
+def test_controller_reports_feedback_time() -> None:
+    pb = cnmpc.Problem(robots.lwr4(), cnmpc.PoseTarget(fixed_target()))
+    rti = cnmpc.Controller(pb, solver="rti")
+    ipopt = cnmpc.Controller(pb, solver_options=QUIET["ipopt"])
+    for k in range(3):
+        cmd = rti.step(FIXED_Q0, 0.1 * k)
+        assert cmd.ok and cmd.iterations == 1
+        assert 0 < cmd.feedback_time_ms < cmd.solve_time_ms
+    assert ipopt.step(FIXED_Q0).feedback_time_ms is None
+
+
+def test_bad_options_name_what_is_allowed() -> None:
+    tr = transcribe(get_scenario("fixed-pose").problem)
+    with pytest.raises(InputError, match=r"unknown rti option.*allowed: hessian"):
+        make_backend("rti", tr, {"hesian": "exact"})
+    with pytest.raises(InputError, match="hessian must be one of"):
+        make_backend("rti", tr, {"hessian": "newton"})
+    with pytest.raises(InputError, match="max_constraints_per_stage"):
+        make_backend("rti", tr, {"max_constraints_per_stage": 0})
+
+
+def test_qp_size_is_linear_in_the_horizon() -> None:
+    """What one step evaluates grows linearly in Np: the linearisation's operations and the
+    QP's nonzeros (HPIPM's Riccati recursion is linear in N for fixed stage sizes)."""
+    pb = get_scenario("mobile-trajectory-constrained").problem
+    sizes = {}
+    for N in (10, 20, 40):
+        rti = RtiBackend(transcribe(dataclasses.replace(pb, horizon=N)))
+        fn = rti._lin.fn
+        sizes[N] = np.array([fn.n_instructions(), fn.nnz_out(0), fn.nnz_out(2)], dtype=float)
+    assert np.all(sizes[40] / sizes[10] < 4.4)
+    assert np.all(sizes[40] / sizes[20] < 2.2)

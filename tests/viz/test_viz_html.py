@@ -1,0 +1,73 @@
+"""The HTML export: one self-contained file per paper scenario, its embedded recording decoded
+and checked (the browser tests render it), and the `cnmpc replay` command."""
+
+from __future__ import annotations
+
+import base64
+import re
+import sys
+from pathlib import Path
+
+import pytest
+
+from cnmpc.cli import main
+from cnmpc.scenarios import get_scenario, scenario_names
+
+pytest.importorskip("viser", reason="needs the viz extra")
+
+STEPS = 6
+
+
+def _recording(html: str) -> dict:
+    """The viser recording embedded in the page: zstd-compressed msgpack after an 8-byte size."""
+    import msgspec
+    import zstandard
+
+    b64 = re.search(r'window\.__VISER_EMBED_DATA__="([^"]+)"', html).group(1)
+    raw = base64.b64decode(b64)
+    inner = zstandard.ZstdDecompressor().decompress(raw[8:], max_output_size=2**28)
+    n = int.from_bytes(inner[:8], "little")
+    return msgspec.msgpack.decode(inner[8 : 8 + n])
+
+
+@pytest.mark.parametrize("name", scenario_names())
+def test_each_paper_scenario_exports_a_self_contained_replay(name: str, make_log: object) -> None:
+    from cnmpc.viz.html import replay_html
+    from cnmpc.viz.scene import replay_from_log
+
+    sc = get_scenario(name)
+    html = replay_html(replay_from_log(sc.problem, make_log(sc, STEPS), name))
+    # Nothing is loaded from elsewhere: no external scripts, styles or imports.
+    assert not re.search(r"""(src|href)\s*=\s*["']?(https?:)?//""", html)
+    assert not re.search(r"@import\s+url\(\s*['\"]?https?:", html)
+    rec = _recording(html)
+    assert rec["durationSeconds"] == pytest.approx(STEPS * sc.problem.Ts)
+    names = {m[1].get("name") for m in rec["messages"] if isinstance(m[1], dict)}
+    assert {"/reference", "/prediction", "/floor"} <= names
+    assert sum(n.startswith("/robot/") for n in names if n) >= 4
+    n_points = len(sc.problem.test_points)
+    assert {f"/test_points/{i}" for i in range(n_points)} <= names
+    assert ("/obstacles/0" in names) == (sc.obstacles is not None)
+    assert ("/robot/platform" in names) == (sc.problem.robot.n_platform == 3)
+
+
+def test_cli_replay_writes_html(make_log: object, tmp_path: Path, capsys) -> None:
+    make_log(get_scenario("mobile-path-cost"), 4).save(tmp_path / "log.npz")
+    out = tmp_path / "sub" / "replay.html"
+    assert main(["replay", str(tmp_path / "log.npz"), "--html", str(out)]) == 0
+    assert out.stat().st_size > 100_000
+    assert "wrote" in capsys.readouterr().out
+    assert main(["replay", str(tmp_path / "log.npz"), "--html", str(out), "--speed", "0"]) == 2
+    assert "--speed" in capsys.readouterr().err
+
+
+def test_cli_names_the_extra_when_viser_is_missing(
+    make_log: object, tmp_path: Path, monkeypatch, capsys
+) -> None:
+    make_log(get_scenario("fixed-pose"), 2).save(tmp_path / "log.npz")
+    monkeypatch.setitem(sys.modules, "viser", None)  # import viser now raises ImportError
+    assert main(["replay", str(tmp_path / "log.npz"), "--html", str(tmp_path / "x.html")]) == 2
+    assert capsys.readouterr().err.strip() == (
+        "cnmpc: error: the viewer needs 'pip install cnmpc[viz]'"
+    )
+    assert not (tmp_path / "x.html").exists()
