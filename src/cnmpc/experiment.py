@@ -15,6 +15,7 @@ from cnmpc.scenarios.scenario import Scenario
 from cnmpc.sim import Plant, RunLog, simulate
 from cnmpc.sim.metrics import compute_metrics
 from cnmpc.sim.plants import PlantSpec, make_plant, plant_label
+from cnmpc.sim.realtime import DelayCompensatedController
 
 QUIET = {"ipopt": {"sb": "yes"}}  # no IPOPT banner in the CLI's output
 
@@ -38,11 +39,14 @@ def run_scenario(
     solver_options: Mapping[str, Any] | None = None,
     on_step: Callable[[int, Command], None] | None = None,
     plant: Plant | PlantSpec | str | None = None,
+    compensate_delay: int = 0,
 ) -> RunResult:
     """Simulate ``scenario`` in closed loop.
 
     ``plant``: a :class:`Plant`, a plant name (``"kinematic"``, ``"mujoco"``) or a
     :class:`PlantSpec` (with noise and delay); the kinematic plant by default.
+    ``compensate_delay``: plan for commands that act this many samples late
+    (:class:`~cnmpc.sim.realtime.DelayCompensatedController`); 0: plain controller.
     """
     name = solver or scenario.solver
     # The scenario's own options are for its own solver only.
@@ -50,7 +54,12 @@ def run_scenario(
     opts = {**QUIET.get(name, {}), **own, **(solver_options or {})}
     n_steps = scenario.steps if steps is None else positive_int("steps", steps)
     t_build = time.perf_counter()
-    controller = Controller(scenario.problem, solver=name, solver_options=opts)
+    if compensate_delay:
+        controller: Controller = DelayCompensatedController(
+            scenario.problem, solver=name, solver_options=opts, delay=compensate_delay
+        )
+    else:
+        controller = Controller(scenario.problem, solver=name, solver_options=opts)
     build_time_s = time.perf_counter() - t_build
     spec = plant if isinstance(plant, PlantSpec | str) else None
     driven = make_plant(spec, scenario.problem.robot) if spec is not None else plant
@@ -65,6 +74,7 @@ def run_scenario(
     )
     metrics = compute_metrics(log, scenario, name)
     metrics["plant"] = plant_label(plant)
+    metrics["delay_compensation"] = compensate_delay
     return RunResult(scenario, log, metrics, controller, build_time_s)
 
 

@@ -226,7 +226,9 @@ def _reference_cost_and_constraints(case: Case, w: np.ndarray) -> tuple[float, n
     points = pb.test_points if pb.obstacles.mode is not ObstacleMode.NONE else ()
     K = pb.obstacles.slots
     if points:
-        pos, vel, active = nearest_slots(np.zeros((N + 1, len(points), 3)), case.obstacles, K)
+        pos, vel, active = nearest_slots(
+            np.zeros((N + 1, len(points), 3)), case.obstacles, K, dt=TS
+        )
     cost, g = 0.0, []
     for k in range(N):
         xk, uk, x1 = w[tr.x_idx[k]], w[tr.u_idx[k]], w[tr.x_idx[k + 1]]

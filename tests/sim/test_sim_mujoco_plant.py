@@ -87,10 +87,11 @@ def test_fixed_pose_reaches_its_target_with_physics() -> None:
 
 
 def test_cli_runs_with_the_mujoco_plant(tmp_path: Path) -> None:
-    argv = ["run", "fixed-pose", "--plant", "mujoco", "--noise", "1e-4", "--delay"]
+    argv = ["run", "fixed-pose", "--plant", "mujoco", "--noise", "1e-4", "--delay", "--compensate"]
     assert main([*argv, "--steps", "5", "--out", str(tmp_path)]) == 0
     m = json.loads((tmp_path / "metrics.json").read_text())
     assert m["plant"] == "mujoco, noise 0.0001, delay 1" and m["steps"] == 5
+    assert m["delay_compensation"] == 1
 
 
 @pytest.mark.parametrize(
@@ -99,6 +100,7 @@ def test_cli_runs_with_the_mujoco_plant(tmp_path: Path) -> None:
         (["--plant", "gazebo"], "invalid choice: 'gazebo'"),
         (["--noise", "-1"], "noise must be a finite number ≥ 0"),
         (["--delay", "-2"], "delay must be an integer ≥ 0"),
+        (["--compensate"], "--compensate needs a command delay"),
     ],
 )
 def test_cli_plant_errors(argv: list[str], message: str, capsys: pytest.CaptureFixture) -> None:

@@ -48,9 +48,10 @@ def test_qp_matches_a_second_qp_solver(name: str, screened: bool) -> None:
     sc = get_scenario(name)
     tr = transcribe(sc.problem)
     p, lbw, ubw, guess = _point(sc, tr)
-    opts = {"max_constraints_per_stage": 4} if screened else {}
+    opts = {"max_constraints_per_stage": 4 if screened else None}
     hp = RtiBackend(tr, opts).solve(p, lbw, ubw, guess)
-    ref = RtiBackend(tr, {"qp_solver": "daqp"}).solve(p, lbw, ubw, guess)
+    ref = RtiBackend(tr, {"qp_solver": "daqp", "max_constraints_per_stage": None})
+    ref = ref.solve(p, lbw, ubw, guess)
     assert hp.success and ref.success
     step = np.abs(ref.w - guess.w).max()
     assert step > 0.1  # a real step, not a trivial QP
@@ -180,7 +181,27 @@ def test_split_equals_solve_and_needs_prepare() -> None:
     np.testing.assert_array_equal(whole.w, split.w)
     with pytest.raises(RuntimeError, match="prepare"):
         rti.feedback(lbw, ubw)  # one feedback per preparation
-    assert rti.build_time_s > 0 and rti.load_time_s == 0.0
+    assert rti.setup_time_s > 0 and rti.build_time_s == rti.load_time_s == 0.0
+
+
+def test_in_place_qp_equals_a_normal_call_step_after_step() -> None:
+    """The QP is evaluated on a FunctionBuffer. CasADi's HPIPM interface uses the output-pointer
+    array as scratch, so without re-pointing the outputs every call, the second solve onwards
+    wrote its solution elsewhere (the stale step looked like state carried between solves).
+    Over a closed loop, every in-place solve equals a normal DM call on the same data."""
+    sc = get_scenario("fixed-pose-obstacles")
+    ctl = cnmpc.Controller(sc.problem, solver="rti")
+    be, q = ctl.backend, sc.q0
+    fn, checked = be._qp.fn, 0
+    for k in range(8):
+        cmd = ctl.step(q, 0.1 * k, sc.obstacles(0.1 * k))
+        data = {n: cs.DM(fn.sparsity_in(n), v) for n, v in be._qp.ins.items() if v.size}
+        ref = fn.call(data)
+        for name, out in be._qp.outs.items():
+            np.testing.assert_allclose(out, ref[name].full().ravel(), rtol=0, atol=1e-12)
+        checked += np.abs(be._qp.outs["x"]).max() > 1e-6  # nontrivial steps
+        q = cmd.q_next
+    assert checked >= 6
 
 
 def test_controller_reports_feedback_time() -> None:

@@ -42,6 +42,11 @@ def register(sub: argparse._SubParsersAction) -> argparse.ArgumentParser:
         help="command delay [samples]; --delay alone is 1 [0]",
     )
     run.add_argument("--seed", type=int, default=0, help="seed of the measurement noise [0]")
+    run.add_argument(
+        "--compensate",
+        action="store_true",
+        help="plan from the predicted state, for commands --delay samples late",
+    )
     run.add_argument("--view", action="store_true", help="show the run live in a 3-D viewer")
     run.add_argument("--view-host", default="127.0.0.1", help="address of the viewer [127.0.0.1]")
     run.add_argument(
@@ -66,6 +71,8 @@ def run(args: argparse.Namespace) -> int:
         raise CnmpcError(f"--steps must be an integer ≥ 1, got {args.steps}")
     steps = args.steps or scenario.steps
     out = args.out or Path("out") / scenario.name
+    if args.compensate and not args.delay:
+        raise CnmpcError("--compensate needs a command delay: add --delay [N]")
     spec = PlantSpec(args.plant, noise=args.noise, delay=args.delay, seed=args.seed)
     plant = make_plant(spec, scenario.problem.robot)  # before the solver build: fail early
     view = None
@@ -87,6 +94,7 @@ def run(args: argparse.Namespace) -> int:
             solver_options={"codegen": True} if args.codegen else None,
             on_step=on_step,
             plant=plant,
+            compensate_delay=args.delay if args.compensate else 0,
         )
     write_outputs(result, out)
     summary(result.metrics, out)

@@ -59,6 +59,9 @@ class Controller:
         self.backend = make_backend(solver, self.transcription, solver_options)
         self._split = isinstance(self.backend, SplitBackend)  # real-time iteration: see step()
         self._p = np.zeros(self.transcription.params.size)
+        # Stage index blocks (N+1, nx) and (N, nu), stacked once: step() is sub-millisecond.
+        self._xi = np.stack(self.transcription.x_idx)
+        self._ui = np.stack(self.transcription.u_idx)
         self.reset()
 
     @property
@@ -119,7 +122,7 @@ class Controller:
         v_theta = 0.0
         if res.success and not late and finite:
             self._guess = Guess(w, res.lam_w, res.lam_g)
-            V = w[np.stack(tr.u_idx)]
+            V = w[self._ui]
             self._plan = V[1:, :n]
             status, v = StepStatus.SOLVED, V[0, :n]
             if pb.is_path:  # IPOPT may overshoot a bound by its relaxation (1e-8)
@@ -140,8 +143,8 @@ class Controller:
             self._theta = float(
                 np.clip(theta_now + pb.Ts * v_theta, task.theta_min, task.theta_max)
             )
-        X = w[np.stack(tr.x_idx)][:, :n] if finite else np.tile(q, (N + 1, 1))
-        V = w[np.stack(tr.u_idx)][:, :n] if finite else np.zeros((N, n))
+        X = w[self._xi][:, :n] if finite else np.tile(q, (N + 1, 1))
+        V = w[self._ui][:, :n] if finite else np.zeros((N, n))
         t_end = time.perf_counter()
         return Command(
             v=v,
@@ -236,9 +239,8 @@ class Controller:
         return shift_guess(tr, self._guess, q)
 
     def _predicted_points(self, w: np.ndarray) -> np.ndarray:
-        tr = self.transcription
         n = self.robot.n_joints
-        Q = w[np.stack(tr.x_idx)][:, :n]
+        Q = w[self._xi][:, :n]
         pts = self.problem.test_points
         return np.stack([self.robot.test_point_positions(qk, pts) for qk in Q])
 

@@ -19,6 +19,7 @@ approximating anything but curvature. ``l`` holds the exact-penalty weight of th
 from __future__ import annotations
 
 from dataclasses import dataclass
+from functools import cached_property
 
 import casadi as cs
 import numpy as np
@@ -119,6 +120,28 @@ class Transcription:
         ``q_min ≤ q(k)`` infeasible; its bound is relaxed to what half its speed limit
         reaches by step k, so the solution moves it back inside.
         """
+        # Called every control step: only the joint rows depend on the measurement.
+        lbw, ubw, reach, qi = self._bounds_template
+        lbw, ubw = lbw.copy(), ubw.copy()
+        robot = self.problem.robot
+        lbw[qi[0]] = ubw[qi[0]] = q0
+        if self.problem.is_path:
+            lbw[self.x_idx[0][robot.n_joints]] = ubw[self.x_idx[0][robot.n_joints]] = theta0
+        lbw[qi[1:]] = np.minimum(robot.q_min, q0 + reach)
+        ubw[qi[1:]] = np.maximum(robot.q_max, q0 - reach)
+        return lbw, ubw
+
+    @cached_property
+    def _bounds_template(self) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+        """Bounds for q0 = 0, θ0 = 0; half the speed limit's reach by step k = 1..N (N, n);
+        the joint indices of x_0..x_N (N+1, n)."""
+        n = self.problem.robot.n_joints
+        reach = 0.5 * np.arange(1, self.N + 1)[:, None] * self.problem.Ts * self.problem.robot.v_max
+        qi = np.stack(self.x_idx)[:, :n]
+        return (*self._bounds_loop(np.zeros(n), 0.0), reach, qi)
+
+    def _bounds_loop(self, q0: np.ndarray, theta0: float) -> tuple[np.ndarray, np.ndarray]:
+        """:meth:`bounds`, stage by stage (builds the template)."""
         pb = self.problem
         robot = pb.robot
         lbw = np.empty(self.n_w)

@@ -35,6 +35,12 @@ class MujocoPlant:
         body: link geometry and masses.
         servo: the velocity servos.
         timestep: MuJoCo's step [s] (1 kHz by default).
+
+    Attributes:
+        built: the model and its servo numbers (:class:`~cnmpc.sim.mjcf.BuiltModel`).
+        peak_effort: largest servo effort per joint since :meth:`reset` [N·m or N].
+        saturated_steps: MuJoCo steps with some servo at its effort limit (sampled every
+            ``INTEGRAL_STEPS``); ``steps``: all MuJoCo steps since :meth:`reset`.
     """
 
     def __init__(
@@ -51,18 +57,12 @@ class MujocoPlant:
         self.model = self.built.model
         self.data = self._mj.MjData(self.model)
         mj = self._mj
-        self._vel_act = np.array(
-            [
-                mj.mj_name2id(self.model, mj.mjtObj.mjOBJ_ACTUATOR, VEL_ACT + j.name)
-                for j in robot.joints
-            ]
-        )
-        self._int_act = np.array(
-            [
-                mj.mj_name2id(self.model, mj.mjtObj.mjOBJ_ACTUATOR, INT_ACT + j.name)
-                for j in robot.joints
-            ]
-        )
+
+        def actuators(prefix: str) -> np.ndarray:
+            obj = mj.mjtObj.mjOBJ_ACTUATOR
+            return np.array([mj.mj_name2id(self.model, obj, prefix + j.name) for j in robot.joints])
+
+        self._vel_act, self._int_act = actuators(VEL_ACT), actuators(INT_ACT)
         self._integral = np.zeros(robot.n_joints)  # ∫(v − q̇)dt of each servo [rad or m]
         self.peak_effort = np.zeros(robot.n_joints)
         self.saturated_steps = 0
@@ -77,7 +77,7 @@ class MujocoPlant:
         return float(self.model.opt.timestep)
 
     def reset(self, q0: np.ndarray) -> None:
-        """At rest at ``q0``, the servos' position set points at ``q0``."""
+        """At rest at ``q0``, the servos' integrals and the statistics cleared."""
         q0 = self.robot.check_q(q0, "q0")
         mj = self._mj
         mj.mj_resetData(self.model, self.data)

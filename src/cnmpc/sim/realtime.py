@@ -177,7 +177,7 @@ def run_realtime(
                 rec[key].append(val)
             # The next start still ahead; starts already past are skipped, not caught up.
             nxt = max(k + 1, math.ceil((clock() - start) / period - 1e-9))
-            missed += nxt - (k + 1)
+            missed += max(0, min(nxt, n_cycles) - (k + 1))
             k = nxt
     except KeyboardInterrupt:
         stopped_by = "interrupt"

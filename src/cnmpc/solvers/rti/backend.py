@@ -5,8 +5,8 @@ Gauss–Newton Hessian, the QP gradient and constraint bounds. None of it needs 
 state, so a real-time loop runs it before the measurement arrives. ``feedback(lbw, ubw)`` then
 only solves the QP for the bounds that pin ``x_0`` to the measurement, takes the full step and
 returns the QP's multipliers. ``solve`` is both, for the :class:`~cnmpc.solvers.base.Backend`
-protocol. Every evaluation works in place on preallocated NumPy arrays (:mod:`.buffers`); the
-QP reads the linearisation's outputs without a copy.
+protocol. Every evaluation, the QP's included, works in place on preallocated NumPy arrays
+(:mod:`.buffers`); the QP reads the linearisation's outputs without a copy.
 """
 
 from __future__ import annotations
@@ -41,8 +41,9 @@ class RtiBackend:
     """Gauss–Newton SQP real-time iteration with a structured QP (HPIPM).
 
     Attributes:
-        build_time_s: building the CasADi Functions and the QP solver [s].
-        load_time_s: of that, compiling or loading generated code (``codegen=True``) [s].
+        build_time_s: generating and compiling C (``codegen=True``, cache miss), else 0.0 [s].
+        load_time_s: loading the compiled library (``codegen=True``), else 0.0 [s].
+        setup_time_s: the whole constructor: CasADi Functions, QP solver, any compiling [s].
     """
 
     name = "rti"
@@ -59,11 +60,9 @@ class RtiBackend:
         self._screen = screen(tr, lay, sp_a, m) if m is not None else None
         self._blocks = stage_blocks(tr)
         self._exact = exact_hessian(tr, lay) if opts.hessian == "exact" else None
-        self.load_time_s = 0.0
+        self.load_time_s = compile_s = 0.0
         if opts.codegen:
-            t_load = time.perf_counter()
-            lin = _compiled(lin, tr)
-            self.load_time_s = time.perf_counter() - t_load
+            lin, compile_s, self.load_time_s = _compiled(lin, tr)
         sp_h = lin.sparsity_out(0) if self._exact is None else _block_sparsity(self._blocks, tr)
         self._sp_h = sp_h
         qp_sp_a, qp_lay = sp_a, lay
@@ -74,7 +73,7 @@ class RtiBackend:
         except RuntimeError as exc:
             detail = str(exc).strip().splitlines()[-1][:300]
             raise InputError(f"rti: QP solver {opts.qp_solver!r} rejected: {detail}") from None
-        self._lin, self._qp = Evaluator(lin), Evaluator(qp)
+        self._lin, self._qp = Evaluator(lin), Evaluator(qp, rebind=True)
         # The QP reads the linearisation's outputs in place (no copies, no DM).
         shared = ["g"] + (["h"] if self._exact is None else [])
         if self._screen is None:
@@ -84,7 +83,8 @@ class RtiBackend:
         self._rows: np.ndarray | None = None  # full QP row of each screened row
         self._ready = False
         self._prepare_ms = 0.0
-        self.build_time_s = time.perf_counter() - t0
+        self.build_time_s = compile_s  # the Backend protocol's meaning: C generation + gcc
+        self.setup_time_s = time.perf_counter() - t0
 
     # -- the split ----------------------------------------------------------------------------
     def prepare(self, p: np.ndarray, guess: Guess) -> None:
@@ -112,18 +112,15 @@ class RtiBackend:
         qp, w = self._qp, self._lin.ins["w"]
         np.subtract(lbw, w, out=qp.ins["lbx"])
         np.subtract(ubw, w, out=qp.ins["ubx"])
-        # The QP goes through a normal call: evaluated on a FunctionBuffer, CasADi's HPIPM
-        # interface keeps state from one solve to the next (measured: wrong steps).
-        fn = qp.fn
-        sol = fn.call({k: cs.DM(fn.sparsity_in(k), v) for k, v in qp.ins.items() if v.size})
-        stats = fn.stats()
-        dw = sol["x"].full().ravel()
+        qp()  # in place, no DM (see buffers.Evaluator's ``rebind``)
+        stats = qp.stats()
+        dw = qp.outs["x"]
         if not stats.get("success", False) or not np.all(np.isfinite(dw)):
             return self._failed(w, str(stats.get("return_status", "unknown")), t0)
         return SolveResult(
             w=w + dw,
-            lam_w=sol["lam_x"].full().ravel(),
-            lam_g=self.layout.to_nlp(self._full_rows(sol["lam_a"].full().ravel())),
+            lam_w=qp.outs["lam_x"].copy(),
+            lam_g=self.layout.to_nlp(self._full_rows(qp.outs["lam_a"])),
             success=True,
             status="qp_solved",
             iterations=1,
@@ -183,8 +180,9 @@ def _block_sparsity(blocks: list[np.ndarray], tr: Transcription) -> cs.Sparsity:
     return pattern.sparsity()
 
 
-def _compiled(lin: cs.Function, tr: Transcription) -> cs.Function:
-    """``lin`` as compiled C through ``cnmpc.solvers.codegen`` (cached on disk)."""
+def _compiled(lin: cs.Function, tr: Transcription) -> tuple[cs.Function, float, float]:
+    """``lin`` as compiled C through ``cnmpc.solvers.codegen`` (cached on disk), with the time
+    spent generating and compiling it (0.0 on a cache hit) and loading it [s]."""
     try:
         codegen = importlib.import_module("cnmpc.solvers.codegen")
     except ImportError:
@@ -192,4 +190,5 @@ def _compiled(lin: cs.Function, tr: Transcription) -> cs.Function:
             "rti codegen=True needs cnmpc.solvers.codegen, which is not installed"
         ) from None
     tag = f"rti_{tr.problem.robot.name}_N{tr.N}_w{tr.n_w}_g{tr.n_g}".replace("-", "_")
-    return codegen.compile_functions(tag, [lin])[lin.name()]
+    lib = codegen.compile_library(tag, [lin])
+    return lib.functions[lin.name()], lib.build_time_s, lib.load_time_s

@@ -13,19 +13,36 @@ import numpy as np
 
 class Evaluator:
     """A Function bound to NumPy arrays: ``ins[name]`` and ``outs[name]`` are the nonzeros of
-    each input and output; ``__call__`` evaluates in place and returns CasADi's return code."""
+    each input and output; ``__call__`` evaluates in place and returns CasADi's return code.
 
-    def __init__(self, fn: cs.Function) -> None:
+    Args:
+        rebind: point the buffer at the output arrays again before every evaluation. CasADi's
+            HPIPM interface (``casadi_hpipm_set_work``) uses the caller's array of output
+            pointers as scratch for its block pointers; a FunctionBuffer keeps that array from
+            one call to the next, so from the second call on the solution would be written
+            into HPIPM's workspace instead of ``outs`` (what looked like "state carried
+            between solves"). Re-pointing costs ~1 µs per output.
+    """
+
+    def __init__(self, fn: cs.Function, *, rebind: bool = False) -> None:
         self.fn = fn
         self.ins = {fn.name_in(i): np.zeros(fn.sparsity_in(i).nnz()) for i in range(fn.n_in())}
         self.outs = {fn.name_out(i): np.zeros(fn.sparsity_out(i).nnz()) for i in range(fn.n_out())}
         self._buf, self._eval = fn.buffer()
         for i in range(fn.n_in()):
             self._buf.set_arg(i, memoryview(self.ins[fn.name_in(i)]))
-        for i in range(fn.n_out()):
-            self._buf.set_res(i, memoryview(self.outs[fn.name_out(i)]))
+        self._res = [(i, memoryview(self.outs[fn.name_out(i)])) for i in range(fn.n_out())]
+        self._bind_outputs()
+        self._rebind = rebind
+
+    def _bind_outputs(self) -> None:
+        set_res = self._buf.set_res
+        for i, view in self._res:
+            set_res(i, view)
 
     def __call__(self) -> int:
+        if self._rebind:
+            self._bind_outputs()
         self._eval()
         return self._buf.ret()
 

@@ -13,6 +13,8 @@ from cnmpc.errors import InputError
 #: clipping per stage block. NOT FOR USE: it exists to show (tests/solvers) that such an RTI
 #: can walk into obstacles where the Gauss–Newton one keeps clear.
 HESSIANS = ("gauss-newton", "exact")
+#: Obstacle rows per stage kept in the QP (:mod:`.screening`).
+DEFAULT_SCREEN = 8
 
 
 @dataclass(frozen=True)
@@ -29,7 +31,8 @@ class RtiOptions:
         qp_options: options for that QP solver, merged over the defaults.
         codegen: evaluate the linearisation as compiled C (``cnmpc.solvers.codegen``).
         max_constraints_per_stage: keep only this many obstacle constraint rows per stage in
-            the QP, those with the smallest value at the linearisation point; ``None`` keeps
+            the QP, those with the smallest value at the linearisation point (default 8:
+            validated in closed loop on every paper scenario, docs/solvers.md); ``None`` keeps
             every row.
     """
 
@@ -38,7 +41,7 @@ class RtiOptions:
     qp_solver: str = "hpipm"
     qp_options: dict[str, Any] = field(default_factory=dict)
     codegen: bool = False
-    max_constraints_per_stage: int | None = None
+    max_constraints_per_stage: int | None = DEFAULT_SCREEN
 
     def __post_init__(self) -> None:
         if self.hessian not in HESSIANS:

@@ -9,9 +9,9 @@ import casadi as cs
 from cnmpc.solvers.rti.layout import QpLayout
 from cnmpc.solvers.rti.options import RtiOptions
 
-#: HPIPM settings. "robust" mode: "speed" and "balance" stall on the slack-softened obstacle
-#: constraints. Absolute tolerances of 1e-5 suit gradients of order 10⁴ (pose weights 10³–10⁴);
-#: near convergence the obstacle QPs need 50–95 iterations (see docs/solvers.md).
+#: HPIPM settings. Absolute tolerances of 1e-5 suit gradients of order 10⁴ (pose weights
+#: 10³–10⁴). In closed loop the obstacle QPs take 4–11 iterations; on captured QPs "speed",
+#: "balance", other ``mu0`` and tolerances were no faster than "robust" (docs/solvers.md).
 HPIPM_DEFAULTS: dict[str, Any] = {
     "mode": "robust",
     "iter_max": 150,
