@@ -68,10 +68,8 @@ def test_path_at_fixed_theta_equals_pose_target(mode: ObstacleMode) -> None:
     nx_path, nx_pose = tr_path.nx, tr_pose.nx
     assert nx_path == nx_pose + 1
     keep = np.ones(len(g_path), dtype=bool)
-    offset = 0
-    for k in range(N):
-        keep[offset + n] = False  # θ_{k+1} − θ_k − Ts·v_θ
-        offset += nx_path + tr_path.ng[k + 1]
+    for rows in tr_path.dyn_rows:
+        keep[rows[n]] = False  # θ_{k+1} − θ_k − Ts·v_θ
     np.testing.assert_allclose(g_path[keep], g_pose, atol=1e-12)
     np.testing.assert_allclose(tr_path.lbg[keep], tr_pose.lbg)
     np.testing.assert_allclose(tr_path.ubg[keep], tr_pose.ubg)

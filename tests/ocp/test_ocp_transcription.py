@@ -229,7 +229,7 @@ def _reference_cost_and_constraints(case: Case, w: np.ndarray) -> tuple[float, n
         pos, vel, active = nearest_slots(
             np.zeros((N + 1, len(points), 3)), case.obstacles, K, dt=TS
         )
-    cost, g = 0.0, []
+    cost, dyn, on_x = 0.0, [], [np.zeros(0)]  # on_x[j]: obstacle rows on x_j
     for k in range(N):
         xk, uk, x1 = w[tr.x_idx[k]], w[tr.u_idx[k]], w[tr.x_idx[k + 1]]
         cost += Qv @ uk[:n] ** 2
@@ -239,7 +239,7 @@ def _reference_cost_and_constraints(case: Case, w: np.ndarray) -> tuple[float, n
             nxt.append([xk[n] + TS * uk[n]])
         if tr.has_slack:
             nxt.append([uk[-1]])
-        g.append(x1 - np.concatenate(nxt))
+        dyn.append(x1 - np.concatenate(nxt))
         j, q = k + 1, x1[:n]
         T = robot.fk(q)
         ref = pb.task.pose(x1[n]) if pb.is_path else case.refs[k]
@@ -266,7 +266,12 @@ def _reference_cost_and_constraints(case: Case, w: np.ndarray) -> tuple[float, n
                     cons.append(s + x1[-1])
         if tr.has_slack:
             cost += SLACK_QUADRATIC * x1[-1] ** 2 + pb.obstacles.slack_weight * x1[-1]
-            g.append(np.array(cons))
+        on_x.append(np.array(cons))
+    # fatrop's / HPIPM's order: dyn_0, then dyn_k and the rows on x_k, the terminal rows last.
+    g = [dyn[0]]
+    for k in range(1, N):
+        g += [dyn[k], on_x[k]]
+    g.append(on_x[N])
     return float(cost), np.concatenate(g)
 
 
@@ -304,16 +309,18 @@ def test_terms_partition_the_residual(case):
 
 # -- structure -----------------------------------------------------------------------------------
 def _row_blocks(tr: Transcription) -> list[tuple[np.ndarray, np.ndarray]]:
-    """(dynamics rows of stage k, obstacle rows of stage k+1) for k = 0..N−1."""
-    out, start = [], 0
-    assert tr.ng[0] == 0 and len(tr.ng) == tr.N + 1
-    for k in range(tr.N):
-        dyn = np.arange(start, start + tr.nx)
-        cons = np.arange(dyn[-1] + 1, dyn[-1] + 1 + tr.ng[k + 1])
-        out.append((dyn, cons))
-        start = dyn[-1] + 1 + tr.ng[k + 1]
-    assert start == tr.n_g
-    return out
+    """(dynamics rows of stage k, obstacle rows on x_{k+1}) for k = 0..N−1, from the
+    transcription's row indices, checked to be fatrop's order
+    ``[dyn_0, dyn_1, P_1, …, dyn_{N−1}, P_{N−1}, P_N]`` covering every row once."""
+    assert len(tr.dyn_rows) == tr.N and len(tr.path_rows) == tr.N + 1
+    assert len(tr.path_rows[0]) == 0 and tr.ng == tuple(len(r) for r in tr.path_rows)
+    assert all(len(r) == tr.nx for r in tr.dyn_rows)
+    order = [tr.dyn_rows[0]]
+    for k in range(1, tr.N):
+        order += [tr.dyn_rows[k], tr.path_rows[k]]
+    order.append(tr.path_rows[tr.N])
+    np.testing.assert_array_equal(np.concatenate(order), np.arange(tr.n_g))
+    return [(tr.dyn_rows[k], tr.path_rows[k + 1]) for k in range(tr.N)]
 
 
 def test_stage_structure_of_constraint_jacobian(case):

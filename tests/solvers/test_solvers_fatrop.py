@@ -18,7 +18,7 @@ from cnmpc.ocp.transcription import Transcription, transcribe
 from cnmpc.scenarios import get_scenario
 from cnmpc.solvers import available_backends, make_backend
 from cnmpc.solvers.base import Guess, SolveResult
-from cnmpc.solvers.fatrop import FatropBackend, stage_order
+from cnmpc.solvers.fatrop import FatropBackend
 from cnmpc.solvers.ipopt import IpoptBackend
 
 #: IPOPT as the reference: tight, and with a monotone barrier like fatrop's, so that both
@@ -60,7 +60,7 @@ def test_same_optimum_as_ipopt(name: str) -> None:
     np.testing.assert_allclose(res.w, ref.w, atol=1e-4)
     f_ref = _cost(tr, ref.w, p)
     assert _cost(tr, res.w, p) == pytest.approx(f_ref, rel=1e-8, abs=1e-8)
-    # Multipliers, mapped back from fatrop's row order: both sign conventions are CasADi's.
+    # Multipliers of the same rows (no reordering): both sign conventions are CasADi's.
     scale = 1.0 + np.max(np.abs(ref.lam_g))
     np.testing.assert_allclose(res.lam_g, ref.lam_g, atol=1e-3 * scale)
     np.testing.assert_allclose(res.lam_w, ref.lam_w, atol=1e-3 * (1.0 + np.max(np.abs(ref.lam_w))))
@@ -80,17 +80,18 @@ def test_closed_loop_commands_match_ipopt() -> None:
     assert np.linalg.norm(q - sc.q0) > 0.1  # the arm moved: the steps were not all trivial
 
 
-def test_stage_order_is_fatrops_structure() -> None:
-    tr, p, lbw, ubw, guess = _first_step("fixed-pose-obstacles")
-    perm = stage_order(tr)
-    assert sorted(perm) == list(range(tr.n_g))
+@pytest.mark.parametrize("name", ["fixed-pose", "fixed-pose-obstacles"])
+def test_auto_structure_detection_on_the_transcription_as_is(name: str) -> None:
+    """fatrop gets ``tr.g`` unpermuted; ``structure_detection="auto"`` must find the stages."""
+    tr, p, lbw, ubw, guess = _first_step(name)
     backend = FatropBackend(tr)
-    backend.solve(p, lbw, ubw, guess)
+    res = backend.solve(p, lbw, ubw, guess)
+    assert res.success and res.lam_g.shape == (tr.n_g,)
     stats = backend._cold.stats()  # what structure_detection="auto" found
-    N = tr.N
+    N, m = tr.N, 8 * 6 if tr.has_slack else 0  # fixed-pose-obstacles: 8 test points × 6 slots
     assert stats["nx"] == [tr.nx] * (N + 1)
     assert stats["nu"] == [tr.nu] * N + [0]
-    assert stats["ng"] == list(tr.ng)
+    assert stats["ng"] == [0] + [m] * N == list(tr.ng)
 
 
 def test_registered_quiet_and_timed(capfd: pytest.CaptureFixture[str]) -> None:

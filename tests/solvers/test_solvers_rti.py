@@ -21,6 +21,8 @@ from cnmpc.scenarios.paper import FIXED_OBSTACLES, FIXED_Q0, fixed_target
 from cnmpc.scenarios.scenario import Scenario, static_obstacles
 from cnmpc.solvers import Guess, make_backend
 from cnmpc.solvers.rti import RtiBackend
+from cnmpc.solvers.rti.layout import qp_layout
+from cnmpc.solvers.rti.linearise import gauss_newton_qp
 from cnmpc.tasks import Path, PoseTarget
 
 QUIET = {"ipopt": {"sb": "yes", "print_level": 0}}
@@ -43,7 +45,7 @@ def _point(sc: Scenario, tr: Transcription) -> tuple[np.ndarray, np.ndarray, np.
 @pytest.mark.parametrize("name", ["fixed-pose-obstacles", "mobile-trajectory-cost"])
 @pytest.mark.parametrize("screened", [False, True])
 def test_qp_matches_a_second_qp_solver(name: str, screened: bool) -> None:
-    """HPIPM on our stage layout (rows reordered, gaps negated, optionally screened) solves the
+    """HPIPM on our stage layout (rows as transcribed, gaps negated, optionally screened) solves the
     same QP as DAQP on the plain sparse one: same step, same objective."""
     sc = get_scenario(name)
     tr = transcribe(sc.problem)
@@ -56,6 +58,34 @@ def test_qp_matches_a_second_qp_solver(name: str, screened: bool) -> None:
     step = np.abs(ref.w - guess.w).max()
     assert step > 0.1  # a real step, not a trivial QP
     assert np.abs(hp.w - ref.w).max() <= 1e-4 * step
+
+
+def test_qp_rows_are_hpipms_stage_layout_without_reordering() -> None:
+    """The QP's constraint matrix, rows as in the NLP: per stage k the gap rows
+    ``A_k Δx_k + B_k Δu_k − Δx_{k+1}`` (``−I`` on x_{k+1}), then rows on x_k only, sized as HPIPM
+    is told (``ng``); the terminal rows last."""
+    sc = get_scenario("fixed-pose-obstacles")
+    tr = transcribe(sc.problem)
+    p, _, _, guess = _point(sc, tr)
+    lay = qp_layout(tr)
+    fn, _ = gauss_newton_qp(tr, lay, 1e-8, compiled=False)
+    A = fn(guess.w, p)[2].full()
+    assert lay.ng == [0] + [8 * 6] * tr.N and A.shape == (tr.n_g, tr.n_w)
+    row = 0
+    for k in range(tr.N + 1):
+        if k < tr.N:
+            gap = A[row : row + tr.nx]
+            np.testing.assert_array_equal(gap[:, tr.x_idx[k + 1]], -np.eye(tr.nx))
+            others = np.ones(tr.n_w, dtype=bool)
+            others[np.concatenate([tr.x_idx[k], tr.u_idx[k], tr.x_idx[k + 1]])] = False
+            assert not gap[:, others].any()
+            row += tr.nx
+        con = A[row : row + lay.ng[k]]
+        others = np.ones(tr.n_w, dtype=bool)
+        others[tr.x_idx[k]] = False
+        assert not con[:, others].any() and (lay.ng[k] == 0 or con[:, tr.x_idx[k]].any())
+        row += lay.ng[k]
+    assert row == tr.n_g
 
 
 @cache

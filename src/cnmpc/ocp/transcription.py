@@ -7,9 +7,18 @@ Variables ``w = [x_0, u_0, x_1, u_1, …, u_{N−1}, x_N]`` with, per stage,
   constraint slack (constraint modes);
 * input ``u_k = (v_k, v_θ,k, s_k)`` with ``x_{k+1} = (q_k + Ts·v_k, θ_k + Ts·v_θ,k, s_k)``.
 
-``x_0`` is pinned to the measurement by equal bounds. Constraints are ordered stage by stage:
-the dynamics of stage k, then the path constraints of stage k+1 (obstacles, eq. 37). The
-structure-exploiting solvers (fatrop, HPIPM) need exactly this order.
+``x_0`` is pinned to the measurement by equal bounds. Constraints come in the order of the
+structure-exploiting solvers, which every backend uses as is (no permutation):
+
+    g = [dyn_0, dyn_1, P_1, dyn_2, P_2, …, dyn_{N−1}, P_{N−1}, P_N]
+
+with ``dyn_k = x_{k+1} − f(x_k, u_k)`` (nx rows) and ``P_j`` the path constraints on x_j
+(obstacles, eq. 37; none on the pinned x_0). That is, per stage k its dynamics and then the
+constraints on (x_k, u_k), the terminal ones last: the form fatrop's
+``structure_detection="auto"`` recognises and CasADi's HPIPM interface requires
+(``[gap_0, lincon_0, gap_1, lincon_1, …, lincon_N]``; HPIPM's gaps are ``A x + B u − x_{k+1}``,
+so the RTI backend negates the dynamics rows; fatrop needs this sign, its solve raises with the
+dynamics rows negated). ``dyn_rows`` and ``path_rows`` give the rows of each block.
 
 The cost is ``‖r(w, p)‖² + lᵀw``: every term is a named, weighted residual (crocoddyl's
 idea), so IPOPT sees the exact cost and a Gauss–Newton method sees ``2JᵀJ`` without
@@ -58,9 +67,11 @@ class Transcription:
         w, p: decision variables and parameters (SX column vectors).
         residual: stacked weighted residuals r(w, p).
         linear_cost: l, shape (len(w),).
-        g, lbg, ubg: stage-ordered constraints and their bounds.
+        g, lbg, ubg: stage-ordered constraints and their bounds, in the order
+            ``[dyn_0, dyn_1, P_1, …, dyn_{N−1}, P_{N−1}, P_N]`` (see the module docstring).
         x_idx, u_idx: indices of x_k (k = 0..N) and u_k (k = 0..N−1) in w.
-        ng: path-constraint rows per stage (k = 0..N), for structured solvers.
+        dyn_rows: rows of g of the dynamics ``x_{k+1} − f(x_k, u_k)`` of stage k (k = 0..N−1).
+        path_rows: rows of g of the path constraints on x_j (j = 0..N; empty for j = 0).
         terms: name → residual rows, for reporting cost terms.
         params: layout of p.
     """
@@ -75,7 +86,8 @@ class Transcription:
     ubg: np.ndarray
     x_idx: tuple[np.ndarray, ...]
     u_idx: tuple[np.ndarray, ...]
-    ng: tuple[int, ...]
+    dyn_rows: tuple[np.ndarray, ...]
+    path_rows: tuple[np.ndarray, ...]
     terms: dict[str, np.ndarray]
     params: ParamLayout
 
@@ -99,6 +111,11 @@ class Transcription:
     @property
     def n_g(self) -> int:
         return self.g.numel()
+
+    @property
+    def ng(self) -> tuple[int, ...]:
+        """Path-constraint rows on x_j (j = 0..N), the stage sizes of structured solvers."""
+        return tuple(len(rows) for rows in self.path_rows)
 
     @property
     def has_slack(self) -> bool:
@@ -268,7 +285,10 @@ def transcribe(problem: Problem) -> Transcription:
     q_vth, q_th, r_th, r_O = (wts.scalar(k) for k in ("q_vtheta", "q_theta", "r_theta", "r_O"))
     margin = pb.obstacles.barrier_margin
 
-    g_parts, lbg, ubg, ng = [], [], [], [0]
+    # (g, lbg, ubg) blocks: dyn[k] the dynamics of stage k, on_x[j − 1] the path constraints
+    # on x_j (j = 1..N); placed in the solvers' order below.
+    dyn: list[tuple[cs.SX, np.ndarray, np.ndarray]] = []
+    on_x: list[tuple[cs.SX, np.ndarray, np.ndarray]] = []
     lin = np.zeros(offset)
     for k in range(N):
         u = us[k]
@@ -281,9 +301,7 @@ def transcribe(problem: Problem) -> Transcription:
             nxt.append(xs[k][n] + Ts * u[n])
         if slack:
             nxt.append(u[nx - 1])
-        g_parts.append(xs[k + 1] - cs.vertcat(*nxt))
-        lbg.append(np.zeros(nx))
-        ubg.append(np.zeros(nx))
+        dyn.append((xs[k + 1] - cs.vertcat(*nxt), np.zeros(nx), np.zeros(nx)))
 
         # Stage k+1: costs and path constraints on x_{k+1}.
         j = k + 1
@@ -326,10 +344,26 @@ def transcribe(problem: Problem) -> Transcription:
         if slack:
             add("slack", SLACK_QUADRATIC, x[nx - 1])
             lin[x_idx[j][nx - 1]] = pb.obstacles.slack_weight
-            g_parts.append(cs.vertcat(*cons))
-            lbg.append(np.zeros(len(cons)))
-            ubg.append(np.full(len(cons), np.inf))
-        ng.append(len(cons) if slack else 0)
+        g_x = cs.vertcat(*cons) if cons else cs.SX(0, 1)
+        on_x.append((g_x, np.zeros(len(cons)), np.full(len(cons), np.inf)))
+
+    # fatrop's / HPIPM's order: dyn_0; dyn_k, P_k for k = 1..N−1; P_N (none on the pinned x_0).
+    g_parts, lbg, ubg = [], [], []
+    dyn_rows: list[np.ndarray] = []
+    path_rows: list[np.ndarray] = [np.arange(0)]
+
+    def place(block: tuple[cs.SX, np.ndarray, np.ndarray], rows: list[np.ndarray]) -> None:
+        start = sum(len(lo) for lo in lbg)
+        rows.append(np.arange(start, start + len(block[1])))
+        g_parts.append(block[0])
+        lbg.append(block[1])
+        ubg.append(block[2])
+
+    place(dyn[0], dyn_rows)
+    for k in range(1, N):
+        place(dyn[k], dyn_rows)
+        place(on_x[k - 1], path_rows)
+    place(on_x[N - 1], path_rows)
 
     rows, residual, start = {}, [], 0
     for name, parts in terms.items():
@@ -348,7 +382,8 @@ def transcribe(problem: Problem) -> Transcription:
         ubg=np.concatenate(ubg),
         x_idx=tuple(x_idx),
         u_idx=tuple(u_idx),
-        ng=tuple(ng),
+        dyn_rows=tuple(dyn_rows),
+        path_rows=tuple(path_rows),
         terms=rows,
         params=lay,
     )

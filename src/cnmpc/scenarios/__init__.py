@@ -1,27 +1,20 @@
-"""Built-in scenarios, by name."""
+"""Built-in scenarios, by name: the TOML files shipped in ``cnmpc/scenarios/builtin``.
+
+The paper's eight were Python in :mod:`cnmpc.scenarios.paper`, which stays for the code and
+tests that use its pieces (start configurations, weights, targets, the path) and as the
+reference that the shipped files are checked against.
+"""
 
 from __future__ import annotations
 
-from collections.abc import Callable
-
-from cnmpc.scenarios import files, paper
+from cnmpc.scenarios import files
+from cnmpc.scenarios.files.builtin import PAPER
 from cnmpc.scenarios.scenario import Scenario, static_obstacles
-
-_BUILTIN: dict[str, Callable[[], Scenario]] = {
-    "fixed-pose": paper.fixed_pose,
-    "fixed-pose-obstacles": paper.fixed_pose_obstacles,
-    "mobile-trajectory": paper.mobile_trajectory,
-    "mobile-trajectory-cost": paper.mobile_trajectory_cost,
-    "mobile-trajectory-constrained": paper.mobile_trajectory_constrained,
-    "mobile-path": paper.mobile_path,
-    "mobile-path-cost": paper.mobile_path_cost,
-    "mobile-path-constrained": paper.mobile_path_constrained,
-}
 
 
 def scenario_names() -> list[str]:
-    """Names of the built-in scenarios, in the paper's order."""
-    return list(_BUILTIN)
+    """Names of the paper's scenarios, in the paper's order (``cnmpc reproduce`` runs these)."""
+    return list(PAPER)
 
 
 def builtin_names() -> list[str]:
@@ -31,8 +24,6 @@ def builtin_names() -> list[str]:
 
 def get_scenario(name: str) -> Scenario:
     """The built-in scenario ``name`` (one of :func:`builtin_names`)."""
-    if name in _BUILTIN:
-        return _BUILTIN[name]()
     return files.load_scenario(files.builtin_path(name)).scenario()
 
 

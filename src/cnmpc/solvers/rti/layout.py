@@ -1,11 +1,11 @@
 """How our stage-ordered NLP maps onto HPIPM's OCP-QP layout.
 
-Variables already match (``[x0, u0, x1, …, xN]``). Constraints do not: ours are, per stage k,
-the dynamics ``x_{k+1} − x_k − Ts·u_k = 0`` and then the path constraints on ``x_{k+1}``;
-CasADi's HPIPM interface wants ``[gap_0, lincon_0, gap_1, lincon_1, …, lincon_N]`` with
-``gap_k = A_k x_k + B_k u_k − x_{k+1}`` and ``lincon_k`` on ``(x_k, u_k)`` only. So the
-constraint on ``x_{k+1}`` moves behind ``gap_{k+1}`` (the last one to the end), and the gap rows
-change sign so that the ``x_{k+1}`` block is ``−I``.
+Variables match (``[x0, u0, x1, …, xN]``) and so does the row order: the transcription emits
+``[dyn_0, dyn_1, P_1, …, dyn_{N−1}, P_{N−1}, P_N]``, which is CasADi's HPIPM layout
+``[gap_0, lincon_0, gap_1, lincon_1, …, lincon_N]`` with ``lincon_k`` on ``(x_k, u_k)`` only
+(``lincon_0`` empty: x_0 is fixed by its bounds). Only the sign differs: HPIPM's gaps are
+``A_k x_k + B_k u_k − x_{k+1}`` (the ``x_{k+1}`` block ``−I``), ours ``x_{k+1} − f(x_k, u_k)``,
+so the QP negates the dynamics rows.
 """
 
 from __future__ import annotations
@@ -19,15 +19,13 @@ from cnmpc.ocp.transcription import Transcription
 
 @dataclass(frozen=True, eq=False)
 class QpLayout:
-    """Row order and signs of the QP constraints, and HPIPM's stage sizes.
+    """Signs of the QP constraints (rows as in the NLP), and HPIPM's stage sizes.
 
     Attributes:
-        perm: QP row i is NLP constraint ``perm[i]``.
-        sign: QP row i is ``sign[i]`` times that constraint (−1 on dynamics rows).
+        sign: QP row i is ``sign[i]`` times NLP constraint i (−1 on dynamics rows).
         N, nx, nu, ng: stage sizes as CasADi's ``conic('hpipm')`` takes them (lists of N+1).
     """
 
-    perm: np.ndarray
     sign: np.ndarray
     N: int
     nx: list[int]
@@ -39,34 +37,19 @@ class QpLayout:
 
     def to_nlp(self, lam_qp: np.ndarray) -> np.ndarray:
         """Multipliers of the QP rows as multipliers of the NLP constraints."""
-        lam = np.empty_like(lam_qp)
-        lam[self.perm] = self.sign * lam_qp
-        return lam
+        return self.sign * lam_qp
 
 
 def qp_layout(tr: Transcription) -> QpLayout:
-    """The layout for ``tr``'s constraints (``tr.ng[k]`` rows on x_k, ``tr.ng[0] = 0``)."""
-    N, nx, ng = tr.N, tr.nx, tr.ng
-    gaps, cons, offset = [], [], 0
-    for k in range(N):
-        gaps.append(np.arange(offset, offset + nx))
-        offset += nx
-        cons.append(np.arange(offset, offset + ng[k + 1]))  # constraints on x_{k+1}
-        offset += ng[k + 1]
-    if offset != tr.n_g or ng[0] != 0:
-        raise AssertionError("transcription constraints are not stage-ordered as expected")
-    rows = [gaps[0]]  # lincon_0 is empty: x_0 is fixed by its bounds
-    for k in range(1, N):
-        rows += [gaps[k], cons[k - 1]]
-    rows.append(cons[N - 1])
-    perm = np.concatenate(rows).astype(int)
+    """The layout for ``tr``'s constraints (``tr.path_rows[k]`` on x_k, none on x_0)."""
+    if len(tr.path_rows[0]):
+        raise AssertionError("transcription has constraints on the pinned x_0")
     sign = np.ones(tr.n_g)
-    sign[np.concatenate(gaps)] = -1.0
+    sign[np.concatenate(tr.dyn_rows)] = -1.0
     return QpLayout(
-        perm=perm,
-        sign=sign[perm],
-        N=N,
-        nx=[nx] * (N + 1),
-        nu=[tr.nu] * N + [0],
-        ng=list(ng),
+        sign=sign,
+        N=tr.N,
+        nx=[tr.nx] * (tr.N + 1),
+        nu=[tr.nu] * tr.N + [0],
+        ng=list(tr.ng),
     )

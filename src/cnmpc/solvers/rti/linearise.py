@@ -1,7 +1,8 @@
 """The QP of one real-time iteration, as CasADi Functions of the linearisation point.
 
 At ``w`` the QP in ``Δw`` is ``min ½ΔwᵀHΔw + gᵀΔw  s.t.  lba ≤ AΔw ≤ uba`` with
-``g = 2Jᵀr + l``, ``A`` the constraint Jacobian in HPIPM's row order and ``lba, uba`` the
+``g = 2Jᵀr + l``, ``A`` the constraint Jacobian (the NLP's rows, already in HPIPM's order,
+dynamics rows negated) and ``lba, uba`` the
 constraint bounds minus their values. The Gauss–Newton Hessian is ``H = 2JᵀJ + εI``: positive
 definite for the whole cost, barrier included, since every term is a squared residual.
 """
@@ -21,12 +22,12 @@ PARKED = 1e4
 
 
 def _qp_rows(tr: Transcription, lay: QpLayout) -> tuple[cs.SX, cs.SX, cs.SX, cs.SX]:
-    """Constraints in QP row order and sign, their Jacobian, and the QP's bounds ``lba, uba``
-    on ``AΔw`` (parked obstacle rows zeroed and unbounded)."""
-    g = tr.g[lay.perm.tolist()] * cs.DM(lay.sign)
+    """Constraints in QP sign (rows as in the NLP), their Jacobian, and the QP's bounds
+    ``lba, uba`` on ``AΔw`` (parked obstacle rows zeroed and unbounded)."""
+    g = tr.g * cs.DM(lay.sign)
     pos = lay.sign > 0
-    lo = cs.DM(np.where(pos, tr.lbg[lay.perm], -tr.ubg[lay.perm]))
-    hi = cs.DM(np.where(pos, tr.ubg[lay.perm], -tr.lbg[lay.perm]))
+    lo = cs.DM(np.where(pos, tr.lbg, -tr.ubg))
+    hi = cs.DM(np.where(pos, tr.ubg, -tr.lbg))
     A = cs.jacobian(g, tr.w)
     gap = np.zeros(tr.n_g, dtype=bool)
     gap[lay.sign < 0] = True  # dynamics rows are never parked

@@ -66,20 +66,12 @@ class Screen:
 
 def screen(tr: Transcription, full: QpLayout, sp_a: cs.Sparsity, M: int) -> Screen | None:
     """The screen keeping M rows per stage, or ``None`` when there are no more than M."""
-    N, nx, m = tr.N, tr.nx, tr.ng[1] if tr.N else 0
+    N, nx, m = tr.N, tr.nx, tr.ng[1]
     if m <= M or any(n != m for n in tr.ng[1:]):
         return None
-    # Full QP rows in HPIPM order: gap_0 | gap_1, con(x_1) | … | gap_{N−1}, con(x_{N−1}) | con(x_N)
-    gap_rows, con_rows, r = [], [], 0
-    gap_rows.append(np.arange(r, r + nx))
-    r += nx
-    for _ in range(1, N):
-        gap_rows.append(np.arange(r, r + nx))
-        r += nx
-        con_rows.append(np.arange(r, r + m))
-        r += m
-    con_rows.append(np.arange(r, r + m))
-    con_rows = np.array(con_rows)
+    # Full QP rows are the NLP's (already in HPIPM order): gaps and constraints on x_1..x_N.
+    gap_rows = tr.dyn_rows
+    con_rows = np.stack(tr.path_rows[1:])
     # Screened rows, same block order with M per constraint block.
     rows, slots, gap_red = [], [], []
     for k in range(N):
@@ -128,7 +120,7 @@ def screen(tr: Transcription, full: QpLayout, sp_a: cs.Sparsity, M: int) -> Scre
     for k in range(N):
         p = pos[np.ix_(con_rows[k], tr.x_idx[k + 1])]
         c_src[k] = np.where(p >= 0, p, zero)
-    layout = QpLayout(perm=full.perm, sign=full.sign, N=N, nx=full.nx, nu=full.nu, ng=[0] + [M] * N)
+    layout = QpLayout(sign=full.sign, N=N, nx=full.nx, nu=full.nu, ng=[0] + [M] * N)
     return Screen(
         layout=layout,
         sparsity=ids.sparsity(),
