@@ -40,6 +40,7 @@ def run_scenario(
     on_step: Callable[[int, Command], None] | None = None,
     plant: Plant | PlantSpec | str | None = None,
     compensate_delay: int = 0,
+    source: str | None = None,
 ) -> RunResult:
     """Simulate ``scenario`` in closed loop.
 
@@ -47,6 +48,8 @@ def run_scenario(
     :class:`PlantSpec` (with noise and delay); the kinematic plant by default.
     ``compensate_delay``: plan for commands that act this many samples late
     (:class:`~cnmpc.sim.realtime.DelayCompensatedController`); 0: plain controller.
+    ``source``: where the scenario came from, stored in the log for ``cnmpc replay`` (the
+    absolute path of a scenario file); default ``scenario.name`` (a built-in).
     """
     name = solver or scenario.solver
     # The scenario's own options are for its own solver only.
@@ -70,7 +73,7 @@ def run_scenario(
         plant=driven,
         obstacles=scenario.obstacles,
         on_step=on_step,
-        scenario=scenario.name,
+        scenario=source or scenario.name,
     )
     metrics = compute_metrics(log, scenario, name)
     metrics["plant"] = plant_label(plant)

@@ -216,3 +216,30 @@ def test_live_viewer_follows_the_frames(
             assert page.get_by_role("button", name="Play").count() == 1
         finally:
             page.close()
+
+
+def test_html_replay_draws_the_panda_meshes(
+    browser: object, make_log: object, tmp_path: Path, screenshot_dir: Path
+) -> None:
+    from cnmpc.viz.html import write_html
+    from cnmpc.viz.scene import Mesh, replay_from_log
+
+    sc = get_scenario("panda-pose-obstacles")
+    replay = replay_from_log(sc.problem, make_log(sc, 6), sc.name)
+    path = write_html(replay, tmp_path / "panda.html")
+    hand = next(f"/robot/{b.name}" for b in replay.scene.bodies[::-1] if isinstance(b, Mesh))
+    blocked: list[str] = []
+    page = _open(browser, path.as_uri(), blocked)
+    try:
+        _seek_to(page, replay, 0, hand)
+        counts = colour_counts(_shot(page, screenshot_dir / "panda-meshes.png"))
+        meshes = page.evaluate(
+            "() => Object.keys(window.__viserMutable.nodeRefFromName)"
+            ".filter(k => k.startsWith('/robot/visual')).length"
+        )
+    finally:
+        page.close()
+    assert blocked == []
+    assert meshes == len(sc.problem.robot.visuals)
+    # ≈15 000 px when drawn whole; a shredded mesh (decimated across texture seams) gave 5 300.
+    assert counts["robot"] > 10_000, counts

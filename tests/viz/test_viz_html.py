@@ -71,3 +71,21 @@ def test_cli_names_the_extra_when_viser_is_missing(
         "cnmpc: error: the viewer needs 'pip install cnmpc[viz]'"
     )
     assert not (tmp_path / "x.html").exists()
+
+
+def test_panda_export_carries_its_meshes(make_log: object) -> None:
+    from cnmpc.viz.html import replay_html
+    from cnmpc.viz.scene import Mesh, replay_from_log
+
+    sc = get_scenario("panda-pose-obstacles")
+    replay = replay_from_log(sc.problem, make_log(sc, STEPS), sc.name)
+    html = replay_html(replay)
+    meshes = {f"/robot/{b.name}" for b in replay.scene.bodies if isinstance(b, Mesh)}
+    assert len(meshes) == len(sc.problem.robot.visuals) == 11
+    sent = {
+        m[1]["name"]
+        for m in _recording(html)["messages"]
+        if isinstance(m[1], dict) and m[1].get("type") == "MeshMessage"
+    }
+    assert meshes <= sent
+    assert len(html) < 3_000_000  # decimated: the Panda's DAE files are 11 MB

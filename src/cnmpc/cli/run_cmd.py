@@ -95,6 +95,8 @@ def run(args: argparse.Namespace) -> int:
             on_step=on_step,
             plant=plant,
             compensate_delay=args.delay if args.compensate else 0,
+            # A file's path, so that `cnmpc replay` finds the file again (not just its name).
+            source=str(Path(args.name).resolve()) if args.name.endswith(".toml") else None,
         )
     write_outputs(result, out)
     summary(result.metrics, out)

@@ -14,6 +14,7 @@ class StepStatus(StrEnum):
     SOLVED = "solved"  # the solver converged
     FALLBACK = "fallback"  # solver failed or was late: next velocity of the previous plan
     STOPPING = "stopping"  # no valid plan left: decelerating to a stop
+    GUARDED = "guarded"  # solved, but scaled down so that no test point enters a d_min
 
 
 @dataclass(frozen=True, eq=False)
@@ -54,5 +55,5 @@ class Command:
 
     @property
     def ok(self) -> bool:
-        """True when the solver produced this command."""
-        return self.status is StepStatus.SOLVED
+        """True when the solver produced this command (possibly scaled by the guard)."""
+        return self.status in (StepStatus.SOLVED, StepStatus.GUARDED)

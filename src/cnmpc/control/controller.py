@@ -10,6 +10,7 @@ from typing import Any
 import numpy as np
 
 from cnmpc._validate import as_array, finite_or_none, finite_time
+from cnmpc.control.clearance_guard import guard_velocity
 from cnmpc.control.command import Command, StepStatus
 from cnmpc.control.safety import clamp_velocity, decelerate
 from cnmpc.control.warm_start import shift_guess
@@ -136,6 +137,10 @@ class Controller:
                 status, v = StepStatus.STOPPING, decelerate(self._last_v, robot.v_max, pb.Ts)
 
         v = clamp_velocity(v, q, robot.q_min, robot.q_max, robot.v_max, pb.Ts)
+        if pb.obstacles.mode.constraint and status is not StepStatus.STOPPING:
+            v, scale = guard_velocity(robot, pb.test_points, obs, q, v, pb.Ts)
+            if scale < 1.0:
+                status = StepStatus.GUARDED if status is StepStatus.SOLVED else status
         self._last_v = v
         theta_now = self._theta
         if pb.is_path:

@@ -15,6 +15,7 @@ from cnmpc.errors import RobotModelError
 from cnmpc.robot import transforms as tf
 from cnmpc.robot.joint import Joint, JointKind
 from cnmpc.robot.test_point import TestPoint
+from cnmpc.robot.visual import Visual
 
 BASE_LINK = "base"
 TOOL_LINK = "tool"
@@ -32,6 +33,7 @@ class RobotModel:
         home: home configuration ``q_h`` [rad or m], pulled towards by the ``Qq`` term.
         test_points: default test points for obstacle avoidance.
         n_platform: number of leading omnidirectional-platform joints (0, or 3 for x, y, yaw).
+        visuals: the links' meshes and shapes for the viewer (from a URDF), or none.
 
     Link frames are named: ``"base"`` (frame 0), each joint's ``link`` (frame i), and
     ``"tool"`` (the end effector).
@@ -44,6 +46,7 @@ class RobotModel:
     home: np.ndarray | None = None
     test_points: tuple[TestPoint, ...] = ()
     n_platform: int = 0
+    visuals: tuple[Visual, ...] = ()
 
     def __post_init__(self) -> None:
         if not isinstance(self.name, str):
@@ -83,6 +86,11 @@ class RobotModel:
                     f"test_points must be cnmpc.TestPoint, got {type(p).__name__}"
                 )
             self.link_index(p.link)
+        object.__setattr__(self, "visuals", tuple(self.visuals))
+        for v in self.visuals:
+            if not isinstance(v, Visual):
+                raise RobotModelError(f"visuals must be cnmpc Visual, got {type(v).__name__}")
+            self.link_index(v.link)
 
     # -- construction ---------------------------------------------------------------------------
     @classmethod
@@ -164,6 +172,10 @@ class RobotModel:
             for p in self.test_points
         )
         home = np.concatenate([np.zeros(3), self.home])
+        visuals = tuple(
+            replace(v, link="platform", origin=arm_base @ v.origin) if v.link == BASE_LINK else v
+            for v in self.visuals
+        )
         return RobotModel(
             name=name or f"mobile-{self.name}",
             joints=(*platform, first, *self.joints[1:]),
@@ -171,6 +183,7 @@ class RobotModel:
             home=home,
             test_points=(*platform_points, *arm_points),
             n_platform=3,
+            visuals=visuals,
         )
 
     # -- sizes and limits -----------------------------------------------------------------------

@@ -11,7 +11,10 @@ it into a :class:`~cnmpc.robot.model.RobotModel`:
   frame and whose ``link`` is the name of its child link;
 * fixed joints are folded into the next placement (or into ``tool``);
 * ``RobotModel.tool`` is the fixed transform from the last moving joint's child link to the tip
-  link, whose frame is the robot's ``"tool"`` frame.
+  link, whose frame is the robot's ``"tool"`` frame;
+* ``RobotModel.visuals`` are the links' ``<visual>`` meshes and shapes
+  (:mod:`cnmpc.robot.visual`), mesh files found via ``package_dirs``, the URDF's folder and the
+  folders above it.
 
 Units are the URDF's: metres, radians, m/s and rad/s.
 
@@ -41,8 +44,11 @@ from cnmpc.errors import RobotModelError
 from cnmpc.robot.joint import Joint, JointKind
 from cnmpc.robot.model import BASE_LINK, TOOL_LINK, RobotModel
 from cnmpc.robot.test_point import TestPoint
+from cnmpc.robot.visual import Visual, urdf_visuals
+from cnmpc.robot.visual import package_dirs as visual_package_dirs
 
 _BODY = pin.FrameType.BODY
+_JOINT = pin.FrameType.JOINT
 _ALLOWED = "revolute, continuous, prismatic and fixed"
 #: Pinocchio joint model names (without ``JointModel``) → URDF-style names, for messages.
 _UNSUPPORTED = {
@@ -76,6 +82,8 @@ def load_urdf(
     home: Sequence[float] | np.ndarray | None = None,
     test_points: Sequence[TestPoint] = (),
     v_max_default: float = 1.0,
+    package_dirs: Sequence[str | os.PathLike[str]] = (),
+    visuals: bool = True,
 ) -> RobotModel:
     """Read the serial chain from ``base_link`` to ``tip_link`` of a URDF file.
 
@@ -87,6 +95,9 @@ def load_urdf(
         home: home configuration [rad or m], one entry per moving joint of the chain.
         test_points: test points on the chain's links (``"base"``, the child links, ``"tool"``).
         v_max_default: velocity limit [rad/s or m/s] for joints whose URDF gives none.
+        package_dirs: folders holding the packages of ``package://NAME/...`` mesh names, searched
+            before the URDF's folder and its ancestors.
+        visuals: read the visual geometry (Pinocchio loads every mesh, once per file).
 
     Raises:
         RobotModelError: the file is missing, unreadable or not a URDF; a link is unknown;
@@ -106,12 +117,22 @@ def load_urdf(
         )
     chain = _frames_between(model, base, tip)
     joints, tool = _chain_joints(model, chain, v_default)
+    joints = _rename_links(joints, _all_links(model))
+    shapes: tuple[Visual, ...] = ()
+    if visuals:
+        # Our link frames: the base link, then the child link after each joint frame.
+        link_frames = [chain[0]]
+        link_frames += [chain[k + 1] for k, f in enumerate(chain) if model.frames[f].type == _JOINT]
+        names = [BASE_LINK, *(j.link for j in joints)]
+        dirs = visual_package_dirs(Path(path), package_dirs)
+        shapes = urdf_visuals(model, Path(path), link_frames, names, dirs)
     return RobotModel(
         name=name or model.name or Path(path).stem,
-        joints=_rename_links(joints, _all_links(model)),
+        joints=joints,
         tool=tool,
         home=None if home is None else np.asarray(home, dtype=float),
         test_points=tuple(test_points),
+        visuals=shapes,
     )
 
 

@@ -27,8 +27,8 @@ class RunLog:
         clearance: min over test points and obstacles of d − d_min per step (K,) [m],
             +inf without obstacles.
         obstacles: obstacle points per step, padded with NaN (K, m_max, 3) [m].
-        scenario: the scenario's name or file, for ``cnmpc replay``; "" if unknown (logs
-            written before it was stored).
+        scenario: where the scenario came from, for ``cnmpc replay``: a built-in name or the
+            absolute path of its TOML file; "" if unknown (logs written before it was stored).
     """
 
     t: np.ndarray

@@ -1,4 +1,5 @@
-"""What the viewer draws, independent of the 3-D library: rigid bodies fixed in link frames,
+"""What the viewer draws, independent of the 3-D library: rigid bodies fixed in link frames
+(URDF meshes, or capsules along the links),
 test-point spheres, obstacles, the reference and the predicted end-effector path.
 
 A :class:`Scene` is the static part (shapes, radii, the reference line); a :class:`Frame` is
@@ -11,7 +12,6 @@ from __future__ import annotations
 import itertools
 from collections.abc import Sequence
 from dataclasses import dataclass
-from pathlib import Path
 from typing import NamedTuple
 
 import numpy as np
@@ -56,18 +56,28 @@ class Box:
     link: int
     pose: np.ndarray
     size: tuple[float, float, float]
+    color: style.RGB = style.PLATFORM
 
 
 @dataclass(frozen=True, eq=False)
 class Mesh:
-    """A mesh file (STL, OBJ, DAE, …) placed at ``pose`` in link frame ``link``, scaled by
-    ``scale`` (x, y, z)."""
+    """A triangle mesh placed at ``pose`` in link frame ``link`` (a URDF visual, see
+    :mod:`cnmpc.viz.meshes`).
+
+    Attributes:
+        vertices: (V, 3) in the mesh frame [m], scale applied.
+        faces: (F, 3) vertex indices.
+        color: RGB 0–255.
+        opacity: 0–1, or None for opaque.
+    """
 
     name: str
     link: int
     pose: np.ndarray
-    path: Path
-    scale: tuple[float, float, float] = (1.0, 1.0, 1.0)
+    vertices: np.ndarray
+    faces: np.ndarray
+    color: style.RGB = style.ROBOT
+    opacity: float | None = None
 
 
 Body = Capsule | Box | Mesh
@@ -197,12 +207,17 @@ def build_scene(
     title: str,
     q: np.ndarray,
     t_end: float = 0.0,
-    meshes: Sequence[Mesh] = (),
+    meshes: Sequence[Mesh] | None = None,
     trace: np.ndarray | None = None,
 ) -> Scene:
-    """The static scene of ``problem``: capsules (computed at ``q``) for links without meshes,
-    the platform box, sphere radii, the reference and a pose target."""
+    """The static scene of ``problem``: the robot's URDF visuals (``meshes``: default
+    :func:`~cnmpc.viz.meshes.visual_meshes`), capsules (computed at ``q``) for links without
+    any, the platform box, sphere radii, the reference and a pose target."""
     robot = problem.robot
+    if meshes is None:
+        from cnmpc.viz.meshes import visual_meshes
+
+        meshes = visual_meshes(robot)[0]
     target = problem.task.target.matrix() if isinstance(problem.task, PoseTarget) else None
     bodies = (
         *link_capsules(robot, q, skip={m.link for m in meshes}),
@@ -236,7 +251,7 @@ def frame_at(
 
 
 def replay_from_log(
-    problem: Problem, log: RunLog, title: str, meshes: Sequence[Mesh] = ()
+    problem: Problem, log: RunLog, title: str, meshes: Sequence[Mesh] | None = None
 ) -> Replay:
     """Every step of ``log`` (a run of ``problem``) as frames, with its scene."""
     if log.q.ndim != 2 or log.q.shape[1] != problem.robot.n_joints or len(log.t) == 0:

@@ -44,10 +44,10 @@ def _add_body(api: Any, body: Capsule | Box | Mesh) -> Any:
         m = trimesh.creation.capsule(height=body.length, radius=body.radius, count=[12, 12])
         return api.add_mesh_simple(name, m.vertices, m.faces, color=style.ROBOT, **_NO_SHADOW)
     if isinstance(body, Box):
-        return api.add_box(name, color=style.PLATFORM, dimensions=body.size, **_NO_SHADOW)
-    loaded = trimesh.load(body.path, force="mesh")
-    loaded.apply_scale(body.scale)
-    return api.add_mesh_trimesh(name, loaded, **_NO_SHADOW)
+        return api.add_box(name, color=body.color, dimensions=body.size, **_NO_SHADOW)
+    return api.add_mesh_simple(
+        name, body.vertices, body.faces, color=body.color, opacity=body.opacity, **_NO_SHADOW
+    )
 
 
 def camera_view(scene: Scene, frames: list[Frame]) -> tuple[np.ndarray, np.ndarray]:
