@@ -25,6 +25,18 @@ def _setup() -> tuple:
     return robot, points, tool
 
 
+def _positions(robot, points):
+    return lambda q: robot.test_point_positions(q, points)
+
+
+def _d_min(points) -> np.ndarray:
+    return np.array([p.d_min for p in points])
+
+
+def _clearances(robot, q, points, obstacle_points) -> np.ndarray:
+    return pair_clearances(robot.test_point_positions(q, points), _d_min(points), obstacle_points)
+
+
 def test_command_towards_an_obstacle_is_scaled_to_stop_at_its_minimum_distance() -> None:
     robot, points, tool = _setup()
     obstacle = tool + np.array([0.0, 0.0, -0.25])  # 5 cm outside the tool's 0.2 m
@@ -39,11 +51,11 @@ def test_command_towards_an_obstacle_is_scaled_to_stop_at_its_minimum_distance()
     )
     v = np.linalg.pinv(J) @ np.array([0.0, 0.0, -1.0])
     v *= 0.9 / np.max(np.abs(v) / robot.v_max)
-    assert pair_clearances(robot, FIXED_Q0 + TS * v, points, obs.points).min() < 0
-    v_safe, alpha = guard_velocity(robot, points, obs, FIXED_Q0, v, TS)
+    assert _clearances(robot, FIXED_Q0 + TS * v, points, obs.points).min() < 0
+    v_safe, alpha = guard_velocity(_positions(robot, points), _d_min(points), obs, FIXED_Q0, v, TS)
     assert 0.0 < alpha < 1.0
     np.testing.assert_allclose(v_safe, alpha * v)
-    after = pair_clearances(robot, FIXED_Q0 + TS * v_safe, points, obs.points).min()
+    after = _clearances(robot, FIXED_Q0 + TS * v_safe, points, obs.points).min()
     assert -1e-6 <= after < 5e-3  # as close as allowed, not farther than the bisection needs
 
 
@@ -51,15 +63,26 @@ def test_commands_that_keep_clear_or_leave_are_unchanged() -> None:
     robot, points, tool = _setup()
     v = np.full(robot.n_joints, 0.1)
     far = Obstacles((tool + 1.0)[None])
-    assert guard_velocity(robot, points, far, FIXED_Q0, v, TS) == (v, 1.0)
-    assert guard_velocity(robot, points, Obstacles(np.zeros((0, 3))), FIXED_Q0, v, TS)[1] == 1.0
+    assert guard_velocity(_positions(robot, points), _d_min(points), far, FIXED_Q0, v, TS) == (
+        v,
+        1.0,
+    )
+    assert (
+        guard_velocity(
+            _positions(robot, points), _d_min(points), Obstacles(np.zeros((0, 3))), FIXED_Q0, v, TS
+        )[1]
+        == 1.0
+    )
     # Already 10 cm inside: a command that moves the tool out passes.
     inside = Obstacles((tool + np.array([0.0, 0.0, -0.1]))[None])
     up = np.zeros(robot.n_joints)
     up[1] = -0.5  # shoulder back: the tool rises
-    before = pair_clearances(robot, FIXED_Q0, points, inside.points)[-1, 0]
-    assert pair_clearances(robot, FIXED_Q0 + TS * up, points, inside.points)[-1, 0] > before
-    assert guard_velocity(robot, points, inside, FIXED_Q0, up, TS)[1] == 1.0
+    before = _clearances(robot, FIXED_Q0, points, inside.points)[-1, 0]
+    assert _clearances(robot, FIXED_Q0 + TS * up, points, inside.points)[-1, 0] > before
+    assert (
+        guard_velocity(_positions(robot, points), _d_min(points), inside, FIXED_Q0, up, TS)[1]
+        == 1.0
+    )
 
 
 def test_weak_penalty_would_collide_but_the_guard_keeps_clear() -> None:

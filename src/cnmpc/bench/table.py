@@ -243,12 +243,12 @@ OBSTACLE_NOTES = [
     "for every cloud; the slots are the 6 points of smallest distance over the predicted motion",
     "(the shifted last plan), chosen again every step (`ocp.obstacles.nearest_slots`).",
     "",
-    "Known limit (tests/bench/test_bench_obstacle_slots.py, strict xfail): at a cold start the",
-    "predicted motion is the robot standing still, so a test point's 6 slots can all go to the",
-    "nearest cluster while the first plan sweeps it into another one. With `fixed-pose-obstacles`",
-    "and 400 points on 3 cm spheres the tool ends 45 mm inside its minimum distance at step 1. The",
-    "fix belongs in the controller: after a solve with more points than slots, choose the slots",
-    "again along the solved plan and solve once more if they changed.",
+    "At a cold start the predicted motion is the robot standing still, so a test point's 6",
+    "slots can all go to the nearest cluster while the first plan sweeps it into another one",
+    "(with `fixed-pose-obstacles` and 400 points on 3 cm spheres: 45 mm inside d_min at step 1).",
+    "The controller therefore chooses the slots again along the solved plan and solves once more",
+    "when they changed (tests/bench/test_bench_obstacle_slots.py), and in the constraint modes",
+    "the clearance guard checks each command against every point of the cloud.",
     "",
 ]
 SLOT_NOTES = [

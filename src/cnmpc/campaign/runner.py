@@ -40,7 +40,8 @@ class SceneResult:
         reason: ``""`` when completed, else ``"unreachable"`` or ``"blocked"``.
         collision_steps: steps whose measured state is inside a minimum distance.
         min_clearance_m: smallest ``d − d_min`` over the run [m] (``None``: no obstacles).
-        solver_failures, fallback_steps, stopping_steps: step counts by status.
+        solver_failures, fallback_steps, stopping_steps, guarded_steps: step counts by status
+            (guarded: scaled down by the clearance guard).
         final_position_error_m, final_orientation_error_rad: at the end of the run.
         position_violation, velocity_violation: largest excess over a limit [rad, m, rad/s].
         solve_ms: wall time of every control step [ms].
@@ -62,6 +63,7 @@ class SceneResult:
     solver_failures: int
     fallback_steps: int
     stopping_steps: int
+    guarded_steps: int
     final_position_error_m: float
     final_orientation_error_rad: float
     position_violation: float
@@ -104,6 +106,7 @@ def run_scene(seed: int, index: int) -> SceneResult:
         solver_failures=m["solver_failures"],
         fallback_steps=m["fallback_steps"],
         stopping_steps=m["stopping_steps"],
+        guarded_steps=m["guarded_steps"],
         final_position_error_m=m["position_error_m"]["final"],
         final_orientation_error_rad=m["orientation_error_rad"]["final"],
         position_violation=m["limit_violation"]["position"],
@@ -117,7 +120,7 @@ def _failed(spec: SceneSpec, error: str, wall_s: float) -> SceneResult:
     nan = float("nan")
     return SceneResult(
         spec.index, spec.robot, spec.task, spec.mode, spec.far, len(spec.obstacles), 0,
-        False, "error", 0, None, 0, 0, 0, nan, nan, nan, nan, (), wall_s, error,
+        False, "error", 0, None, 0, 0, 0, 0, nan, nan, nan, nan, (), wall_s, error,
     )  # fmt: skip
 
 

@@ -113,13 +113,12 @@ def build_scenario(spec: SceneSpec, mode: str | None = None) -> Scenario:
     obs_mode = ObstacleMode.NONE if mode == "none" else _MODE[mode]
     weights = MOBILE_WEIGHTS if spec.robot == "mobile" else Weights()
     points = robot.test_points
-    if spec.mode == "cost":  # (also for the scene's free-space reference run)
-        # The fixed-pose-obstacles tuning (docs/scenarios.md): barrier weights c / 10 and
-        # pose weights × 10; with the VI-B values the barrier holds the tool 5-15 cm short.
-        # Not in constrained mode: there pose weights × 10 outweigh the slack's exact penalty
-        # (1e4) and the solver buys pose error with constraint violation (docs/reliability.md).
-        weights = replace(weights, Qe=10 * np.asarray(weights.Qe), Re=10 * np.asarray(weights.Re))
-        points = tuple(replace(tp, c=BARRIER_SCALE * tp.c) for tp in points)
+    # The fixed-pose-obstacles tuning, in both modes (and the free-space reference run):
+    # barrier weights c / 10 and pose weights × 10; with the VI-B values the barrier holds the
+    # tool 5-15 cm short. In constrained mode these pose weights outweigh the slack's exact
+    # penalty (1e4), and the clearance guard is what keeps clear (docs/reliability.md).
+    weights = replace(weights, Qe=10 * np.asarray(weights.Qe), Re=10 * np.asarray(weights.Re))
+    points = tuple(replace(tp, c=BARRIER_SCALE * tp.c) for tp in points)
     if spec.task == "path":  # short paths: progress must weigh like the pose error
         weights = replace(weights, q_theta=PATH_PROGRESS, r_theta=10 * PATH_PROGRESS)
     pb = Problem(

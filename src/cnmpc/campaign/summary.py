@@ -37,6 +37,7 @@ def mode_summary(results: Sequence[SceneResult]) -> dict[str, Any]:
         "solver_failures": sum(r.solver_failures for r in results),
         "fallback_steps": sum(r.fallback_steps for r in results),
         "stopping_steps": sum(r.stopping_steps for r in results),
+        "guarded_steps": sum(r.guarded_steps for r in results),
         "max_velocity_violation": max((r.velocity_violation for r in results), default=0.0),
     }
 
@@ -148,6 +149,7 @@ def print_table(summary: dict[str, Any]) -> None:
         "worst_clearance_m",
         "solver_failures",
         "fallback_steps",
+        "guarded_steps",
     )
     t.add_column("mode")
     short = {"worst_clearance_m": "min clear m", "collision_steps": "collisions"}

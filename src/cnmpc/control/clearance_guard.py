@@ -15,47 +15,54 @@ command is left to the optimiser, which predicts their motion.
 
 from __future__ import annotations
 
-from collections.abc import Sequence
+from collections.abc import Callable
 
 import numpy as np
 
 from cnmpc.ocp.obstacles import Obstacles
-from cnmpc.robot import RobotModel, TestPoint
 
 BISECTIONS = 12  # α to within 2.4e-4 of the largest admissible scale
 TOLERANCE = 1e-6  # [m] solver tolerance: active constraints end ~1e-9 m inside d_min
 
+#: ``q -> (nR, 3)`` world positions of the test points [m].
+Positions = Callable[[np.ndarray], np.ndarray]
 
-def pair_clearances(
-    robot: RobotModel, q: np.ndarray, points: Sequence[TestPoint], obstacle_points: np.ndarray
-) -> np.ndarray:
-    """``d_ij − d_min,i`` (nR, m) [m] at ``q``."""
-    P = robot.test_point_positions(q, points)
+
+def pair_clearances(P: np.ndarray, d_min: np.ndarray, obstacle_points: np.ndarray) -> np.ndarray:
+    """``d_ij − d_min,i`` (nR, m) [m] for test points at ``P`` (nR, 3)."""
     d = np.linalg.norm(P[:, None, :] - obstacle_points[None, :, :], axis=-1)
-    return d - np.array([p.d_min for p in points])[:, None]
+    return d - d_min[:, None]
 
 
 def guard_velocity(
-    robot: RobotModel,
-    points: Sequence[TestPoint],
+    positions: Positions,
+    d_min: np.ndarray,
     obstacles: Obstacles,
     q: np.ndarray,
     v: np.ndarray,
     Ts: float,
 ) -> tuple[np.ndarray, float]:
     """The command scaled so that no test point enters (or goes deeper into) a minimum
-    distance after one sample of ``Ts`` [s], and the scale α applied (1.0: unchanged)."""
-    if len(obstacles) == 0 or len(points) == 0:
+    distance after one sample of ``Ts`` [s], and the scale α applied (1.0: unchanged).
+
+    Args:
+        positions: test-point positions at a configuration, ``q -> (nR, 3)`` [m].
+        d_min: their minimum distances (nR,) [m].
+        obstacles: obstacle points now (with velocities, if known).
+        q, v: measured configuration and the command [rad or m, rad/s or m/s].
+        Ts: sample time [s].
+    """
+    if len(obstacles) == 0 or len(d_min) == 0:
         return v, 1.0
     later = obstacles.points
     if obstacles.velocities is not None:
         later = later + Ts * obstacles.velocities
-    now = pair_clearances(robot, q, points, obstacles.points)
+    now = pair_clearances(positions(q), d_min, obstacles.points)
     clear = now >= 0.0
     depth_now = -now[~clear].sum()
 
     def admissible(alpha: float) -> bool:
-        after = pair_clearances(robot, q + alpha * Ts * v, points, later)
+        after = pair_clearances(positions(q + alpha * Ts * v), d_min, later)
         if np.any(after[clear] < -TOLERANCE):
             return False
         return bool(np.maximum(-after[~clear], 0.0).sum() <= depth_now + TOLERANCE)

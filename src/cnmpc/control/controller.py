@@ -7,6 +7,7 @@ import time
 from collections.abc import Mapping
 from typing import Any
 
+import casadi as cs
 import numpy as np
 
 from cnmpc._validate import as_array, finite_or_none, finite_time
@@ -28,7 +29,9 @@ class Controller:
     """Cartesian NMPC for one :class:`Problem` and one solver backend.
 
     The NLP is transcribed and the solver built here, once; :meth:`step` only fills in
-    parameters and bounds, warm-starts from the shifted previous solution and solves.
+    parameters and bounds, warm-starts from the shifted previous solution and solves. Every
+    command then passes the clearance guard (constraint modes: no test point enters a minimum
+    distance at the next sample, ``control/clearance_guard.py``) and the velocity clamp.
 
     Args:
         problem: the control problem.
@@ -60,6 +63,9 @@ class Controller:
         self.backend = make_backend(solver, self.transcription, solver_options)
         self._split = isinstance(self.backend, SplitBackend)  # real-time iteration: see step()
         self._p = np.zeros(self.transcription.params.size)
+        self._points_at = _points_at(problem)
+        self._points_over_horizon = self._points_at.map(problem.horizon + 1)
+        self._d_min = np.array([tp.d_min for tp in problem.test_points])
         # Stage index blocks (N+1, nx) and (N, nu), stacked once: step() is sub-millisecond.
         self._xi = np.stack(self.transcription.x_idx)
         self._ui = np.stack(self.transcription.u_idx)
@@ -138,7 +144,7 @@ class Controller:
 
         v = clamp_velocity(v, q, robot.q_min, robot.q_max, robot.v_max, pb.Ts)
         if pb.obstacles.mode.constraint and status is not StepStatus.STOPPING:
-            v, scale = guard_velocity(robot, pb.test_points, obs, q, v, pb.Ts)
+            v, scale = guard_velocity(self._positions, self._d_min, obs, q, v, pb.Ts)
             if scale < 1.0:
                 status = StepStatus.GUARDED if status is StepStatus.SOLVED else status
         self._last_v = v
@@ -243,11 +249,31 @@ class Controller:
             return Guess(w)
         return shift_guess(tr, self._guess, q)
 
+    def _positions(self, q: np.ndarray) -> np.ndarray:
+        """Test-point positions (nR, 3) [m] at ``q``."""
+        return np.asarray(self._points_at(q)).T
+
     def _predicted_points(self, w: np.ndarray) -> np.ndarray:
-        n = self.robot.n_joints
+        """Test-point positions (N+1, nR, 3) [m] along the plan in ``w``."""
+        n, N = self.robot.n_joints, self.problem.horizon
         Q = w[self._xi][:, :n]
-        pts = self.problem.test_points
-        return np.stack([self.robot.test_point_positions(qk, pts) for qk in Q])
+        P = np.asarray(self._points_over_horizon(Q.T))  # 3 × (N+1)·nR, stage-major
+        return P.reshape(3, N + 1, -1).transpose(1, 2, 0)
+
+
+def _points_at(problem: Problem) -> cs.Function:
+    """``q -> P (3 × nR)``: every test point's world position [m]; mapped over the horizon it
+    gives all stages in one call (a loop of numeric forward kinematics costs ~1.5 ms per step
+    with 10 test points, the mapped call 0.05 ms)."""
+    robot, points = problem.robot, problem.test_points
+    q = cs.SX.sym("q", robot.n_joints)
+    frames = robot.link_frames_sym(q)
+    cols = []
+    for tp in points:
+        T = frames[robot.link_index(tp.link)]
+        cols.append(T[:3, :3] @ cs.DM(tp.offset) + T[:3, 3])
+    P = cs.horzcat(*cols) if cols else cs.SX(3, 0)
+    return cs.Function("test_points", [q], [P])
 
 
 def as_pose(value: object) -> Pose:

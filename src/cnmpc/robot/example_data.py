@@ -1,8 +1,8 @@
 """URDF files of the optional ``example-robot-data`` package (``pip install 'cnmpc[robots]'``).
 
 The package (a cmeel wheel, ~130 MB) ships no Python module: its files live under
-``cmeel.prefix/share/example-robot-data/robots`` of its installed distribution. Only the URDF
-is read: Pinocchio builds the kinematic model without loading the ``package://`` meshes.
+``cmeel.prefix/share/example-robot-data/robots`` of its installed distribution. The kinematics
+need only the URDF; the viewer also draws the ``package://`` meshes, which are found there.
 """
 
 from __future__ import annotations
