@@ -38,7 +38,7 @@ def lwr4_test_points(d_min: float = 0.2, c: float = 0.1) -> tuple[TestPoint, ...
         ("link7", (0.0, 0.0, 0.0)),  # flange
         ("link7", (0.0, 0.0, 0.12)),  # tool
     )
-    return tuple(TestPoint(link, np.array(offset), d_min, c) for link, offset in spec)
+    return _points(spec, d_min, c)
 
 
 def lwr4(*, home: np.ndarray | None = None) -> RobotModel:
@@ -61,13 +61,16 @@ def mobile_lwr4() -> RobotModel:
     eight arm points (d_min 0.2 m, c = 0.1), as in the paper's Fig. 2. Platform speed limits:
     0.8 m/s per axis and 1.0 rad/s.
     """
-    platform_points = (
-        TestPoint("platform", np.array([0.3, 0.0, 0.35]), 0.6, 1.0),
-        TestPoint("platform", np.array([-0.3, 0.0, 0.35]), 0.6, 1.0),
-    )
     return lwr4().with_omni_base(
-        PLATFORM_MOUNT, platform_points=platform_points, name="mobile-lwr4"
+        PLATFORM_MOUNT, platform_points=_omni_platform_points(), name="mobile-lwr4"
     )
+
+
+def _points(
+    spec: tuple[tuple[str, tuple[float, float, float]], ...], d_min: float, c: float
+) -> tuple[TestPoint, ...]:
+    """Test points from (link, offset [m]) pairs, all with ``d_min`` [m] and weight ``c``."""
+    return tuple(TestPoint(link, np.array(offset), d_min, c) for link, offset in spec)
 
 
 def _omni_platform_points() -> tuple[TestPoint, ...]:
@@ -102,7 +105,7 @@ def panda_test_points(d_min: float = 0.15, c: float = 0.1) -> tuple[TestPoint, .
         ("tool", (0.0, 0.0, -0.06)),  # hand
         ("tool", (0.0, 0.0, 0.0)),  # finger tips
     )
-    return tuple(TestPoint(link, np.array(offset), d_min, c) for link, offset in spec)
+    return _points(spec, d_min, c)
 
 
 def panda(*, home: np.ndarray | None = None) -> RobotModel:
@@ -110,15 +113,8 @@ def panda(*, home: np.ndarray | None = None) -> RobotModel:
 
     Needs ``pip install 'cnmpc[robots]'``; home defaults to Franka's ready pose.
     """
-    from cnmpc.robot.example_data import example_robot_urdf
-
-    return RobotModel.from_urdf(
-        example_robot_urdf(PANDA_URDF),
-        "panda_hand_tcp",
-        name="panda",
-        home=PANDA_HOME if home is None else home,
-        test_points=panda_test_points(),
-    )
+    home = PANDA_HOME if home is None else home
+    return _example_robot(PANDA_URDF, "panda_hand_tcp", "panda", home, panda_test_points())
 
 
 def mobile_panda() -> RobotModel:
@@ -141,7 +137,7 @@ def xarm7_test_points(d_min: float = 0.15, c: float = 0.1) -> tuple[TestPoint, .
         ("link5", (0.0, 0.0, 0.0)),  # wrist
         ("link7", (0.0, 0.0, 0.0)),  # flange
     )
-    return tuple(TestPoint(link, np.array(offset), d_min, c) for link, offset in spec)
+    return _points(spec, d_min, c)
 
 
 def xarm7(*, home: np.ndarray | None = None) -> RobotModel:
@@ -149,14 +145,22 @@ def xarm7(*, home: np.ndarray | None = None) -> RobotModel:
 
     Needs ``pip install 'cnmpc[robots]'``.
     """
+    home = XARM7_HOME if home is None else home
+    return _example_robot(XARM7_URDF, "link7", "xarm7", home, xarm7_test_points())
+
+
+def _example_robot(
+    urdf: str,
+    tip_link: str,
+    name: str,
+    home: np.ndarray,
+    test_points: tuple[TestPoint, ...],
+) -> RobotModel:
+    """A robot from example-robot-data's ``urdf`` (a path inside the package)."""
     from cnmpc.robot.example_data import example_robot_urdf
 
     return RobotModel.from_urdf(
-        example_robot_urdf(XARM7_URDF),
-        "link7",
-        name="xarm7",
-        home=XARM7_HOME if home is None else home,
-        test_points=xarm7_test_points(),
+        example_robot_urdf(urdf), tip_link, name=name, home=home, test_points=test_points
     )
 
 

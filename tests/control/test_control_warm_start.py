@@ -7,7 +7,6 @@ only), not the transcription's row indices that ``shift_guess`` uses.
 
 from __future__ import annotations
 
-import dataclasses
 import itertools
 
 import casadi as cs
@@ -15,28 +14,15 @@ import numpy as np
 import pytest
 
 from cnmpc.control.warm_start import shift_guess
-from cnmpc.ocp.transcription import Transcription, transcribe
-from cnmpc.scenarios import get_scenario
+from cnmpc.ocp.transcription import Transcription
 from cnmpc.solvers import Guess, make_backend
 
 HORIZON = 4  # short, to keep the IPOPT solves quick
 
 
-def _solved(name: str) -> tuple[Transcription, Guess]:
+def _solved(first_step, name: str) -> tuple[Transcription, Guess]:
     """IPOPT's solution (with multipliers) of the scenario's first step, horizon 4."""
-    sc = get_scenario(name)
-    pb = dataclasses.replace(sc.problem, horizon=HORIZON)
-    tr = transcribe(pb)
-    p = np.zeros(tr.params.size)
-    refs = None if pb.is_path else [pb.task.reference(k * pb.Ts) for k in range(1, HORIZON + 1)]
-    obs = sc.obstacles(0.0) if sc.obstacles else None
-    tr.pack_params(p, home=pb.robot.home, refs=refs, obstacles=obs)
-    theta0 = pb.task.theta_min if pb.is_path else 0.0
-    lbw, ubw = tr.bounds(sc.q0, theta0)
-    x0 = np.concatenate([sc.q0, [theta0] if pb.is_path else [], [0.0] if tr.has_slack else []])
-    w0 = np.zeros(tr.n_w)
-    for idx in tr.x_idx:
-        w0[idx] = x0
+    tr, p, lbw, ubw, w0 = first_step(name, HORIZON)
     sol = make_backend("ipopt", tr, {"sb": "yes", "print_level": 0}).solve(p, lbw, ubw, Guess(w0))
     assert sol.success, sol.status
     return tr, Guess(sol.w, sol.lam_w, sol.lam_g)
@@ -74,8 +60,8 @@ def _row_labels(tr: Transcription) -> list[tuple[str, int, int]]:
 @pytest.mark.parametrize(
     "name", ["fixed-pose", "fixed-pose-obstacles", "mobile-path", "mobile-path-constrained"]
 )
-def test_shifted_guess_moves_every_multiplier_one_stage(name: str) -> None:
-    tr, prev = _solved(name)
+def test_shifted_guess_moves_every_multiplier_one_stage(name: str, first_step) -> None:
+    tr, prev = _solved(first_step, name)
     labels = _row_labels(tr)
     row_of = {lab: r for r, lab in enumerate(labels)}
     last = {"dyn": tr.N - 1, "path": tr.N}

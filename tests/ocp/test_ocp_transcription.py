@@ -7,7 +7,7 @@ forward kinematics.
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import casadi as cs
 import numpy as np
@@ -440,3 +440,19 @@ def test_bounds_relax_for_q0_outside_joint_limits(case):
     inside[[a + 1, a + 3]] = False
     np.testing.assert_array_equal(lb[1:, inside], np.tile(robot.q_min[inside], (N, 1)))
     np.testing.assert_array_equal(ub[1:, inside], np.tile(robot.q_max[inside], (N, 1)))
+
+
+def test_hold_is_the_state_at_every_stage_with_zero_inputs() -> None:
+    pb = paper.mobile_path_constrained().problem
+    tr = transcribe(replace(pb, horizon=3))
+    q = paper.MOBILE_Q0 + 0.1
+    x = tr.state(q, 0.7)
+    np.testing.assert_array_equal(x, [*q, 0.7, 0.0])  # joints, θ, slack
+    w = tr.hold(q, 0.7)
+    for idx in tr.x_idx:
+        np.testing.assert_array_equal(w[idx], x)
+    for idx in tr.u_idx:
+        np.testing.assert_array_equal(w[idx], 0.0)
+    lbw, ubw = tr.bounds(q, 0.7)
+    np.testing.assert_array_equal(lbw[tr.x_idx[0]], x)
+    np.testing.assert_array_equal(ubw[tr.x_idx[0]], x)

@@ -14,7 +14,7 @@ import pytest
 
 from cnmpc.control import Controller
 from cnmpc.errors import InputError
-from cnmpc.ocp.transcription import Transcription, transcribe
+from cnmpc.ocp.transcription import Transcription
 from cnmpc.scenarios import get_scenario
 from cnmpc.solvers import available_backends, make_backend
 from cnmpc.solvers.base import Guess, SolveResult
@@ -26,23 +26,6 @@ from cnmpc.solvers.ipopt import IpoptBackend
 REFERENCE = {"tol": 1e-10, "mu_strategy": "monotone", "sb": "yes"}
 
 
-def _first_step(name: str) -> tuple[Transcription, np.ndarray, np.ndarray, np.ndarray, Guess]:
-    sc = get_scenario(name)
-    pb = sc.problem
-    tr = transcribe(pb)
-    p = np.zeros(tr.params.size)
-    refs = None if pb.is_path else [pb.task.reference(k * pb.Ts) for k in range(1, pb.horizon + 1)]
-    obs = sc.obstacles(0.0) if sc.obstacles else None
-    tr.pack_params(p, home=pb.robot.home, refs=refs, obstacles=obs)
-    theta0 = pb.task.theta_min if pb.is_path else 0.0
-    lbw, ubw = tr.bounds(sc.q0, theta0)
-    x0 = np.concatenate([sc.q0, [theta0] if pb.is_path else [], [0.0] if tr.has_slack else []])
-    w0 = np.zeros(tr.n_w)
-    for idx in tr.x_idx:
-        w0[idx] = x0
-    return tr, p, lbw, ubw, Guess(w0)
-
-
 def _cost(tr: Transcription, w: np.ndarray, p: np.ndarray) -> float:
     import casadi as cs
 
@@ -50,8 +33,9 @@ def _cost(tr: Transcription, w: np.ndarray, p: np.ndarray) -> float:
 
 
 @pytest.mark.parametrize("name", ["fixed-pose", "fixed-pose-obstacles", "mobile-path-constrained"])
-def test_same_optimum_as_ipopt(name: str) -> None:
-    tr, p, lbw, ubw, guess = _first_step(name)
+def test_same_optimum_as_ipopt(name: str, first_step) -> None:
+    tr, p, lbw, ubw, w0 = first_step(name)
+    guess = Guess(w0)
     ref = IpoptBackend(tr, REFERENCE).solve(p, lbw, ubw, guess)
     res = FatropBackend(tr).solve(p, lbw, ubw, guess)
     assert isinstance(res, SolveResult)
@@ -81,9 +65,10 @@ def test_closed_loop_commands_match_ipopt() -> None:
 
 
 @pytest.mark.parametrize("name", ["fixed-pose", "fixed-pose-obstacles"])
-def test_auto_structure_detection_on_the_transcription_as_is(name: str) -> None:
+def test_auto_structure_detection_on_the_transcription_as_is(name: str, first_step) -> None:
     """fatrop gets ``tr.g`` unpermuted; ``structure_detection="auto"`` must find the stages."""
-    tr, p, lbw, ubw, guess = _first_step(name)
+    tr, p, lbw, ubw, w0 = first_step(name)
+    guess = Guess(w0)
     backend = FatropBackend(tr)
     res = backend.solve(p, lbw, ubw, guess)
     assert res.success and res.lam_g.shape == (tr.n_g,)
@@ -94,9 +79,10 @@ def test_auto_structure_detection_on_the_transcription_as_is(name: str) -> None:
     assert stats["ng"] == [0] + [m] * N == list(tr.ng)
 
 
-def test_registered_quiet_and_timed(capfd: pytest.CaptureFixture[str]) -> None:
+def test_registered_quiet_and_timed(capfd: pytest.CaptureFixture[str], first_step) -> None:
     assert "fatrop" in available_backends()
-    tr, p, lbw, ubw, guess = _first_step("fixed-pose")
+    tr, p, lbw, ubw, w0 = first_step("fixed-pose")
+    guess = Guess(w0)
     backend = make_backend("fatrop", tr)
     assert backend.build_time_s == 0.0 and backend.load_time_s == 0.0
     backend.solve(p, lbw, ubw, guess)
@@ -104,7 +90,8 @@ def test_registered_quiet_and_timed(capfd: pytest.CaptureFixture[str]) -> None:
     assert out.out == "" and out.err == ""
 
 
-def test_unknown_fatrop_option_is_an_input_error() -> None:
-    tr, p, lbw, ubw, guess = _first_step("fixed-pose")
+def test_unknown_fatrop_option_is_an_input_error(first_step) -> None:
+    tr, p, lbw, ubw, w0 = first_step("fixed-pose")
+    guess = Guess(w0)
     with pytest.raises(InputError, match="warm_start_init_point"):
         FatropBackend(tr, {"warm_start_init_point": "yes"}).solve(p, lbw, ubw, guess)

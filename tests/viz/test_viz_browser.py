@@ -162,6 +162,21 @@ def test_html_replay_draws_the_scene_offline_and_plays(
     assert diff.sum() > 500, "the start and end pictures are the same"
 
 
+def _open_replay(
+    browser: object, make_log: object, name: str, steps: int, html: Path
+) -> tuple[object, object, object, list[str]]:
+    """Export ``steps`` steps of scenario ``name`` to ``html`` and open it: (scenario, replay,
+    page, the network requests the page made)."""
+    from cnmpc.viz.html import write_html
+    from cnmpc.viz.scene import replay_from_log
+
+    sc = get_scenario(name)
+    replay = replay_from_log(sc.problem, make_log(sc, steps), sc.name)
+    blocked: list[str] = []
+    page = _open(browser, write_html(replay, html).as_uri(), blocked)
+    return sc, replay, page, blocked
+
+
 def _pixels(png: bytes) -> np.ndarray:
     from PIL import Image
 
@@ -171,14 +186,9 @@ def _pixels(png: bytes) -> np.ndarray:
 def test_html_replay_of_the_mobile_robot(
     browser: object, make_log: object, tmp_path: Path, screenshot_dir: Path
 ) -> None:
-    from cnmpc.viz.html import write_html
-    from cnmpc.viz.scene import replay_from_log
-
-    sc = get_scenario("mobile-trajectory-cost")
-    replay = replay_from_log(sc.problem, make_log(sc, 10), sc.name)
-    path = write_html(replay, tmp_path / "mobile.html")
-    blocked: list[str] = []
-    page = _open(browser, path.as_uri(), blocked)
+    _, replay, page, blocked = _open_replay(
+        browser, make_log, "mobile-trajectory-cost", 10, tmp_path / "mobile.html"
+    )
     try:
         _seek_to(page, replay, 0, "/robot/platform")
         counts = colour_counts(_shot(page, screenshot_dir / "mobile-start.png"))
@@ -221,15 +231,12 @@ def test_live_viewer_follows_the_frames(
 def test_html_replay_draws_the_panda_meshes(
     browser: object, make_log: object, tmp_path: Path, screenshot_dir: Path
 ) -> None:
-    from cnmpc.viz.html import write_html
-    from cnmpc.viz.scene import Mesh, replay_from_log
+    from cnmpc.viz.scene import Mesh
 
-    sc = get_scenario("panda-pose-obstacles")
-    replay = replay_from_log(sc.problem, make_log(sc, 6), sc.name)
-    path = write_html(replay, tmp_path / "panda.html")
+    sc, replay, page, blocked = _open_replay(
+        browser, make_log, "panda-pose-obstacles", 6, tmp_path / "panda.html"
+    )
     hand = next(f"/robot/{b.name}" for b in replay.scene.bodies[::-1] if isinstance(b, Mesh))
-    blocked: list[str] = []
-    page = _open(browser, path.as_uri(), blocked)
     try:
         _seek_to(page, replay, 0, hand)
         counts = colour_counts(_shot(page, screenshot_dir / "panda-meshes.png"))

@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 import dataclasses
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 
 import numpy as np
@@ -37,12 +37,7 @@ def horizon_cases(
     scenario: str = SWEEP_SCENARIO,
 ) -> list[BenchCase]:
     """``scenario`` at each horizon with each solver."""
-    base = get_scenario(scenario)
-    return [
-        BenchCase("horizon", with_horizon(base, n), solver, steps)
-        for n in horizons
-        for solver in solvers
-    ]
+    return _sweep("horizon", with_horizon, horizons, solvers, steps, scenario)
 
 
 def obstacle_cases(
@@ -52,12 +47,20 @@ def obstacle_cases(
     scenario: str = SWEEP_SCENARIO,
 ) -> list[BenchCase]:
     """``scenario`` with a cloud of each size around its obstacle points, with each solver."""
+    return _sweep("obstacles", with_cloud, sizes, solvers, steps, scenario)
+
+
+def _sweep(
+    group: str,
+    vary: Callable[[Scenario, int], Scenario],
+    values: Sequence[int],
+    solvers: Sequence[str],
+    steps: int | None,
+    scenario: str,
+) -> list[BenchCase]:
+    """One case per value of the swept quantity and solver, ``vary(base, value)``."""
     base = get_scenario(scenario)
-    return [
-        BenchCase("obstacles", with_cloud(base, n), solver, steps)
-        for n in sizes
-        for solver in solvers
-    ]
+    return [BenchCase(group, vary(base, v), solver, steps) for v in values for solver in solvers]
 
 
 @dataclass(frozen=True)

@@ -239,14 +239,7 @@ class Controller:
     def _warm_guess(self, q: np.ndarray) -> Guess:
         tr = self.transcription
         if self._guess is None:
-            # Cold start: hold the measured state over the horizon, zero inputs.
-            w = np.zeros(tr.n_w)
-            x0 = np.concatenate(
-                [q, [self._theta] if self.problem.is_path else [], [0.0] if tr.has_slack else []]
-            )
-            for idx in tr.x_idx:
-                w[idx] = x0
-            return Guess(w)
+            return Guess(tr.hold(q, self._theta))  # cold start: the robot held where it is
         return shift_guess(tr, self._guess, q)
 
     def _positions(self, q: np.ndarray) -> np.ndarray:

@@ -130,6 +130,19 @@ class Transcription:
         return {"x": self.w, "p": self.p, "f": self.cost(), "g": self.g}
 
     # -- numeric data per step ----------------------------------------------------------------
+    def state(self, q: np.ndarray, theta: float = 0.0) -> np.ndarray:
+        """The stage state ``x = (q, θ, σ = 0)``: joints [rad or m], the path parameter (path
+        tasks) and a zero slack (constraint modes)."""
+        pb = self.problem
+        return np.concatenate([q, [theta] if pb.is_path else [], [0.0] if self.has_slack else []])
+
+    def hold(self, q: np.ndarray, theta: float = 0.0) -> np.ndarray:
+        """``w`` with every state at :meth:`state` and every input zero: the robot held where
+        it is, the cold-start guess."""
+        w = np.zeros(self.n_w)
+        w[np.stack(self.x_idx)] = self.state(q, theta)
+        return w
+
     def bounds(self, q0: np.ndarray, theta0: float = 0.0) -> tuple[np.ndarray, np.ndarray]:
         """Variable bounds for the measured ``q0`` (and path parameter ``theta0``).
 
@@ -163,8 +176,7 @@ class Transcription:
         robot = pb.robot
         lbw = np.empty(self.n_w)
         ubw = np.empty(self.n_w)
-        x0 = np.concatenate([q0, [theta0] if pb.is_path else [], [0.0] if self.has_slack else []])
-        lbw[self.x_idx[0]] = ubw[self.x_idx[0]] = x0
+        lbw[self.x_idx[0]] = ubw[self.x_idx[0]] = self.state(q0, theta0)
         for k in range(1, self.N + 1):
             reach = 0.5 * k * pb.Ts * robot.v_max
             lo = np.minimum(robot.q_min, q0 + reach)

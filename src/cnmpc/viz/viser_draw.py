@@ -27,6 +27,13 @@ def _wxyz(R: np.ndarray) -> np.ndarray:
     return transforms.SO3.from_matrix(R).wxyz
 
 
+def _polyline(api: Any, name: str, points: np.ndarray, color: Any, width: float) -> Any:
+    """A line through ``points`` (m, 3) [m], ``width`` in screen pixels."""
+    return api.add_line_segments(
+        name, _segments(points), colors=color, thickness=width, thickness_units="screen"
+    )
+
+
 def _segments(points: np.ndarray) -> np.ndarray:
     """A polyline (k, 3) as k − 1 segments (k − 1, 2, 3); one degenerate segment if k < 2."""
     p = np.asarray(points, dtype=float).reshape(-1, 3)
@@ -96,13 +103,7 @@ class ViserScene:
         ]
         self._obstacles: list[Any] = []
         if len(scene.reference) > 1:
-            api.add_line_segments(
-                "/reference",
-                _segments(scene.reference),
-                colors=style.REFERENCE,
-                thickness=style.REFERENCE_WIDTH,
-                thickness_units="screen",
-            )
+            _polyline(api, "/reference", scene.reference, style.REFERENCE, style.REFERENCE_WIDTH)
         else:
             api.add_icosphere(
                 "/reference",
@@ -120,19 +121,9 @@ class ViserScene:
                 wxyz=_wxyz(scene.target[:3, :3]),
             )
         if scene.trace is not None and len(scene.trace) > 1:
-            api.add_line_segments(
-                "/trace",
-                _segments(scene.trace),
-                colors=style.TRACE,
-                thickness=style.TRACE_WIDTH,
-                thickness_units="screen",
-            )
-        self._prediction = api.add_line_segments(
-            "/prediction",
-            _segments(np.zeros((2, 3))),
-            colors=style.PREDICTION,
-            thickness=style.PREDICTION_WIDTH,
-            thickness_units="screen",
+            _polyline(api, "/trace", scene.trace, style.TRACE, style.TRACE_WIDTH)
+        self._prediction = _polyline(
+            api, "/prediction", np.zeros((2, 3)), style.PREDICTION, style.PREDICTION_WIDTH
         )
         self._last_obstacles: np.ndarray | None = None
 
