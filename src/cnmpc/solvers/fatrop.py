@@ -17,13 +17,12 @@ import time
 from collections.abc import Mapping
 from typing import Any
 
-import casadi as cs
 import numpy as np
 
 from cnmpc.errors import InputError
 from cnmpc.ocp.transcription import Transcription
 from cnmpc.solvers.base import Guess, SolveResult
-from cnmpc.solvers.codegen import CodegenOptions, as_codegen_options, compiled_nlpsol
+from cnmpc.solvers.nlp_pair import cold_and_warm
 
 #: fatrop's own options (``fatrop`` dict), overridable by the caller. fatrop's tolerance is
 #: unscaled: with costs of order 1e4 (pose weights 1e3–1e4) 1e-8 stalls at a dual infeasibility
@@ -53,9 +52,7 @@ class FatropBackend:
         self, transcription: Transcription, options: Mapping[str, Any] | None = None
     ) -> None:
         self.transcription = tr = transcription
-        user = dict(options or {})
-        codegen = as_codegen_options(user.pop("codegen", False))
-        opts = {
+        casadi_options = {
             "structure_detection": "auto",
             "equality": [bool(e) for e in tr.lbg == tr.ubg],
             "expand": True,
@@ -63,25 +60,12 @@ class FatropBackend:
             "error_on_fail": False,
             "calc_lam_p": False,
         }
-        cold = {**DEFAULT_OPTIONS, **user}
-        warm = {**cold, **{k: v for k, v in WARM_OPTIONS.items() if k not in user}}
-        self.build_time_s = self.load_time_s = 0.0
-        nlp = tr.nlp()  # in fatrop's stage order as is
-        self._cold, self._warm = (
-            self._build(f"fatrop_{kind}", nlp, {**opts, "fatrop": fopts}, codegen)
-            for kind, fopts in (("cold", cold), ("warm", warm))
+        # The NLP in fatrop's stage order as is.
+        pair = cold_and_warm(
+            "fatrop", tr.nlp(), casadi_options, options, DEFAULT_OPTIONS, WARM_OPTIONS
         )
-
-    def _build(
-        self, name: str, nlp: dict[str, cs.SX], opts: dict[str, Any], codegen: CodegenOptions | None
-    ) -> cs.Function:
-        if codegen is None:
-            return cs.nlpsol(name, "fatrop", nlp, opts)
-        # Both solvers share one library: fatrop's own options are not part of its key.
-        built = compiled_nlpsol(name, "fatrop", nlp, opts, codegen)
-        self.build_time_s += built.build_time_s
-        self.load_time_s += built.load_time_s
-        return built.solver
+        self._cold, self._warm = pair.cold, pair.warm
+        self.build_time_s, self.load_time_s = pair.build_time_s, pair.load_time_s
 
     def solve(self, p: np.ndarray, lbw: np.ndarray, ubw: np.ndarray, guess: Guess) -> SolveResult:
         tr = self.transcription

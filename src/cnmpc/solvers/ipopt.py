@@ -6,12 +6,11 @@ import time
 from collections.abc import Mapping
 from typing import Any
 
-import casadi as cs
 import numpy as np
 
 from cnmpc.ocp.transcription import Transcription
 from cnmpc.solvers.base import Guess, SolveResult
-from cnmpc.solvers.codegen import as_codegen_options, compiled_nlpsol
+from cnmpc.solvers.nlp_pair import cold_and_warm
 
 #: IPOPT settings measured to matter on these problems (docs/solver-notes): a warm start from
 #: the shifted primal-dual solution with small bound pushes and a small initial barrier.
@@ -51,22 +50,12 @@ class IpoptBackend:
         self, transcription: Transcription, options: Mapping[str, Any] | None = None
     ) -> None:
         self.transcription = transcription
-        user = dict(options or {})
-        codegen = as_codegen_options(user.pop("codegen", False))
-        opts = {**DEFAULT_OPTIONS, **user}
-        base = {"ipopt": opts, "print_time": False, "error_on_fail": False, "calc_lam_p": False}
-        nlp = transcription.nlp()
-        warm = {**opts, **{k: v for k, v in WARM_OPTIONS.items() if k not in user}}
-        self.build_time_s = self.load_time_s = 0.0
-        if codegen is None:
-            self._cold = cs.nlpsol("ipopt_cold", "ipopt", nlp, base)
-            self._warm = cs.nlpsol("ipopt_warm", "ipopt", nlp, {**base, "ipopt": warm})
-        else:  # both solvers share one compiled library (IPOPT's options are not in its key)
-            cold = compiled_nlpsol("ipopt_cold", "ipopt", nlp, base, codegen)
-            hot = compiled_nlpsol("ipopt_warm", "ipopt", nlp, {**base, "ipopt": warm}, codegen)
-            self._cold, self._warm = cold.solver, hot.solver
-            self.build_time_s = cold.build_time_s + hot.build_time_s
-            self.load_time_s = cold.load_time_s + hot.load_time_s
+        casadi_options = {"print_time": False, "error_on_fail": False, "calc_lam_p": False}
+        pair = cold_and_warm(
+            "ipopt", transcription.nlp(), casadi_options, options, DEFAULT_OPTIONS, WARM_OPTIONS
+        )
+        self._cold, self._warm = pair.cold, pair.warm
+        self.build_time_s, self.load_time_s = pair.build_time_s, pair.load_time_s
         self._lbg, self._ubg = transcription.lbg, transcription.ubg
 
     def solve(self, p: np.ndarray, lbw: np.ndarray, ubw: np.ndarray, guess: Guess) -> SolveResult:
