@@ -5,6 +5,7 @@ of what must be drawn, the robot's pose in the page against the log, and that pl
 from __future__ import annotations
 
 import io
+import time
 from pathlib import Path
 
 import numpy as np
@@ -91,6 +92,17 @@ def _shot(page: object, path: Path) -> bytes:
     png = page.screenshot(timeout=TIMEOUT_MS)
     path.write_bytes(png)
     return png
+
+
+def _counts_once_drawn(page: object, path: Path, minimum: dict[str, int]) -> dict[str, int]:
+    """Colour counts of a screenshot, retaken (up to the timeout) until every colour in
+    ``minimum`` reaches its count: a live page may still be receiving the scene's nodes."""
+    deadline = time.monotonic() + TIMEOUT_MS / 1e3
+    while True:
+        counts = colour_counts(_shot(page, path))
+        if all(counts[k] > v for k, v in minimum.items()) or time.monotonic() > deadline:
+            return counts
+        page.wait_for_timeout(250)
 
 
 def _seek(page: object, replay: object, k: int) -> None:
@@ -214,7 +226,8 @@ def test_live_viewer_follows_the_frames(
         page = _open(browser, viewer.url, [])
         try:
             _wait_for_pose(page, tip, _body_position(replay, 0, tip))
-            counts = colour_counts(_shot(page, screenshot_dir / "live-0.png"))
+            minimum = {"robot": 800, "obstacles": 40}
+            counts = _counts_once_drawn(page, screenshot_dir / "live-0.png", minimum)
             assert counts["robot"] > 800, counts
             assert counts["obstacles"] > 40, counts
             for frame in replay.frames[1:]:
