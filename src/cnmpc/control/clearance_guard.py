@@ -1,4 +1,5 @@
-"""A last check of each command against the obstacles, in the constraint modes.
+"""A last check of each command against the obstacles, in the constraint modes, and against
+self-collision (whenever the OCP has it) and the scene's primitives (constraint modes).
 
 The soft constraints (37) are exact only while their slack weight exceeds the constraints'
 multipliers. With large pose weights and a far target it may not, and the optimum then cuts
@@ -26,6 +27,8 @@ TOLERANCE = 1e-6  # [m] solver tolerance: active constraints end ~1e-9 m inside 
 
 #: ``q -> (nR, 3)`` world positions of the test points [m].
 Positions = Callable[[np.ndarray], np.ndarray]
+#: ``q -> (k,)`` clearances of static pairs [m] (robot sphere pairs, spheres and primitives).
+Clearances = Callable[[np.ndarray], np.ndarray]
 
 
 def pair_clearances(P: np.ndarray, d_min: np.ndarray, obstacle_points: np.ndarray) -> np.ndarray:
@@ -41,6 +44,7 @@ def guard_velocity(
     q: np.ndarray,
     v: np.ndarray,
     Ts: float,
+    extra: Clearances | None = None,
 ) -> tuple[np.ndarray, float]:
     """The command scaled so that no test point enters (or goes deeper into) a minimum
     distance after one sample of ``Ts`` [s], and the scale α applied (1.0: unchanged).
@@ -51,18 +55,31 @@ def guard_velocity(
         obstacles: obstacle points now (with velocities, if known).
         q, v: measured configuration and the command [rad or m, rad/s or m/s].
         Ts: sample time [s].
+        extra: clearances of further static pairs at a configuration, ``q -> (k,)`` [m]
+            (sphere pairs of the robot, spheres against scene primitives); the same rule holds
+            for them, together with the points.
     """
-    if len(obstacles) == 0 or len(d_min) == 0:
+    use_points = len(obstacles) > 0 and len(d_min) > 0
+    if not use_points and extra is None:
         return v, 1.0
     later = obstacles.points
     if obstacles.velocities is not None:
         later = later + Ts * obstacles.velocities
-    now = pair_clearances(positions(q), d_min, obstacles.points)
+
+    def clearances(qq: np.ndarray, obstacle_points: np.ndarray) -> np.ndarray:
+        parts = (
+            [pair_clearances(positions(qq), d_min, obstacle_points).ravel()] if use_points else []
+        )
+        if extra is not None:
+            parts.append(np.asarray(extra(qq), dtype=float).ravel())
+        return np.concatenate(parts)
+
+    now = clearances(q, obstacles.points)
     clear = now >= 0.0
     depth_now = -now[~clear].sum()
 
     def admissible(alpha: float) -> bool:
-        after = pair_clearances(positions(q + alpha * Ts * v), d_min, later)
+        after = clearances(q + alpha * Ts * v, later)
         if np.any(after[clear] < -TOLERANCE):
             return False
         return bool(np.maximum(-after[~clear], 0.0).sum() <= depth_now + TOLERANCE)

@@ -12,6 +12,7 @@ import numpy as np
 
 from cnmpc._validate import as_array, finite_or_none, finite_time
 from cnmpc.control.clearance_guard import guard_velocity
+from cnmpc.control.collision_guard import collision_clearances
 from cnmpc.control.command import Command, StepStatus
 from cnmpc.control.safety import clamp_velocity, decelerate
 from cnmpc.control.warm_start import shift_guess
@@ -66,6 +67,7 @@ class Controller:
         self._points_at = _points_at(problem)
         self._points_over_horizon = self._points_at.map(problem.horizon + 1)
         self._d_min = np.array([tp.d_min for tp in problem.test_points])
+        self._collision_clearances = collision_clearances(self.transcription)
         # Stage index blocks (N+1, nx) and (N, nu), stacked once: step() is sub-millisecond.
         self._xi = np.stack(self.transcription.x_idx)
         self._ui = np.stack(self.transcription.u_idx)
@@ -111,16 +113,23 @@ class Controller:
         predicted = None
         if tr.params.n_points and len(obs) > tr.params.slots:
             predicted = self._predicted_points(guess.w)
+        centres = self._predicted_centres(guess.w)
         tr.pack_params(
-            self._p, home=robot.home, refs=refs, obstacles=obs, predicted_points=predicted
+            self._p,
+            home=robot.home,
+            refs=refs,
+            obstacles=obs,
+            predicted_points=predicted,
+            predicted_centres=centres,
         )
         if self._split:  # linearise at the shifted guess: needs no measurement (docs/solvers.md)
             self._prepare(guess)
         t_feedback = time.perf_counter()  # from here on the step needs the measured q
         lbw, ubw = tr.bounds(q, self._theta)
         res = self._solve(lbw, ubw, guess)
-        if predicted is not None and res.success and np.all(np.isfinite(res.w)):
-            res = self._resolve_if_slots_change(res, obs, refs, lbw, ubw)
+        slotted = predicted is not None or centres is not None
+        if slotted and res.success and np.all(np.isfinite(res.w)):
+            res = self._resolve_if_slots_change(res, obs, refs, lbw, ubw, predicted is not None)
 
         elapsed = (time.perf_counter() - t_start) * 1e3
         late = self.max_solve_time is not None and elapsed > self.max_solve_time
@@ -143,8 +152,11 @@ class Controller:
                 status, v = StepStatus.STOPPING, decelerate(self._last_v, robot.v_max, pb.Ts)
 
         v = clamp_velocity(v, q, robot.q_min, robot.q_max, robot.v_max, pb.Ts)
-        if pb.obstacles.mode.constraint and status is not StepStatus.STOPPING:
-            v, scale = guard_velocity(self._positions, self._d_min, obs, q, v, pb.Ts)
+        extra = self._collision_clearances
+        guarded = pb.obstacles.mode.constraint or extra is not None
+        if guarded and status is not StepStatus.STOPPING:
+            pts = obs if pb.obstacles.mode.constraint else Obstacles.coerce(None)
+            v, scale = guard_velocity(self._positions, self._d_min, pts, q, v, pb.Ts, extra)
             if scale < 1.0:
                 status = StepStatus.GUARDED if status is StepStatus.SOLVED else status
         self._last_v = v
@@ -180,21 +192,31 @@ class Controller:
         refs: list[Pose] | None,
         lbw: np.ndarray,
         ubw: np.ndarray,
+        points_slotted: bool,
     ) -> SolveResult:
         """Choose the obstacle slots again along the new plan; if another point has become one
         of a test point's K nearest, solve once more with it. Without this, a cold start (the
         plan is the robot standing still) can give every slot to one nearby cluster and plan a
-        sweep into another that no slot sees."""
+        sweep into another that no slot sees. Collision slots (sphere pairs, primitives) are
+        chosen again only when the new plan violates a pair left out of them."""
         tr, robot = self.transcription, self.robot
         before = self._p[tr.params.obstacles].copy()
+        centres = self._predicted_centres(res.w)
+        missed = centres is not None and tr.collision.missed(self._p[tr.params.collision], centres)
+        if not points_slotted and not missed:
+            return res
         tr.pack_params(
             self._p,
             home=robot.home,
             refs=refs,
             obstacles=obs,
-            predicted_points=self._predicted_points(res.w),
+            predicted_points=self._predicted_points(res.w) if points_slotted else None,
+            predicted_centres=centres,
         )
-        if _same_slots(before, self._p[tr.params.obstacles], tr.params.n_points):
+        same_obs = not points_slotted or _same_slots(
+            before, self._p[tr.params.obstacles], tr.params.n_points
+        )
+        if same_obs and not missed:
             return res
         guess = Guess(res.w, res.lam_w, res.lam_g)
         if self._split:
@@ -245,6 +267,14 @@ class Controller:
     def _positions(self, q: np.ndarray) -> np.ndarray:
         """Test-point positions (nR, 3) [m] at ``q``."""
         return np.asarray(self._points_at(q)).T
+
+    def _predicted_centres(self, w: np.ndarray) -> np.ndarray | None:
+        """Collision-sphere centres (N+1, m, 3) [m] along the plan in ``w``, when the collision
+        slots need them to choose (``ocp/collision_slots.py``); else ``None``."""
+        col = self.transcription.collision
+        if col is None or not col.needs_prediction:
+            return None
+        return col.bodies.centres_along(w[self._xi][:, : self.robot.n_joints])
 
     def _predicted_points(self, w: np.ndarray) -> np.ndarray:
         """Test-point positions (N+1, nR, 3) [m] along the plan in ``w``."""

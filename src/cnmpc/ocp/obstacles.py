@@ -7,7 +7,7 @@ from enum import StrEnum
 
 import numpy as np
 
-from cnmpc._validate import as_array, positive, positive_int
+from cnmpc._validate import as_array, nonneg, positive, positive_int
 from cnmpc.errors import InputError
 from cnmpc.robot.test_point import TestPoint
 
@@ -55,6 +55,16 @@ class ObstacleSettings:
         slack_weight: exact-penalty weight of the constraint slack [1/m²]; the constraints (37)
             are softened by one slack per stage so that the NLP stays feasible when the robot is
             already too close. With a large weight the slack is zero whenever (37) can hold.
+        self_collision: keep the robot's collision spheres apart, ``‖c_a − c_b‖ ≥ r_a + r_b +
+            self_margin`` for the pairs of its collision model, as constraints in every mode
+            (and a barrier too in the cost modes); no effect on a robot without a model.
+        self_margin: extra distance between the surfaces of two spheres of a pair [m].
+        self_slots: sphere pairs per stage in the NLP: each step the ones that come nearest
+            over the predicted motion (as ``slots``, ``ocp/collision_bodies.py``).
+        scene_d_min: minimum distance from a collision sphere's surface to a scene primitive
+            [m] (test points, on robots without a collision model, keep their own d_min).
+        scene_slots: robot spheres per primitive and stage in the NLP, the nearest ones.
+        collision_c: weight of the barrier terms of sphere pairs and primitives [m²].
     """
 
     mode: ObstacleMode = ObstacleMode.NONE
@@ -62,9 +72,24 @@ class ObstacleSettings:
     slots: int = 6
     barrier_margin: float = 0.05
     slack_weight: float = 1e4
+    self_collision: bool = True
+    self_margin: float = 0.01
+    self_slots: int = 8
+    scene_d_min: float = 0.05
+    scene_slots: int = 4
+    collision_c: float = 0.01
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "mode", ObstacleMode.parse(self.mode))
+        if not isinstance(self.self_collision, bool):
+            raise InputError(
+                f"obstacles.self_collision must be true or false, got {self.self_collision!r}"
+            )
+        nonneg("obstacles.self_margin", self.self_margin)
+        positive_int("obstacles.self_slots", self.self_slots)
+        nonneg("obstacles.scene_d_min", self.scene_d_min)
+        positive_int("obstacles.scene_slots", self.scene_slots)
+        positive("obstacles.collision_c", self.collision_c)
         positive_int("obstacles.slots", self.slots)
         positive("obstacles.barrier_margin", self.barrier_margin)
         positive("obstacles.slack_weight", self.slack_weight)

@@ -9,6 +9,7 @@ from cnmpc.errors import InputError
 from cnmpc.ocp.obstacles import ObstacleSettings
 from cnmpc.ocp.weights import Weights
 from cnmpc.robot import RobotModel, TestPoint
+from cnmpc.scene import Scene
 from cnmpc.tasks import Path, PoseTarget, Task, Trajectory
 
 
@@ -23,6 +24,8 @@ class Problem:
         horizon: prediction steps Np.
         weights: cost weights.
         obstacles: how obstacles enter the problem.
+        scene: static obstacle primitives (half-spaces, boxes, spheres); they enter the OCP as
+            the obstacle points do (``obstacles.mode``).
         v_theta_min, v_theta_max: path speed bounds [θ units/s] (28); ``v_theta_min ≥ 0``
             allows forward motion only.
     """
@@ -35,6 +38,7 @@ class Problem:
     obstacles: ObstacleSettings = field(default_factory=ObstacleSettings)
     v_theta_min: float = 0.0
     v_theta_max: float = 0.5
+    scene: Scene = field(default_factory=Scene)
 
     def __post_init__(self) -> None:
         if not isinstance(self.robot, RobotModel):
@@ -58,11 +62,18 @@ class Problem:
             raise InputError(
                 f"v_theta_min ({self.v_theta_min}) must be ≤ v_theta_max ({self.v_theta_max})"
             )
+        if not isinstance(self.scene, Scene):
+            raise InputError(f"scene must be a cnmpc.Scene, got {type(self.scene).__name__}")
         for tp in self.test_points:
             self.robot.link_index(tp.link)  # a test point on a link the robot lacks
-        if self.obstacles.mode.value != "none" and not self.test_points:
+        if (
+            self.obstacles.mode.value != "none"
+            and not self.test_points
+            and self.robot.collision is None
+        ):
             raise InputError(
-                "obstacle mode needs test points: the robot has none and none were given"
+                "obstacle mode needs test points or a collision model: the robot has neither "
+                "and no test points were given"
             )
 
     @property

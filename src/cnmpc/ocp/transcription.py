@@ -34,6 +34,7 @@ import casadi as cs
 import numpy as np
 
 from cnmpc.ocp.barrier import barrier_residual
+from cnmpc.ocp.collision_slots import CollisionSlots, collision_slots
 from cnmpc.ocp.obstacles import Obstacles, nearest_slots
 from cnmpc.ocp.problem import Problem
 from cnmpc.tasks.pose import Pose
@@ -52,10 +53,11 @@ class ParamLayout:
     obstacles: slice  # nR × K × 7 (position, velocity, active ∈ {0, 1})
     n_points: int
     slots: int
+    collision: slice  # self-collision and scene slots (ocp/collision_slots.py)
 
     @property
     def size(self) -> int:
-        return self.obstacles.stop
+        return max(self.obstacles.stop, self.collision.stop)
 
 
 @dataclass(frozen=True, eq=False)
@@ -74,6 +76,7 @@ class Transcription:
         path_rows: rows of g of the path constraints on x_j (j = 0..N; empty for j = 0).
         terms: name → residual rows, for reporting cost terms.
         params: layout of p.
+        collision: the self-collision and scene slots, or ``None``.
     """
 
     problem: Problem
@@ -90,6 +93,7 @@ class Transcription:
     path_rows: tuple[np.ndarray, ...]
     terms: dict[str, np.ndarray]
     params: ParamLayout
+    collision: CollisionSlots | None = None
 
     # -- sizes --------------------------------------------------------------------------------
     @property
@@ -119,7 +123,8 @@ class Transcription:
 
     @property
     def has_slack(self) -> bool:
-        return self.problem.obstacles.mode.constraint
+        col = self.collision is not None and self.collision.has_constraints
+        return self.problem.obstacles.mode.constraint or col
 
     def cost(self) -> cs.SX:
         """The scalar objective ``‖r‖² + lᵀw``."""
@@ -212,6 +217,7 @@ class Transcription:
         refs: list[Pose] | None = None,
         obstacles: Obstacles | None = None,
         predicted_points: np.ndarray | None = None,
+        predicted_centres: np.ndarray | None = None,
     ) -> np.ndarray:
         """Write the parameter vector into ``out`` (preallocated, length ``params.size``).
 
@@ -221,6 +227,8 @@ class Transcription:
             obstacles: obstacle points now.
             predicted_points: test-point positions (h, nR, 3) over the last plan, used to pick
                 each test point's nearest obstacle points.
+            predicted_centres: collision-sphere centres (h, m, 3) [m] over the last plan, to
+                pick the nearest sphere pairs and spheres per primitive.
         """
         lay = self.params
         out[lay.home] = home
@@ -237,6 +245,8 @@ class Transcription:
             )
             pos[active == 0] = FAR_AWAY
             out[lay.obstacles] = np.concatenate([pos, vel, active[..., None]], axis=-1).ravel()
+        if self.collision is not None:
+            out[lay.collision] = self.collision.pack(out[lay.collision], predicted_centres)
         return out
 
 
@@ -249,19 +259,23 @@ def transcribe(problem: Problem) -> Transcription:
     points = pb.test_points if pb.obstacles.mode.value != "none" else ()
     n_r, K = len(points), pb.obstacles.slots
     path = pb.task if pb.is_path else None
-    slack = pb.obstacles.mode.constraint
+    slots = collision_slots(pb)
+    slack = pb.obstacles.mode.constraint or (slots is not None and slots.has_constraints)
 
     # Parameters.
     p_home = cs.SX.sym("q_home", n)
     p_refs = cs.SX.sym("refs", N_RESIDUAL * N) if path is None else cs.SX(0, 1)
     p_obs = cs.SX.sym("obstacles", n_r * K * 7)
-    p = cs.vertcat(p_home, p_refs, p_obs)
+    p_col = cs.SX.sym("collision", slots.size if slots is not None else 0)
+    p = cs.vertcat(p_home, p_refs, p_obs, p_col)
+    obs_end = n + p_refs.numel() + p_obs.numel()
     lay = ParamLayout(
         home=slice(0, n),
         refs=slice(n, n + p_refs.numel()),
-        obstacles=slice(n + p_refs.numel(), p.numel()),
+        obstacles=slice(n + p_refs.numel(), obs_end),
         n_points=n_r,
         slots=K,
+        collision=slice(obs_end, p.numel()),
     )
     obs = cs.reshape(p_obs, 7, n_r * K) if n_r else None  # column (i*K + j)
 
@@ -353,6 +367,11 @@ def transcribe(problem: Problem) -> Transcription:
                         add("terminal_obstacle", r_O, r)
                 if slack:
                     cons.append(s + x[nx - 1])
+        if slots is not None:  # self-collision and scene rows of this stage (P_j)
+            col_cons, col_bars = slots.stage_rows(fr, p_col)
+            cons.extend(c + x[nx - 1] for c in col_cons)
+            for r in col_bars:
+                add("collision", 1.0, r)
         if slack:
             add("slack", SLACK_QUADRATIC, x[nx - 1])
             lin[x_idx[j][nx - 1]] = pb.obstacles.slack_weight
@@ -398,4 +417,5 @@ def transcribe(problem: Problem) -> Transcription:
         path_rows=tuple(path_rows),
         terms=rows,
         params=lay,
+        collision=slots,
     )

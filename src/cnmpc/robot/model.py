@@ -11,6 +11,7 @@ import casadi as cs
 import numpy as np
 
 from cnmpc._validate import as_array, as_vector
+from cnmpc.collision.sphere import CollisionModel
 from cnmpc.errors import RobotModelError
 from cnmpc.robot import transforms as tf
 from cnmpc.robot.joint import Joint, JointKind
@@ -34,6 +35,7 @@ class RobotModel:
         test_points: default test points for obstacle avoidance.
         n_platform: number of leading omnidirectional-platform joints (0, or 3 for x, y, yaw).
         visuals: the links' meshes and shapes for the viewer (from a URDF), or none.
+        collision: spheres on the links and self-collision pairs, or ``None``.
 
     Link frames are named: ``"base"`` (frame 0), each joint's ``link`` (frame i), and
     ``"tool"`` (the end effector).
@@ -47,6 +49,7 @@ class RobotModel:
     test_points: tuple[TestPoint, ...] = ()
     n_platform: int = 0
     visuals: tuple[Visual, ...] = ()
+    collision: CollisionModel | None = None
 
     def __post_init__(self) -> None:
         if not isinstance(self.name, str):
@@ -91,6 +94,14 @@ class RobotModel:
             if not isinstance(v, Visual):
                 raise RobotModelError(f"visuals must be cnmpc Visual, got {type(v).__name__}")
             self.link_index(v.link)
+        if self.collision is not None:
+            if not isinstance(self.collision, CollisionModel):
+                raise RobotModelError(
+                    f"collision must be a cnmpc CollisionModel or None, got "
+                    f"{type(self.collision).__name__}"
+                )
+            for s in self.collision.spheres:
+                self.link_index(s.link)
 
     # -- construction ---------------------------------------------------------------------------
     @classmethod

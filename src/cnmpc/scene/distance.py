@@ -11,6 +11,7 @@ from __future__ import annotations
 import casadi as cs
 import numpy as np
 
+from cnmpc.scene import _ops
 from cnmpc.scene._ops import Scalar
 from cnmpc.scene.scene import Primitive
 from cnmpc.scene.sphere import SphereObstacle
@@ -33,16 +34,17 @@ def signed_distance(prim: Primitive, x: np.ndarray | cs.SX) -> np.ndarray | cs.S
     return prim.distance(_components(x))
 
 
-def clearance_value(prim: Primitive, x: np.ndarray | cs.SX, R: float) -> np.ndarray | cs.SX:
+def clearance_value(prim: Primitive, x: np.ndarray | cs.SX, R: float | cs.SX) -> np.ndarray | cs.SX:
     """A smooth value [m²] that is ≥ 0 exactly when ``signed_distance(prim, x) ≥ R``.
 
     Spheres: ``‖x − c‖² − (r + R)²`` (as the point constraints, smooth everywhere). Half-spaces
     and boxes: ``2R·(d − R)``, which matches ``d² − R²`` to first order at ``d = R``.
 
     Args:
-        R: required distance of ``x`` from the primitive [m] (robot sphere radius + d_min).
+        R: required distance of ``x`` from the primitive [m] (robot sphere radius + d_min); a
+            number or an SX parameter.
     """
     comp = _components(x)
     if isinstance(prim, SphereObstacle):
         return prim.squared_centre_distance(comp) - (prim.radius + R) ** 2
-    return 2.0 * max(R, MIN_SCALE) * (prim.distance(comp) - R)
+    return 2.0 * _ops.fmax(R, MIN_SCALE) * (prim.distance(comp) - R)

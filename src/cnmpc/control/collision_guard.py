@@ -1,0 +1,31 @@
+"""What the clearance guard checks beyond the obstacle points: the robot's sphere pairs and its
+spheres against the scene's primitives, at a configuration."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from cnmpc.control.clearance_guard import Clearances
+from cnmpc.ocp.transcription import Transcription
+
+
+def collision_clearances(tr: Transcription) -> Clearances | None:
+    """``q -> (k,)`` clearances [m] of every pair the OCP constrains (all sphere pairs, not only
+    the slotted ones; every sphere against every primitive), or ``None`` if there are none."""
+    col = tr.collision
+    if col is None or not col.has_constraints:
+        return None
+    bodies = col.bodies
+    use_self = bool(col.self_constraint and col.n_self)
+    use_scene = bool(col.scene_constraint and col.n_prims)
+
+    def clearances(q: np.ndarray) -> np.ndarray:
+        C = bodies.centres(q)
+        parts = []
+        if use_self:
+            parts.append(bodies.self_clearances(C))
+        if use_scene:
+            parts.append(bodies.scene_clearances(C).ravel())
+        return np.concatenate(parts)
+
+    return clearances

@@ -1,0 +1,119 @@
+"""The robot's spheres as the OCP and the checks see them: against each other (self-collision)
+and against the scene's primitives.
+
+Bodies are the collision model's spheres when the robot has one, else its test points (spheres
+of radius 0 that keep their own d_min from primitives). Each needs, from a primitive, the
+distance ``R_i = r_i + scene_d_min`` (a test point: its d_min); a pair (a, b) of the model
+needs ``‖c_a − c_b‖ ≥ R_ab = r_a + r_b + self_margin``.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from functools import cached_property
+
+import casadi as cs
+import numpy as np
+
+from cnmpc.ocp.problem import Problem
+from cnmpc.scene import Scene, signed_distance
+
+
+@dataclass(frozen=True, eq=False)
+class Bodies:
+    """Spheres on the robot's links, with what they must keep clear of.
+
+    Attributes:
+        links: link-frame index of each sphere (m,).
+        offsets: centres in their link frames (m, 3) [m].
+        scene_R: required distance of each centre from a primitive (m,) [m].
+        pairs: self-collision pairs (P, 2), indices into the spheres.
+        pair_R: required centre distance of each pair (P,) [m].
+        scene: the primitives.
+        n_frames: number of link frames L (joints + 2: base and tool).
+    """
+
+    links: np.ndarray
+    offsets: np.ndarray
+    scene_R: np.ndarray
+    pairs: np.ndarray
+    pair_R: np.ndarray
+    scene: Scene
+    n_frames: int
+    centres_fun: cs.Function  # q -> 3 × m world centres [m]
+
+    @property
+    def n(self) -> int:
+        return len(self.links)
+
+    @cached_property
+    def centres_over(self) -> dict[int, cs.Function]:
+        """Mapped :attr:`centres_fun`, by number of stages (built on first use)."""
+        return {}
+
+    def centres(self, q: np.ndarray) -> np.ndarray:
+        """World centres (m, 3) [m] at ``q``."""
+        return np.asarray(self.centres_fun(q)).T.reshape(-1, 3)
+
+    def centres_along(self, Q: np.ndarray) -> np.ndarray:
+        """World centres (h, m, 3) [m] along configurations ``Q`` (h, n)."""
+        h = len(Q)
+        fun = self.centres_over.get(h)
+        if fun is None:
+            fun = self.centres_over[h] = self.centres_fun.map(h)
+        P = np.asarray(fun(Q.T))  # 3 × h·m, stage-major
+        return P.reshape(3, h, -1).transpose(1, 2, 0)
+
+    def self_clearances(self, C: np.ndarray) -> np.ndarray:
+        """``‖c_a − c_b‖ − R_ab`` (..., P) [m] of every pair, for centres C (..., m, 3)."""
+        if not len(self.pairs):
+            return np.zeros((*C.shape[:-2], 0))
+        d = C[..., self.pairs[:, 0], :] - C[..., self.pairs[:, 1], :]
+        return np.linalg.norm(d, axis=-1) - self.pair_R
+
+    def scene_clearances(self, C: np.ndarray) -> np.ndarray:
+        """``d(c_i, primitive_j) − R_i`` (..., n_prim, m) [m] for centres C (..., m, 3)."""
+        lead = C.shape[:-2]
+        flat = C.reshape(-1, 3)
+        rows = [
+            signed_distance(prim, flat).reshape(*lead, self.n) - self.scene_R
+            for prim in self.scene.primitives
+        ]
+        return np.stack(rows, axis=-2) if rows else np.zeros((*lead, 0, self.n))
+
+
+def collision_bodies(problem: Problem) -> Bodies:
+    """The bodies of ``problem``'s robot (its collision spheres, else its test points), with
+    every pair of its collision model (whether or not the OCP uses them)."""
+    robot, settings = problem.robot, problem.obstacles
+    model = robot.collision
+    if model is not None and model.spheres:
+        links = [robot.link_index(s.link) for s in model.spheres]
+        offsets = model.centres()
+        radii = model.radii()
+        scene_R = radii + settings.scene_d_min
+        pairs = np.array(model.pairs, dtype=int).reshape(-1, 2)
+        pair_R = radii[pairs[:, 0]] + radii[pairs[:, 1]] + settings.self_margin
+    else:
+        points = problem.test_points
+        links = [robot.link_index(tp.link) for tp in points]
+        offsets = np.array([tp.offset for tp in points]).reshape(-1, 3)
+        scene_R = np.array([tp.d_min for tp in points])
+        pairs, pair_R = np.zeros((0, 2), dtype=int), np.zeros(0)
+    q = cs.SX.sym("q", robot.n_joints)
+    frames = robot.link_frames_sym(q)
+    cols = [
+        frames[li][:3, :3] @ cs.DM(off) + frames[li][:3, 3]
+        for li, off in zip(links, offsets, strict=True)
+    ]
+    fun = cs.Function("sphere_centres", [q], [cs.horzcat(*cols) if cols else cs.SX(3, 0)])
+    return Bodies(
+        links=np.array(links, dtype=int),
+        offsets=offsets,
+        scene_R=np.asarray(scene_R, dtype=float),
+        pairs=pairs,
+        pair_R=np.asarray(pair_R, dtype=float),
+        scene=problem.scene,
+        n_frames=robot.n_joints + 2,
+        centres_fun=fun,
+    )
