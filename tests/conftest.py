@@ -4,13 +4,17 @@ from __future__ import annotations
 
 import dataclasses
 from collections.abc import Callable
+from dataclasses import replace
 from typing import NamedTuple
 
 import numpy as np
 import pytest
 
+from cnmpc import ObstacleSettings, Pose, PoseTarget, Problem, RobotModel
+from cnmpc.collision import CollisionModel, CollisionSphere
 from cnmpc.ocp.transcription import Transcription, transcribe
 from cnmpc.scenarios import get_scenario
+from cnmpc.scene import Box, HalfSpace, Scene, SphereObstacle
 
 
 class FirstStep(NamedTuple):
@@ -40,3 +44,73 @@ def _first_step(name: str, horizon: int | None = None) -> FirstStep:
 def first_step() -> Callable[..., FirstStep]:
     """``first_step(name, horizon=None)``: the first-step NLP of built-in scenario ``name``."""
     return _first_step
+
+
+# -- a planar arm with collision spheres (tests of self-collision and scenes) -----------------
+def _planar_arm(links: int = 3) -> RobotModel:
+    """A planar arm of ``links`` 0.4 m links in the xy plane, with spheres on every link and
+    pairs between non-adjacent links."""
+    robot = RobotModel.from_dh([(0.4, 0.0, 0.0, 0.0)] * links, v_max=1.5, name="planar")
+    names = robot.link_names
+    spheres = [CollisionSphere("base", np.zeros(3), 0.08)]
+    for name in names[1:-1]:
+        spheres += [
+            CollisionSphere(name, np.array([-0.2, 0.0, 0.0]), 0.05),
+            CollisionSphere(name, np.array([0.0, 0.0, 0.0]), 0.05),
+        ]
+    order = [names.index(s.link) for s in spheres]
+    pairs = [
+        (i, j)
+        for i in range(len(spheres))
+        for j in range(i + 1, len(spheres))
+        if abs(order[i] - order[j]) >= 2
+    ]
+    return replace(robot, collision=CollisionModel(tuple(spheres), tuple(pairs)))
+
+
+_SCENE = Scene(
+    (
+        HalfSpace([0.0, 0.0, 1.0], -0.3),
+        Box([0.6, 0.5, 0.0], [0.1, 0.2, 0.3]),
+        SphereObstacle([-0.5, 0.3, 0.0], 0.1),
+    )
+)
+
+
+def _problem(mode: str = "none", self_slots: int = 4, scene: Scene | None = None, **kw) -> Problem:
+    robot = _planar_arm()
+    target = Pose(np.array([0.5, 0.3, 0.0]), np.eye(3))
+    settings = ObstacleSettings(mode=mode, self_slots=self_slots, scene_slots=3, **kw)
+    scene = _SCENE if scene is None else scene
+    return Problem(robot, PoseTarget(target), Ts=0.1, horizon=3, obstacles=settings, scene=scene)
+
+
+def _centres(robot: RobotModel, q: np.ndarray) -> np.ndarray:
+    """Sphere centres (m, 3) [m] from the numeric frames: the independent reference."""
+    frames = robot.frames(q)
+    return np.array(
+        [
+            frames[robot.link_index(s.link)][:3, :3] @ s.centre
+            + frames[robot.link_index(s.link)][:3, 3]
+            for s in robot.collision.spheres
+        ]
+    )
+
+
+@pytest.fixture(scope="session")
+def collision_problem() -> Callable[..., Problem]:
+    """``f(mode, self_slots, scene, **ObstacleSettings) -> Problem``: a 3-link planar arm with
+    spheres on its links, pairs between non-adjacent links, and a three-primitive scene."""
+    return _problem
+
+
+@pytest.fixture(scope="session")
+def collision_scene() -> Scene:
+    """The default scene of ``collision_problem``: a half-space, a box and a sphere."""
+    return _SCENE
+
+
+@pytest.fixture(scope="session")
+def sphere_centres() -> Callable[[RobotModel, np.ndarray], np.ndarray]:
+    """``f(robot, q) -> (m, 3)``: collision-sphere centres from the numeric frames [m]."""
+    return _centres

@@ -1,0 +1,124 @@
+"""Self-collision and scene rows of the OCP (ocp/collision_slots.py), checked against NumPy
+distances from the robot's numeric forward kinematics and against brute-force pair choice."""
+
+from __future__ import annotations
+
+from dataclasses import replace
+
+import casadi as cs
+import numpy as np
+import pytest
+
+from cnmpc import Controller, Pose, PoseTarget
+from cnmpc.ocp import transcribe
+from cnmpc.ocp.collision_slots import PARK
+from cnmpc.scene import Scene, clearance_value, signed_distance
+
+RNG = np.random.default_rng(3)
+
+
+def test_rows_are_the_pair_and_primitive_clearances_of_the_chosen_slots(
+    collision_problem, sphere_centres, collision_scene
+) -> None:
+    _problem, _centres, SCENE = collision_problem, sphere_centres, collision_scene
+    pb = _problem(mode="constraint")
+    tr = transcribe(pb)
+    col = tr.collision
+    robot, model = pb.robot, pb.robot.collision
+    # A random plan; the slots are chosen along it.
+    w = RNG.uniform(-2.0, 2.0, tr.n_w)
+    w[np.stack(tr.x_idx)[:, -1]] = 0.0  # zero slack
+    Q = w[np.stack(tr.x_idx)][:, : robot.n_joints]
+    C = np.array([_centres(robot, q) for q in Q])  # (N+1, m, 3)
+    p = np.zeros(tr.params.size)
+    tr.pack_params(
+        p, home=robot.home, refs=[Pose(np.zeros(3), np.eye(3))] * tr.N, predicted_centres=C
+    )
+    g = np.asarray(cs.Function("g", [tr.w, tr.p], [tr.g])(w, p)).ravel()
+    radii = model.radii()
+    pairs = np.array(model.pairs)
+    R_pair = radii[pairs[:, 0]] + radii[pairs[:, 1]] + pb.obstacles.self_margin
+    d_pair = np.linalg.norm(C[:, pairs[:, 0]] - C[:, pairs[:, 1]], axis=-1) - R_pair  # (N+1, P)
+    chosen = np.argsort(d_pair.min(axis=0))[: col.n_self]  # brute-force nearest pairs
+    n_pts = tr.params.n_points * tr.params.slots
+    for j in range(1, tr.N + 1):
+        rows = g[tr.path_rows[j]][n_pts:]
+        want = np.sort(
+            np.sum((C[j, pairs[chosen, 0]] - C[j, pairs[chosen, 1]]) ** 2, -1) - R_pair[chosen] ** 2
+        )
+        np.testing.assert_allclose(np.sort(rows[: col.n_self]), want, atol=1e-9)
+        rest = rows[col.n_self :].reshape(len(SCENE), col.n_scene)
+        for k, prim in enumerate(SCENE.primitives):
+            R = radii + pb.obstacles.scene_d_min
+            vals = np.array([clearance_value(prim, C[j, i][None], R[i])[0] for i in range(len(R))])
+            near = np.argsort(
+                np.min(
+                    [
+                        [_signed(prim, C[s, i]) - R[i] for i in range(len(R))]
+                        for s in range(tr.N + 1)
+                    ],
+                    axis=0,
+                )
+            )[: col.n_scene]
+            np.testing.assert_allclose(np.sort(rest[k]), np.sort(vals[near]), atol=1e-9)
+
+
+def _signed(prim: object, x: np.ndarray) -> float:
+    return float(signed_distance(prim, x[None])[0])
+
+
+def test_unused_slots_are_parked_and_rows_follow_the_stage_order(collision_problem) -> None:
+    _problem = collision_problem
+    pb = _problem(mode="constraint", self_slots=200, scene=Scene())
+    tr = transcribe(pb)
+    assert tr.collision.n_self == len(pb.robot.collision.pairs)  # fewer pairs than slots
+    jac = cs.Function("J", [tr.w, tr.p], [cs.jacobian(tr.g, tr.w)])
+    p = np.zeros(tr.params.size)
+    tr.pack_params(p, home=pb.robot.home, refs=[Pose(np.zeros(3), np.eye(3))] * tr.N)
+    J = np.asarray(jac(RNG.uniform(-1, 1, tr.n_w), p)) != 0
+    for j in range(1, tr.N + 1):
+        cols = np.nonzero(J[tr.path_rows[j]].any(axis=0))[0]
+        assert set(cols) <= set(tr.x_idx[j])  # P_j depends on x_j only
+    # No scene and no obstacle points: parking only happens when slots exceed candidates.
+    pb2 = _problem(mode="constraint", self_slots=2)
+    tr2 = transcribe(pb2)
+    p2 = np.zeros(tr2.params.size)
+    with pytest.raises(ValueError, match="predicted centres"):
+        tr2.pack_params(p2, home=pb2.robot.home, refs=[Pose(np.zeros(3), np.eye(3))] * tr2.N)
+    assert PARK > 1e3
+
+
+def test_self_collision_off_and_mode_none_without_scene_give_no_rows(collision_problem) -> None:
+    _problem = collision_problem
+    assert transcribe(_problem(self_collision=False, scene=Scene())).collision is None
+    tr = transcribe(_problem(mode="none"))  # the scene follows the obstacle mode
+    assert tr.collision.n_scene == 0 and tr.collision.n_self == 4 and tr.has_slack
+
+
+def _fold(_problem, _centres, self_collision: bool, solver: str) -> float:
+    """The planar arm sent to a pose next to its own base; the smallest pair clearance [m]."""
+    pb = _problem(mode="none", scene=Scene(), self_collision=self_collision)
+    pb = replace(pb, task=PoseTarget(Pose(np.array([0.12, 0.0, 0.0]), np.eye(3))), horizon=8)
+    ctl = Controller(pb, solver=solver)
+    q = np.array([0.3, 1.0, 1.0])
+    worst = np.inf
+    model = pb.robot.collision
+    pairs = np.array(model.pairs)
+    radii = model.radii()
+    R = radii[pairs[:, 0]] + radii[pairs[:, 1]] + pb.obstacles.self_margin
+    for k in range(60):
+        q = q + pb.Ts * ctl.step(q, t=k * pb.Ts).v
+        C = _centres(pb.robot, q)
+        worst = min(
+            worst, float((np.linalg.norm(C[pairs[:, 0]] - C[pairs[:, 1]], axis=-1) - R).min())
+        )
+    return worst
+
+
+@pytest.mark.parametrize("solver", ["ipopt", "rti"])
+def test_self_collision_keeps_the_folding_arm_out_of_itself(
+    solver: str, collision_problem, sphere_centres
+) -> None:
+    # The reference: without it the arm cuts into itself.
+    assert _fold(collision_problem, sphere_centres, False, solver) < -0.02
+    assert _fold(collision_problem, sphere_centres, True, solver) > -1e-6
