@@ -65,6 +65,7 @@ def synthetic_log(scenario: Scenario, steps: int) -> RunLog:
         theta=np.full(steps, np.nan),
         v_theta=np.full(steps, np.nan),
         clearance=np.full(steps, np.inf),
+        self_clearance=np.full(steps, np.inf),
         obstacles=obstacles,
         scenario=scenario.name,
     )

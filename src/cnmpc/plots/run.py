@@ -100,11 +100,25 @@ def _compute_time(log: RunLog, name: str, Ts: float, out: Path) -> Path:
 
 def _clearance(log: RunLog, name: str, out: Path) -> Path:
     fig, (ax,) = new_figure(1, height=3.4)
-    ax.plot(log.t, log.clearance, color="tab:blue", lw=1.5, label="min over test points, obstacles")
+    title = []
+    if np.isfinite(log.clearance).any():
+        ax.plot(
+            log.t, log.clearance, color="tab:blue", lw=1.5, label="min over robot, obstacles, scene"
+        )
+        title.append(f"obstacles min {np.nanmin(log.clearance) * 1e3:.0f} mm")
+    if np.isfinite(log.self_clearance).any():
+        ax.plot(
+            log.t,
+            log.self_clearance,
+            color="tab:green",
+            lw=1.5,
+            label="self: min over sphere pairs",
+        )
+        title.append(f"self min {np.nanmin(log.self_clearance) * 1e3:.0f} mm")
     ax.axhline(0.0, color="tab:red", lw=1.5, label="$d = d_\\mathrm{min}$")
     ax.set_xlabel("t [s]")
     ax.set_ylabel("clearance $d - d_\\mathrm{min}$ [m]")
-    ax.set_title(f"{name}: obstacle clearance (min {np.nanmin(log.clearance) * 1e3:.0f} mm)")
+    ax.set_title(f"{name}: clearance ({', '.join(title)})")
     ax.legend(loc="best", fontsize=9)
     return save_figure(fig, out)
 
@@ -154,7 +168,8 @@ def plot_run(log: RunLog, scenario: Scenario, out_dir: str | Path) -> list[Path]
     Always ``position.png`` (x, y, z [m] vs t [s], reference dashed), ``errors.png`` (position
     error [mm] and orientation error [deg], log scale), ``compute_time.png`` ([ms] per step,
     paper Fig. 3(b)) and ``scene.png`` (start and final configuration in 3-D); with obstacles
-    (finite ``log.clearance``) ``clearance.png`` (min d − d_min [m]); for path following
+    (finite ``log.clearance`` or ``log.self_clearance``) ``clearance.png`` (min d − d_min
+    [m], obstacles and self); for path following
     (finite ``log.theta``) ``path_velocity.png`` (v_θ [m/s] and θ [m]).
     """
     out_dir = Path(out_dir)
@@ -165,7 +180,7 @@ def plot_run(log: RunLog, scenario: Scenario, out_dir: str | Path) -> list[Path]
         _errors(log, name, out_dir / "errors.png"),
         _compute_time(log, name, scenario.problem.Ts, out_dir / "compute_time.png"),
     ]
-    if np.isfinite(log.clearance).any():
+    if np.isfinite(log.clearance).any() or np.isfinite(log.self_clearance).any():
         paths.append(_clearance(log, name, out_dir / "clearance.png"))
     if np.isfinite(log.theta).any():
         paths.append(_path_velocity(log, name, out_dir / "path_velocity.png"))

@@ -1,4 +1,5 @@
-"""Clearance between the robot's test points and obstacle points."""
+"""Clearance between the robot's test points and obstacle points, between its collision
+spheres, and between its spheres and the scene's primitives."""
 
 from __future__ import annotations
 
@@ -6,6 +7,7 @@ from collections.abc import Sequence
 
 import numpy as np
 
+from cnmpc.ocp.collision_bodies import Bodies
 from cnmpc.robot import RobotModel, TestPoint
 
 
@@ -26,3 +28,17 @@ def clearance(
     """The smallest ``d − d_min`` [m] at ``q``; +inf when there is nothing to compare."""
     c = clearances(robot, q, points, obstacles)
     return float(c.min()) if c.size else float("inf")
+
+
+def collision_clearance(bodies: Bodies, q: np.ndarray) -> tuple[float, float]:
+    """The smallest self clearance ``‖c_a − c_b‖ − R_ab`` over every pair of the collision
+    model, and the smallest ``d(c_i, primitive) − R_i`` over the scene, at ``q`` [m]; +inf
+    when there is nothing to compare."""
+    if not len(bodies.pairs) and not len(bodies.scene):
+        return float("inf"), float("inf")
+    C = bodies.centres(q)
+    own, scene = bodies.self_clearances(C), bodies.scene_clearances(C)
+    return (
+        float(own.min()) if own.size else float("inf"),
+        float(scene.min()) if scene.size else float("inf"),
+    )

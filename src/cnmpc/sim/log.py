@@ -24,8 +24,10 @@ class RunLog:
         solver_status: the solver's status text (K,).
         q_pred: predicted joint trajectories (K, Np+1, n).
         theta, v_theta: path parameter and its speed (K,), NaN for other tasks.
-        clearance: min over test points and obstacles of d − d_min per step (K,) [m],
-            +inf without obstacles.
+        clearance: min over test points and obstacles, and over the robot's spheres and the
+            scene's primitives, of d − d_min per step (K,) [m], +inf without obstacles.
+        self_clearance: min over the collision model's sphere pairs of
+            ``‖c_a − c_b‖ − r_a − r_b − self_margin`` per step (K,) [m], +inf without pairs.
         obstacles: obstacle points per step, padded with NaN (K, m_max, 3) [m].
         scenario: where the scenario came from, for ``cnmpc replay``: a built-in name or the
             absolute path of its TOML file; "" if unknown (logs written before it was stored).
@@ -46,6 +48,7 @@ class RunLog:
     theta: np.ndarray
     v_theta: np.ndarray
     clearance: np.ndarray
+    self_clearance: np.ndarray
     obstacles: np.ndarray
     scenario: str = ""
 
@@ -57,6 +60,10 @@ class RunLog:
     def load(cls, path: str | Path) -> RunLog:
         """Read a file written by :meth:`save`."""
         with np.load(path, allow_pickle=False) as data:
-            arrays = {f.name: data[f.name] for f in fields(cls) if f.name != "scenario"}
+            arrays = {
+                f.name: data[f.name] for f in fields(cls) if f.name != "scenario" and f.name in data
+            }
+            if "self_clearance" not in arrays:  # logs written before it was stored
+                arrays["self_clearance"] = np.full(len(arrays["t"]), np.inf)
             scenario = str(data["scenario"]) if "scenario" in data else ""
         return cls(**arrays, scenario=scenario)

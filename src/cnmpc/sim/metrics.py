@@ -77,8 +77,10 @@ def compute_metrics(log: RunLog, scenario: Scenario, solver: str) -> dict[str, A
     else:
         reached = reached_pose and log.t[-1] >= task.t_end
     cl = log.clearance
+    scl = log.self_clearance
+    has_self = np.isfinite(scl).any()
     has_obs = (
-        scenario.obstacles is not None
+        (scenario.obstacles is not None or len(pb.scene) > 0)
         and pb.obstacles.mode.value != "none"
         and np.isfinite(cl).any()
     )
@@ -111,6 +113,8 @@ def compute_metrics(log: RunLog, scenario: Scenario, solver: str) -> dict[str, A
         "target_unreachable": target_unreachable(log, scenario, bool(reached)),
         "min_clearance_m": _f(cl.min()) if has_obs else None,
         "collision_steps": int(np.sum(cl < -COLLISION_TOL)) if has_obs else None,
+        "min_self_clearance_m": _f(scl.min()) if has_self else None,
+        "self_collision_steps": int(np.sum(scl < -COLLISION_TOL)) if has_self else None,
         "path_progress": None,
     }
     if isinstance(task, Path):

@@ -9,8 +9,9 @@ import numpy as np
 from cnmpc._validate import finite_time, positive_int
 from cnmpc.control import Command, Controller
 from cnmpc.errors import InputError
+from cnmpc.ocp.collision_bodies import collision_bodies
 from cnmpc.ocp.obstacles import Obstacles
-from cnmpc.sim.clearance import clearance
+from cnmpc.sim.clearance import clearance, collision_clearance
 from cnmpc.sim.log import RunLog
 from cnmpc.sim.plant import KinematicPlant, Plant
 from cnmpc.tasks import Path
@@ -55,6 +56,7 @@ def simulate(
     plant.reset(controller.robot.check_q(q0, "q0"))
     controller.reset()
     points = pb.test_points
+    bodies = collision_bodies(pb)
     rec: dict[str, list] = {
         k: []
         for k in (
@@ -71,6 +73,7 @@ def simulate(
             "th",
             "vth",
             "cl",
+            "scl",
             "obs",
         )
     }
@@ -94,7 +97,9 @@ def simulate(
         rec["qp"].append(cmd.q_pred)
         rec["th"].append(np.nan if cmd.theta is None else cmd.theta)
         rec["vth"].append(np.nan if cmd.v_theta is None else cmd.v_theta)
-        rec["cl"].append(clearance(robot, q, points, obs.points))
+        own, scene = collision_clearance(bodies, q)
+        rec["cl"].append(min(clearance(robot, q, points, obs.points), scene))
+        rec["scl"].append(own)
         rec["obs"].append(obs.points)
         if on_step is not None:
             on_step(k, cmd)
@@ -118,6 +123,7 @@ def simulate(
         theta=np.array(rec["th"]),
         v_theta=np.array(rec["vth"]),
         clearance=np.array(rec["cl"]),
+        self_clearance=np.array(rec["scl"]),
         obstacles=obs_arr,
         scenario=str(scenario),
     )
