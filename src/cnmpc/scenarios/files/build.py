@@ -11,6 +11,7 @@ from typing import Any
 import numpy as np
 from scipy.spatial.transform import Rotation
 
+from cnmpc.collision import CollisionModel, CollisionSphere
 from cnmpc.errors import CnmpcError, ScenarioError
 from cnmpc.ocp import ObstacleSettings, Weights
 from cnmpc.ocp.obstacles import Obstacles
@@ -19,6 +20,7 @@ from cnmpc.robot.example_data import PREFIX, example_robot_urdf
 from cnmpc.scenarios.files.loaded import LoadedScenario
 from cnmpc.scenarios.files.schema import RUN, SECTIONS, TEST_POINT, Where
 from cnmpc.scenarios.files.settings import ControllerSettings, RunSettings
+from cnmpc.scene import Box, HalfSpace, Scene, SphereObstacle
 from cnmpc.tasks import Path as PathTask
 from cnmpc.tasks import Pose, PoseTarget, Task, Trajectory
 
@@ -50,6 +52,8 @@ def build_scenario(doc: Mapping[str, Any], where: Where, base_dir: Path) -> Load
     task = build_task(doc["task"], task_w)
     obs_doc = _defaults("obstacles", doc.get("obstacles", {}))
     obstacles, settings = build_obstacles(obs_doc, robot, where.key("obstacles"))
+    settings = replace(settings, self_collision=doc["robot"].get("self_collision", True))
+    scene = build_scene(doc.get("scene", {}), where.key("scene"))
     weights = build_weights(doc.get("weights", {}), robot.n_joints, where.key("weights"))
     ctrl = _defaults("controller", doc.get("controller", {}))
     ctrl_w = where.key("controller")
@@ -71,12 +75,13 @@ def build_scenario(doc: Mapping[str, Any], where: Where, base_dir: Path) -> Load
         task=task,
         obstacles=obstacles,
         obstacle_settings=settings,
+        scene=scene,
         weights=weights,
         controller=controller,
         run=run,
         description=doc.get("description", ""),
         paper=doc.get("paper", ""),
-        robot_doc={k: v for k, v in doc["robot"].items() if k != "q0"},
+        robot_doc={k: v for k, v in doc["robot"].items() if k not in ("q0", "self_collision")},
         task_doc=dict(doc["task"]),
     )
     with at(where):  # whatever only the whole problem can tell
@@ -105,7 +110,41 @@ def build_robot(doc: Mapping[str, Any], where: Where, base_dir: Path) -> RobotMo
         home = _joint_vector(robot, doc["home"], where.key("home"))
         with at(where.key("home")):
             robot = replace(robot, home=home)
+    if doc.get("spheres") is not None:
+        robot = replace(
+            robot,
+            collision=sphere_model(
+                robot, doc["spheres"], doc.get("pair_gap", 2), where.key("spheres")
+            ),
+        )
+    elif "pair_gap" in doc:
+        raise where.key("pair_gap").error("only with [[robot.spheres]] (it pairs those spheres)")
     return robot
+
+
+def sphere_model(
+    robot: RobotModel, items: list[Mapping[str, Any]], gap: int, where: Where
+) -> CollisionModel:
+    """The collision model of ``[[robot.spheres]]``: every two spheres whose links are at least
+    ``gap`` frames apart along the chain are a pair."""
+    spheres = []
+    for i, item in enumerate(items):
+        with at(where.item(i).key("link")):
+            robot.link_index(item["link"])
+        with at(where.item(i)):
+            spheres.append(
+                CollisionSphere(
+                    item["link"], np.array(item.get("centre", [0.0] * 3)), item["radius"]
+                )
+            )
+    frame = [robot.link_index(s.link) for s in spheres]
+    pairs = tuple(
+        (i, j)
+        for i in range(len(spheres))
+        for j in range(i + 1, len(spheres))
+        if abs(frame[i] - frame[j]) >= gap
+    )
+    return CollisionModel(tuple(spheres), pairs)
 
 
 def _preset(name: str, where: Where) -> RobotModel:
@@ -278,7 +317,8 @@ def build_obstacles(
             for i, tp in enumerate(doc["test_points"])
         )
     mode_w = where.key("mode")
-    if doc["mode"] != "none" and not (robot.test_points if test_points is None else test_points):
+    has_points = robot.test_points if test_points is None else test_points
+    if doc["mode"] != "none" and not has_points and robot.collision is None:
         raise mode_w.error(
             f"mode {doc['mode']!r} needs test points: robot {robot.name!r} has none; "
             "add [[obstacles.test_points]]"
@@ -290,8 +330,31 @@ def build_obstacles(
             slots=doc["slots"],
             barrier_margin=doc["barrier_margin"],
             slack_weight=doc["slack_weight"],
+            self_margin=doc["self_margin"],
+            self_slots=doc["self_slots"],
+            scene_d_min=doc["scene_d_min"],
+            scene_slots=doc["scene_slots"],
+            collision_c=doc["collision_c"],
         )
     return Obstacles(pos, vel), settings
+
+
+def build_scene(doc: Mapping[str, Any], where: Where) -> Scene:
+    """The primitives of a ``[scene]`` table, in the order half-spaces, boxes, spheres."""
+    prims: list[Any] = []
+    for i, item in enumerate(doc.get("halfspaces") or []):
+        with at(where.key("halfspaces").item(i)):
+            prims.append(HalfSpace(np.array(item["normal"]), item.get("offset", 0.0)))
+    for i, item in enumerate(doc.get("boxes") or []):
+        with at(where.key("boxes").item(i)):
+            R = Rotation.from_euler("xyz", item.get("rpy_deg", [0.0] * 3), degrees=True)
+            prims.append(
+                Box(np.array(item["centre"]), np.array(item["half_extents"]), R.as_matrix())
+            )
+    for i, item in enumerate(doc.get("spheres") or []):
+        with at(where.key("spheres").item(i)):
+            prims.append(SphereObstacle(np.array(item["centre"]), item["radius"]))
+    return Scene(tuple(prims))
 
 
 def _test_point(robot: RobotModel, doc: Mapping[str, Any], where: Where) -> TestPoint:

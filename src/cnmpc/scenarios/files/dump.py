@@ -8,10 +8,12 @@ from typing import Any
 
 import numpy as np
 import tomli_w
+from scipy.spatial.transform import Rotation
 
 from cnmpc.ocp import Weights
 from cnmpc.robot.example_data import PREFIX
 from cnmpc.scenarios.files.loaded import LoadedScenario
+from cnmpc.scene import Box, HalfSpace, Scene, SphereObstacle
 
 
 def _plain(value: Any) -> Any:
@@ -31,7 +33,11 @@ def _robot(sc: LoadedScenario, base_dir: Path | None) -> dict[str, Any]:
     if urdf is not None and not urdf["path"].startswith(PREFIX) and base_dir is not None:
         # A relative path was relative to the file it came from: write it absolute.
         doc["urdf"] = {**urdf, "path": str((base_dir / urdf["path"]).resolve())}
-    return {**doc, "q0": np.asarray(sc.q0, dtype=float)}
+    return {
+        **doc,
+        "q0": np.asarray(sc.q0, dtype=float),
+        "self_collision": sc.obstacle_settings.self_collision,
+    }
 
 
 def _weights(w: Weights) -> dict[str, Any]:
@@ -50,6 +56,11 @@ def _obstacles(sc: LoadedScenario) -> dict[str, Any]:
         "slots": s.slots,
         "barrier_margin": s.barrier_margin,
         "slack_weight": s.slack_weight,
+        "self_margin": s.self_margin,
+        "self_slots": s.self_slots,
+        "scene_d_min": s.scene_d_min,
+        "scene_slots": s.scene_slots,
+        "collision_c": s.collision_c,
     }
     if points:
         doc["points"] = points
@@ -57,6 +68,20 @@ def _obstacles(sc: LoadedScenario) -> dict[str, Any]:
         doc["test_points"] = [
             {"link": p.link, "offset": p.offset, "d_min": p.d_min, "c": p.c} for p in s.test_points
         ]
+    return doc
+
+
+def _scene(scene: Scene) -> dict[str, Any]:
+    doc: dict[str, list[dict[str, Any]]] = {}
+    for p in scene.of_type(HalfSpace):
+        doc.setdefault("halfspaces", []).append({"normal": p.normal, "offset": p.offset})
+    for p in scene.of_type(Box):
+        rpy = Rotation.from_matrix(p.rotation).as_euler("xyz", degrees=True)
+        doc.setdefault("boxes", []).append(
+            {"centre": p.centre, "half_extents": p.half_extents, "rpy_deg": rpy}
+        )
+    for p in scene.of_type(SphereObstacle):
+        doc.setdefault("spheres", []).append({"centre": p.centre, "radius": p.radius})
     return doc
 
 
@@ -74,6 +99,7 @@ def scenario_document(sc: LoadedScenario, base_dir: Path | None = None) -> dict[
         "robot": _robot(sc, base_dir),
         "task": dict(sc.task_doc),
         "obstacles": _obstacles(sc),
+        "scene": _scene(sc.scene),
         "weights": _weights(sc.weights),
         "controller": {
             "Ts": c.Ts,

@@ -14,6 +14,7 @@ from cnmpc.ocp.obstacles import Obstacles
 from cnmpc.robot import RobotModel
 from cnmpc.scenarios.files.settings import ControllerSettings, RunSettings
 from cnmpc.scenarios.scenario import Scenario, moving_obstacles, static_obstacles
+from cnmpc.scene import Scene
 from cnmpc.tasks import Task
 
 
@@ -27,7 +28,9 @@ class LoadedScenario:
         q0: start configuration [rad or m].
         task: a :class:`~cnmpc.PoseTarget`, :class:`~cnmpc.Trajectory` or :class:`~cnmpc.Path`.
         obstacles: obstacle points at t = 0 [m] and their velocities [m/s] (``None``: static).
-        obstacle_settings: mode, test points (``None``: the robot's), slots, barrier margin.
+        obstacle_settings: mode, test points (``None``: the robot's), slots, barrier margin,
+            self-collision.
+        scene: obstacle primitives (half-spaces, boxes, spheres).
         weights: cost weights.
         controller: Ts, Np, solver, solver options, path speed bounds.
         run: duration and tolerances.
@@ -47,6 +50,7 @@ class LoadedScenario:
     weights: Weights
     controller: ControllerSettings
     run: RunSettings
+    scene: Scene = field(default_factory=Scene)
     description: str = ""
     paper: str = ""
     robot_doc: Mapping[str, Any] = field(default_factory=dict, repr=False)
@@ -69,6 +73,7 @@ class LoadedScenario:
             obstacles=self.obstacle_settings,
             v_theta_min=c.v_theta_min,
             v_theta_max=c.v_theta_max,
+            scene=self.scene,
         )
 
     def obstacle_source(self) -> Callable[[float], Obstacles] | None:

@@ -146,6 +146,18 @@ class Integer(Kind):
 
 
 @dataclass(frozen=True)
+class Boolean(Kind):
+    """``true`` or ``false``."""
+
+    allowed = "true or false"
+
+    def check(self, value: object, where: Where) -> bool:
+        if not isinstance(value, bool):
+            raise self.fail(value, where)
+        return value
+
+
+@dataclass(frozen=True)
 class String(Kind):
     """A string, optionally one of ``choices``."""
 
@@ -364,6 +376,11 @@ OMNI_BASE = {
     "v_xy": Key(Number(0.0, strict=True), 0.8, "m/s", "platform speed limit per axis"),
     "v_yaw": Key(Number(0.0, strict=True), 1.0, "rad/s", "platform yaw rate limit"),
 }
+SPHERE = {
+    "link": Key(String(), REQUIRED, "", "link frame the sphere is fixed in"),
+    "centre": Key(Vector(3), [0.0, 0.0, 0.0], "m", "its centre in that link frame"),
+    "radius": Key(Number(0.0), REQUIRED, "m", "its radius (≥ 0; 0 is a point)"),
+}
 ROBOT = {
     "preset": Key(String(), None, "", "a preset robot (see `cnmpc.robots.PRESETS`)"),
     "dh": Key(Table(DH), None, "", "a standard DH table"),
@@ -377,6 +394,21 @@ ROBOT = {
     "q0": Key(Vector(), REQUIRED, "rad or m", "start configuration, one value per joint"),
     "home": Key(
         Vector(), None, "rad or m", "home configuration pulled towards by Qq; default q = 0"
+    ),
+    "self_collision": Key(
+        Boolean(), True, "", "keep the robot's collision spheres apart (robots with a model)"
+    ),
+    "spheres": Key(
+        TableArray(SPHERE),
+        None,
+        "",
+        "collision spheres, replacing the robot's model; pairs: spheres pair_gap links apart",
+    ),
+    "pair_gap": Key(
+        Integer(1),
+        2,
+        "",
+        "with 'spheres': pair two spheres when their links are at least this many frames apart",
     ),
 }
 TASK = {
@@ -418,6 +450,33 @@ OBSTACLES = {
     "slack_weight": Key(
         Number(0.0, strict=True), 1e4, "1/m²", "exact-penalty weight of the constraint slack"
     ),
+    "self_margin": Key(Number(0.0), 0.01, "m", "extra distance between a pair's sphere surfaces"),
+    "self_slots": Key(Integer(1), 8, "", "sphere pairs per stage passed to the solver"),
+    "scene_d_min": Key(
+        Number(0.0), 0.05, "m", "minimum distance of a sphere's surface from a scene primitive"
+    ),
+    "scene_slots": Key(Integer(1), 4, "", "robot spheres per primitive passed to the solver"),
+    "collision_c": Key(
+        Number(0.0, strict=True), 0.01, "m²", "barrier weight of sphere pairs and primitives"
+    ),
+}
+HALFSPACE = {
+    "normal": Key(Vector(3), REQUIRED, "", "outward normal n: the solid is n·x ≤ offset"),
+    "offset": Key(Number(), 0.0, "m", "the plane n·x = offset (n normalised)"),
+}
+BOX = {
+    "centre": Key(Vector(3), REQUIRED, "m", "its centre in the world frame"),
+    "half_extents": Key(Vector(3, 0.0), REQUIRED, "m", "half its side lengths, each > 0"),
+    "rpy_deg": Key(Vector(3), [0.0, 0.0, 0.0], "deg", "its orientation (roll, pitch, yaw)"),
+}
+SPHERE_OBSTACLE = {
+    "centre": Key(Vector(3), REQUIRED, "m", "its centre in the world frame"),
+    "radius": Key(Number(0.0), REQUIRED, "m", "its radius (≥ 0)"),
+}
+SCENE = {
+    "halfspaces": Key(TableArray(HALFSPACE), None, "", "half-spaces: floor, table top, walls"),
+    "boxes": Key(TableArray(BOX), None, "", "boxes"),
+    "spheres": Key(TableArray(SPHERE_OBSTACLE), None, "", "balls"),
 }
 WEIGHTS = {
     "Qv": Key(ScalarOrVector(0.0), 1.0, "1/(rad/s)²", "joint velocities, per joint"),
@@ -461,6 +520,7 @@ SECTIONS: dict[str, Mapping[str, Key]] = {
     "robot": ROBOT,
     "task": TASK,
     "obstacles": OBSTACLES,
+    "scene": SCENE,
     "weights": WEIGHTS,
     "controller": CONTROLLER,
     "run": RUN,
@@ -472,6 +532,7 @@ TOP = {
     "robot": Key(Table(ROBOT), REQUIRED, "", "the robot and its start"),
     "task": Key(Table(TASK), REQUIRED, "", "what the end effector does"),
     "obstacles": Key(Table(OBSTACLES), {}, "", "obstacle points and test points"),
+    "scene": Key(Table(SCENE), {}, "", "obstacle primitives: half-spaces, boxes, spheres"),
     "weights": Key(Table(WEIGHTS), {}, "", "cost weights"),
     "controller": Key(Table(CONTROLLER), {}, "", "the MPC"),
     "run": Key(Table(RUN), REQUIRED, "", "the closed-loop run"),
