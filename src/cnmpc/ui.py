@@ -65,6 +65,12 @@ def summary(m: dict[str, Any], out: Path | None = None) -> None:
             f"min {m['min_clearance_m'] * 1e3:.1f} mm · collision steps {m['collision_steps']}"
             + (f" · guarded steps {m['guarded_steps']}" if m.get("guarded_steps") else ""),
         )
+    if m.get("min_self_clearance_m") is not None:
+        t.add_row(
+            "self clearance",
+            f"min {m['min_self_clearance_m'] * 1e3:.1f} mm · "
+            f"self-collision steps {m['self_collision_steps']}",
+        )
     if m.get("path_progress") is not None:
         pd = m["path_distance_m"]
         t.add_row(
