@@ -139,6 +139,8 @@ class LiveViewer:
         )
         self._play_button = gui.add_button("Play", icon=None)
         self._follow = gui.add_checkbox("follow the run", initial_value=follow)
+        self._spheres = gui.add_checkbox("collision spheres", initial_value=False)
+        self._spheres.on_update(lambda _: self._view.show_collision_spheres(self._spheres.value))
         self._slider.on_update(self._on_slider)
         self._play_button.on_click(
             lambda _: self.pause() if self._playing.is_set() else self.play()

@@ -20,10 +20,12 @@ from cnmpc.errors import InputError
 from cnmpc.ocp.problem import Problem
 from cnmpc.robot import RobotModel, TestPoint
 from cnmpc.robot.joint import JointKind
+from cnmpc.scene import Primitive
 from cnmpc.sim.log import RunLog
 from cnmpc.tasks import Path as PathTask
 from cnmpc.tasks import PoseTarget, Trajectory
 from cnmpc.viz import style
+from cnmpc.viz.collision_draw import sphere_layout
 
 _MIN_SEGMENT = 1e-3  # shorter link segments are not drawn [m]
 _REFERENCE_SAMPLES = 300
@@ -94,6 +96,9 @@ class Scene:
         reference: the reference path (M, 3) [m]: a line, or one point for a pose target.
         target: the target pose (4×4) of a pose task, else None.
         trace: the end effector's actual path over the run (k, 3) [m], or empty.
+        sphere_links, sphere_centres, sphere_radii: the collision spheres: link-frame index
+            (S,), centre in that frame (S, 3) [m], radius (S,) [m]; ``None``: none.
+        primitives: the problem's scene primitives (half-spaces, boxes, spheres).
     """
 
     title: str
@@ -102,6 +107,10 @@ class Scene:
     reference: np.ndarray
     target: np.ndarray | None = None
     trace: np.ndarray | None = None
+    sphere_links: np.ndarray | None = None
+    sphere_centres: np.ndarray | None = None
+    sphere_radii: np.ndarray | None = None
+    primitives: tuple[Primitive, ...] = ()
 
 
 class Frame(NamedTuple):
@@ -225,7 +234,19 @@ def build_scene(
         *meshes,
     )
     radii = np.array([p.d_min for p in problem.test_points])
-    return Scene(title, bodies, radii, reference_points(problem, t_end), target, trace)
+    links, centres, sphere_radii = sphere_layout(robot)
+    return Scene(
+        title,
+        bodies,
+        radii,
+        reference_points(problem, t_end),
+        target,
+        trace,
+        sphere_links=links,
+        sphere_centres=centres,
+        sphere_radii=sphere_radii,
+        primitives=problem.scene.primitives,
+    )
 
 
 def frame_at(

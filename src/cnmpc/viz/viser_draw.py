@@ -11,6 +11,7 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 
 from cnmpc.viz import style
+from cnmpc.viz.collision_draw import add_collision_spheres, add_primitive, sphere_centres
 from cnmpc.viz.scene import Box, Capsule, Frame, Mesh, Scene
 
 if TYPE_CHECKING:
@@ -102,6 +103,13 @@ class ViserScene:
             for i, r in enumerate(scene.radii)
         ]
         self._obstacles: list[Any] = []
+        self._collision = (
+            add_collision_spheres(api, scene.sphere_radii, visible=False)
+            if scene.sphere_radii is not None
+            else []
+        )
+        for i, prim in enumerate(scene.primitives):
+            add_primitive(api, f"/scene/{i}", prim)
         if len(scene.reference) > 1:
             _polyline(api, "/reference", scene.reference, style.REFERENCE, style.REFERENCE_WIDTH)
         else:
@@ -162,6 +170,17 @@ class ViserScene:
                 node.position = p
             self._show_obstacles(frame.obstacles)
             self._prediction.points = _segments(frame.predicted)
+            if self._collision:
+                sc = self._scene
+                centres = sphere_centres(sc.sphere_links, sc.sphere_centres, frame.links)
+                for node, c in zip(self._collision, centres, strict=True):
+                    node.position = c
+
+    def show_collision_spheres(self, visible: bool) -> None:
+        """Show or hide the robot's collision spheres (the live viewer's checkbox)."""
+        with self._server.atomic():
+            for node in self._collision:
+                node.visible = visible
 
     def _show_obstacles(self, obstacles: np.ndarray) -> None:
         """Obstacle spheres, added as needed and hidden when unused; unchanged ones are not

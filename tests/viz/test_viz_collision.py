@@ -1,0 +1,57 @@
+"""The viewer draws the collision spheres (hidden until toggled) and the scene's primitives."""
+
+from __future__ import annotations
+
+import base64
+import re
+
+import numpy as np
+import pytest
+
+from cnmpc.sim import simulate
+from cnmpc.viz.collision_draw import sphere_centres, sphere_layout
+
+pytest.importorskip("viser", reason="needs the viz extra")
+
+
+def _recording(html: str) -> dict:
+    """The viser recording embedded in the page (as in test_viz_html.py)."""
+    import msgspec
+    import zstandard
+
+    b64 = re.search(r'window\.__VISER_EMBED_DATA__="([^"]+)"', html).group(1)
+    raw = base64.b64decode(b64)
+    inner = zstandard.ZstdDecompressor().decompress(raw[8:], max_output_size=2**28)
+    n = int.from_bytes(inner[:8], "little")
+    return msgspec.msgpack.decode(inner[8 : 8 + n])
+
+
+def test_sphere_centres_follow_the_links(collision_problem) -> None:
+    pb = collision_problem()
+    links, centres, radii = sphere_layout(pb.robot)
+    q = np.array([0.4, -0.7, 1.1])
+    got = sphere_centres(links, centres, np.array(pb.robot.frames(q)))
+    frames = pb.robot.frames(q)
+    want = [
+        frames[pb.robot.link_index(s.link)][:3, :3] @ s.centre
+        + frames[pb.robot.link_index(s.link)][:3, 3]
+        for s in pb.robot.collision.spheres
+    ]
+    np.testing.assert_allclose(got, want, atol=1e-12)
+    np.testing.assert_array_equal(radii, pb.robot.collision.radii())
+
+
+def test_replay_holds_the_spheres_and_primitives(collision_problem) -> None:
+    from cnmpc import Controller
+    from cnmpc.viz.html import replay_html
+    from cnmpc.viz.scene import replay_from_log
+
+    pb = collision_problem(mode="constraint")
+    log = simulate(Controller(pb, solver="rti"), np.array([0.3, 1.0, 1.0]), 3)
+    html = replay_html(replay_from_log(pb, log, "planar"))
+    text = repr(_recording(html))
+    n_spheres = len(pb.robot.collision.spheres)
+    for i in range(n_spheres):
+        assert f"/collision/{i}" in text
+    for j in range(len(pb.scene)):
+        assert f"/scene/{j}" in text
