@@ -5,6 +5,7 @@ from __future__ import annotations
 import dataclasses
 
 import numpy as np
+import pytest
 
 from cnmpc.experiment import run_scenario
 from cnmpc.ocp import ObstacleSettings
@@ -38,3 +39,38 @@ def test_mobile_panda_tracks_its_trajectory_and_sees_the_moving_point() -> None:
     # The logged point moved with its velocity: 5 cm/s along −x over 3.9 s.
     np.testing.assert_allclose(log.obstacles[-1, 0] - log.obstacles[0, 0], [-0.195, 0.0, 0.0])
     assert log.ee_p[-1, 1] > 0.2  # 0.23 m along y by t = 3.9 s
+
+
+def test_panda_table_reaches_below_the_top_and_coal_finds_it_clear() -> None:
+    coal = pytest.importorskip("coal")
+    sc = load_scenario(builtin_path("panda-table"))
+    res = run_scenario(dataclasses.replace(sc.scenario(), solver="rti"))
+    m, log = res.metrics, res.log
+    assert m["reached"] and m["collision_steps"] == 0 and m["solver_failures"] == 0
+    (box,) = sc.scene.primitives
+    assert log.ee_p[-1, 2] < box.centre[2] + box.half_extents[2]  # below the table top
+    # Independently: coal's distance from every test point (or sphere) to the box, each step.
+    shape = coal.Box(*(2 * box.half_extents))
+    pose = coal.Transform3s(box.rotation, box.centre)
+    bodies = sc.robot.collision
+    if bodies is None:
+        spheres = [(tp.link, tp.offset, 0.0, tp.d_min) for tp in sc.robot.test_points]
+    else:
+        d = sc.obstacle_settings.scene_d_min
+        spheres = [(s.link, s.centre, s.radius, s.radius + d) for s in bodies.spheres]
+    worst = np.inf
+    for q in log.q:
+        frames = sc.robot.frames(q)
+        for link, offset, _, need in spheres:
+            T = frames[sc.robot.link_index(link)]
+            res_ = coal.DistanceResult()
+            coal.distance(
+                coal.Sphere(1e-6),
+                coal.Transform3s(np.eye(3), T[:3, :3] @ offset + T[:3, 3]),
+                shape,
+                pose,
+                coal.DistanceRequest(),
+                res_,
+            )
+            worst = min(worst, res_.min_distance - need)
+    assert worst > -1e-5
