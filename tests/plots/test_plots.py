@@ -94,6 +94,21 @@ def test_no_clearance_plot_without_obstacles(
     assert "clearance.png" not in names and "path_velocity.png" not in names
 
 
+def test_clearance_plot_shows_self_clearance_alone(
+    mobile: tuple[RunLog, Scenario], tmp_path: Path
+) -> None:
+    log, sc = mobile
+    own = replace(
+        log,
+        clearance=np.full_like(log.clearance, np.inf),
+        self_clearance=np.linspace(0.2, -0.01, len(log.t)),
+        obstacles=np.zeros((len(log.t), 0, 3)),
+    )
+    paths = {p.name: p for p in plot_run(own, sc, tmp_path)}
+    assert "clearance.png" in paths
+    _check_png(paths["clearance.png"])
+
+
 @pytest.mark.parametrize("which", ["fixed", "mobile"])
 def test_scene_shows_spheres_and_obstacles(
     which: str, request: pytest.FixtureRequest, tmp_path: Path

@@ -55,3 +55,15 @@ def test_replay_holds_the_spheres_and_primitives(collision_problem) -> None:
         assert f"/collision/{i}" in text
     for j in range(len(pb.scene)):
         assert f"/scene/{j}" in text
+
+
+def test_logs_without_self_clearance_still_load(make_log, tmp_path) -> None:
+    from cnmpc.scenarios import get_scenario
+    from cnmpc.sim.log import RunLog
+
+    log = make_log(get_scenario("fixed-pose"), 3)
+    log.save(tmp_path / "log.npz")
+    with np.load(tmp_path / "log.npz") as data:  # a log from before the field existed
+        np.savez(tmp_path / "old.npz", **{k: data[k] for k in data.files if k != "self_clearance"})
+    old = RunLog.load(tmp_path / "old.npz")
+    assert old.self_clearance.shape == (3,) and np.all(np.isinf(old.self_clearance))
