@@ -18,7 +18,10 @@ def _reference(pb, q: np.ndarray, centres) -> np.ndarray:
     pairs = np.array(model.pairs)
     d = np.linalg.norm(C[pairs[:, 0]] - C[pairs[:, 1]], axis=-1)
     own = d - r[pairs[:, 0]] - r[pairs[:, 1]] - pb.obstacles.self_margin
-    scene = [signed_distance(p, C) - r - pb.obstacles.scene_d_min for p in pb.scene.primitives]
+    moving = np.array([s.link != "base" for s in model.spheres])  # the base cannot move away
+    scene = [
+        (signed_distance(p, C) - r - pb.obstacles.scene_d_min)[moving] for p in pb.scene.primitives
+    ]
     return np.concatenate([own, *scene])
 
 

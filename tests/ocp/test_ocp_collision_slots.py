@@ -51,15 +51,12 @@ def test_rows_are_the_pair_and_primitive_clearances_of_the_chosen_slots(
         for k, prim in enumerate(SCENE.primitives):
             R = radii + pb.obstacles.scene_d_min
             vals = np.array([clearance_value(prim, C[j, i][None], R[i])[0] for i in range(len(R))])
-            near = np.argsort(
-                np.min(
-                    [
-                        [_signed(prim, C[s, i]) - R[i] for i in range(len(R))]
-                        for s in range(tr.N + 1)
-                    ],
-                    axis=0,
-                )
-            )[: col.n_scene]
+            # Spheres on the fixed base cannot move: they are not checked against primitives.
+            moving = [i for i, s in enumerate(model.spheres) if s.link != "base"]
+            worst = np.min(
+                [[_signed(prim, C[s, i]) - R[i] for i in moving] for s in range(tr.N + 1)], axis=0
+            )
+            near = np.array(moving)[np.argsort(worst)[: col.n_scene]]
             np.testing.assert_allclose(np.sort(rest[k]), np.sort(vals[near]), atol=1e-9)
 
 

@@ -27,6 +27,8 @@ class Bodies:
         links: link-frame index of each sphere (m,).
         offsets: centres in their link frames (m, 3) [m].
         scene_R: required distance of each centre from a primitive (m,) [m].
+        scene_bodies: the spheres checked against primitives: those on moving links (a sphere
+            on frame 0, the fixed base, cannot be moved away from a static primitive).
         pairs: self-collision pairs (P, 2), indices into the spheres.
         pair_R: required centre distance of each pair (P,) [m].
         scene: the primitives.
@@ -36,6 +38,7 @@ class Bodies:
     links: np.ndarray
     offsets: np.ndarray
     scene_R: np.ndarray
+    scene_bodies: np.ndarray
     pairs: np.ndarray
     pair_R: np.ndarray
     scene: Scene
@@ -69,17 +72,19 @@ class Bodies:
         if not len(self.pairs):
             return np.zeros((*C.shape[:-2], 0))
         d = C[..., self.pairs[:, 0], :] - C[..., self.pairs[:, 1], :]
-        return np.linalg.norm(d, axis=-1) - self.pair_R
+        return np.sqrt(np.einsum("...i,...i->...", d, d)) - self.pair_R
 
     def scene_clearances(self, C: np.ndarray) -> np.ndarray:
-        """``d(c_i, primitive_j) − R_i`` (..., n_prim, m) [m] for centres C (..., m, 3)."""
+        """``d(c_i, primitive_j) − R_i`` (..., n_prim, ms) [m] of the :attr:`scene_bodies`, for
+        centres C (..., m, 3) of every sphere."""
         lead = C.shape[:-2]
-        flat = C.reshape(-1, 3)
+        idx = self.scene_bodies
+        flat = C[..., idx, :].reshape(-1, 3)
         rows = [
-            signed_distance(prim, flat).reshape(*lead, self.n) - self.scene_R
+            signed_distance(prim, flat).reshape(*lead, len(idx)) - self.scene_R[idx]
             for prim in self.scene.primitives
         ]
-        return np.stack(rows, axis=-2) if rows else np.zeros((*lead, 0, self.n))
+        return np.stack(rows, axis=-2) if rows else np.zeros((*lead, 0, len(idx)))
 
 
 def collision_bodies(problem: Problem) -> Bodies:
@@ -111,6 +116,7 @@ def collision_bodies(problem: Problem) -> Bodies:
         links=np.array(links, dtype=int),
         offsets=offsets,
         scene_R=np.asarray(scene_R, dtype=float),
+        scene_bodies=np.nonzero(np.array(links, dtype=int) != 0)[0],
         pairs=pairs,
         pair_R=np.asarray(pair_R, dtype=float),
         scene=problem.scene,

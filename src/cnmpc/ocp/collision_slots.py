@@ -22,6 +22,7 @@ Unused slots are parked: their row is lifted by ``PARK`` and their barrier weigh
 from __future__ import annotations
 
 from dataclasses import dataclass
+from functools import cached_property
 
 import casadi as cs
 import numpy as np
@@ -94,7 +95,8 @@ class CollisionSlots:
         """Whether filling the slots needs the predicted sphere centres (more candidates than
         slots)."""
         b = self.bodies
-        return len(b.pairs) > self.n_self > 0 or (self.n_prims > 0 and b.n > self.n_scene)
+        many = len(b.scene_bodies) > self.n_scene
+        return len(b.pairs) > self.n_self > 0 or (self.n_prims > 0 and many)
 
     # -- symbolic rows --------------------------------------------------------------------------
     def stage_rows(self, frames: list[cs.SX], p: cs.SX) -> tuple[list[cs.SX], list[cs.SX]]:
@@ -157,11 +159,12 @@ class CollisionSlots:
                 self.n_self,
                 None if predicted is None else b.self_clearances(predicted),
             )
-            for k, i in enumerate(chosen):
-                a, c = b.pairs[i]
-                block[k, : L + 3] = self._sphere(a)
-                block[k, L + 3 : 2 * L + 6] = self._sphere(c)
-                block[k, 2 * L + 6 :] = (b.pair_R[i], 1.0)
+            rows = self.sphere_rows
+            k = len(chosen)
+            block[:k, : L + 3] = rows[b.pairs[chosen, 0]]
+            block[:k, L + 3 : 2 * L + 6] = rows[b.pairs[chosen, 1]]
+            block[:k, 2 * L + 6] = b.pair_R[chosen]
+            block[:k, 2 * L + 7] = 1.0
         if self.n_prims:
             start = self.n_self * self.self_width
             block = out[start : start + self.n_prims * self.n_scene * self.scene_width]
@@ -170,10 +173,14 @@ class CollisionSlots:
             block[..., L + 3] = _PARK_R
             cl = None if predicted is None else b.scene_clearances(predicted)  # (h, n_prim, m)
             for j in range(self.n_prims):
-                chosen = _nearest(b.n, self.n_scene, None if cl is None else cl[:, j])
-                for k, i in enumerate(chosen):
-                    block[j, k, : L + 3] = self._sphere(i)
-                    block[j, k, L + 3 :] = (b.scene_R[i], 1.0)
+                ms = len(b.scene_bodies)
+                chosen = b.scene_bodies[
+                    _nearest(ms, self.n_scene, None if cl is None else cl[:, j])
+                ]
+                k = len(chosen)
+                block[j, :k, : L + 3] = self.sphere_rows[chosen]
+                block[j, :k, L + 3] = b.scene_R[chosen]
+                block[j, :k, L + 4] = 1.0
         return out
 
     def missed(self, packed: np.ndarray, predicted: np.ndarray, tol: float = 1e-6) -> bool:
@@ -186,24 +193,27 @@ class CollisionSlots:
             worst = b.self_clearances(predicted).min(axis=0)
             for i in np.nonzero(worst < -tol)[0]:
                 a, c = b.pairs[i]
-                row = np.concatenate([self._sphere(a), self._sphere(c), [b.pair_R[i], 1.0]])
+                rows = self.sphere_rows
+                row = np.concatenate([rows[a], rows[c], [b.pair_R[i], 1.0]])
                 if not np.any(np.all(np.isclose(block, row), axis=1)):
                     return True
-        if self.n_prims and b.n > self.n_scene:
+        if self.n_prims and len(b.scene_bodies) > self.n_scene:
             start = self.n_self * self.self_width
             block = packed[start : start + self.n_prims * self.n_scene * self.scene_width]
             block = block.reshape(self.n_prims, self.n_scene, self.scene_width)
             worst = b.scene_clearances(predicted).min(axis=0)  # (n_prim, m)
             for j, i in zip(*np.nonzero(worst < -tol), strict=True):
-                row = np.concatenate([self._sphere(i), [b.scene_R[i], 1.0]])
+                i = b.scene_bodies[i]
+                row = np.concatenate([self.sphere_rows[i], [b.scene_R[i], 1.0]])
                 if not np.any(np.all(np.isclose(block[j], row), axis=1)):
                     return True
         return False
 
-    def _sphere(self, i: int) -> np.ndarray:
-        """One-hot link weight and centre offset of sphere i."""
-        w = (self.frame_links == self.bodies.links[i]).astype(float)
-        return np.concatenate([w, self.bodies.offsets[i]])
+    @cached_property
+    def sphere_rows(self) -> np.ndarray:
+        """Each sphere's slot parameters (m, Lb + 3): one-hot link weight, centre offset."""
+        w = (self.bodies.links[:, None] == self.frame_links[None, :]).astype(float)
+        return np.concatenate([w, self.bodies.offsets], axis=1)
 
 
 def _nearest(n: int, k: int, clearances: np.ndarray | None) -> np.ndarray:
@@ -223,8 +233,9 @@ def collision_slots(problem: Problem) -> CollisionSlots | None:
     mode = settings.mode
     bodies = collision_bodies(problem)
     n_self = min(settings.self_slots, len(bodies.pairs)) if settings.self_collision else 0
-    use_scene = len(problem.scene) > 0 and mode.value != "none" and bodies.n > 0
-    n_scene = min(settings.scene_slots, bodies.n) if use_scene else 0
+    movable = len(bodies.scene_bodies)
+    use_scene = len(problem.scene) > 0 and mode.value != "none" and movable > 0
+    n_scene = min(settings.scene_slots, movable) if use_scene else 0
     if not n_self and not n_scene:
         return None
     return CollisionSlots(
