@@ -67,3 +67,23 @@ def test_logs_without_self_clearance_still_load(make_log, tmp_path) -> None:
         np.savez(tmp_path / "old.npz", **{k: data[k] for k in data.files if k != "self_clearance"})
     old = RunLog.load(tmp_path / "old.npz")
     assert old.self_clearance.shape == (3,) and np.all(np.isinf(old.self_clearance))
+
+
+def test_live_viewer_toggles_the_collision_spheres(collision_problem) -> None:
+    from cnmpc.viz.live import LiveViewer
+    from cnmpc.viz.scene import build_scene, frame_at
+
+    pb = collision_problem(mode="constraint")
+    q = np.array([0.3, 1.0, 1.0])
+    scene = build_scene(pb, "planar", q)
+    with LiveViewer(scene, pb.Ts, port=None, quiet=True) as viewer:
+        frame = frame_at(pb.robot, pb.test_points, 0.0, q, np.tile(q, (2, 1)), np.zeros((0, 3)))
+        viewer.add(frame)
+        nodes = viewer._view._collision
+        assert len(nodes) == len(pb.robot.collision.spheres)
+        assert not any(n.visible for n in nodes)  # hidden until asked for
+        viewer._view.show_collision_spheres(True)
+        assert all(n.visible for n in nodes)
+        links, centres, _ = sphere_layout(pb.robot)
+        want = sphere_centres(links, centres, np.array(pb.robot.frames(q)))
+        np.testing.assert_allclose([n.position for n in nodes], want, atol=1e-6)
