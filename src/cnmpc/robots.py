@@ -19,11 +19,28 @@ LWR4_DH = (
 )
 LWR4_Q_MAX = np.deg2rad([170, 120, 170, 120, 170, 120, 170])
 LWR4_V_MAX = np.deg2rad([110, 110, 128, 128, 204, 184, 184])
+#: KUKA publishes no acceleration or jerk limits for the LWR IV. A conservative choice: the
+#: smallest of Franka's per-joint limits for the Panda, an arm of the same size and payload
+#: class (7.5 rad/s², 3750 rad/s³), for every joint.
+LWR4_A_MAX = np.full(7, 7.5)
+LWR4_J_MAX = np.full(7, 3750.0)
 
 #: OmniRob platform, not published in the paper: a 1.2 × 0.7 × 0.7 m box (x × y × z) whose
 #: frame sits on the floor at its centre; the arm stands on its top, 0.35 m ahead of the centre.
 PLATFORM_SIZE = (1.2, 0.7, 0.7)
 PLATFORM_MOUNT = tf.translation([0.35, 0.0, 0.7])
+#: Platform limits (none published for the OmniRob): 0.8 m/s and 1.0 rad/s as in the paper's
+#: runs; 1.0 m/s² and 20 m/s³ per translation axis, 1.5 rad/s² and 30 rad/s³ in yaw, gentle
+#: values for a ~250 kg omnidirectional base carrying an arm (these let the stream reach up to
+#: 0.05 m/s and 0.075 rad/s more per 0.1 s sample).
+PLATFORM_LIMITS = {
+    "v_xy": 0.8,
+    "v_yaw": 1.0,
+    "a_xy": 1.0,
+    "a_yaw": 1.5,
+    "j_xy": 20.0,
+    "j_yaw": 30.0,
+}
 
 
 def lwr4_test_points(d_min: float = 0.2, c: float = 0.1) -> tuple[TestPoint, ...]:
@@ -48,6 +65,8 @@ def lwr4(*, home: np.ndarray | None = None) -> RobotModel:
         q_min=-LWR4_Q_MAX,
         q_max=LWR4_Q_MAX,
         v_max=LWR4_V_MAX,
+        a_max=LWR4_A_MAX,
+        j_max=LWR4_J_MAX,
         home=home,
         name="lwr4",
         test_points=lwr4_test_points(),
@@ -58,11 +77,14 @@ def mobile_lwr4() -> RobotModel:
     """10-DoF mobile manipulator: prismatic x, y and revolute yaw, then the LWR IV on top.
 
     Two platform test points (d_min 0.6 m, c = 1.0) at the front and back of the box, and the
-    eight arm points (d_min 0.2 m, c = 0.1), as in the paper's Fig. 2. Platform speed limits:
-    0.8 m/s per axis and 1.0 rad/s.
+    eight arm points (d_min 0.2 m, c = 0.1), as in the paper's Fig. 2. Platform limits:
+    :data:`PLATFORM_LIMITS`.
     """
     return lwr4().with_omni_base(
-        PLATFORM_MOUNT, platform_points=_omni_platform_points(), name="mobile-lwr4"
+        PLATFORM_MOUNT,
+        platform_points=_omni_platform_points(),
+        name="mobile-lwr4",
+        **PLATFORM_LIMITS,
     )
 
 
@@ -85,9 +107,15 @@ def _omni_platform_points() -> tuple[TestPoint, ...]:
 PANDA_URDF = "panda_description/urdf/panda.urdf"
 #: Franka's "ready" configuration, mid-range in every joint (q = 0 violates joint 4's limits).
 PANDA_HOME = np.array([0.0, -np.pi / 4, 0.0, -3 * np.pi / 4, 0.0, np.pi / 2, np.pi / 4])
+#: Franka's published joint limits for the Panda ("Robot and interface specifications").
+PANDA_A_MAX = np.array([15.0, 7.5, 10.0, 12.5, 15.0, 20.0, 20.0])  # [rad/s²]
+PANDA_J_MAX = np.array([7500.0, 3750.0, 5000.0, 6250.0, 7500.0, 10000.0, 10000.0])  # [rad/s³]
 XARM7_URDF = "xarm_description/urdf/xarm7.urdf"
 #: xArm 7 with the forearm level and the flange pointing down (q = 0 folds the forearm down).
 XARM7_HOME = np.array([0.0, 0.0, 0.0, np.pi / 2, 0.0, np.pi / 2, 0.0])
+#: UFACTORY's joint-motion maxima for the xArm series: 1146 °/s² and 28647 °/s³.
+XARM7_A_MAX = np.full(7, 20.0)  # [rad/s²]
+XARM7_J_MAX = np.full(7, 500.0)  # [rad/s³]
 
 
 def panda_test_points(d_min: float = 0.15, c: float = 0.1) -> tuple[TestPoint, ...]:
@@ -114,14 +142,19 @@ def panda(*, home: np.ndarray | None = None) -> RobotModel:
     Needs ``pip install 'cnmpc[robots]'``; home defaults to Franka's ready pose.
     """
     home = PANDA_HOME if home is None else home
-    return _example_robot(PANDA_URDF, "panda_hand_tcp", "panda", home, panda_test_points())
+    return _example_robot(
+        PANDA_URDF, "panda_hand_tcp", "panda", home, panda_test_points()
+    ).with_limits(a_max=PANDA_A_MAX, j_max=PANDA_J_MAX)
 
 
 def mobile_panda() -> RobotModel:
     """10-DoF mobile Panda: the Panda on the OmniRob-sized platform of :func:`mobile_lwr4`
     (same mount, speed limits and two platform test points)."""
     return panda().with_omni_base(
-        PLATFORM_MOUNT, platform_points=_omni_platform_points(), name="mobile-panda"
+        PLATFORM_MOUNT,
+        platform_points=_omni_platform_points(),
+        name="mobile-panda",
+        **PLATFORM_LIMITS,
     )
 
 
@@ -146,7 +179,9 @@ def xarm7(*, home: np.ndarray | None = None) -> RobotModel:
     Needs ``pip install 'cnmpc[robots]'``.
     """
     home = XARM7_HOME if home is None else home
-    return _example_robot(XARM7_URDF, "link7", "xarm7", home, xarm7_test_points())
+    return _example_robot(XARM7_URDF, "link7", "xarm7", home, xarm7_test_points()).with_limits(
+        a_max=XARM7_A_MAX, j_max=XARM7_J_MAX
+    )
 
 
 def _example_robot(

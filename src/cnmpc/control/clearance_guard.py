@@ -3,14 +3,19 @@
 The soft constraints (37) are exact only while their slack weight exceeds the constraints'
 multipliers. With large pose weights and a far target it may not, and the optimum then cuts
 into a minimum distance to reduce the pose error (seen in the campaign: docs/reliability.md).
-The guard makes "no test point enters a minimum distance at the next sample" hold anyway: it
-scales the command down, ``v ← α·v`` with the largest α ∈ [0, 1] found by bisection, so that
-no pair of test point and obstacle point that is clear now is inside after one sample, and the
-total depth of the pairs that are inside now does not grow (escaping may take one of them
-deeper for a step while the others leave). Standing still (α = 0) satisfies both for static
-obstacles, so a scale is always found. Obstacles that move are checked at where
-they will be after one sample; if even standing still would not keep clear of them, the
-command is left to the optimiser, which predicts their motion.
+The guard makes "no test point enters a minimum distance during the next sample" hold anyway:
+it scales the command down, ``v ← v(α)`` with the largest α ∈ [0, 1] found by bisection, so
+that no pair of test point and obstacle point that is clear now is inside at any checked
+instant of the sample, and the total depth of the pairs that are inside now does not grow
+(escaping may take one of them deeper for a step while the others leave).
+
+The instants checked are those of the motion the robot will really make: with a servo stream,
+the jerk-limited ramp from the last command to the new one, sampled along the sample (not only
+its end). The family ``v(α)`` is ``α·v`` kept within the acceleration limits around the last
+command, so ``α = 0`` is the hardest braking the limits allow. For static obstacles and a robot
+at rest, ``α = 0`` (standing still) is always admissible. When even ``α = 0`` is not (a moving
+obstacle closes in, or the robot cannot brake in time), the command is left to the optimiser,
+which predicts the obstacles' motion and plans within the same limits.
 """
 
 from __future__ import annotations
@@ -24,14 +29,29 @@ from cnmpc.ocp.obstacles import Obstacles
 BISECTIONS = 12  # α to within 2.4e-4 of the largest admissible scale
 TOLERANCE = 1e-6  # [m] solver tolerance: active constraints end ~1e-9 m inside d_min
 
-#: ``q -> (nR, 3)`` world positions of the test points [m].
+#: ``Q (m, n) -> (m, nR, 3)``: world positions of the test points [m] at m configurations.
 Positions = Callable[[np.ndarray], np.ndarray]
+#: ``v -> (τ (m,) [s], Q (m, n))``: the configurations the robot passes through during the next
+#: sample when commanded ``v``, at instants τ ∈ (0, Ts] after its start.
+Motion = Callable[[np.ndarray], tuple[np.ndarray, np.ndarray]]
+#: ``α -> v``: the command scaled by α ∈ [0, 1] (α = 1: unchanged).
+Family = Callable[[float], np.ndarray]
 
 
 def pair_clearances(P: np.ndarray, d_min: np.ndarray, obstacle_points: np.ndarray) -> np.ndarray:
-    """``d_ij − d_min,i`` (nR, m) [m] for test points at ``P`` (nR, 3)."""
-    d = np.linalg.norm(P[:, None, :] - obstacle_points[None, :, :], axis=-1)
+    """``d_ij − d_min,i`` (..., nR, m) [m] for test points at ``P`` (..., nR, 3) and obstacle
+    points (..., m, 3) (broadcast over leading axes)."""
+    d = np.linalg.norm(P[..., :, None, :] - obstacle_points[..., None, :, :], axis=-1)
     return d - d_min[:, None]
+
+
+def held_motion(q: np.ndarray, Ts: float) -> Motion:
+    """The motion of a velocity held over the sample, checked at its end only."""
+
+    def motion(v: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        return np.array([Ts]), (q + Ts * v)[None, :]
+
+    return motion
 
 
 def guard_velocity(
@@ -41,38 +61,48 @@ def guard_velocity(
     q: np.ndarray,
     v: np.ndarray,
     Ts: float,
+    *,
+    motion: Motion | None = None,
+    family: Family | None = None,
 ) -> tuple[np.ndarray, float]:
     """The command scaled so that no test point enters (or goes deeper into) a minimum
-    distance after one sample of ``Ts`` [s], and the scale α applied (1.0: unchanged).
+    distance during one sample of ``Ts`` [s], and the scale α applied (1.0: unchanged).
 
     Args:
-        positions: test-point positions at a configuration, ``q -> (nR, 3)`` [m].
+        positions: test-point positions at configurations, ``Q (m, n) -> (m, nR, 3)`` [m].
         d_min: their minimum distances (nR,) [m].
         obstacles: obstacle points now (with velocities, if known).
         q, v: measured configuration and the command [rad or m, rad/s or m/s].
         Ts: sample time [s].
+        motion: the configurations passed through when commanded a velocity; default the
+            velocity held over the sample, checked at its end.
+        family: the command for a scale α; default ``α·v``.
     """
     if len(obstacles) == 0 or len(d_min) == 0:
         return v, 1.0
-    later = obstacles.points
-    if obstacles.velocities is not None:
-        later = later + Ts * obstacles.velocities
-    now = pair_clearances(positions(q), d_min, obstacles.points)
+    motion = motion or held_motion(q, Ts)
+    family = family or (lambda alpha: alpha * v)
+    now = pair_clearances(positions(q[None, :])[0], d_min, obstacles.points)
     clear = now >= 0.0
     depth_now = -now[~clear].sum()
 
     def admissible(alpha: float) -> bool:
-        after = pair_clearances(positions(q + alpha * Ts * v), d_min, later)
-        if np.any(after[clear] < -TOLERANCE):
+        tau, Q = motion(family(alpha))
+        later = np.broadcast_to(obstacles.points, (len(tau), *obstacles.points.shape))
+        if obstacles.velocities is not None:
+            later = later + tau[:, None, None] * obstacles.velocities[None]
+        after = pair_clearances(positions(Q), d_min, later)  # (m, nR, M)
+        if np.any(after[:, clear] < -TOLERANCE):
             return False
-        return bool(np.maximum(-after[~clear], 0.0).sum() <= depth_now + TOLERANCE)
+        depth = np.maximum(-after[:, ~clear], 0.0).sum(axis=-1)
+        return bool(np.all(depth <= depth_now + TOLERANCE))
 
     if admissible(1.0):
         return v, 1.0
     if not admissible(0.0):
-        return v, 1.0  # a moving obstacle closes in whatever we do: trust the prediction
+        return v, 1.0  # cannot be kept clear within the limits: trust the prediction
     lo, hi = 0.0, 1.0
     for _ in range(BISECTIONS):
         mid = 0.5 * (lo + hi)
         lo, hi = (mid, hi) if admissible(mid) else (lo, mid)
-    return lo * v, lo
+    return family(lo), lo

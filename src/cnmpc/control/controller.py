@@ -11,18 +11,25 @@ import casadi as cs
 import numpy as np
 
 from cnmpc._validate import as_array, finite_or_none, finite_time
-from cnmpc.control.clearance_guard import guard_velocity
+from cnmpc.control.clearance_guard import Motion, guard_velocity
 from cnmpc.control.command import Command, StepStatus
-from cnmpc.control.safety import clamp_velocity, decelerate
+from cnmpc.control.safety import clamp_velocity, decelerate, rate_limit
 from cnmpc.control.warm_start import shift_guess
 from cnmpc.errors import InputError
 from cnmpc.ocp.obstacles import Obstacles
 from cnmpc.ocp.problem import Problem
 from cnmpc.ocp.transcription import transcribe
+from cnmpc.servo.ramp import ramp_displacement
 from cnmpc.solvers import Guess, SolveResult, make_backend
 from cnmpc.solvers.base import SplitBackend
 from cnmpc.tasks import Path
 from cnmpc.tasks.pose import Pose
+
+#: Instants per sample at which the guard checks the motion between two samples.
+GUARD_INSTANTS = 4
+#: Samples of braking to rest checked after the command's own (more are not needed: at most
+#: ``v_max/dv_max`` samples, about 5 for the presets at 10 Hz).
+BRAKE_SAMPLES = 0
 
 
 class Controller:
@@ -31,7 +38,12 @@ class Controller:
     The NLP is transcribed and the solver built here, once; :meth:`step` only fills in
     parameters and bounds, warm-starts from the shifted previous solution and solves. Every
     command then passes the clearance guard (constraint modes: no test point enters a minimum
-    distance at the next sample, ``control/clearance_guard.py``) and the velocity clamp.
+    distance during the next sample, ``control/clearance_guard.py``) and the clamp: within the
+    velocity limits, and within ``Transcription.dv_max`` of the command before, so that a
+    jerk-limited ramp (the servo stream, :mod:`cnmpc.servo`) reaches it within the sample.
+
+    Call :meth:`warm_up` before a loop: it solves the first problem, which takes longest, so
+    that the loop's first step is a warm one.
 
     Args:
         problem: the control problem.
@@ -65,7 +77,9 @@ class Controller:
         self._p = np.zeros(self.transcription.params.size)
         self._points_at = _points_at(problem)
         self._points_over_horizon = self._points_at.map(problem.horizon + 1)
+        self._points_maps: dict[int, cs.Function] = {}
         self._d_min = np.array([tp.d_min for tp in problem.test_points])
+        self._dv_max = self.transcription.dv_max
         # Stage index blocks (N+1, nx) and (N, nu), stacked once: step() is sub-millisecond.
         self._xi = np.stack(self.transcription.x_idx)
         self._ui = np.stack(self.transcription.u_idx)
@@ -75,16 +89,52 @@ class Controller:
     def robot(self):
         return self.problem.robot
 
-    def reset(self, theta0: float | None = None) -> None:
-        """Forget the previous solution (and restart a path at θ_min, or ``theta0``)."""
+    def reset(self, theta0: float | None = None, v0: object = None) -> None:
+        """Forget the previous solution (and restart a path at θ_min, or ``theta0``).
+
+        Args:
+            theta0: path parameter to restart from (path tasks).
+            v0: the velocity the robot is moving with [rad/s or m/s] (default at rest): the
+                next command stays within the acceleration limits of it.
+        """
         self._guess: Guess | None = None
+        self._guess_t = 0.0  # [s] the time of x_0 in the guess
         self._ref_cache: dict[int, Pose] = {}
         self._plan: np.ndarray | None = None  # velocities still usable after a failure
-        self._last_v = np.zeros(self.robot.n_joints)
+        self._last_v = self._start_velocity(v0)
         task = self.problem.task
         self._theta = (
             (task.theta_min if theta0 is None else float(theta0)) if isinstance(task, Path) else 0.0
         )
+
+    def warm_up(
+        self, q0: object, t: float = 0.0, obstacles: object = None, v0: object = None
+    ) -> Command:
+        """Solve the first problem before the loop starts, without a time budget, and keep its
+        plan for the first :meth:`step` at the same ``t`` (which then starts warm and is
+        protected by ``max_solve_time``: if late, it falls back to this plan).
+
+        Args:
+            q0: joint positions at the loop's start [rad or m].
+            t: the time of the first step [s].
+            obstacles: the obstacles then, as for :meth:`step`.
+            v0: the velocity the robot is moving with [rad/s or m/s] (default at rest).
+
+        Returns:
+            the command the first step would send (nothing is sent).
+        """
+        self.reset(v0=v0)
+        last_v, theta, budget = self._last_v.copy(), self._theta, self.max_solve_time
+        self.max_solve_time = None
+        try:
+            cmd = self.step(q0, t, obstacles)
+        finally:
+            self.max_solve_time = budget
+        self._last_v, self._theta = last_v, theta  # nothing was sent
+        self._guess_t = finite_time(t)
+        if self._guess is not None and cmd.ok:
+            self._plan = cmd.v_pred.copy()  # the first step's fallback
+        return cmd
 
     # -- one control step ---------------------------------------------------------------------
     def step(self, q: object, t: float = 0.0, obstacles: object = None) -> Command:
@@ -106,7 +156,7 @@ class Controller:
         obs = Obstacles.coerce(obstacles)
         N, n = pb.horizon, robot.n_joints
 
-        guess = self._warm_guess(q)
+        guess = self._warm_guess(q, t)
         refs = None if pb.is_path else self._references(t)
         predicted = None
         if tr.params.n_points and len(obs) > tr.params.slots:
@@ -117,7 +167,7 @@ class Controller:
         if self._split:  # linearise at the shifted guess: needs no measurement (docs/solvers.md)
             self._prepare(guess)
         t_feedback = time.perf_counter()  # from here on the step needs the measured q
-        lbw, ubw = tr.bounds(q, self._theta)
+        lbw, ubw = tr.bounds(q, self._theta, self._last_v)
         res = self._solve(lbw, ubw, guess)
         if predicted is not None and res.success and np.all(np.isfinite(res.w)):
             res = self._resolve_if_slots_change(res, obs, refs, lbw, ubw)
@@ -127,24 +177,39 @@ class Controller:
         w = res.w
         finite = bool(np.all(np.isfinite(w)))
         v_theta = 0.0
+        self._guess_t = t
         if res.success and not late and finite:
             self._guess = Guess(w, res.lam_w, res.lam_g)
-            V = w[self._ui]
-            self._plan = V[1:, :n]
-            status, v = StepStatus.SOLVED, V[0, :n]
+            V = tr.velocities(w)
+            self._plan = V[1:]
+            status, v = StepStatus.SOLVED, V[0]
             if pb.is_path:  # IPOPT may overshoot a bound by its relaxation (1e-8)
-                v_theta = float(np.clip(V[0, n], pb.v_theta_min, pb.v_theta_max))
+                v_theta = float(
+                    np.clip(w[self._ui[0, tr.stage.v_theta]], pb.v_theta_min, pb.v_theta_max)
+                )
         else:
             self._guess = Guess(w) if finite else None
             if self._plan is not None and len(self._plan):
                 status, v = StepStatus.FALLBACK, self._plan[0]
                 self._plan = self._plan[1:]
             else:
-                status, v = StepStatus.STOPPING, decelerate(self._last_v, robot.v_max, pb.Ts)
+                status = StepStatus.STOPPING
+                v = decelerate(self._last_v, robot.v_max, pb.Ts, self._dv_max)
 
-        v = clamp_velocity(v, q, robot.q_min, robot.q_max, robot.v_max, pb.Ts)
+        last = self._last_v
+        v = clamp_velocity(v, q, robot.q_min, robot.q_max, robot.v_max, pb.Ts, last, self._dv_max)
         if pb.obstacles.mode.constraint and status is not StepStatus.STOPPING:
-            v, scale = guard_velocity(self._positions, self._d_min, obs, q, v, pb.Ts)
+            v_cmd = v
+            v, scale = guard_velocity(
+                self._positions,
+                self._d_min,
+                obs,
+                q,
+                v,
+                pb.Ts,
+                motion=self._motion(q, last),
+                family=lambda a: rate_limit(a * v_cmd, last, self._dv_max, robot.v_max),
+            )
             if scale < 1.0:
                 status = StepStatus.GUARDED if status is StepStatus.SOLVED else status
         self._last_v = v
@@ -155,7 +220,7 @@ class Controller:
                 np.clip(theta_now + pb.Ts * v_theta, task.theta_min, task.theta_max)
             )
         X = w[self._xi][:, :n] if finite else np.tile(q, (N + 1, 1))
-        V = w[self._ui][:, :n] if finite else np.zeros((N, n))
+        V = tr.velocities(w) if finite else np.zeros((N, n))
         t_end = time.perf_counter()
         return Command(
             v=v,
@@ -236,15 +301,53 @@ class Controller:
         with contextlib.suppress(RuntimeError, ArithmeticError, np.linalg.LinAlgError):
             self.backend.prepare(self._p, guess)
 
-    def _warm_guess(self, q: np.ndarray) -> Guess:
+    def _warm_guess(self, q: np.ndarray, t: float) -> Guess:
+        """The last solution shifted to time ``t`` (by the whole samples since it was found),
+        or, without one, the robot held where it is (a cold start)."""
         tr = self.transcription
-        if self._guess is None:
-            return Guess(tr.hold(q, self._theta))  # cold start: the robot held where it is
-        return shift_guess(tr, self._guess, q)
+        stages = round((t - self._guess_t) / self.problem.Ts)
+        if self._guess is None or not 0 <= stages <= self.problem.horizon:
+            return Guess(tr.hold(q, self._theta, self._last_v))
+        return shift_guess(tr, self._guess, q, self._last_v, stages)
 
-    def _positions(self, q: np.ndarray) -> np.ndarray:
-        """Test-point positions (nR, 3) [m] at ``q``."""
-        return np.asarray(self._points_at(q)).T
+    def _motion(self, q: np.ndarray, v_last: np.ndarray) -> Motion:
+        """What the guard checks for a command ``v``: the servo stream's ramp from ``v_last``
+        to ``v`` over the sample, then the hardest braking to rest the limits allow (so that
+        braking stays a safe choice at the next step), at a few instants per sample."""
+        robot, Ts, dv = self.robot, self.problem.Ts, self._dv_max
+        a, j = robot.a_max, robot.j_max
+        within = Ts * np.arange(1, GUARD_INSTANTS + 1) / GUARD_INSTANTS
+
+        def motion(v: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+            taus, Qs = [within], [q + ramp_displacement(v_last, v, a, j, within)]
+            q_i, v_i, t_i = Qs[0][-1], v, Ts
+            for _ in range(BRAKE_SAMPLES):
+                if not np.any(v_i):
+                    break
+                v_next = rate_limit(np.zeros_like(v_i), v_i, dv, robot.v_max)  # as α = 0
+                taus.append(t_i + within)
+                Qs.append(q_i + ramp_displacement(v_i, v_next, a, j, within))
+                q_i, v_i, t_i = Qs[-1][-1], v_next, t_i + Ts
+            return np.concatenate(taus), np.concatenate(Qs)
+
+        return motion
+
+    def _start_velocity(self, v0: object) -> np.ndarray:
+        """``v0`` checked (finite, one per joint) and within the velocity limits; 0 if None."""
+        robot = self.robot
+        if v0 is None:
+            return np.zeros(robot.n_joints)
+        v0 = as_array("v0", v0, (robot.n_joints,))
+        return np.clip(v0, -robot.v_max, robot.v_max)
+
+    def _positions(self, Q: np.ndarray) -> np.ndarray:
+        """Test-point positions (m, nR, 3) [m] at configurations ``Q`` (m, n), in one call."""
+        m = len(Q)
+        fn = self._points_maps.get(m)
+        if fn is None:
+            fn = self._points_maps[m] = self._points_at.map(m)
+        P = np.asarray(fn(Q.T))  # 3 × m·nR, configuration-major
+        return P.reshape(3, m, -1).transpose(1, 2, 0)
 
     def _predicted_points(self, w: np.ndarray) -> np.ndarray:
         """Test-point positions (N+1, nR, 3) [m] along the plan in ``w``."""

@@ -8,21 +8,47 @@ STOP_TIME = 0.5  # [s] to decelerate from full speed to rest when no plan is lef
 
 
 def clamp_velocity(
-    v: np.ndarray, q: np.ndarray, q_min: np.ndarray, q_max: np.ndarray, v_max: np.ndarray, Ts: float
+    v: np.ndarray,
+    q: np.ndarray,
+    q_min: np.ndarray,
+    q_max: np.ndarray,
+    v_max: np.ndarray,
+    Ts: float,
+    v_last: np.ndarray | None = None,
+    dv_max: np.ndarray | None = None,
 ) -> np.ndarray:
-    """Finite velocities within ±v_max that do not push a joint further out of its limits.
+    """Finite velocities within ±v_max that do not push a joint further out of its limits,
+    and within ``dv_max`` of the last command ``v_last`` (acceleration limits).
 
     Non-finite entries become 0. Inside the limits one step of ``Ts`` may reach a limit but not
-    cross it; outside them a joint may only move back in.
+    cross it; outside them a joint may only move back in. The acceleration limits come last and
+    win: a command is never a step, and the OCP's position bounds plan the braking in time.
     """
     v = np.where(np.isfinite(v), v, 0.0)
     with np.errstate(invalid="ignore"):
         lo = np.minimum(np.where(np.isfinite(q_min), (q_min - q) / Ts, -np.inf), 0.0)
         hi = np.maximum(np.where(np.isfinite(q_max), (q_max - q) / Ts, np.inf), 0.0)
-    return np.clip(v, np.maximum(lo, -v_max), np.minimum(hi, v_max))
+    v = np.clip(v, np.maximum(lo, -v_max), np.minimum(hi, v_max))
+    if v_last is None or dv_max is None:
+        return v
+    return rate_limit(v, v_last, dv_max, v_max)
 
 
-def decelerate(v_last: np.ndarray, v_max: np.ndarray, Ts: float) -> np.ndarray:
-    """One step of a linear ramp to rest, at most ``v_max·Ts/STOP_TIME`` per step."""
+def rate_limit(
+    v: np.ndarray, v_last: np.ndarray, dv_max: np.ndarray, v_max: np.ndarray
+) -> np.ndarray:
+    """``v`` within ``dv_max`` [rad/s or m/s] of ``v_last`` and within ±v_max."""
+    lo = np.maximum(v_last - dv_max, -v_max)
+    hi = np.minimum(v_last + dv_max, v_max)
+    return np.clip(v, np.minimum(lo, hi), np.maximum(lo, hi))
+
+
+def decelerate(
+    v_last: np.ndarray, v_max: np.ndarray, Ts: float, dv_max: np.ndarray | None = None
+) -> np.ndarray:
+    """One step of a linear ramp to rest, at most ``v_max·Ts/STOP_TIME`` per step and at most
+    ``dv_max`` (the acceleration limits)."""
     dv = v_max * Ts / STOP_TIME
+    if dv_max is not None:
+        dv = np.minimum(dv, dv_max)
     return np.sign(v_last) * np.maximum(np.abs(v_last) - dv, 0.0)

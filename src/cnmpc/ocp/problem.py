@@ -43,6 +43,7 @@ class Problem:
             raise InputError(
                 f"task must be a PoseTarget, Trajectory or Path, got {type(self.task).__name__}"
             )
+        self.robot.check_dynamic_limits()  # the OCP bounds every velocity change
         positive("Ts", self.Ts)
         positive_int("horizon", self.horizon)
         if not isinstance(self.weights, Weights):

@@ -3,11 +3,21 @@ solver backend.
 
 Variables ``w = [x_0, u_0, x_1, u_1, …, u_{N−1}, x_N]`` with, per stage,
 
-* state ``x_k = (q_k, θ_k, σ_k)``: joints; the path parameter (path tasks); the obstacle
+* state ``x_k = (q_k, v_{k−1}, θ_k, σ_k)``: joints; the velocity commanded in the stage
+  before (``v_{−1}``: the command last sent); the path parameter (path tasks); the obstacle
   constraint slack (constraint modes);
-* input ``u_k = (v_k, v_θ,k, s_k)`` with ``x_{k+1} = (q_k + Ts·v_k, θ_k + Ts·v_θ,k, s_k)``.
+* input ``u_k = (Δv_k, v_θ,k, s_k)``: the velocity change, so that the stage's velocity is
+  ``v_k = v_{k−1} + Δv_k`` and ``x_{k+1} = (q_k + Ts·v_k, v_k, θ_k + Ts·v_θ,k, s_k)``.
 
-``x_0`` is pinned to the measurement by equal bounds. Constraints come in the order of the
+Acceleration limits are then bounds, ``|Δv_k| ≤ Δv_max`` with ``Δv_max`` the change a
+jerk-limited ramp completes within one sample (:func:`cnmpc.servo.max_velocity_change`),
+tightened to ``PLAN_DV_FRACTION·Δv_max`` for k ≥ 1 so that each plan leaves the next step
+room to brake (constraint tightening), and
+velocity limits are bounds on the states ``v_k`` (k ≥ 1): every constraint of the paper stays
+on one stage, and the velocity cost ``Qv`` and the acceleration cost ``Qa`` act on one block
+each (the Gauss–Newton Hessian stays block diagonal).
+
+``x_0`` is pinned to the measurement and the last command by equal bounds. Constraints come in the order of the
 structure-exploiting solvers, which every backend uses as is (no permutation):
 
     g = [dyn_0, dyn_1, P_1, dyn_2, P_2, …, dyn_{N−1}, P_{N−1}, P_N]
@@ -36,10 +46,17 @@ import numpy as np
 from cnmpc.ocp.barrier import barrier_residual
 from cnmpc.ocp.obstacles import Obstacles, nearest_slots
 from cnmpc.ocp.problem import Problem
+from cnmpc.servo.ramp import max_velocity_change
 from cnmpc.tasks.pose import Pose
 from cnmpc.tasks.pose_error import N_RESIDUAL, pose_residual, residual_weights
 
 FAR_AWAY = 1e3  # [m] where unused obstacle slots are parked
+#: Stages k ≥ 1 plan velocity changes of at most this fraction of ``dv_max``; only stage 0,
+#: the command, may use all of it. Without the margin an optimum that brakes as hard as
+#: allowed onto a joint limit leaves the next step a feasible set of width ~1e-4 rad, where
+#: IPOPT needs hundreds of iterations (seen on fixed-pose).
+PLAN_DV_FRACTION = 0.9
+BRAKE_SLACK = 1e-6  # [rad or m] keeps a bound relaxed for braking from being met with equality
 SLACK_QUADRATIC = 1.0  # small quadratic slack weight, keeps the QP Hessian positive definite
 
 
@@ -59,6 +76,42 @@ class ParamLayout:
 
 
 @dataclass(frozen=True, eq=False)
+class StageLayout:
+    """Where each part of a stage's state and input lives (offsets inside x_k and u_k).
+
+    Attributes:
+        q, v: joints q_k and the previous stage's velocity v_{k−1} in x_k.
+        theta: θ_k in x_k (path tasks), else ``None``.
+        slack: σ_k in x_k (constraint modes), else ``None``.
+        dv: the velocity change Δv_k in u_k.
+        v_theta: v_θ,k in u_k (path tasks), else ``None``.
+        slack_input: s_k in u_k (constraint modes), else ``None``.
+    """
+
+    q: slice
+    v: slice
+    theta: int | None
+    slack: int | None
+    dv: slice
+    v_theta: int | None
+    slack_input: int | None
+
+
+def stage_layout(n: int, path: bool, slack: bool) -> StageLayout:
+    """The stage layout for n joints, with a path parameter and/or a slack."""
+    theta = 2 * n if path else None
+    return StageLayout(
+        q=slice(0, n),
+        v=slice(n, 2 * n),
+        theta=theta,
+        slack=2 * n + int(path) if slack else None,
+        dv=slice(0, n),
+        v_theta=n if path else None,
+        slack_input=n + int(path) if slack else None,
+    )
+
+
+@dataclass(frozen=True, eq=False)
 class Transcription:
     """The NLP ``min ‖r‖² + lᵀw  s.t.  lbg ≤ g ≤ ubg,  lbw ≤ w ≤ ubw`` of a problem.
 
@@ -74,6 +127,8 @@ class Transcription:
         path_rows: rows of g of the path constraints on x_j (j = 0..N; empty for j = 0).
         terms: name → residual rows, for reporting cost terms.
         params: layout of p.
+        stage: where q, v, θ and the slack sit in x_k and u_k.
+        dv_max: the largest velocity change per stage (n,) [rad/s or m/s].
     """
 
     problem: Problem
@@ -90,6 +145,8 @@ class Transcription:
     path_rows: tuple[np.ndarray, ...]
     terms: dict[str, np.ndarray]
     params: ParamLayout
+    stage: StageLayout
+    dv_max: np.ndarray
 
     # -- sizes --------------------------------------------------------------------------------
     @property
@@ -130,36 +187,63 @@ class Transcription:
         return {"x": self.w, "p": self.p, "f": self.cost(), "g": self.g}
 
     # -- numeric data per step ----------------------------------------------------------------
-    def state(self, q: np.ndarray, theta: float = 0.0) -> np.ndarray:
-        """The stage state ``x = (q, θ, σ = 0)``: joints [rad or m], the path parameter (path
-        tasks) and a zero slack (constraint modes)."""
+    def state(self, q: np.ndarray, theta: float = 0.0, v: np.ndarray | None = None) -> np.ndarray:
+        """The stage state ``x = (q, v, θ, σ = 0)``: joints [rad or m], the velocity commanded
+        before [rad/s or m/s] (zero by default), the path parameter (path tasks) and a zero
+        slack (constraint modes)."""
         pb = self.problem
-        return np.concatenate([q, [theta] if pb.is_path else [], [0.0] if self.has_slack else []])
+        v = np.zeros(len(q)) if v is None else v
+        return np.concatenate(
+            [q, v, [theta] if pb.is_path else [], [0.0] if self.has_slack else []]
+        )
 
-    def hold(self, q: np.ndarray, theta: float = 0.0) -> np.ndarray:
-        """``w`` with every state at :meth:`state` and every input zero: the robot held where
-        it is, the cold-start guess."""
+    def hold(self, q: np.ndarray, theta: float = 0.0, v: np.ndarray | None = None) -> np.ndarray:
+        """``w`` with every state at :meth:`state` at rest and every input zero: the robot held
+        where it is, the cold-start guess; ``x_0`` carries the last command ``v`` (if any)."""
         w = np.zeros(self.n_w)
         w[np.stack(self.x_idx)] = self.state(q, theta)
+        if v is not None:
+            w[self.x_idx[0][self.stage.v]] = v
         return w
 
-    def bounds(self, q0: np.ndarray, theta0: float = 0.0) -> tuple[np.ndarray, np.ndarray]:
-        """Variable bounds for the measured ``q0`` (and path parameter ``theta0``).
+    def velocities(self, w: np.ndarray) -> np.ndarray:
+        """The planned velocities ``v_0 … v_{N−1}`` (N, n) [rad/s or m/s] in ``w``."""
+        return w[np.stack(self.x_idx[1:])[:, self.stage.v]]
+
+    def bounds(
+        self, q0: np.ndarray, theta0: float = 0.0, v0: np.ndarray | None = None
+    ) -> tuple[np.ndarray, np.ndarray]:
+        """Variable bounds for the measured ``q0``, path parameter ``theta0`` and the command
+        last sent ``v0`` [rad/s or m/s] (default: at rest).
 
         A joint measured outside its limits (encoder noise, overshoot) would make
         ``q_min ≤ q(k)`` infeasible; its bound is relaxed to what half its speed limit
-        reaches by step k, so the solution moves it back inside.
+        reaches by step k, so the solution moves it back inside. A joint moving towards a limit
+        faster than it can brake (after a guarded or fallback step) would too; its bound is
+        relaxed to where the hardest braking the bounds allow takes it.
         """
-        # Called every control step: only the joint rows depend on the measurement.
+        # Called every control step: only the rows of x_0 and the joints depend on it.
         lbw, ubw, reach, qi = self._bounds_template
         lbw, ubw = lbw.copy(), ubw.copy()
-        robot = self.problem.robot
+        robot, st = self.problem.robot, self.stage
+        v0 = np.zeros(robot.n_joints) if v0 is None else v0
+        x0 = self.x_idx[0]
         lbw[qi[0]] = ubw[qi[0]] = q0
-        if self.problem.is_path:
-            lbw[self.x_idx[0][robot.n_joints]] = ubw[self.x_idx[0][robot.n_joints]] = theta0
-        lbw[qi[1:]] = np.minimum(robot.q_min, q0 + reach)
-        ubw[qi[1:]] = np.maximum(robot.q_max, q0 - reach)
+        lbw[x0[st.v]] = ubw[x0[st.v]] = v0
+        if st.theta is not None:
+            lbw[x0[st.theta]] = ubw[x0[st.theta]] = theta0
+        braked = self._braking(q0, v0)
+        lbw[qi[1:]] = np.minimum(np.minimum(robot.q_min, q0 + reach), braked - BRAKE_SLACK)
+        ubw[qi[1:]] = np.maximum(np.maximum(robot.q_max, q0 - reach), braked + BRAKE_SLACK)
         return lbw, ubw
+
+    def _braking(self, q0: np.ndarray, v0: np.ndarray) -> np.ndarray:
+        """Joint positions (N, n) of x_1..x_N when braking from ``v0`` as hard as the bounds
+        allow (``dv_max`` at stage 0, the tightened change after)."""
+        Ts, dv = self.problem.Ts, self.dv_max
+        steps = np.where(np.arange(self.N)[:, None] == 0, dv, PLAN_DV_FRACTION * dv)
+        speed = np.maximum(np.abs(v0) - np.cumsum(steps, axis=0), 0.0)  # (N, n)
+        return q0 + Ts * np.cumsum(np.sign(v0) * speed, axis=0)
 
     @cached_property
     def _bounds_template(self) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
@@ -181,7 +265,7 @@ class Transcription:
             reach = 0.5 * k * pb.Ts * robot.v_max
             lo = np.minimum(robot.q_min, q0 + reach)
             hi = np.maximum(robot.q_max, q0 - reach)
-            xl, xu = [lo], [hi]
+            xl, xu = [lo, -robot.v_max], [hi, robot.v_max]
             if pb.is_path:
                 xl.append([pb.task.theta_min])
                 xu.append([pb.task.theta_max])
@@ -190,8 +274,8 @@ class Transcription:
                 xu.append([np.inf])
             lbw[self.x_idx[k]] = np.concatenate(xl)
             ubw[self.x_idx[k]] = np.concatenate(xu)
-        ul = [-robot.v_max]
-        uu = [robot.v_max]
+        ul = [-self.dv_max]
+        uu = [self.dv_max]
         if pb.is_path:
             ul.append([pb.v_theta_min])
             uu.append([pb.v_theta_max])
@@ -199,9 +283,13 @@ class Transcription:
             ul.append([0.0])
             uu.append([np.inf])
         ul_v, uu_v = np.concatenate(ul), np.concatenate(uu)
+        dv = self.stage.dv
         for k in range(self.N):
             lbw[self.u_idx[k]] = ul_v
             ubw[self.u_idx[k]] = uu_v
+            if k:  # tightened: the next step's plan keeps room to brake (module docstring)
+                lbw[self.u_idx[k][dv]] *= PLAN_DV_FRACTION
+                ubw[self.u_idx[k][dv]] *= PLAN_DV_FRACTION
         return lbw, ubw
 
     def pack_params(
@@ -266,8 +354,10 @@ def transcribe(problem: Problem) -> Transcription:
     obs = cs.reshape(p_obs, 7, n_r * K) if n_r else None  # column (i*K + j)
 
     # Variables, stage by stage.
-    nx = n + (1 if path else 0) + (1 if slack else 0)
-    nu = nx
+    st = stage_layout(n, path is not None, slack)
+    nx = 2 * n + (1 if path else 0) + (1 if slack else 0)
+    nu = n + (1 if path else 0) + (1 if slack else 0)
+    dv_max = max_velocity_change(robot.a_max, robot.j_max, Ts)
     xs = [cs.SX.sym(f"x{k}", nx) for k in range(N + 1)]
     us = [cs.SX.sym(f"u{k}", nu) for k in range(N)]
     w_parts, x_idx, u_idx, offset = [], [], [], 0
@@ -292,7 +382,7 @@ def transcribe(problem: Problem) -> Transcription:
         if np.any(sw > 0):
             terms.setdefault(name, []).append(cs.DM(sw) * r)
 
-    Qv, Qq, Rq = (wts.per_joint(k, n) for k in ("Qv", "Qq", "Rq"))
+    Qv, Qa, Qq, Rq = (wts.per_joint(k, n) for k in ("Qv", "Qa", "Qq", "Rq"))
     Qe, Re = residual_weights(wts.pose("Qe")), residual_weights(wts.pose("Re"))
     q_vth, q_th, r_th, r_O = (wts.scalar(k) for k in ("q_vtheta", "q_theta", "r_theta", "r_O"))
     margin = pb.obstacles.barrier_margin
@@ -303,26 +393,28 @@ def transcribe(problem: Problem) -> Transcription:
     on_x: list[tuple[cs.SX, np.ndarray, np.ndarray]] = []
     lin = np.zeros(offset)
     for k in range(N):
-        u = us[k]
-        add("velocity", Qv, u[:n])
+        u, xk = us[k], xs[k]
+        add("acceleration", Qa, u[st.dv])
         if path:
-            add("path_speed", q_vth, u[n])
-        # Dynamics of stage k.
-        nxt = [xs[k][:n] + Ts * u[:n]]
+            add("path_speed", q_vth, u[st.v_theta])
+        # Dynamics of stage k: v_k = v_{k−1} + Δv_k.
+        v_k = xk[st.v] + u[st.dv]
+        nxt = [xk[st.q] + Ts * v_k, v_k]
         if path:
-            nxt.append(xs[k][n] + Ts * u[n])
+            nxt.append(xk[st.theta] + Ts * u[st.v_theta])
         if slack:
-            nxt.append(u[nx - 1])
+            nxt.append(u[st.slack_input])
         dyn.append((xs[k + 1] - cs.vertcat(*nxt), np.zeros(nx), np.zeros(nx)))
 
         # Stage k+1: costs and path constraints on x_{k+1}.
         j = k + 1
         x = xs[j]
-        q = x[:n]
+        q = x[st.q]
+        add("velocity", Qv, x[st.v])  # v_k, the velocity of stage k
         fr = frames(q)
         ee = fr[-1]
         if path:
-            p_d, R_d = path.pose_sym(x[n])
+            p_d, R_d = path.pose_sym(x[st.theta])
         else:
             ref = p_refs[N_RESIDUAL * k : N_RESIDUAL * (k + 1)]
             p_d, R_d = ref[:3], cs.reshape(ref[3:], 3, 3)
@@ -330,12 +422,12 @@ def transcribe(problem: Problem) -> Transcription:
         add("posture", Qq, q - p_home)
         add("pose", Qe, e)
         if path:
-            add("path_progress", q_th, x[n] - path.theta_max)
+            add("path_progress", q_th, x[st.theta] - path.theta_max)
         if j == N:
             add("terminal_posture", Rq, q - p_home)
             add("terminal_pose", Re, e)
             if path:
-                add("terminal_path_progress", r_th, x[n] - path.theta_max)
+                add("terminal_path_progress", r_th, x[st.theta] - path.theta_max)
         cons = []
         for i, tp in enumerate(points):
             T = fr[point_links[i]]
@@ -352,10 +444,10 @@ def transcribe(problem: Problem) -> Transcription:
                     if j == N:
                         add("terminal_obstacle", r_O, r)
                 if slack:
-                    cons.append(s + x[nx - 1])
+                    cons.append(s + x[st.slack])
         if slack:
-            add("slack", SLACK_QUADRATIC, x[nx - 1])
-            lin[x_idx[j][nx - 1]] = pb.obstacles.slack_weight
+            add("slack", SLACK_QUADRATIC, x[st.slack])
+            lin[x_idx[j][st.slack]] = pb.obstacles.slack_weight
         g_x = cs.vertcat(*cons) if cons else cs.SX(0, 1)
         on_x.append((g_x, np.zeros(len(cons)), np.full(len(cons), np.inf)))
 
@@ -398,4 +490,6 @@ def transcribe(problem: Problem) -> Transcription:
         path_rows=tuple(path_rows),
         terms=rows,
         params=lay,
+        stage=st,
+        dv_max=dv_max,
     )

@@ -18,6 +18,9 @@ class Weights:
 
     Attributes:
         Qv: joint velocities, per joint [1/(rad/s)² or 1/(m/s)²].
+        Qa: joint velocity changes ``v_k − v_{k−1}`` from one stage to the next, per joint
+            [1/(rad/s)² or 1/(m/s)²]: smooths the motion without penalising moving at all
+            (``Qv`` does, which makes trajectory tracking lag).
         Qq: joint positions away from home ``q_h``, per joint.
         Qe: pose error ``(x, y, z, rx, ry, rz)`` over the horizon [1/m², 1/rad²].
         Rq: joint positions at the end of the horizon.
@@ -29,6 +32,7 @@ class Weights:
     """
 
     Qv: ArrayLike = 1.0
+    Qa: ArrayLike = 0.0
     Qq: ArrayLike = 0.01
     Qe: ArrayLike = 100.0
     Rq: ArrayLike = 0.0
@@ -40,7 +44,7 @@ class Weights:
 
     def __post_init__(self) -> None:
         # Shapes depend on the robot (checked by Problem); values can be checked now.
-        for name in ("Qv", "Qq", "Qe", "Rq", "Re"):
+        for name in ("Qv", "Qa", "Qq", "Qe", "Rq", "Re"):
             value = getattr(self, name)
             if np.ndim(value) > 1:
                 raise InputError(
@@ -51,7 +55,7 @@ class Weights:
             self.scalar(name)
 
     def per_joint(self, name: str, n: int) -> np.ndarray:
-        """The joint-space weight ``name`` (Qv, Qq or Rq) as a checked vector of length n."""
+        """The joint-space weight ``name`` (Qv, Qa, Qq or Rq) as a checked vector of length n."""
         return as_nonneg_vector(f"weights.{name}", getattr(self, name), n)
 
     def pose(self, name: str) -> np.ndarray:
@@ -64,7 +68,7 @@ class Weights:
 
     def check(self, n: int) -> Weights:
         """Validate every weight for a robot with n joints; return self."""
-        for name in ("Qv", "Qq", "Rq"):
+        for name in ("Qv", "Qa", "Qq", "Rq"):
             self.per_joint(name, n)
         for name in ("Qe", "Re"):
             self.pose(name)

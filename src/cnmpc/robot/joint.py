@@ -36,6 +36,9 @@ class Joint:
         lower, upper: position limits [rad or m]; ±inf when unlimited.
         velocity: velocity limit [rad/s or m/s], > 0.
         link: name of the child link frame.
+        acceleration: acceleration limit [rad/s² or m/s²], > 0; ``None`` when not given (a
+            URDF has none). A controller needs it (:class:`~cnmpc.ocp.problem.Problem`).
+        jerk: jerk limit [rad/s³ or m/s³], > 0; ``None`` when not given.
     """
 
     name: str
@@ -47,6 +50,8 @@ class Joint:
     upper: float = np.inf
     velocity: float = 1.0
     link: str = ""
+    acceleration: float | None = None
+    jerk: float | None = None
 
     def __post_init__(self) -> None:
         if not isinstance(self.name, str):
@@ -68,6 +73,20 @@ class Joint:
                 raise RobotModelError(f"joint {self.name!r}: {attr} must be a 4×4 rigid transform")
         if not isinstance(self.link, str):
             raise RobotModelError(f"joint {self.name!r}: link must be a string, got {self.link!r}")
+        for attr, unit in (("acceleration", "rad/s² or m/s²"), ("jerk", "rad/s³ or m/s³")):
+            value = getattr(self, attr)
+            if value is None:
+                continue
+            if (
+                isinstance(value, bool)
+                or not isinstance(value, int | float | np.integer | np.floating)
+                or not (np.isfinite(value) and value > 0)
+            ):
+                raise RobotModelError(
+                    f"joint {self.name!r}: {attr} limit must be a finite number > 0 [{unit}], "
+                    f"got {value!r}"
+                )
+            object.__setattr__(self, attr, float(value))
 
     def motion(self, q: float | cs.SX) -> tf.Matrix:
         """The joint's own motion by ``q`` [rad or m] as a 4×4 transform."""

@@ -102,6 +102,8 @@ class RobotModel:
         q_min: Sequence[float] | None = None,
         q_max: Sequence[float] | None = None,
         v_max: Sequence[float] | float = 1.0,
+        a_max: Sequence[float] | float | None = None,
+        j_max: Sequence[float] | float | None = None,
         base: np.ndarray | None = None,
         tool: np.ndarray | None = None,
         home: Sequence[float] | None = None,
@@ -111,11 +113,14 @@ class RobotModel:
         """Build a robot from standard DH rows ``(a [m], alpha [rad], d [m], theta [rad])``.
 
         ``kinds`` gives ``"revolute"`` (default) or ``"prismatic"`` per row. Limits in rad or m,
-        velocity limits in rad/s or m/s.
+        velocity limits in rad/s or m/s, acceleration limits ``a_max`` in rad/s² or m/s² and
+        jerk limits ``j_max`` in rad/s³ or m/s³ (a scalar or one per joint; a controller needs
+        both).
         """
         from cnmpc.robot.dh import dh_joints
 
         joints = dh_joints(rows, kinds=kinds, q_min=q_min, q_max=q_max, v_max=v_max)
+        joints = _with_joint_limits(joints, a_max, j_max)
         return cls(
             name=name,
             joints=joints,
@@ -127,12 +132,36 @@ class RobotModel:
 
     @classmethod
     def from_urdf(
-        cls, path: str | Path, tip_link: str, base_link: str | None = None, **kwargs: object
+        cls,
+        path: str | Path,
+        tip_link: str,
+        base_link: str | None = None,
+        *,
+        a_max: Sequence[float] | float | None = None,
+        j_max: Sequence[float] | float | None = None,
+        **kwargs: object,
     ) -> RobotModel:
-        """Read the chain from ``base_link`` (default: the URDF root) to ``tip_link`` of a URDF."""
+        """Read the chain from ``base_link`` (default: the URDF root) to ``tip_link`` of a URDF.
+
+        A URDF carries no acceleration or jerk limits: give them as ``a_max`` [rad/s² or m/s²]
+        and ``j_max`` [rad/s³ or m/s³], a scalar or one per moving joint (a controller needs
+        both). Other keywords go to :func:`cnmpc.robot.urdf.load_urdf`.
+        """
         from cnmpc.robot.urdf import load_urdf
 
-        return load_urdf(path, tip_link=tip_link, base_link=base_link, **kwargs)
+        robot = load_urdf(path, tip_link=tip_link, base_link=base_link, **kwargs)
+        return robot.with_limits(a_max=a_max, j_max=j_max)
+
+    def with_limits(
+        self,
+        *,
+        a_max: Sequence[float] | float | None = None,
+        j_max: Sequence[float] | float | None = None,
+    ) -> RobotModel:
+        """This robot with acceleration limits ``a_max`` [rad/s² or m/s²] and jerk limits
+        ``j_max`` [rad/s³ or m/s³] (a scalar or one per joint); ``None`` keeps the current
+        ones."""
+        return replace(self, joints=_with_joint_limits(self.joints, a_max, j_max))
 
     def with_omni_base(
         self,
@@ -140,6 +169,10 @@ class RobotModel:
         *,
         v_xy: float = 0.8,
         v_yaw: float = 1.0,
+        a_xy: float | None = None,
+        a_yaw: float | None = None,
+        j_xy: float | None = None,
+        j_yaw: float | None = None,
         platform_points: Sequence[TestPoint] = (),
         name: str | None = None,
     ) -> RobotModel:
@@ -149,6 +182,8 @@ class RobotModel:
             mount: 4×4 transform from the platform frame to the arm's base frame.
             v_xy: platform translation speed limit per axis [m/s].
             v_yaw: platform yaw rate limit [rad/s].
+            a_xy, a_yaw: platform acceleration limits [m/s², rad/s²]; ``None``: not given.
+            j_xy, j_yaw: platform jerk limits [m/s³, rad/s³]; ``None``: not given.
             platform_points: test points on the platform, in link ``"platform"``.
         """
         if self.n_platform:
@@ -158,9 +193,33 @@ class RobotModel:
             raise RobotModelError("mount must be a 4×4 rigid transform")
         ex, ey, ez = np.eye(3)
         platform = (
-            Joint("base_x", JointKind.PRISMATIC, ex, velocity=v_xy, link="platform_x"),
-            Joint("base_y", JointKind.PRISMATIC, ey, velocity=v_xy, link="platform_y"),
-            Joint("base_yaw", JointKind.REVOLUTE, ez, velocity=v_yaw, link="platform"),
+            Joint(
+                "base_x",
+                JointKind.PRISMATIC,
+                ex,
+                velocity=v_xy,
+                link="platform_x",
+                acceleration=a_xy,
+                jerk=j_xy,
+            ),
+            Joint(
+                "base_y",
+                JointKind.PRISMATIC,
+                ey,
+                velocity=v_xy,
+                link="platform_y",
+                acceleration=a_xy,
+                jerk=j_xy,
+            ),
+            Joint(
+                "base_yaw",
+                JointKind.REVOLUTE,
+                ez,
+                velocity=v_yaw,
+                link="platform",
+                acceleration=a_yaw,
+                jerk=j_yaw,
+            ),
         )
         first = replace(self.joints[0], placement=mount @ self.base @ self.joints[0].placement)
         # Points on the arm's fixed base now ride on the platform.
@@ -206,6 +265,37 @@ class RobotModel:
     def v_max(self) -> np.ndarray:
         """Velocity limits [rad/s or m/s], shape (n,)."""
         return np.array([j.velocity for j in self.joints])
+
+    @property
+    def has_dynamic_limits(self) -> bool:
+        """True when every joint has an acceleration and a jerk limit."""
+        return all(j.acceleration is not None and j.jerk is not None for j in self.joints)
+
+    def check_dynamic_limits(self) -> RobotModel:
+        """This robot, or a :class:`RobotModelError` naming the joints without an acceleration
+        or jerk limit."""
+        _ = self.a_max, self.j_max
+        return self
+
+    @cached_property
+    def a_max(self) -> np.ndarray:
+        """Acceleration limits [rad/s² or m/s²], shape (n,); an error if a joint has none."""
+        return self._dynamic_limit("acceleration", "a_max", "rad/s² or m/s²")
+
+    @cached_property
+    def j_max(self) -> np.ndarray:
+        """Jerk limits [rad/s³ or m/s³], shape (n,); an error if a joint has none."""
+        return self._dynamic_limit("jerk", "j_max", "rad/s³ or m/s³")
+
+    def _dynamic_limit(self, attr: str, key: str, unit: str) -> np.ndarray:
+        missing = [j.name for j in self.joints if getattr(j, attr) is None]
+        if missing:
+            raise RobotModelError(
+                f"robot {self.name!r} has no {attr} limit ({key} [{unit}]) for joints "
+                f"{missing}; give {key} (a scalar or one per joint) to RobotModel.from_urdf/"
+                f"from_dh/with_limits, or [robot] {key} in a scenario file"
+            )
+        return np.array([getattr(j, attr) for j in self.joints])
 
     @cached_property
     def link_names(self) -> tuple[str, ...]:
@@ -289,3 +379,30 @@ class RobotModel:
             return None
         c, s = np.cos(q[2]), np.sin(q[2])
         return np.array([c * v[0] + s * v[1], -s * v[0] + c * v[1], v[2]])
+
+
+def _with_joint_limits(
+    joints: Sequence[Joint],
+    a_max: Sequence[float] | float | None,
+    j_max: Sequence[float] | float | None,
+) -> tuple[Joint, ...]:
+    """``joints`` with acceleration and jerk limits set (``None`` keeps each joint's own)."""
+    n = len(joints)
+    acc = None if a_max is None else _positive_limits("a_max", a_max, n, "rad/s² or m/s²")
+    jerk = None if j_max is None else _positive_limits("j_max", j_max, n, "rad/s³ or m/s³")
+    return tuple(
+        replace(
+            j,
+            acceleration=j.acceleration if acc is None else float(acc[i]),
+            jerk=j.jerk if jerk is None else float(jerk[i]),
+        )
+        for i, j in enumerate(joints)
+    )
+
+
+def _positive_limits(name: str, value: object, n: int, unit: str) -> np.ndarray:
+    """A limit vector of length n, every entry finite and > 0."""
+    arr = as_vector(name, value, n)
+    if np.any(arr <= 0):
+        raise RobotModelError(f"{name} must be > 0 [{unit}] for every joint, got {arr}")
+    return arr

@@ -68,11 +68,13 @@ def fixed_pose_obstacles() -> Scenario:
     Choices (measured, see docs/scenarios.md): obstacles in the cost *and* the constraints, arm
     barrier weight c = 0.01 and pose weights Qe = 1000, Re = 10000. With the cost alone and
     VI-B's weights the arm either stops 2–20 cm short of the pose or brushes an obstacle
-    (clearance −1 cm): the barrier guarantees nothing, as the paper says.
+    (clearance −1 cm): the barrier guarantees nothing, as the paper says. The constraints'
+    exact penalty is 1e5: with acceleration limits the arm cannot stop at once, and with 1e4 the
+    optimum cut 2.4 mm into a minimum distance where no braking the limits allow could save it.
     """
     robot = robots.lwr4()
     obstacles = ObstacleSettings(
-        mode=ObstacleMode.BOTH, test_points=robots.lwr4_test_points(c=0.01)
+        mode=ObstacleMode.BOTH, test_points=robots.lwr4_test_points(c=0.01), slack_weight=1e5
     )
     pb = Problem(
         robot,

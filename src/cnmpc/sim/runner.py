@@ -32,7 +32,7 @@ def simulate(
     """Run ``steps`` control steps of ``controller`` from ``q0``.
 
     Args:
-        controller: a built controller (it is reset first).
+        controller: a built controller (it is warmed up first: :meth:`Controller.warm_up`).
         q0: start configuration [rad or m].
         steps: number of control steps (each ``Ts`` long).
         plant: what is driven; the kinematic model by default.
@@ -53,7 +53,8 @@ def simulate(
     robot = pb.robot
     plant = plant or KinematicPlant()
     plant.reset(controller.robot.check_q(q0, "q0"))
-    controller.reset()
+    first = obstacles(t0) if obstacles is not None else None
+    controller.warm_up(plant.read(), t0, first)  # the loop's first step is then a warm one
     points = pb.test_points
     rec: dict[str, list] = {
         k: []

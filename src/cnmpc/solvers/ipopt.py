@@ -37,7 +37,8 @@ class IpoptBackend:
 
     Options: IPOPT's own plus ``codegen``: ``True`` or a
     :class:`~cnmpc.solvers.codegen.CodegenOptions` to evaluate the NLP's functions as compiled
-    C (cached on disk, see ``docs/solvers.md``).
+    C (cached on disk, see ``docs/solvers.md``). ``max_wall_time`` [s] limits the warm solves
+    only: the cold one is the controller's warm-up (:meth:`Controller.warm_up`), before the loop.
 
     Attributes:
         build_time_s: generating and compiling C [s]; 0.0 on a cache hit or without codegen.
@@ -52,7 +53,13 @@ class IpoptBackend:
         self.transcription = transcription
         casadi_options = {"print_time": False, "error_on_fail": False, "calc_lam_p": False}
         pair = cold_and_warm(
-            "ipopt", transcription.nlp(), casadi_options, options, DEFAULT_OPTIONS, WARM_OPTIONS
+            "ipopt",
+            transcription.nlp(),
+            casadi_options,
+            options,
+            DEFAULT_OPTIONS,
+            WARM_OPTIONS,
+            warm_only=("max_wall_time",),
         )
         self._cold, self._warm = pair.cold, pair.warm
         self.build_time_s, self.load_time_s = pair.build_time_s, pair.load_time_s

@@ -31,6 +31,7 @@ def cold_and_warm(
     options: Mapping[str, Any] | None,
     defaults: Mapping[str, Any],
     warm_defaults: Mapping[str, Any],
+    warm_only: tuple[str, ...] = (),
 ) -> SolverPair:
     """Build the pair.
 
@@ -42,11 +43,13 @@ def cold_and_warm(
             :class:`~cnmpc.solvers.codegen.CodegenOptions`) for compiled C.
         defaults: plugin options under the caller's.
         warm_defaults: plugin options the warm solver adds where the caller set none.
+        warm_only: plugin options that only the warm solver gets (the cold solve is the
+            controller's warm-up, run to convergence before the loop starts).
     """
     user = dict(options or {})
     codegen = as_codegen_options(user.pop("codegen", False))
-    cold = {**defaults, **user}
-    warm = {**cold, **{k: v for k, v in warm_defaults.items() if k not in user}}
+    warm = {**defaults, **user, **{k: v for k, v in warm_defaults.items() if k not in user}}
+    cold = {k: v for k, v in {**defaults, **user}.items() if k not in warm_only}
     solvers, build_s, load_s = [], 0.0, 0.0
     for kind, plugin_options in (("cold", cold), ("warm", warm)):
         name, opts = f"{plugin}_{kind}", {**casadi_options, plugin: plugin_options}

@@ -17,7 +17,8 @@ from cnmpc.ocp.obstacles import Obstacles
 from cnmpc.robot import RobotModel, TestPoint
 from cnmpc.robot.example_data import PREFIX, example_robot_urdf
 from cnmpc.scenarios.files.loaded import LoadedScenario
-from cnmpc.scenarios.files.schema import RUN, SECTIONS, TEST_POINT, Where
+from cnmpc.robots import PLATFORM_LIMITS
+from cnmpc.scenarios.files.schema import OMNI_BASE, RUN, SECTIONS, TEST_POINT, Where
 from cnmpc.scenarios.files.settings import ControllerSettings, RunSettings
 from cnmpc.tasks import Path as PathTask
 from cnmpc.tasks import Pose, PoseTarget, Task, Trajectory
@@ -99,6 +100,13 @@ def build_robot(doc: Mapping[str, Any], where: Where, base_dir: Path) -> RobotMo
         robot = _urdf(doc["urdf"], where.key("urdf"), base_dir)
     if "omni_base" in doc:
         robot = _omni(robot, doc["omni_base"], where.key("omni_base"))
+    for key in ("a_max", "j_max"):
+        value = doc.get(key)
+        if isinstance(value, list):
+            _joint_vector(robot, value, where.key(key))
+        if value is not None:
+            with at(where.key(key)):
+                robot = robot.with_limits(**{key: value})
     if "name" in doc:
         robot = replace(robot, name=doc["name"])
     if "home" in doc:
@@ -172,9 +180,8 @@ def _omni(robot: RobotModel, doc: Mapping[str, Any], where: Where) -> RobotModel
     ).as_matrix()
     mount[:3, 3] = doc.get("mount_xyz", [0.0] * 3)
     with at(where):
-        return robot.with_omni_base(
-            mount, v_xy=doc.get("v_xy", 0.8), v_yaw=doc.get("v_yaw", 1.0), name=robot.name
-        )
+        limits = {k: doc.get(k, OMNI_BASE[k].default) for k in PLATFORM_LIMITS}
+        return robot.with_omni_base(mount, name=robot.name, **limits)
 
 
 def _joint_vector(robot: RobotModel, values: list[float], where: Where) -> np.ndarray:
@@ -309,6 +316,7 @@ def build_weights(doc: Mapping[str, Any], n: int, where: Where) -> Weights:
     """Weights; a per-joint list needs n entries and a pose list 6."""
     for key, size, per in (
         ("Qv", n, "joint"),
+        ("Qa", n, "joint"),
         ("Qq", n, "joint"),
         ("Rq", n, "joint"),
         ("Qe", 6, "pose axis x, y, z, rx, ry, rz"),

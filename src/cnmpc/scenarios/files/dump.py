@@ -35,7 +35,7 @@ def _robot(sc: LoadedScenario, base_dir: Path | None) -> dict[str, Any]:
 
 
 def _weights(w: Weights) -> dict[str, Any]:
-    names = ("Qv", "Qq", "Qe", "Rq", "Re", "q_vtheta", "q_theta", "r_theta", "r_O")
+    names = ("Qv", "Qa", "Qq", "Qe", "Rq", "Re", "q_vtheta", "q_theta", "r_theta", "r_O")
     return {k: getattr(w, k) if np.ndim(getattr(w, k)) == 0 else list(getattr(w, k)) for k in names}
 
 

@@ -363,6 +363,10 @@ OMNI_BASE = {
     ),
     "v_xy": Key(Number(0.0, strict=True), 0.8, "m/s", "platform speed limit per axis"),
     "v_yaw": Key(Number(0.0, strict=True), 1.0, "rad/s", "platform yaw rate limit"),
+    "a_xy": Key(Number(0.0, strict=True), 1.0, "m/s²", "platform acceleration limit per axis"),
+    "a_yaw": Key(Number(0.0, strict=True), 1.5, "rad/s²", "platform yaw acceleration limit"),
+    "j_xy": Key(Number(0.0, strict=True), 20.0, "m/s³", "platform jerk limit per axis"),
+    "j_yaw": Key(Number(0.0, strict=True), 30.0, "rad/s³", "platform yaw jerk limit"),
 }
 ROBOT = {
     "preset": Key(String(), None, "", "a preset robot (see `cnmpc.robots.PRESETS`)"),
@@ -373,6 +377,19 @@ ROBOT = {
     ),
     "omni_base": Key(
         Table(OMNI_BASE), None, "", "put the arm on an omnidirectional base (x, y, yaw)"
+    ),
+    "a_max": Key(
+        ScalarOrVector(0.0),
+        None,
+        "rad/s² or m/s²",
+        "acceleration limits, one per joint or one for all; a preset's own by default, "
+        "required for 'dh' and 'urdf' robots (a URDF has none)",
+    ),
+    "j_max": Key(
+        ScalarOrVector(0.0),
+        None,
+        "rad/s³ or m/s³",
+        "jerk limits, one per joint or one for all; like a_max",
     ),
     "q0": Key(Vector(), REQUIRED, "rad or m", "start configuration, one value per joint"),
     "home": Key(
@@ -421,6 +438,12 @@ OBSTACLES = {
 }
 WEIGHTS = {
     "Qv": Key(ScalarOrVector(0.0), 1.0, "1/(rad/s)²", "joint velocities, per joint"),
+    "Qa": Key(
+        ScalarOrVector(0.0),
+        0.0,
+        "1/(rad/s)²",
+        "velocity changes v_k − v_{k−1} between stages, per joint",
+    ),
     "Qq": Key(ScalarOrVector(0.0), 0.01, "1/rad²", "joint positions away from home, per joint"),
     "Qe": Key(
         ScalarOrVector(0.0, "pose axis (x, y, z, rx, ry, rz)"),
