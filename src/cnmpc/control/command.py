@@ -23,7 +23,8 @@ class Command:
 
     Attributes:
         v: joint velocities to apply now, ``v*(0)`` [rad/s or m/s], finite and within limits.
-        q_next: predicted joint positions after one sample, ``q(1)``.
+        q_next: predicted joint positions after one sample, ``q(1) = q + Ts·(v_last + v)/2``
+            (the servo stream ramps from the last command to this one over the sample).
         status: see :class:`StepStatus`.
         solver_status: the backend's own status text.
         solve_time_ms: wall time of the whole step [ms]: ``Controller.step()`` from entry to

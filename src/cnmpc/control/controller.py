@@ -29,7 +29,7 @@ from cnmpc.tasks.pose import Pose
 GUARD_INSTANTS = 4
 #: Samples of braking to rest checked after the command's own (more are not needed: at most
 #: ``v_max/dv_max`` samples, about 5 for the presets at 10 Hz).
-BRAKE_SAMPLES = 0
+BRAKE_SAMPLES = 8
 
 
 class Controller:
@@ -224,7 +224,7 @@ class Controller:
         t_end = time.perf_counter()
         return Command(
             v=v,
-            q_next=q + pb.Ts * v,
+            q_next=q + 0.5 * pb.Ts * (last + v),
             status=status,
             solver_status=res.status,
             solve_time_ms=(t_end - t_start) * 1e3,
@@ -315,18 +315,18 @@ class Controller:
         to ``v`` over the sample, then the hardest braking to rest the limits allow (so that
         braking stays a safe choice at the next step), at a few instants per sample."""
         robot, Ts, dv = self.robot, self.problem.Ts, self._dv_max
-        a, j = robot.a_max, robot.j_max
+        j = robot.j_max
         within = Ts * np.arange(1, GUARD_INSTANTS + 1) / GUARD_INSTANTS
 
         def motion(v: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-            taus, Qs = [within], [q + ramp_displacement(v_last, v, a, j, within)]
+            taus, Qs = [within], [q + ramp_displacement(v_last, v, j, Ts, within)]
             q_i, v_i, t_i = Qs[0][-1], v, Ts
             for _ in range(BRAKE_SAMPLES):
                 if not np.any(v_i):
                     break
                 v_next = rate_limit(np.zeros_like(v_i), v_i, dv, robot.v_max)  # as α = 0
                 taus.append(t_i + within)
-                Qs.append(q_i + ramp_displacement(v_i, v_next, a, j, within))
+                Qs.append(q_i + ramp_displacement(v_i, v_next, j, Ts, within))
                 q_i, v_i, t_i = Qs[-1][-1], v_next, t_i + Ts
             return np.concatenate(taus), np.concatenate(Qs)
 

@@ -7,7 +7,13 @@ Variables ``w = [x_0, u_0, x_1, u_1, …, u_{N−1}, x_N]`` with, per stage,
   before (``v_{−1}``: the command last sent); the path parameter (path tasks); the obstacle
   constraint slack (constraint modes);
 * input ``u_k = (Δv_k, v_θ,k, s_k)``: the velocity change, so that the stage's velocity is
-  ``v_k = v_{k−1} + Δv_k`` and ``x_{k+1} = (q_k + Ts·v_k, v_k, θ_k + Ts·v_θ,k, s_k)``.
+  ``v_k = v_{k−1} + Δv_k`` and ``x_{k+1} = (q_k + Ts·(v_{k−1} + v_k)/2, v_k, θ_k + Ts·v_θ,k,
+  s_k)``.
+
+The joints move as the servo stream moves them (:mod:`cnmpc.servo`): each command is reached
+by a jerk-limited ramp that takes exactly one sample and is point-symmetric about its middle,
+so a sample covers ``Ts·(v_{k−1} + v_k)/2`` exactly; the paper's (8), ``q_k + Ts·v_k``, is the
+same model for a velocity that jumps at the sample instants.
 
 Acceleration limits are then bounds, ``|Δv_k| ≤ Δv_max`` with ``Δv_max`` the change a
 jerk-limited ramp completes within one sample (:func:`cnmpc.servo.max_velocity_change`),
@@ -243,7 +249,8 @@ class Transcription:
         Ts, dv = self.problem.Ts, self.dv_max
         steps = np.where(np.arange(self.N)[:, None] == 0, dv, PLAN_DV_FRACTION * dv)
         speed = np.maximum(np.abs(v0) - np.cumsum(steps, axis=0), 0.0)  # (N, n)
-        return q0 + Ts * np.cumsum(np.sign(v0) * speed, axis=0)
+        v = np.sign(v0) * np.vstack([np.abs(v0), speed])  # v_{−1} = v0, v_0 … v_{N−1}
+        return q0 + 0.5 * Ts * np.cumsum(v[:-1] + v[1:], axis=0)
 
     @cached_property
     def _bounds_template(self) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
@@ -397,9 +404,9 @@ def transcribe(problem: Problem) -> Transcription:
         add("acceleration", Qa, u[st.dv])
         if path:
             add("path_speed", q_vth, u[st.v_theta])
-        # Dynamics of stage k: v_k = v_{k−1} + Δv_k.
+        # Dynamics of stage k: v_k = v_{k−1} + Δv_k, reached by the stream's symmetric ramp.
         v_k = xk[st.v] + u[st.dv]
-        nxt = [xk[st.q] + Ts * v_k, v_k]
+        nxt = [xk[st.q] + 0.5 * Ts * (xk[st.v] + v_k), v_k]
         if path:
             nxt.append(xk[st.theta] + Ts * u[st.v_theta])
         if slack:

@@ -29,41 +29,41 @@ def max_velocity_change(a_max: np.ndarray, j_max: np.ndarray, Ts: float) -> np.n
 
 
 def ramp_displacement(
-    v0: np.ndarray, v1: np.ndarray, a_max: np.ndarray, j_max: np.ndarray, t: np.ndarray
+    v0: np.ndarray, v1: np.ndarray, j_max: np.ndarray, Ts: float, t: np.ndarray
 ) -> np.ndarray:
-    """Displacement at times ``t`` of each joint's time-optimal jerk-limited ramp from ``v0``
-    to ``v1``, starting and ending at zero acceleration, then holding ``v1``.
+    """Displacement at times ``t`` of the servo stream's ramp from ``v0`` to ``v1``.
 
-    Each joint ramps on its own (no synchronisation), as the servo stream does: jerk ``±j`` up
-    to the peak acceleration ``A = min(a, sqrt(|Δv|·j))``, ``A`` held, jerk back to zero. The
-    profile is point-symmetric about its middle, so the ramp of duration ``T = |Δv|/A + A/j``
-    covers ``T·(v0 + v1)/2``.
+    The stream (:class:`~cnmpc.servo.stream.ServoStream`) takes exactly one sample ``Ts`` for
+    every change within :func:`max_velocity_change`: jerk ``±j`` to the peak acceleration
+    ``A``, ``A`` held, jerk back to zero, with ``A`` the smaller root of
+    ``|Δv| = A·(Ts − A/j)`` (so ``A ≤ a_max``). The profile is point-symmetric about ``Ts/2``,
+    so the sample covers ``Ts·(v0 + v1)/2``, the OCP's model. After ``Ts`` it holds ``v1``.
 
     Args:
-        v0, v1: start and target velocities (n,) [rad/s or m/s].
-        a_max, j_max: acceleration (n,) [rad/s² or m/s²] and jerk limits (n,) [rad/s³ or m/s³].
+        v0, v1: start and target velocities (n,) [rad/s or m/s], ``|v1 − v0|`` within
+            ``j·Ts²/4`` (larger changes are treated as that).
+        j_max: jerk limits (n,) [rad/s³ or m/s³].
+        Ts: sample time [s].
         t: times from the ramp's start (m,) [s], ≥ 0.
 
     Returns:
         the displacements (m, n) [rad or m].
     """
     v0, v1 = np.asarray(v0, dtype=float), np.asarray(v1, dtype=float)
-    a, j = np.asarray(a_max, dtype=float), np.asarray(j_max, dtype=float)
+    j = np.asarray(j_max, dtype=float)
     t = np.asarray(t, dtype=float)[:, None]
     dv = v1 - v0
     s = np.sign(dv)
-    mag = np.abs(dv)
-    A = np.minimum(a, np.sqrt(mag * j))
+    mag = np.minimum(np.abs(dv), 0.25 * j * Ts**2)
+    A = 0.5 * (j * Ts - np.sqrt(np.maximum((j * Ts) ** 2 - 4.0 * j * mag, 0.0)))
     t1 = A / j
-    with np.errstate(invalid="ignore", divide="ignore"):
-        T = np.where(mag > 0, mag / np.where(A > 0, A, 1.0) + t1, 0.0)
-    x_T = T * (v0 + v1) / 2
+    x_T = Ts * (v0 + v1) / 2
     # Phase 1 (jerk s·j), phase 2 (acceleration s·A), phase 3 (jerk −s·j, from the end), hold.
     p1 = v0 * t + s * j * t**3 / 6
     x1 = v0 * t1 + s * j * t1**3 / 6
     tau = t - t1
     p2 = x1 + (v0 + s * j * t1**2 / 2) * tau + s * A * tau**2 / 2
-    r = T - t
+    r = Ts - t
     p3 = x_T - (v1 * r - s * j * r**3 / 6)
-    hold = x_T + v1 * (t - T)
-    return np.where(t >= T, hold, np.where(t >= T - t1, p3, np.where(t >= t1, p2, p1)))
+    hold = x_T + v1 * (t - Ts)
+    return np.where(t >= Ts, hold, np.where(t >= Ts - t1, p3, np.where(t >= t1, p2, p1)))

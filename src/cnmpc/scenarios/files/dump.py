@@ -27,6 +27,10 @@ def _plain(value: Any) -> Any:
 
 def _robot(sc: LoadedScenario, base_dir: Path | None) -> dict[str, Any]:
     doc = dict(sc.robot_doc)
+    if "dh" in doc or "urdf" in doc:
+        # A DH table or a URDF has no acceleration or jerk limits: write the robot's own, one
+        # per joint (platform first), which is also what they become after an omni_base.
+        doc["a_max"], doc["j_max"] = sc.robot.a_max, sc.robot.j_max
     urdf = doc.get("urdf")
     if urdf is not None and not urdf["path"].startswith(PREFIX) and base_dir is not None:
         # A relative path was relative to the file it came from: write it absolute.
