@@ -16,8 +16,8 @@ from cnmpc.ocp import ObstacleSettings, Weights
 from cnmpc.ocp.obstacles import Obstacles
 from cnmpc.robot import RobotModel, TestPoint
 from cnmpc.robot.example_data import PREFIX, example_robot_urdf
-from cnmpc.scenarios.files.loaded import LoadedScenario
 from cnmpc.robots import PLATFORM_LIMITS
+from cnmpc.scenarios.files.loaded import LoadedScenario
 from cnmpc.scenarios.files.schema import OMNI_BASE, RUN, SECTIONS, TEST_POINT, Where
 from cnmpc.scenarios.files.settings import ControllerSettings, RunSettings
 from cnmpc.tasks import Path as PathTask
