@@ -25,3 +25,7 @@ class ScenarioError(InputError):
 
 class BackendUnavailableError(CnmpcError):
     """A solver backend is unknown or needs an optional dependency that is not installed."""
+
+
+class ServoError(CnmpcError):
+    """The servo-rate stream could not be planned (the trajectory generator failed)."""

@@ -1,0 +1,160 @@
+"""The servo-rate command stream: a jerk-limited velocity ramp between two controller samples.
+
+The controller sends one velocity per sample ``Ts``; a robot's joint-velocity interface wants
+a set point every servo period (1 ms) that respects its acceleration and jerk limits. Each
+sample, :class:`ServoStream` plans ruckig's time-optimal ramp (velocity interface, every
+joint on its own) from the stream's current velocity and acceleration to the new command
+with zero acceleration, and samples it at the servo period over one ``Ts``. A ramp longer
+than ``Ts`` is cut at ``Ts`` and the next sample starts from where it was: the stream is
+continuous in velocity and acceleration across samples, so its limits hold everywhere.
+"""
+
+from __future__ import annotations
+
+from typing import NamedTuple
+
+import numpy as np
+import ruckig
+
+from cnmpc._validate import as_vector, positive
+from cnmpc.errors import InputError, ServoError
+
+#: Ts must be a whole number of servo periods within this relative tolerance.
+PERIOD_TOL = 1e-9
+
+
+class ServoSegment(NamedTuple):
+    """The stream over one controller sample, m servo instants long (n joints).
+
+    Attributes:
+        t: servo instants from the segment's start, in (0, Ts] (m,) [s].
+        v: velocity set points (m, n) [rad/s or m/s].
+        a: accelerations (m, n) [rad/s² or m/s²].
+        dq: displacement from the segment's start (m, n) [rad or m].
+    """
+
+    t: np.ndarray
+    v: np.ndarray
+    a: np.ndarray
+    dq: np.ndarray
+
+
+def _limits(name: str, value: object, n: int) -> np.ndarray:
+    arr = as_vector(name, value, n)
+    if np.any(arr <= 0):
+        raise InputError(f"{name} must be > 0 per joint, got {arr}")
+    return arr
+
+
+def servo_samples(Ts: float, rate: float) -> int:
+    """How many servo periods ``1/rate`` [s] make one controller sample ``Ts`` [s]."""
+    Ts, rate = positive("Ts", Ts), positive("servo rate", rate)
+    m = round(Ts * rate)
+    if m < 1 or abs(m / rate - Ts) > PERIOD_TOL * Ts:
+        raise InputError(
+            f"Ts ({Ts:g} s) must be a whole number ≥ 1 of servo periods (1/{rate:g} Hz = "
+            f"{1 / rate:g} s)"
+        )
+    return m
+
+
+class ServoStream:
+    """The jerk-limited set-point stream of n joints (see the module's docstring).
+
+    Args:
+        v_max: velocity limits (n,) [rad/s or m/s]; targets are clipped to them.
+        a_max: acceleration limits (n,) [rad/s² or m/s²].
+        j_max: jerk limits (n,) [rad/s³ or m/s³].
+        Ts: controller sample time [s], a whole number of servo periods.
+        rate: servo rate [Hz].
+    """
+
+    def __init__(
+        self,
+        v_max: np.ndarray,
+        a_max: np.ndarray,
+        j_max: np.ndarray,
+        Ts: float,
+        rate: float = 1000.0,
+    ) -> None:
+        n = len(np.atleast_1d(v_max))
+        if n < 1:
+            raise InputError("v_max must have at least one joint")
+        self.v_max = _limits("v_max", v_max, n)
+        self.a_max = _limits("a_max", a_max, n)
+        self.j_max = _limits("j_max", j_max, n)
+        self.m = servo_samples(Ts, rate)
+        self.Ts, self.rate = float(Ts), float(rate)
+        self.n = n
+        self.t = np.arange(1, self.m + 1) / self.rate
+        self.t[-1] = self.Ts  # the last instant is the next controller sample, exactly
+        self._ruckig = ruckig.Ruckig(n)
+        self._traj = ruckig.Trajectory(n)
+        self._inp = ruckig.InputParameter(n)
+        inp = self._inp
+        inp.control_interface = ruckig.ControlInterface.Velocity
+        # Each joint time-optimal: a change within max_velocity_change is done within Ts.
+        inp.synchronization = ruckig.Synchronization.No
+        inp.max_velocity = self.v_max.tolist()
+        inp.max_acceleration = self.a_max.tolist()
+        inp.max_jerk = self.j_max.tolist()
+        inp.current_position = [0.0] * n
+        inp.target_acceleration = [0.0] * n
+        self.reset()
+
+    @property
+    def period(self) -> float:
+        """The servo period [s]."""
+        return 1.0 / self.rate
+
+    @property
+    def velocity(self) -> np.ndarray:
+        """The stream's current velocity (n,) [rad/s or m/s]."""
+        return self._v.copy()
+
+    @property
+    def acceleration(self) -> np.ndarray:
+        """The stream's current acceleration (n,) [rad/s² or m/s²]."""
+        return self._a.copy()
+
+    def reset(self, v0: object = None, a0: object = None) -> None:
+        """Start from velocity ``v0`` [rad/s or m/s] and acceleration ``a0`` [rad/s² or
+        m/s²] (at rest by default), each within its limit."""
+        v = np.zeros(self.n) if v0 is None else as_vector("v0", v0, self.n)
+        a = np.zeros(self.n) if a0 is None else as_vector("a0", a0, self.n)
+        if np.any(np.abs(v) > self.v_max * (1 + PERIOD_TOL)):
+            raise InputError(f"v0 must be within ±v_max {self.v_max}, got {v}")
+        if np.any(np.abs(a) > self.a_max * (1 + PERIOD_TOL)):
+            raise InputError(f"a0 must be within ±a_max {self.a_max}, got {a}")
+        self._v = np.clip(v, -self.v_max, self.v_max)
+        self._a = np.clip(a, -self.a_max, self.a_max)
+
+    def preview(self, v_target: object) -> ServoSegment:
+        """The segment towards ``v_target`` (n,) [rad/s or m/s], without advancing the
+        stream (e.g. to check the positions of the interpolated motion)."""
+        target = np.clip(as_vector("v_target", v_target, self.n), -self.v_max, self.v_max)
+        inp = self._inp
+        inp.current_velocity = self._v.tolist()
+        inp.current_acceleration = self._a.tolist()
+        inp.target_velocity = target.tolist()
+        result = self._ruckig.calculate(inp, self._traj)
+        if result not in (ruckig.Result.Working, ruckig.Result.Finished):
+            raise ServoError(
+                f"ruckig could not plan the ramp from v {self._v}, a {self._a} to {target}: "
+                f"{result}"
+            )
+        at = self._traj.at_time
+        samples = np.array([at(float(t)) for t in self.t])  # (m, 3, n): position, v, a
+        if not np.all(np.isfinite(samples)):
+            raise ServoError(f"ruckig returned a non-finite ramp towards {target}")
+        # Rounding can put a sample a few ulp past a limit that the ramp only touches.
+        v = np.clip(samples[:, 1], -self.v_max, self.v_max)
+        a = np.clip(samples[:, 2], -self.a_max, self.a_max)
+        return ServoSegment(self.t.copy(), v, a, samples[:, 0])
+
+    def segment(self, v_target: object) -> ServoSegment:
+        """The segment towards ``v_target`` (n,) [rad/s or m/s]; the stream moves on to its
+        end (``Ts`` later)."""
+        seg = self.preview(v_target)
+        self._v, self._a = seg.v[-1].copy(), seg.a[-1].copy()
+        return seg
