@@ -55,6 +55,7 @@ def test_run_writes_metrics_log_and_plots(tmp_path: Path) -> None:
         (["run", "fixed-pose", "--solver", "nope"], "unknown solver 'nope'"),
         (["run", "fixed-pose", "--steps", "0"], "--steps must be an integer ≥ 1"),
         (["run", "fixed-pose", "--steps", "x"], "invalid int value"),
+        (["run", "fixed-pose", "--servo-rate", "7"], "whole number ≥ 1 of servo periods"),
         (["frobnicate"], "invalid choice"),
     ],
 )

@@ -18,7 +18,7 @@ def test_panda_pose_obstacles_reaches_its_target_without_collision() -> None:
     assert m["reached"] and m["position_error_m"]["final"] < 1e-2
     assert m["collision_steps"] == 0 and m["min_clearance_m"] >= 0.0
     assert m["solver_failures"] == 0
-    assert m["limit_violation"] == {"position": 0.0, "velocity": 0.0}
+    assert not any(m["limit_violation"].values())  # 0.0, or None: no stream to check
     # The obstacles matter: without them the arm's motion passes inside d_min of both points.
     free = dataclasses.replace(sc, obstacle_settings=ObstacleSettings(), run=sc.run)
     log = run_scenario(free.scenario(), steps=25).log

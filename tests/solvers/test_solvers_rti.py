@@ -170,7 +170,7 @@ def test_closed_loop_matches_ipopt(name: str) -> None:
     rti, ipopt = _run(name, "rti"), _run(name, "ipopt")
     m = rti.metrics
     assert m["solver_failures"] == 0
-    assert m["limit_violation"] == {"position": 0.0, "velocity": 0.0}
+    assert not any(m["limit_violation"].values())  # 0.0, or None: no stream to check
     if m["collision_steps"] is not None:
         assert m["collision_steps"] == 0 and m["min_clearance_m"] >= 0.0
     assert _tracking(rti) <= 1.5 * _tracking(ipopt) + 1e-4

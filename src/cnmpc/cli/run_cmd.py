@@ -6,6 +6,7 @@ import argparse
 from pathlib import Path
 
 from cnmpc.errors import CnmpcError
+from cnmpc.servo.stream import SERVO_RATE
 
 
 def register(sub: argparse._SubParsersAction) -> argparse.ArgumentParser:
@@ -47,6 +48,12 @@ def register(sub: argparse._SubParsersAction) -> argparse.ArgumentParser:
         action="store_true",
         help="plan from the predicted state, for commands --delay samples late",
     )
+    run.add_argument(
+        "--servo-rate",
+        type=float,
+        default=SERVO_RATE,
+        help="rate of the jerk-limited set-point stream sent to the plant [Hz] [1000]",
+    )
     run.add_argument("--view", action="store_true", help="show the run live in a 3-D viewer")
     run.add_argument("--view-host", default="127.0.0.1", help="address of the viewer [127.0.0.1]")
     run.add_argument(
@@ -58,6 +65,7 @@ def register(sub: argparse._SubParsersAction) -> argparse.ArgumentParser:
 def run(args: argparse.Namespace) -> int:
     from cnmpc.experiment import run_scenario, write_outputs
     from cnmpc.scenarios import resolve_scenario
+    from cnmpc.servo import servo_samples
     from cnmpc.sim.plants import PlantSpec, make_plant
     from cnmpc.solvers import available_backends
     from cnmpc.ui import progress, summary
@@ -75,6 +83,7 @@ def run(args: argparse.Namespace) -> int:
         raise CnmpcError("--compensate needs a command delay: add --delay [N]")
     spec = PlantSpec(args.plant, noise=args.noise, delay=args.delay, seed=args.seed)
     plant = make_plant(spec, scenario.problem.robot)  # before the solver build: fail early
+    servo_samples(scenario.problem.Ts, args.servo_rate)
     view = None
     if args.view:
         from cnmpc.viz.live import view_scenario
@@ -95,6 +104,7 @@ def run(args: argparse.Namespace) -> int:
             on_step=on_step,
             plant=plant,
             compensate_delay=args.delay if args.compensate else 0,
+            servo_rate=args.servo_rate,
             # A file's path, so that `cnmpc replay` finds the file again (not just its name).
             source=str(Path(args.name).resolve()) if args.name.endswith(".toml") else None,
         )

@@ -11,13 +11,16 @@ continuous in velocity and acceleration across samples, so its limits hold every
 
 from __future__ import annotations
 
-from typing import NamedTuple
+from typing import TYPE_CHECKING, NamedTuple
 
 import numpy as np
 import ruckig
 
 from cnmpc._validate import as_vector, positive
 from cnmpc.errors import InputError, ServoError
+
+if TYPE_CHECKING:
+    from cnmpc.robot import RobotModel
 
 #: Ts must be a whole number of servo periods within this relative tolerance.
 PERIOD_TOL = 1e-9
@@ -158,3 +161,18 @@ class ServoStream:
         seg = self.preview(v_target)
         self._v, self._a = seg.v[-1].copy(), seg.a[-1].copy()
         return seg
+
+
+#: The default servo rate [Hz]: a robot's joint-velocity interface at 1 kHz.
+SERVO_RATE = 1000.0
+
+
+def robot_stream(robot: RobotModel, Ts: float, rate: float = SERVO_RATE) -> ServoStream | None:
+    """The stream with ``robot``'s velocity, acceleration and jerk limits (``v_max``,
+    ``a_max``, ``j_max``) at ``rate`` [Hz] for samples of ``Ts`` [s]; None for a robot model
+    without acceleration and jerk limits (its commands are held over each sample)."""
+    servo_samples(Ts, rate)  # a bad rate is an error for every robot
+    a_max, j_max = getattr(robot, "a_max", None), getattr(robot, "j_max", None)
+    if a_max is None or j_max is None:
+        return None
+    return ServoStream(robot.v_max, a_max, j_max, Ts, rate)

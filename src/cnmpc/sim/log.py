@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from dataclasses import asdict, dataclass, fields
+from dataclasses import asdict, dataclass, field, fields
 from pathlib import Path
 
 import numpy as np
@@ -29,6 +29,13 @@ class RunLog:
         obstacles: obstacle points per step, padded with NaN (K, m_max, 3) [m].
         scenario: where the scenario came from, for ``cnmpc replay``: a built-in name or the
             absolute path of its TOML file; "" if unknown (logs written before it was stored).
+        t_servo: instants of the servo stream (S,) [s], from ``t[0]`` (the stream at rest)
+            to ``t[-1] + Ts`` every servo period; S = K·Ts·rate + 1.
+        v_servo: the stream's velocity set points as sent (S, n) [rad/s or m/s].
+        a_servo: the stream's accelerations (S, n) [rad/s² or m/s²].
+        a_max, j_max: the stream's acceleration and jerk limits (n,) [rad/s², rad/s³ or
+            m/s², m/s³]. All five are empty for a run without a stream (velocities held over
+            each sample) and for logs written before the stream existed.
     """
 
     t: np.ndarray
@@ -48,6 +55,16 @@ class RunLog:
     clearance: np.ndarray
     obstacles: np.ndarray
     scenario: str = ""
+    t_servo: np.ndarray = field(default_factory=lambda: np.zeros(0))
+    v_servo: np.ndarray = field(default_factory=lambda: np.zeros((0, 0)))
+    a_servo: np.ndarray = field(default_factory=lambda: np.zeros((0, 0)))
+    a_max: np.ndarray = field(default_factory=lambda: np.zeros(0))
+    j_max: np.ndarray = field(default_factory=lambda: np.zeros(0))
+
+    @property
+    def has_stream(self) -> bool:
+        """Whether the run sent its commands through a servo stream."""
+        return len(self.t_servo) > 0
 
     def save(self, path: str | Path) -> None:
         """Write every array to one ``.npz`` file."""
@@ -55,8 +72,14 @@ class RunLog:
 
     @classmethod
     def load(cls, path: str | Path) -> RunLog:
-        """Read a file written by :meth:`save`."""
+        """Read a file written by :meth:`save` (older files lack the later fields)."""
         with np.load(path, allow_pickle=False) as data:
-            arrays = {f.name: data[f.name] for f in fields(cls) if f.name != "scenario"}
+            arrays = {
+                f.name: data[f.name] for f in fields(cls) if f.name != "scenario" and f.name in data
+            }
             scenario = str(data["scenario"]) if "scenario" in data else ""
+        n = arrays["q"].shape[1]
+        for name in ("v_servo", "a_servo"):
+            if name not in arrays or arrays[name].size == 0:
+                arrays[name] = np.zeros((0, n))
         return cls(**arrays, scenario=scenario)

@@ -2,11 +2,12 @@
 
 from __future__ import annotations
 
-from typing import Any
+from typing import Any, NamedTuple
 
 import numpy as np
 
 from cnmpc.scenarios.scenario import Scenario
+from cnmpc.servo.differences import stream_derivatives
 from cnmpc.sim.log import RunLog
 from cnmpc.tasks import Path, PoseTarget
 from cnmpc.tasks.pose_error import orientation_error_angle
@@ -16,8 +17,49 @@ def _f(x: float) -> float:
     return float(x)
 
 
-def limit_violation(log: RunLog, scenario: Scenario) -> dict[str, float]:
-    """Largest amount beyond a position or velocity limit over the run (0.0 when none)."""
+#: The servo stream's acceleration and jerk count as beyond a limit only by more than this
+#: fraction of it: ruckig's samples and their finite differences carry rounding of ~1e-12.
+STREAM_TOL = 1e-9
+
+
+class StreamLimits(NamedTuple):
+    """How close the servo stream came to its acceleration and jerk limits.
+
+    Attributes:
+        acceleration, jerk: largest excess over the limit [rad/s², rad/s³ or m/s², m/s³]
+            (0.0 within the limit, to a relative ``STREAM_TOL``).
+        acceleration_ratio, jerk_ratio: largest ``|a|/a_max`` and ``|j|/j_max`` over joints
+            and time.
+    """
+
+    acceleration: float
+    jerk: float
+    acceleration_ratio: float
+    jerk_ratio: float
+
+
+def stream_limits(log: RunLog) -> StreamLimits | None:
+    """The stream's finite-difference acceleration and jerk against its limits; None for a
+    run without a stream."""
+    if not log.has_stream:
+        return None
+    d = stream_derivatives(log.t_servo, log.v_servo)
+
+    def excess(x: np.ndarray, limit: np.ndarray) -> float:
+        over = np.abs(x) - limit
+        return _f(np.where(over > STREAM_TOL * limit, over, 0.0).max(initial=0.0))
+
+    return StreamLimits(
+        excess(d.acceleration, log.a_max),
+        excess(d.jerk, log.j_max),
+        _f((np.abs(d.acceleration) / log.a_max).max()),
+        _f((np.abs(d.jerk) / log.j_max).max()),
+    )
+
+
+def limit_violation(log: RunLog, scenario: Scenario) -> dict[str, float | None]:
+    """Largest amount beyond a position, velocity, acceleration or jerk limit over the run
+    (0.0 when none; acceleration and jerk of the servo stream, None without one)."""
     robot = scenario.problem.robot
     with np.errstate(invalid="ignore"):
         pos = np.maximum(
@@ -25,9 +67,12 @@ def limit_violation(log: RunLog, scenario: Scenario) -> dict[str, float]:
             np.nan_to_num(log.q - robot.q_max, nan=0.0, neginf=0.0),
         )
     vel = np.abs(log.v) - robot.v_max
+    stream = stream_limits(log)
     return {
         "position": _f(max(pos.max(initial=0.0), 0.0)),
         "velocity": _f(max(vel.max(initial=0.0), 0.0)),
+        "acceleration": None if stream is None else stream.acceleration,
+        "jerk": None if stream is None else stream.jerk,
     }
 
 
@@ -82,6 +127,7 @@ def compute_metrics(log: RunLog, scenario: Scenario, solver: str) -> dict[str, A
         and pb.obstacles.mode.value != "none"
         and np.isfinite(cl).any()
     )
+    stream = stream_limits(log)
     metrics: dict[str, Any] = {
         "scenario": scenario.name,
         "robot": pb.robot.name,
@@ -93,6 +139,7 @@ def compute_metrics(log: RunLog, scenario: Scenario, solver: str) -> dict[str, A
         "solve_time_ms": {
             "median": _f(np.median(ms)),
             "p95": _f(np.percentile(ms, 95)),
+            "p99": _f(np.percentile(ms, 99)),
             "max": _f(ms.max()),
             "first": _f(ms[0]),
         },
@@ -103,6 +150,8 @@ def compute_metrics(log: RunLog, scenario: Scenario, solver: str) -> dict[str, A
         },
         "orientation_error_rad": {"max": _f(ori_err.max()), "final": final_ori},
         "limit_violation": limit_violation(log, scenario),
+        "max_acceleration_ratio": None if stream is None else stream.acceleration_ratio,
+        "max_jerk_ratio": None if stream is None else stream.jerk_ratio,
         "reached": bool(reached),
         "solver_failures": int(np.sum(~np.isin(log.status, ("solved", "guarded")))),
         "guarded_steps": int(np.sum(log.status == "guarded")),

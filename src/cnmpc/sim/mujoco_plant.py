@@ -7,6 +7,7 @@ import numpy as np
 from cnmpc._validate import positive
 from cnmpc.errors import InputError
 from cnmpc.robot import RobotModel
+from cnmpc.servo import ServoSegment
 from cnmpc.sim.mjcf import (
     INT_ACT,
     VEL_ACT,
@@ -26,8 +27,8 @@ class MujocoPlant:
     """A :class:`~cnmpc.sim.plant.Plant` simulated with rigid-body dynamics and gravity.
 
     The velocity command is the servos' set point (clipped to the velocity limits, as a robot's
-    interface does) and is held for the whole ``dt`` of :meth:`apply`, over ``dt/timestep``
-    MuJoCo steps. :meth:`read` returns the true joint positions; measurement noise and command
+    interface does): held for the whole ``dt`` of :meth:`apply`, over ``dt/timestep`` MuJoCo
+    steps, or a new one every servo period from a stream (:meth:`apply_stream`). :meth:`read` returns the true joint positions; measurement noise and command
     delay are added by :func:`cnmpc.sim.plants.make_plant` for every plant alike.
 
     Args:
@@ -101,28 +102,55 @@ class MujocoPlant:
         time step."""
         v = self.robot.check_q(v, "v")
         dt = positive("dt", dt)
+        n_sub = self._steps_in(dt, "dt")
+        self._track(np.broadcast_to(v, (n_sub, len(v))))
+
+    def apply_stream(self, segment: ServoSegment) -> None:
+        """Servo to the stream's set points: each servo sample ``segment.v[i]`` is the set
+        point of the servo period that ends at ``segment.t[i]`` (the command sent for the
+        coming period, as a robot's 1 kHz interface takes it), over whole MuJoCo steps."""
+        period = float(segment.t[0])
+        per = self._steps_in(period, "the servo period")
+        v = np.asarray(segment.v, dtype=float)
+        if v.ndim != 2 or v.shape[1] != self.robot.n_joints:
+            raise InputError(f"segment.v must have shape (m, {self.robot.n_joints}), got {v.shape}")
+        self._track(np.repeat(v, per, axis=0))
+
+    def _steps_in(self, dt: float, name: str) -> int:
         n_sub = round(dt / self.timestep)
         if n_sub < 1 or abs(n_sub * self.timestep - dt) > 1e-9:
             raise InputError(
-                f"dt must be a whole multiple of the MuJoCo time step {self.timestep} s, got {dt}"
+                f"{name} must be a whole multiple of the MuJoCo time step {self.timestep} s, "
+                f"got {dt}"
             )
-        v = np.clip(v, -self.robot.v_max, self.robot.v_max)
+        return n_sub
+
+    def _track(self, setpoints: np.ndarray) -> None:
+        """One MuJoCo step per row of ``setpoints`` (N, n) [rad/s or m/s]."""
+        setpoints = np.clip(setpoints, -self.robot.v_max, self.robot.v_max)
+        n_sub = len(setpoints)
         data, dof, effort, kp = self.data, self.built.dof_adr, self.built.effort, self.built.kp
         qadr = self.built.qpos_adr
-        data.ctrl[self._vel_act] = v
         done = 0
         while done < n_sub:
             chunk = min(INTEGRAL_STEPS, n_sub - done)
+            sp = setpoints[done : done + chunk]
             tau = data.qfrc_actuator[dof]  # total servo effort now
             saturated = np.abs(tau) >= effort * (1 - 1e-9)
             # Anti-windup: a saturated servo stops integrating an error that pushes it further.
-            grow = ~saturated | (np.sign(v - data.qvel[dof]) != np.sign(tau))
+            grow = ~saturated | (np.sign(sp[0] - data.qvel[dof]) != np.sign(tau))
             data.ctrl[self._int_act] = kp * self._integral
             q_before = data.qpos[qadr].copy()
-            self._mj.mj_step(self.model, data, chunk)
-            # ∫(v − q̇)dt over the chunk, exactly: v·Δt − Δq.
+            if np.all(sp == sp[0]):  # a held set point: the whole chunk in MuJoCo's C loop
+                data.ctrl[self._vel_act] = sp[0]
+                self._mj.mj_step(self.model, data, chunk)
+            else:
+                for row in sp:
+                    data.ctrl[self._vel_act] = row
+                    self._mj.mj_step(self.model, data)
+            # ∫(v − q̇)dt over the chunk, exactly: Σ v·Δt − Δq.
             self._integral += np.where(
-                grow, v * chunk * self.timestep - (data.qpos[qadr] - q_before), 0.0
+                grow, sp.sum(axis=0) * self.timestep - (data.qpos[qadr] - q_before), 0.0
             )
             tau = np.abs(data.qfrc_actuator[dof])
             self.peak_effort = np.maximum(self.peak_effort, tau)

@@ -6,6 +6,8 @@ from typing import Protocol
 
 import numpy as np
 
+from cnmpc.servo import ServoSegment
+
 
 class Plant(Protocol):
     """A joint-velocity-controlled robot, sampled at the controller's rate.
@@ -27,10 +29,16 @@ class Plant(Protocol):
         """Hold joint velocities ``v`` [rad/s or m/s] for ``dt`` [s]."""
         ...
 
+    def apply_stream(self, segment: ServoSegment) -> None:
+        """Follow one controller sample of the servo stream (its set points ``segment.v``
+        [rad/s or m/s] at the instants ``segment.t`` [s])."""
+        ...
+
 
 class KinematicPlant:
     """The controller's own model: ``q(k+1) = q(k) + Ts·v(k)`` (8), exact integration of
-    ``q̇ = v`` with ``v`` held over the sample."""
+    ``q̇ = v`` with ``v`` held over the sample; or of the servo stream (``q += dq`` of the
+    segment, its exact integral)."""
 
     def __init__(self) -> None:
         self._q = np.zeros(0)
@@ -43,3 +51,6 @@ class KinematicPlant:
 
     def apply(self, v: np.ndarray, dt: float) -> None:
         self._q = self._q + dt * np.asarray(v, dtype=float)
+
+    def apply_stream(self, segment: ServoSegment) -> None:
+        self._q = self._q + np.asarray(segment.dq[-1], dtype=float)

@@ -15,6 +15,7 @@ import numpy as np
 from cnmpc._validate import nonneg
 from cnmpc.errors import InputError
 from cnmpc.robot import RobotModel
+from cnmpc.servo import ServoSegment
 from cnmpc.sim.plant import KinematicPlant, Plant
 
 Factory = Callable[[RobotModel], Plant]
@@ -78,7 +79,8 @@ class ImperfectPlant:
     """Another plant seen through a noisy sensor and a command path ``delay`` samples long.
 
     :meth:`read` adds seeded Gaussian noise of std ``noise`` [rad or m]; :meth:`apply` holds
-    the command of ``delay`` samples ago (zero velocity before the first ones arrive).
+    the command of ``delay`` samples ago and :meth:`apply_stream` follows the stream's segment
+    of ``delay`` samples ago (at rest before the first ones arrive).
     """
 
     def __init__(self, plant: Plant, noise: float = 0.0, delay: int = 0, seed: int = 0) -> None:
@@ -88,6 +90,7 @@ class ImperfectPlant:
         self._seed = seed
         self.reset_noise()
         self._queue: deque[np.ndarray] = deque()
+        self._segments: deque[ServoSegment | None] = deque()
 
     def reset_noise(self) -> None:
         """Restart the noise sequence from the seed."""
@@ -98,6 +101,7 @@ class ImperfectPlant:
         self.reset_noise()
         n = len(np.atleast_1d(q0))
         self._queue = deque(np.zeros(n) for _ in range(self.delay))
+        self._segments = deque(None for _ in range(self.delay))  # None: at rest
 
     def read(self) -> np.ndarray:
         q = self.plant.read()
@@ -120,6 +124,11 @@ class ImperfectPlant:
     def apply(self, v: np.ndarray, dt: float) -> None:
         self._queue.append(np.array(v, dtype=float))
         self.plant.apply(self._queue.popleft(), dt)
+
+    def apply_stream(self, segment: ServoSegment) -> None:
+        self._segments.append(segment)
+        late = self._segments.popleft()
+        self.plant.apply_stream(_at_rest(segment) if late is None else late)
 
 
 def make_plant(spec: PlantSpec | str, robot: RobotModel) -> Plant:
@@ -144,3 +153,8 @@ def plant_label(plant: Plant | PlantSpec | str | None) -> str:
     if isinstance(plant, KinematicPlant):
         return "kinematic"
     return str(getattr(plant, "label", type(plant).__name__))
+
+
+def _at_rest(like: ServoSegment) -> ServoSegment:
+    zero = np.zeros_like(like.v)
+    return ServoSegment(like.t, zero, zero, zero)

@@ -10,6 +10,8 @@ from cnmpc._validate import finite_time, positive_int
 from cnmpc.control import Command, Controller
 from cnmpc.errors import InputError
 from cnmpc.ocp.obstacles import Obstacles
+from cnmpc.robot import RobotModel
+from cnmpc.servo import SERVO_RATE, ServoStream, robot_stream
 from cnmpc.sim.clearance import clearance
 from cnmpc.sim.log import RunLog
 from cnmpc.sim.plant import KinematicPlant, Plant
@@ -28,6 +30,8 @@ def simulate(
     t0: float = 0.0,
     on_step: Callable[[int, Command], None] | None = None,
     scenario: str = "",
+    servo_rate: float = SERVO_RATE,
+    servo: ServoStream | None = None,
 ) -> RunLog:
     """Run ``steps`` control steps of ``controller`` from ``q0``.
 
@@ -40,6 +44,11 @@ def simulate(
         t0: start time [s].
         on_step: called after every step with its index and command (progress bars).
         scenario: the scenario's name or file, stored in the log for ``cnmpc replay``.
+        servo_rate: rate of the servo stream that carries each command to the plant [Hz];
+            ``Ts`` must be a whole number of its periods.
+        servo: the stream to use (its ``Ts`` the problem's); by default one with the robot's
+            limits at ``servo_rate`` (:func:`cnmpc.servo.robot_stream`), or none for a robot
+            without acceleration and jerk limits: then each command is held over its sample.
     """
     if not isinstance(controller, Controller):
         raise InputError(f"controller must be a cnmpc.Controller, got {type(controller).__name__}")
@@ -51,9 +60,15 @@ def simulate(
     t0 = finite_time(t0, "t0")
     pb = controller.problem
     robot = pb.robot
+    stream = _stream(servo, pb.Ts, robot, servo_rate)
     plant = plant or KinematicPlant()
     plant.reset(controller.robot.check_q(q0, "q0"))
     controller.reset()
+    servo_rec: dict[str, list] = {"t": [np.array([t0])], "v": [], "a": []}
+    if stream is not None:
+        stream.reset()  # the plant starts at rest
+        servo_rec["v"].append(stream.velocity[None])
+        servo_rec["a"].append(stream.acceleration[None])
     points = pb.test_points
     rec: dict[str, list] = {
         k: []
@@ -79,7 +94,14 @@ def simulate(
         q = plant.read()
         obs = obstacles(t) if obstacles is not None else Obstacles.coerce(None)
         cmd = controller.step(q, t, obs)
-        plant.apply(cmd.v, pb.Ts)
+        if stream is None:
+            plant.apply(cmd.v, pb.Ts)
+        else:
+            seg = stream.segment(cmd.v)
+            plant.apply_stream(seg)
+            servo_rec["t"].append(t + seg.t)
+            servo_rec["v"].append(seg.v)
+            servo_rec["a"].append(seg.a)
         ee = robot.fk(q)
         ref = pb.task.pose(cmd.theta) if isinstance(pb.task, Path) else pb.task.reference(t)
         rec["t"].append(t)
@@ -120,4 +142,34 @@ def simulate(
         clearance=np.array(rec["cl"]),
         obstacles=obs_arr,
         scenario=str(scenario),
+        **_servo_fields(servo_rec, stream, robot.n_joints),
     )
+
+
+def _stream(
+    servo: ServoStream | None, Ts: float, robot: RobotModel, rate: float
+) -> ServoStream | None:
+    if servo is None:
+        return robot_stream(robot, Ts, rate)
+    if not isinstance(servo, ServoStream):
+        raise InputError(f"servo must be a cnmpc.servo.ServoStream, got {type(servo).__name__}")
+    n = robot.n_joints
+    if servo.n != n or abs(servo.Ts - Ts) > 1e-12:
+        raise InputError(
+            f"servo must have {n} joints and Ts {Ts:g} s like the problem, got {servo.n} joints "
+            f"and Ts {servo.Ts:g} s"
+        )
+    return servo
+
+
+def _servo_fields(rec: dict[str, list], stream: ServoStream | None, n: int) -> dict:
+    """The stream's arrays of the log (empty without a stream)."""
+    if stream is None:
+        return {"v_servo": np.zeros((0, n)), "a_servo": np.zeros((0, n))}
+    return {
+        "t_servo": np.concatenate(rec["t"]),
+        "v_servo": np.concatenate(rec["v"]),
+        "a_servo": np.concatenate(rec["a"]),
+        "a_max": stream.a_max.copy(),
+        "j_max": stream.j_max.copy(),
+    }
