@@ -58,7 +58,15 @@ def summary(m: dict[str, Any], out: Path | None = None) -> None:
         f"final {_fmt(oe['final'], 1, ' rad')} · max {_fmt(oe['max'], 1, ' rad')}",
     )
     lv = m["limit_violation"]
-    t.add_row("limit violation", f"position {lv['position']:.3g} · velocity {lv['velocity']:.3g}")
+    stream = (
+        f" · acceleration {lv['acceleration']:.3g} · jerk {lv['jerk']:.3g}"
+        if lv.get("acceleration") is not None
+        else ""
+    )
+    t.add_row(
+        "limit violation",
+        f"position {lv['position']:.3g} · velocity {lv['velocity']:.3g}{stream}",
+    )
     if m.get("min_clearance_m") is not None:
         t.add_row(
             "clearance",

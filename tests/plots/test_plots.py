@@ -13,6 +13,7 @@ from cnmpc.control import Controller
 from cnmpc.plots import plot_compute_times, plot_path_velocity, plot_run, plot_scene, plot_yz
 from cnmpc.plots.scene3d import platform_box, robot_polyline
 from cnmpc.scenarios import Scenario, get_scenario
+from cnmpc.servo import ServoStream
 from cnmpc.sim import simulate
 from cnmpc.sim.log import RunLog
 
@@ -143,3 +144,16 @@ def test_paper_figures(
     assert _count(img, "green") > 50  # case 2 in green
     with pytest.raises(ValueError):
         plot_yz({}, tmp_path / "empty.png", "none")
+
+
+def test_plot_run_shows_the_servo_stream_against_its_limits(tmp_path: Path) -> None:
+    sc = get_scenario("fixed-pose")
+    robot = sc.problem.robot
+    stream = ServoStream(robot.v_max, np.full(7, 10.0), np.full(7, 5000.0), sc.problem.Ts)
+    c = Controller(sc.problem, solver_options={"sb": "yes"})
+    log = simulate(c, sc.q0, STEPS, servo=stream)
+    paths = plot_run(log, sc, tmp_path)
+    assert [p.name for p in paths][-2:] == ["servo.png", "scene.png"]
+    _check_png(tmp_path / "servo.png")
+    held = simulate(c, sc.q0, 3)  # commands held over each sample: no stream figure
+    assert "servo.png" not in [p.name for p in plot_run(held, sc, tmp_path / "held")]

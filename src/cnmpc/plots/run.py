@@ -10,6 +10,7 @@ from matplotlib.figure import Figure
 
 from cnmpc.plots.scene3d import DPI, plot_scene
 from cnmpc.scenarios.scenario import Scenario
+from cnmpc.servo.differences import stream_derivatives
 from cnmpc.sim.log import RunLog
 from cnmpc.tasks import Path as PathTask
 from cnmpc.tasks.pose_error import orientation_error_angle
@@ -120,6 +121,36 @@ def _path_velocity(log: RunLog, name: str, out: Path) -> Path:
     return save_figure(fig, out)
 
 
+def _servo(log: RunLog, v_max: np.ndarray, Ts: float, name: str, out: Path) -> Path:
+    d = stream_derivatives(log.t_servo, log.v_servo)
+    fig, axes = new_figure(3, height=2.3)
+    colors = [f"C{i % 10}" for i in range(log.v_servo.shape[1])]
+    rows = (
+        (log.v_servo / v_max, "$v / v_\\mathrm{max}$"),
+        (d.acceleration / log.a_max, "$a / a_\\mathrm{max}$"),
+        (d.jerk / log.j_max, "$j / j_\\mathrm{max}$"),
+    )
+    for ax, (ratio, label) in zip(axes, rows, strict=True):
+        for i, c in enumerate(colors):
+            ax.plot(log.t_servo, ratio[:, i], color=c, lw=1.0, label=f"joint {i + 1}")
+        for lim in (-1.0, 1.0):
+            ax.axhline(lim, color="tab:red", ls="--", lw=1.0)
+        ax.set_ylabel(label)
+        ax.set_ylim(-1.15, 1.15)
+    # The controller's commands, reached one sample after each is sent (within the limits).
+    for i, c in enumerate(colors):
+        axes[0].plot(log.t + Ts, log.v[:, i] / v_max[i], ".", color=c, ms=3)
+    axes[0].legend(loc="upper right", fontsize=7, ncol=min(len(colors), 5))
+    axes[-1].set_xlabel("t [s]")
+    a_ratio = np.abs(d.acceleration / log.a_max).max()
+    j_ratio = np.abs(d.jerk / log.j_max).max()
+    axes[0].set_title(
+        f"{name}: servo stream at {1 / (log.t_servo[1] - log.t_servo[0]):.0f} Hz\n"
+        f"dots: commands; max |a|/a_max {a_ratio:.2f}, |j|/j_max {j_ratio:.2f}"
+    )
+    return save_figure(fig, out)
+
+
 def scene_reference(log: RunLog, scenario: Scenario) -> np.ndarray:
     """Reference positions (k, 3) [m] for the 3-D scene: the whole path, or the run's refs."""
     task = scenario.problem.task
@@ -155,7 +186,9 @@ def plot_run(log: RunLog, scenario: Scenario, out_dir: str | Path) -> list[Path]
     error [mm] and orientation error [deg], log scale), ``compute_time.png`` ([ms] per step,
     paper Fig. 3(b)) and ``scene.png`` (start and final configuration in 3-D); with obstacles
     (finite ``log.clearance``) ``clearance.png`` (min d − d_min [m]); for path following
-    (finite ``log.theta``) ``path_velocity.png`` (v_θ [m/s] and θ [m]).
+    (finite ``log.theta``) ``path_velocity.png`` (v_θ [m/s] and θ [m]); for a run through a
+    servo stream ``servo.png`` (its velocity, and its finite-difference acceleration and jerk,
+    per joint as fractions of their limits, with the controller's commands as dots).
     """
     out_dir = Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
@@ -169,5 +202,11 @@ def plot_run(log: RunLog, scenario: Scenario, out_dir: str | Path) -> list[Path]
         paths.append(_clearance(log, name, out_dir / "clearance.png"))
     if np.isfinite(log.theta).any():
         paths.append(_path_velocity(log, name, out_dir / "path_velocity.png"))
+    if log.has_stream:
+        paths.append(
+            _servo(
+                log, scenario.problem.robot.v_max, scenario.problem.Ts, name, out_dir / "servo.png"
+            )
+        )
     paths.append(_scene(log, scenario, out_dir / "scene.png"))
     return paths
