@@ -16,6 +16,7 @@ from cnmpc.control import Command, StepStatus
 from cnmpc.control.safety import STOP_TIME
 from cnmpc.errors import InputError
 from cnmpc.scenarios import get_scenario
+from cnmpc.servo import ServoStream
 from cnmpc.sim import KinematicPlant, simulate
 from cnmpc.sim.plants import ImperfectPlant
 from cnmpc.sim.realtime import DelayCompensatedController, PlantIO, run_realtime, sleep_until
@@ -160,3 +161,60 @@ def test_delay_compensation_recovers_the_undelayed_closed_loop() -> None:
     np.testing.assert_allclose(log.q[1:], ref.q[:-1], atol=1e-6)
     with pytest.raises(InputError, match="delay must be an integer"):
         DelayCompensatedController(sc.problem, delay=-1)
+
+
+class SleepingController:
+    """Returns v = 1 and sleeps ``cost[k]`` seconds of wall time at step k."""
+
+    def __init__(self, cost: dict[int, float], n: int = 2) -> None:
+        self.cost, self.n, self.k = cost, n, 0
+
+    def step(self, q: object, t: float = 0.0, obstacles: object = None) -> Command:
+        time.sleep(self.cost.get(self.k, 0.001))
+        self.k += 1
+        z = np.zeros((1, self.n))
+        return Command(np.ones(self.n), np.asarray(q), StepStatus.SOLVED, "ok", 1.0, 1, z, z)
+
+
+def test_the_stream_is_sent_at_the_servo_rate_within_the_limits() -> None:
+    v_max, a_max, j_max = np.array([2.0, 4.0]), np.array([10.0, 20.0]), np.full(2, 5000.0)
+    stream = ServoStream(v_max, a_max, j_max, Ts=0.02)
+    # Step 3 overruns (a decelerating command, through the stream); steps 6–7 take 0.15 s:
+    # the stream runs out and slows down by itself meanwhile.
+    ctrl = SleepingController({3: 0.025, 6: 0.15})
+    fake_io = PlantIO(KinematicPlant(), np.zeros(2))
+    rep = run_realtime(ctrl, fake_io, 0.5, period=0.02, v_max=v_max, servo=stream)
+    assert rep.overrun[3] and rep.stopped_by == "duration" and fake_io.stopped
+    np.testing.assert_allclose(rep.v[3], 1.0 - v_max * 0.02 / STOP_TIME)
+    # The robot got exactly the stream, about one set point per ms (a loaded machine lags).
+    np.testing.assert_array_equal(np.array(fake_io.sent), rep.v_servo)
+    assert 250 <= len(rep.t_servo) + rep.missed_servo_ticks <= 520
+    v = np.vstack([np.zeros((2, 2)), rep.v_servo])  # from rest
+    acc = np.diff(v, axis=0) / 1e-3
+    jerk = np.diff(acc, axis=0) / 1e-3
+    assert np.all(np.abs(v) <= v_max) and np.all(np.abs(acc) <= a_max * (1 + 1e-9))
+    assert np.all(np.abs(jerk) <= j_max * (1 + 1e-9))
+    # It reached the commanded 1 before the long step, and slowed down during it.
+    assert np.abs(v[60:120] - 1.0).min() < 1e-9
+    slow = (rep.t_servo > rep.t[6] + 0.05) & (rep.t_servo < rep.t[6] + 0.14)
+    assert slow.any() and np.all(rep.v_servo[slow, 0] < 0.95)
+    assert np.all(np.diff(rep.v_servo[slow, 0]) <= 1e-12)
+    moved = fake_io.read()
+    np.testing.assert_allclose(
+        moved, np.sum(rep.v_servo[:-1] * np.diff(rep.t_servo)[:, None], axis=0), rtol=0.1
+    )
+
+
+def test_a_driver_error_in_the_servo_thread_stops_the_loop() -> None:
+    class Broken(PlantIO):
+        def send(self, v: np.ndarray) -> None:
+            if len(self.sent) > 30:
+                raise RuntimeError("driver gone")
+            super().send(v)
+
+    stream = ServoStream(np.ones(2), np.full(2, 10.0), np.full(2, 5000.0), Ts=0.02)
+    fake_io = Broken(KinematicPlant(), np.zeros(2))
+    ctrl = SleepingController({})
+    with pytest.raises(RuntimeError, match="driver gone"):
+        run_realtime(ctrl, fake_io, 1.0, period=0.02, v_max=np.ones(2), servo=stream)
+    assert fake_io.stopped and ctrl.k < 10  # the loop ended soon after the driver failed

@@ -11,10 +11,11 @@ from __future__ import annotations
 
 import logging
 import math
+import threading
 import time
 from collections import deque
 from collections.abc import Callable
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from typing import Any, Protocol
 
 import numpy as np
@@ -24,14 +25,17 @@ from cnmpc.control import Command, Controller
 from cnmpc.control.safety import decelerate
 from cnmpc.errors import InputError
 from cnmpc.ocp.obstacles import Obstacles
+from cnmpc.servo import SERVO_RATE, ServoStream, robot_stream
 from cnmpc.sim.plant import Plant
+from cnmpc.sim.servo_thread import ServoThread
+from cnmpc.sim.waiting import sleep_until
 
 LOG = logging.getLogger("cnmpc.realtime")
-SPIN = 2e-3  # [s] the last part of a wait is spent spinning: time.sleep overshoots ~0.1–1 ms
 
 
 class RobotIO(Protocol):
-    """What a robot's driver provides to the loop (all calls must return quickly)."""
+    """What a robot's driver provides to the loop (all calls must return quickly; with a
+    servo stream, ``send`` is called from the servo thread while the loop reads)."""
 
     def read(self) -> np.ndarray:
         """The latest measured joint positions (n,) [rad or m]."""
@@ -66,6 +70,11 @@ class RealtimeReport:
         overrun: True where the step missed the deadline and the safe command was sent (K,).
         missed_ticks: periods skipped entirely because a step ran past the next start.
         stopped_by: ``"duration"``, ``"interrupt"`` (Ctrl-C) or ``"error"``.
+        t_servo: when each servo set point was sent, from the loop's start (S,) [s]; empty
+            when the commands were sent once per cycle (no stream).
+        v_servo: the servo set points sent (S, n) [rad/s or m/s].
+        missed_servo_ticks: servo periods that passed without a set point (the servo thread
+            was held up).
     """
 
     period: float
@@ -77,6 +86,9 @@ class RealtimeReport:
     overrun: np.ndarray
     missed_ticks: int
     stopped_by: str
+    t_servo: np.ndarray = field(default_factory=lambda: np.zeros(0))
+    v_servo: np.ndarray = field(default_factory=lambda: np.zeros((0, 0)))
+    missed_servo_ticks: int = 0
 
     @property
     def cycles(self) -> int:
@@ -87,17 +99,6 @@ class RealtimeReport:
     def overruns(self) -> int:
         """Number of cycles whose step missed the deadline."""
         return int(self.overrun.sum())
-
-
-def sleep_until(
-    target: float,
-    clock: Callable[[], float] = time.perf_counter,
-    sleep: Callable[[float], None] = time.sleep,
-) -> None:
-    """Wait until ``clock() ≥ target`` [s]: sleep most of the way, spin the last ``SPIN``."""
-    while (remaining := target - clock()) > 0:
-        if remaining > SPIN:
-            sleep(remaining - SPIN)
 
 
 def run_realtime(
@@ -111,13 +112,18 @@ def run_realtime(
     obstacles: Callable[[float], Obstacles] | None = None,
     clock: Callable[[], float] = time.perf_counter,
     sleep: Callable[[float], None] = time.sleep,
+    servo_rate: float = SERVO_RATE,
+    servo: ServoStream | None = None,
 ) -> RealtimeReport:
     """Run ``controller`` on ``io`` at a fixed rate for ``duration`` [s], then stop the robot.
 
     Each cycle k starts at ``k·period``: read q, ``controller.step(q, t_k, obstacles(t_k))``,
     send its velocity. A step that is not done within ``deadline`` of the cycle's start is
     discarded and a decelerating command (towards rest at ``v_max/0.5 s``) is sent instead; a
-    step that runs past later starts skips them (counted in ``missed_ticks``). Ctrl-C or an
+    step that runs past later starts skips them (counted in ``missed_ticks``). With a servo
+    stream, the commands (the decelerating ones too) go through it and a
+    :class:`~cnmpc.sim.servo_thread.ServoThread` sends its set points every servo period;
+    when no command comes for a whole period it slows down by itself. Ctrl-C or an
     error in the controller or the driver ends the loop, ``io.stop()`` is called in every case,
     and an error is raised again after it.
 
@@ -132,6 +138,10 @@ def run_realtime(
             ``period`` by default.
         obstacles: obstacle points at time t [s], or None.
         clock, sleep: monotonic clock [s] and sleep function (tests inject fake ones).
+        servo_rate: rate of the stream built from the controller's robot limits [Hz]
+            (:func:`cnmpc.servo.robot_stream`; none for a robot without acceleration and
+            jerk limits, or a controller without a ``.problem``: one send per cycle).
+        servo: the stream to send instead (its ``Ts`` the period).
     """
     if period is None or v_max is None:
         problem = getattr(controller, "problem", None)
@@ -141,6 +151,7 @@ def run_realtime(
         v_max = problem.robot.v_max if v_max is None else v_max
     period = positive("period", period)
     duration = positive("duration", duration)
+    stream = _loop_stream(servo, controller, period, servo_rate)
     deadline = period if deadline is None else positive("deadline", deadline)
     v_max = np.asarray(v_max, dtype=float)
     n_cycles = max(1, math.floor(duration / period + 1e-9))
@@ -148,8 +159,15 @@ def run_realtime(
     v_last = np.zeros_like(v_max)
     missed, stopped_by, k = 0, "duration", 0
     start = clock()
+    sender = None if stream is None else ServoThread(stream, io.send, clock, sleep)
+    send = io.send if sender is None else sender.submit
+    if sender is not None:
+        sender.start(start)
     try:
         while k < n_cycles:
+            if sender is not None and sender.error is not None:
+                stopped_by = "error"  # the driver failed in the servo thread: stop() raises it
+                break
             tick = start + k * period
             sleep_until(tick, clock, sleep)
             now = clock()
@@ -169,7 +187,7 @@ def run_realtime(
                 )
             else:
                 v = np.asarray(cmd.v, dtype=float)
-            io.send(v)
+            send(v)
             v_last = v
             for key, val in zip(
                 rec, (t, q, v, 1e3 * (done - tick), 1e3 * (now - tick), late), strict=True
@@ -185,7 +203,11 @@ def run_realtime(
         stopped_by = "error"
         raise
     finally:
-        io.stop()
+        try:
+            if sender is not None:
+                sender.stop()  # raises an error of the driver's send
+        finally:
+            io.stop()
         if stopped_by != "duration":
             LOG.warning("real-time loop stopped by %s after %d cycles", stopped_by, len(rec["t"]))
     n = len(v_max)
@@ -199,7 +221,29 @@ def run_realtime(
         overrun=np.array(rec["over"], dtype=bool),
         missed_ticks=missed,
         stopped_by=stopped_by,
+        **_servo_report(sender, n),
     )
+
+
+def _loop_stream(
+    servo: ServoStream | None, controller: StepController, period: float, rate: float
+) -> ServoStream | None:
+    if servo is not None:
+        if not isinstance(servo, ServoStream) or abs(servo.Ts - period) > 1e-12:
+            raise InputError(f"servo must be a cnmpc.servo.ServoStream with Ts = period {period}")
+        return servo
+    problem = getattr(controller, "problem", None)
+    return None if problem is None else robot_stream(problem.robot, period, rate)
+
+
+def _servo_report(sender: ServoThread | None, n: int) -> dict[str, Any]:
+    if sender is None:
+        return {"v_servo": np.zeros((0, n))}
+    return {
+        "t_servo": np.array(sender.t),
+        "v_servo": np.array(sender.v).reshape(-1, n),
+        "missed_servo_ticks": sender.missed_ticks,
+    }
 
 
 class DelayCompensatedController(Controller):
@@ -259,6 +303,7 @@ class PlantIO:
         self._pending = 0.0  # elapsed time not yet simulated [s]
         self.sent: list[np.ndarray] = []
         self.stopped = False
+        self._lock = threading.Lock()  # the servo thread sends while the loop reads
 
     def _advance(self) -> None:
         now = self._clock()
@@ -275,15 +320,18 @@ class PlantIO:
             self._pending -= n * self.step
 
     def read(self) -> np.ndarray:
-        self._advance()
-        return self.plant.read()
+        with self._lock:
+            self._advance()
+            return self.plant.read()
 
     def send(self, v: np.ndarray) -> None:
-        self._advance()
-        self._v = np.array(v, dtype=float)
-        self.sent.append(self._v)
+        with self._lock:
+            self._advance()
+            self._v = np.array(v, dtype=float)
+            self.sent.append(self._v)
 
     def stop(self) -> None:
-        self._advance()
-        self._v = np.zeros_like(self._v)
-        self.stopped = True
+        with self._lock:
+            self._advance()
+            self._v = np.zeros_like(self._v)
+            self.stopped = True
