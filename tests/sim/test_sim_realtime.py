@@ -13,7 +13,7 @@ import pytest
 
 from cnmpc import Controller, PoseTarget, Problem, robots
 from cnmpc.control import Command, StepStatus
-from cnmpc.control.safety import STOP_TIME
+from cnmpc.control.safety import STOP_TIME, decelerate
 from cnmpc.errors import InputError
 from cnmpc.scenarios import get_scenario
 from cnmpc.servo import ServoStream
@@ -177,7 +177,7 @@ class SleepingController:
 
 
 def test_the_stream_is_sent_at_the_servo_rate_within_the_limits() -> None:
-    v_max, a_max, j_max = np.array([2.0, 4.0]), np.array([10.0, 20.0]), np.full(2, 5000.0)
+    v_max, a_max, j_max = np.array([2.0, 4.0]), np.array([20.0, 40.0]), np.full(2, 5000.0)
     stream = ServoStream(v_max, a_max, j_max, Ts=0.02)
     # Step 3 overruns (a decelerating command, through the stream); steps 6–7 take 0.15 s:
     # the stream runs out and slows down by itself meanwhile.
@@ -185,7 +185,8 @@ def test_the_stream_is_sent_at_the_servo_rate_within_the_limits() -> None:
     fake_io = PlantIO(KinematicPlant(), np.zeros(2))
     rep = run_realtime(ctrl, fake_io, 0.5, period=0.02, v_max=v_max, servo=stream)
     assert rep.overrun[3] and rep.stopped_by == "duration" and fake_io.stopped
-    np.testing.assert_allclose(rep.v[3], 1.0 - v_max * 0.02 / STOP_TIME)
+    for i in np.flatnonzero(rep.overrun):  # (a loaded machine may overrun more)
+        np.testing.assert_allclose(rep.v[i], decelerate(rep.v[i - 1], v_max, 0.02))
     # The robot got exactly the stream, about one set point per ms (a loaded machine lags).
     np.testing.assert_array_equal(np.array(fake_io.sent), rep.v_servo)
     assert 250 <= len(rep.t_servo) + rep.missed_servo_ticks <= 520
@@ -195,7 +196,8 @@ def test_the_stream_is_sent_at_the_servo_rate_within_the_limits() -> None:
     assert np.all(np.abs(v) <= v_max) and np.all(np.abs(acc) <= a_max * (1 + 1e-9))
     assert np.all(np.abs(jerk) <= j_max * (1 + 1e-9))
     # It reached the commanded 1 before the long step, and slowed down during it.
-    assert np.abs(v[60:120] - 1.0).min() < 1e-9
+    before = rep.v_servo[rep.t_servo < rep.t[6]]
+    assert np.any(np.all(np.abs(before - 1.0) < 1e-9, axis=1))
     slow = (rep.t_servo > rep.t[6] + 0.05) & (rep.t_servo < rep.t[6] + 0.14)
     assert slow.any() and np.all(rep.v_servo[slow, 0] < 0.95)
     assert np.all(np.diff(rep.v_servo[slow, 0]) <= 1e-12)

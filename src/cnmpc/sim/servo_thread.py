@@ -86,7 +86,8 @@ class ServoThread:
         dt, k = self.stream.period, 0
         try:
             while not self._halt.is_set():
-                sleep_until(start + k * dt, self._clock, self._sleep)
+                # Sleep only: spinning would hold the GIL that the controller's step needs.
+                sleep_until(start + k * dt, self._clock, self._sleep, spin=0.0)
                 v = self._next()
                 self._send(v)
                 self.t.append(self._clock() - start)

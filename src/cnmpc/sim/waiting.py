@@ -12,8 +12,10 @@ def sleep_until(
     target: float,
     clock: Callable[[], float] = time.perf_counter,
     sleep: Callable[[float], None] = time.sleep,
+    spin: float = SPIN,
 ) -> None:
-    """Wait until ``clock() ≥ target`` [s]: sleep most of the way, spin the last ``SPIN``."""
+    """Wait until ``clock() ≥ target`` [s]: sleep most of the way, spin the last ``spin`` [s]
+    (0: sleep only, e.g. in a thread that must not hold the GIL while it waits)."""
     while (remaining := target - clock()) > 0:
-        if remaining > SPIN:
-            sleep(remaining - SPIN)
+        if remaining > spin:
+            sleep(remaining - spin)
