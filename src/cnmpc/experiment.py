@@ -12,7 +12,6 @@ from typing import Any
 from cnmpc._validate import positive_int
 from cnmpc.control import Command, Controller
 from cnmpc.scenarios.scenario import Scenario
-from cnmpc.servo import SERVO_RATE
 from cnmpc.sim import Plant, RunLog, simulate
 from cnmpc.sim.metrics import compute_metrics
 from cnmpc.sim.plants import PlantSpec, make_plant, plant_label
@@ -42,7 +41,7 @@ def run_scenario(
     plant: Plant | PlantSpec | str | None = None,
     compensate_delay: int = 0,
     source: str | None = None,
-    servo_rate: float = SERVO_RATE,
+    servo_rate: float | None = None,
 ) -> RunResult:
     """Simulate ``scenario`` in closed loop.
 
@@ -53,12 +52,13 @@ def run_scenario(
     ``source``: where the scenario came from, stored in the log for ``cnmpc replay`` (the
     absolute path of a scenario file); default ``scenario.name`` (a built-in).
     ``servo_rate``: rate of the jerk-limited stream that carries each command to the plant
-    [Hz] (:func:`~cnmpc.sim.runner.simulate`).
+    [Hz] (:func:`~cnmpc.sim.runner.simulate`); the scenario's by default.
     """
     name = solver or scenario.solver
     # The scenario's own options are for its own solver only.
     own = scenario.solver_options if name == scenario.solver else {}
     opts = {**QUIET.get(name, {}), **own, **(solver_options or {})}
+    rate = scenario.servo_rate if servo_rate is None else servo_rate
     n_steps = scenario.steps if steps is None else positive_int("steps", steps)
     t_build = time.perf_counter()
     if compensate_delay:
@@ -78,12 +78,12 @@ def run_scenario(
         obstacles=scenario.obstacles,
         on_step=on_step,
         scenario=source or scenario.name,
-        servo_rate=servo_rate,
+        servo_rate=rate,
     )
     metrics = compute_metrics(log, scenario, name)
     metrics["plant"] = plant_label(plant)
     metrics["delay_compensation"] = compensate_delay
-    metrics["servo_rate_hz"] = float(servo_rate) if log.has_stream else None
+    metrics["servo_rate_hz"] = float(rate) if log.has_stream else None
     return RunResult(scenario, log, metrics, controller, build_time_s)
 
 

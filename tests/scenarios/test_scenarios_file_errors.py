@@ -186,6 +186,11 @@ CASES = {
         "[obstacles] key 'mode' (line 21): mode 'cost' needs test points: robot 'dh-robot' has "
         "none; add [[obstacles.test_points]]",
     ),
+    "servo rate not dividing Ts": (
+        ("duration = 3.0", "duration = 3.0\nservo_rate = 7.0"),
+        "base.toml: [run] key 'servo_rate' (line 36): Ts (0.1 s) must be a whole number ≥ 1 of "
+        "servo periods (1/7 Hz = 0.142857 s)",
+    ),
     "malformed TOML": (
         ("Np = 10", "Np = = 10"),
         "base.toml: malformed TOML: Invalid value (at line 32, column 6)",

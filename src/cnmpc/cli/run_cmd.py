@@ -6,7 +6,6 @@ import argparse
 from pathlib import Path
 
 from cnmpc.errors import CnmpcError
-from cnmpc.servo.stream import SERVO_RATE
 
 
 def register(sub: argparse._SubParsersAction) -> argparse.ArgumentParser:
@@ -51,8 +50,9 @@ def register(sub: argparse._SubParsersAction) -> argparse.ArgumentParser:
     run.add_argument(
         "--servo-rate",
         type=float,
-        default=SERVO_RATE,
-        help="rate of the jerk-limited set-point stream sent to the plant [Hz] [1000]",
+        default=None,
+        help="rate of the jerk-limited set-point stream sent to the plant [Hz] [the "
+        "scenario's, 1000]",
     )
     run.add_argument("--view", action="store_true", help="show the run live in a 3-D viewer")
     run.add_argument("--view-host", default="127.0.0.1", help="address of the viewer [127.0.0.1]")
@@ -83,7 +83,8 @@ def run(args: argparse.Namespace) -> int:
         raise CnmpcError("--compensate needs a command delay: add --delay [N]")
     spec = PlantSpec(args.plant, noise=args.noise, delay=args.delay, seed=args.seed)
     plant = make_plant(spec, scenario.problem.robot)  # before the solver build: fail early
-    servo_samples(scenario.problem.Ts, args.servo_rate)
+    servo_rate = scenario.servo_rate if args.servo_rate is None else args.servo_rate
+    servo_samples(scenario.problem.Ts, servo_rate)
     view = None
     if args.view:
         from cnmpc.viz.live import view_scenario
@@ -104,7 +105,7 @@ def run(args: argparse.Namespace) -> int:
             on_step=on_step,
             plant=plant,
             compensate_delay=args.delay if args.compensate else 0,
-            servo_rate=args.servo_rate,
+            servo_rate=servo_rate,
             # A file's path, so that `cnmpc replay` finds the file again (not just its name).
             source=str(Path(args.name).resolve()) if args.name.endswith(".toml") else None,
         )

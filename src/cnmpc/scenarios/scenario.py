@@ -10,6 +10,7 @@ import numpy as np
 
 from cnmpc.ocp.obstacles import Obstacles
 from cnmpc.ocp.problem import Problem
+from cnmpc.servo import SERVO_RATE
 
 
 @dataclass(frozen=True, eq=False)
@@ -27,6 +28,7 @@ class Scenario:
         orientation_tol: final orientation error counted as reached [rad].
         solver: default backend.
         solver_options: options for that backend (merged over the runner's defaults).
+        servo_rate: rate of the set-point stream that carries each command to the plant [Hz].
         paper: what the paper reports for it (for ``cnmpc reproduce``).
     """
 
@@ -42,6 +44,7 @@ class Scenario:
     solver_options: Mapping[str, Any] = field(default_factory=dict)
     paper: str = ""
     notes: tuple[str, ...] = field(default_factory=tuple)
+    servo_rate: float = SERVO_RATE
 
     @property
     def steps(self) -> int:

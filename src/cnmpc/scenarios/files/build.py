@@ -19,6 +19,7 @@ from cnmpc.robot.example_data import PREFIX, example_robot_urdf
 from cnmpc.scenarios.files.loaded import LoadedScenario
 from cnmpc.scenarios.files.schema import RUN, SECTIONS, TEST_POINT, Where
 from cnmpc.scenarios.files.settings import ControllerSettings, RunSettings
+from cnmpc.servo import servo_samples
 from cnmpc.tasks import Path as PathTask
 from cnmpc.tasks import Pose, PoseTarget, Task, Trajectory
 
@@ -63,6 +64,8 @@ def build_scenario(doc: Mapping[str, Any], where: Where, base_dir: Path) -> Load
     with at(ctrl_w):
         controller = ControllerSettings(**ctrl)
     run = RunSettings(**{k: doc["run"].get(k, RUN[k].default) for k in RUN})
+    with at(where.key("run").key("servo_rate")):
+        servo_samples(controller.Ts, run.servo_rate)
     name = doc.get("name") or Path(where.source).stem
     loaded = LoadedScenario(
         name=name,

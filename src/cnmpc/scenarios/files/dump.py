@@ -87,6 +87,7 @@ def scenario_document(sc: LoadedScenario, base_dir: Path | None = None) -> dict[
             "duration": r.duration,
             "position_tol": r.position_tol,
             "orientation_tol": r.orientation_tol,
+            "servo_rate": r.servo_rate,
         },
     }
     return _plain(doc)

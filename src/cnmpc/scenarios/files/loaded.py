@@ -96,6 +96,7 @@ class LoadedScenario:
             obstacles=self.obstacle_source(),
             position_tol=self.run.position_tol,
             orientation_tol=self.run.orientation_tol,
+            servo_rate=self.run.servo_rate,
             solver=self.controller.solver,
             solver_options=dict(self.controller.solver_options),
             paper=self.paper,

@@ -16,6 +16,7 @@ from dataclasses import dataclass, field
 from typing import Any
 
 from cnmpc.errors import ScenarioError
+from cnmpc.servo import SERVO_RATE
 
 REQUIRED = object()  # marker: the key has no default
 
@@ -455,6 +456,9 @@ RUN = {
     ),
     "orientation_tol": Key(
         Number(0.0, strict=True), 1e-2, "rad", "final orientation error counted as reached"
+    ),
+    "servo_rate": Key(
+        Number(0.0, strict=True), SERVO_RATE, "Hz", "rate of the jerk-limited set-point stream"
     ),
 }
 SECTIONS: dict[str, Mapping[str, Key]] = {

@@ -9,6 +9,7 @@ from typing import Any
 
 from cnmpc._validate import nonneg, positive, positive_int
 from cnmpc.errors import InputError
+from cnmpc.servo import SERVO_RATE
 
 
 @dataclass(frozen=True)
@@ -48,13 +49,16 @@ class RunSettings:
         duration: simulated time [s].
         position_tol: final position error counted as reached [m].
         orientation_tol: final orientation error counted as reached [rad].
+        servo_rate: rate of the set-point stream that carries each command to the plant [Hz].
     """
 
     duration: float
     position_tol: float = 1e-3
     orientation_tol: float = 1e-2
+    servo_rate: float = SERVO_RATE
 
     def __post_init__(self) -> None:
         positive("run.duration", self.duration)
         positive("run.position_tol", self.position_tol)
         positive("run.orientation_tol", self.orientation_tol)
+        positive("run.servo_rate", self.servo_rate)
