@@ -8,7 +8,7 @@ import ruckig
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from cnmpc.errors import InputError
+from cnmpc.errors import InputError, ServoError
 from cnmpc.servo import ServoStream, max_velocity_change
 
 REL = 1e-9  # relative tolerance on the limits (rounding in ruckig and in the differences)
@@ -166,3 +166,16 @@ def test_bad_targets_and_start_states_are_named() -> None:
         s.reset([2.0, 0.0])
     with pytest.raises(InputError, match="a0 must be within"):
         s.reset(None, [0.0, -11.0])
+
+
+def test_a_failed_plan_is_a_servo_error_not_nan(monkeypatch: pytest.MonkeyPatch) -> None:
+    s = ServoStream(np.ones(2), np.full(2, 10.0), np.full(2, 5000.0), Ts=0.01)
+
+    class Failing:
+        def calculate(self, inp: object, traj: object) -> ruckig.Result:
+            return ruckig.Result.ErrorExecutionTimeCalculation
+
+    monkeypatch.setattr(s, "_ruckig", Failing())
+    with pytest.raises(ServoError, match="ruckig could not plan"):
+        s.segment(np.ones(2))
+    np.testing.assert_array_equal(s.velocity, 0.0)  # the stream did not move

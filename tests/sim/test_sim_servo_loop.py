@@ -2,11 +2,16 @@
 
 from __future__ import annotations
 
+import json
+from pathlib import Path
+
 import numpy as np
 import pytest
 
 from cnmpc import Controller, robots
+from cnmpc.cli import main
 from cnmpc.errors import InputError
+from cnmpc.robot import RobotModel
 from cnmpc.scenarios import get_scenario
 from cnmpc.servo import ServoSegment, ServoStream
 from cnmpc.servo.differences import stream_derivatives
@@ -80,7 +85,7 @@ def test_finite_differences_of_a_cubic() -> None:
         stream_derivatives(t[::-1], v)
 
 
-def test_logs_without_a_stream_save_and_load(tmp_path: object, fixed_pose: tuple) -> None:
+def test_logs_without_a_stream_save_and_load(tmp_path: Path, fixed_pose: tuple) -> None:
     sc, ctrl, log = fixed_pose
     held = simulate(ctrl, sc.q0, 3)  # a robot without acceleration limits: commands held
     assert not held.has_stream and held.v_servo.shape == (0, 7)
@@ -151,3 +156,24 @@ def test_mujoco_tracks_the_stream_closer_than_a_held_step() -> None:
     a.apply_stream(ServoSegment(t, np.tile(v, (100, 1)), np.zeros((100, 7)), t[:, None] * v))
     b.apply(v, 0.1)
     np.testing.assert_array_equal(a.read(), b.read())
+
+
+def test_cnmpc_run_streams_with_the_robots_limits(
+    monkeypatch: pytest.MonkeyPatch, tmp_path: Path
+) -> None:
+    # Robot models with acceleration and jerk limits (RobotModel.a_max / j_max).
+    for name, value in (("a_max", A_MAX), ("j_max", J_MAX)):
+        limit = property(lambda self, x=value: np.full(self.n_joints, x))
+        monkeypatch.setattr(RobotModel, name, limit, raising=False)
+    out = tmp_path / "run"
+    assert (
+        main(["run", "fixed-pose", "--steps", "4", "--out", str(out), "--servo-rate", "500"]) == 0
+    )
+    m = json.loads((out / "metrics.json").read_text())
+    assert m["servo_rate_hz"] == 500.0 and m["limit_violation"]["acceleration"] == 0.0
+    assert m["limit_violation"]["jerk"] == 0.0 and m["max_acceleration_ratio"] > 0.5
+    log = RunLog.load(out / "log.npz")
+    assert log.t_servo.shape == (4 * 50 + 1,)
+    np.testing.assert_allclose(np.diff(log.t_servo), 2e-3)
+    np.testing.assert_array_equal(log.a_max, A_MAX)
+    assert (out / "servo.png").stat().st_size > 5000
