@@ -11,7 +11,8 @@ from hypothesis import strategies as st
 from cnmpc.errors import InputError, ServoError
 from cnmpc.servo import ServoStream, max_velocity_change
 
-REL = 1e-9  # relative tolerance on the limits (rounding in ruckig and in the differences)
+REL = 1e-9  # relative tolerance on the limits (rounding in ruckig and in the differences:
+# at 1 kHz ~eps·v/dt² ≈ 2e-9 rad/s³ on the jerk, so j_max ≥ 10 keeps it below REL·j_max)
 
 
 @st.composite
@@ -21,8 +22,8 @@ def streams(draw: st.DrawFn) -> tuple[ServoStream, np.ndarray, list[np.ndarray]]
     n = draw(st.integers(1, 6))
     floats = st.floats
     arr = lambda lo, hi: np.array(draw(st.lists(floats(lo, hi), min_size=n, max_size=n)))  # noqa: E731
-    v_max, a_max, j_max = arr(0.1, 3.0), arr(0.5, 50.0), arr(10.0, 1e4)
-    Ts = draw(st.sampled_from([0.004, 0.01, 0.02, 0.1]))
+    v_max, a_max, j_max = arr(0.01, 10.0), arr(0.05, 1000.0), arr(10.0, 1e6)
+    Ts = draw(st.sampled_from([0.002, 0.004, 0.01, 0.02, 0.1, 0.5]))
     rate = draw(st.sampled_from([500.0, 1000.0]))
     stream = ServoStream(v_max, a_max, j_max, Ts, rate)
     full = np.array(draw(st.lists(st.sampled_from([-1.0, 0.0, 1.0]), min_size=n, max_size=n)))
