@@ -63,7 +63,11 @@ def run_scenario(
     t_build = time.perf_counter()
     if compensate_delay:
         controller: Controller = DelayCompensatedController(
-            scenario.problem, solver=name, solver_options=opts, delay=compensate_delay
+            scenario.problem,
+            solver=name,
+            solver_options=opts,
+            delay=compensate_delay,
+            servo_rate=rate,
         )
     else:
         controller = Controller(scenario.problem, solver=name, solver_options=opts)

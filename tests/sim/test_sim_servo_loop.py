@@ -19,6 +19,7 @@ from cnmpc.sim import KinematicPlant, RunLog, simulate
 from cnmpc.sim.metrics import compute_metrics, stream_limits
 from cnmpc.sim.mujoco_plant import MujocoPlant
 from cnmpc.sim.plants import ImperfectPlant
+from cnmpc.sim.realtime import DelayCompensatedController
 
 A_MAX, J_MAX = 10.0, 5000.0  # [rad/s², rad/s³] per joint, until the robots carry their own
 
@@ -158,13 +159,16 @@ def test_mujoco_tracks_the_stream_closer_than_a_held_step() -> None:
     np.testing.assert_array_equal(a.read(), b.read())
 
 
-def test_cnmpc_run_streams_with_the_robots_limits(
-    monkeypatch: pytest.MonkeyPatch, tmp_path: Path
-) -> None:
-    # Robot models with acceleration and jerk limits (RobotModel.a_max / j_max).
+@pytest.fixture
+def limited(monkeypatch: pytest.MonkeyPatch) -> None:
+    """Robot models with acceleration and jerk limits (RobotModel.a_max / j_max)."""
     for name, value in (("a_max", A_MAX), ("j_max", J_MAX)):
         limit = property(lambda self, x=value: np.full(self.n_joints, x))
         monkeypatch.setattr(RobotModel, name, limit, raising=False)
+
+
+@pytest.mark.usefixtures("limited")
+def test_cnmpc_run_streams_with_the_robots_limits(tmp_path: Path) -> None:
     out = tmp_path / "run"
     assert (
         main(["run", "fixed-pose", "--steps", "4", "--out", str(out), "--servo-rate", "500"]) == 0
@@ -177,3 +181,14 @@ def test_cnmpc_run_streams_with_the_robots_limits(
     np.testing.assert_allclose(np.diff(log.t_servo), 2e-3)
     np.testing.assert_array_equal(log.a_max, A_MAX)
     assert (out / "servo.png").stat().st_size > 5000
+
+
+@pytest.mark.usefixtures("limited")
+def test_delay_compensation_predicts_with_the_stream() -> None:
+    sc = get_scenario("fixed-pose")
+    ctrl = DelayCompensatedController(sc.problem, solver_options={"sb": "yes"}, delay=1)
+    log = simulate(ctrl, sc.q0, 12, plant=ImperfectPlant(KinematicPlant(), delay=1))
+    # It plans from where the robot is when the command acts: one sample later.
+    np.testing.assert_allclose(log.q_pred[1:-1, 0], log.q[2:], atol=1e-7)
+    held = log.q[1:-1] + sc.problem.Ts * log.v[:-2]  # what q + Ts·v would have predicted
+    assert np.abs(held - log.q[2:]).max() > 1e-3

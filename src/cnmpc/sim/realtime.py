@@ -249,18 +249,24 @@ def _servo_report(sender: ServoThread | None, n: int) -> dict[str, Any]:
 class DelayCompensatedController(Controller):
     """A :class:`~cnmpc.control.Controller` for a robot whose commands arrive ``delay``
     samples late: it plans from where the robot will be when its command takes effect,
-    ``q̂ = q + Ts·Σ v`` over the commands still on their way, for the reference at
-    ``t + delay·Ts`` (a Smith-predictor-like step).
+    ``q̂ = q + Σ Δq`` over the commands still on their way, for the reference at
+    ``t + delay·Ts`` (a Smith-predictor-like step). ``Δq`` is what each command moves the
+    robot: the displacement of its servo-stream segment (a copy of the stream that carries
+    the commands, :func:`cnmpc.servo.robot_stream` at ``servo_rate`` [Hz]), or ``Ts·v`` for a
+    robot without acceleration and jerk limits.
 
     Without it the NMPC plans from a stale state; with stiff pose weights a one-sample delay
     makes it oscillate about the target, and the joint-limit clamp acts on the wrong position
     (measured in ``docs/physics.md``).
     """
 
-    def __init__(self, *args: Any, delay: int = 1, **kwargs: Any) -> None:
+    def __init__(
+        self, *args: Any, delay: int = 1, servo_rate: float = SERVO_RATE, **kwargs: Any
+    ) -> None:
         if isinstance(delay, bool) or not isinstance(delay, int) or delay < 0:
             raise InputError(f"delay must be an integer ≥ 0 (samples), got {delay!r}")
         self.delay = delay
+        self.servo_rate = servo_rate
         super().__init__(*args, **kwargs)
 
     def reset(self, theta0: float | None = None) -> None:
@@ -268,14 +274,16 @@ class DelayCompensatedController(Controller):
         self._pending: deque[np.ndarray] = deque(
             (np.zeros(self.robot.n_joints) for _ in range(self.delay)), maxlen=self.delay
         )
+        self._stream = robot_stream(self.robot, self.problem.Ts, self.servo_rate)
 
     def step(self, q: object, t: float = 0.0, obstacles: object = None) -> Command:
         q = self.robot.check_q(q)
         Ts = self.problem.Ts
-        q_hat = q + Ts * sum(self._pending, np.zeros_like(q))
+        q_hat = q + sum(self._pending, np.zeros_like(q))
         cmd = super().step(q_hat, t + self.delay * Ts, obstacles)  # plan from when it acts
         if self.delay:
-            self._pending.append(cmd.v)
+            moved = Ts * cmd.v if self._stream is None else self._stream.segment(cmd.v).dq[-1]
+            self._pending.append(moved)
         return cmd
 
 
