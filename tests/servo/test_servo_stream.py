@@ -10,6 +10,7 @@ from hypothesis import strategies as st
 
 from cnmpc.errors import InputError, ServoError
 from cnmpc.servo import ServoStream, max_velocity_change
+from cnmpc.servo.ramp import ramp_displacement
 
 REL = 1e-9  # relative tolerance on the limits (rounding in ruckig and in the differences:
 # at 1 kHz ~eps·v/dt² ≈ 2e-9 rad/s³ on the jerk, so j_max ≥ 10 keeps it below REL·j_max)
@@ -76,14 +77,17 @@ def test_every_sample_is_within_the_limits_and_reachable_targets_are_reached(
 
 
 def _dense(v0: np.ndarray, target: np.ndarray, s: ServoStream) -> ruckig.Trajectory:
-    """An independent ruckig plan of the same ramp."""
+    """An independent ruckig plan of the same ramp: the symmetric one-sample profile, whose
+    peak acceleration solves |Δv| = A·(Ts − A/j)."""
+    mag = np.abs(target - v0)
+    peak = 0.5 * (s.j_max * s.Ts - np.sqrt((s.j_max * s.Ts) ** 2 - 4 * s.j_max * mag))
     inp = ruckig.InputParameter(s.n)
     inp.control_interface = ruckig.ControlInterface.Velocity
     inp.synchronization = ruckig.Synchronization.No
     inp.current_position, inp.current_velocity = [0.0] * s.n, v0.tolist()
     inp.current_acceleration = [0.0] * s.n
     inp.target_velocity, inp.target_acceleration = target.tolist(), [0.0] * s.n
-    inp.max_velocity, inp.max_acceleration = s.v_max.tolist(), s.a_max.tolist()
+    inp.max_velocity, inp.max_acceleration = s.v_max.tolist(), peak.tolist()
     inp.max_jerk = s.j_max.tolist()
     traj = ruckig.Trajectory(s.n)
     assert ruckig.Ruckig(s.n).calculate(inp, traj) in (
@@ -96,7 +100,8 @@ def _dense(v0: np.ndarray, target: np.ndarray, s: ServoStream) -> ruckig.Traject
 def test_displacement_is_the_integral_of_the_velocity() -> None:
     v_max, a_max, j_max = np.array([1.0, 2.0, 0.5]), np.array([10.0, 3.0, 20.0]), np.full(3, 500.0)
     s = ServoStream(v_max, a_max, j_max, Ts=0.1)
-    v0, target = np.array([0.2, -1.5, 0.0]), np.array([-0.9, 2.0, 0.5])
+    v0 = np.array([0.2, -1.5, 0.0])
+    target = v0 + np.array([-0.9, 0.8, 0.4]) * max_velocity_change(a_max, j_max, 0.1)
     s.reset(v0)
     seg = s.segment(target)
     traj = _dense(v0, target, s)
@@ -180,3 +185,22 @@ def test_a_failed_plan_is_a_servo_error_not_nan(monkeypatch: pytest.MonkeyPatch)
     with pytest.raises(ServoError, match="ruckig could not plan"):
         s.segment(np.ones(2))
     np.testing.assert_array_equal(s.velocity, 0.0)  # the stream did not move
+
+
+@settings(max_examples=60, deadline=None)
+@given(case=streams())
+def test_a_reachable_change_is_the_closed_form_ramp_over_exactly_one_sample(
+    case: tuple[ServoStream, np.ndarray, list[np.ndarray]],
+) -> None:
+    """From rest acceleration, a change within one sample's reach takes exactly Ts and covers
+    Ts·(v0 + v1)/2 (the OCP's model); every servo instant matches ramp_displacement."""
+    stream, v0, targets = case
+    stream.reset(v0)
+    reach = max_velocity_change(stream.a_max, stream.j_max, stream.Ts)
+    target = np.clip(v0 + np.clip(targets[0] - v0, -reach, reach), -stream.v_max, stream.v_max)
+    seg = stream.segment(target)
+    scale = np.maximum(np.abs(v0) + np.abs(target), 1.0) * stream.Ts
+    np.testing.assert_allclose(seg.dq[-1], stream.Ts * (v0 + target) / 2, atol=1e-9 * scale.max())
+    closed = ramp_displacement(v0, target, stream.j_max, stream.Ts, seg.t)
+    np.testing.assert_allclose(seg.dq, closed, atol=1e-9 * scale.max())
+    np.testing.assert_allclose(seg.v[-1], target, rtol=1e-9, atol=1e-12)

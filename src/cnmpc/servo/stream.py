@@ -2,11 +2,20 @@
 
 The controller sends one velocity per sample ``Ts``; a robot's joint-velocity interface wants
 a set point every servo period (1 ms) that respects its acceleration and jerk limits. Each
-sample, :class:`ServoStream` plans ruckig's time-optimal ramp (velocity interface, every
-joint on its own) from the stream's current velocity and acceleration to the new command
-with zero acceleration, and samples it at the servo period over one ``Ts``. A ramp longer
-than ``Ts`` is cut at ``Ts`` and the next sample starts from where it was: the stream is
-continuous in velocity and acceleration across samples, so its limits hold everywhere.
+sample, :class:`ServoStream` plans ruckig's jerk-limited ramp (velocity interface) from the
+stream's current velocity and acceleration to the new command with zero acceleration, and
+samples it at the servo period. For a change within
+:func:`~cnmpc.servo.ramp.max_velocity_change` (the controller's commands, from rest
+acceleration) each joint's acceleration limit for that ramp is lowered to the peak ``A`` of
+the symmetric profile that lasts exactly one sample (``|Δv| = A·(Ts − A/j)``, ``A ≤ a_max``):
+ruckig's time-optimal ramp is then that profile, point-symmetric about ``Ts/2``, covering
+``Ts·(v0 + v1)/2``. That is the OCP's model, so the kinematic plant driven by the stream moves
+exactly as planned (:func:`~cnmpc.servo.ramp.ramp_displacement` is the same profile in closed
+form). (ruckig's ``minimum_duration`` alone does not do this: it may reach the target early
+and hold it.) A ramp
+longer than ``Ts`` (a larger change) is cut at ``Ts`` and the next sample starts from where it
+was: the stream is continuous in velocity and acceleration across samples, so its limits hold
+everywhere.
 """
 
 from __future__ import annotations
@@ -96,7 +105,7 @@ class ServoStream:
         self._inp = ruckig.InputParameter(n)
         inp = self._inp
         inp.control_interface = ruckig.ControlInterface.Velocity
-        # Each joint time-optimal: a change within max_velocity_change is done within Ts.
+        # Each joint on its own: one that cannot get there within Ts slows no other down.
         inp.synchronization = ruckig.Synchronization.No
         inp.max_velocity = self.v_max.tolist()
         inp.max_acceleration = self.a_max.tolist()
@@ -140,6 +149,7 @@ class ServoStream:
         inp.current_velocity = self._v.tolist()
         inp.current_acceleration = self._a.tolist()
         inp.target_velocity = target.tolist()
+        inp.max_acceleration = self._one_sample_acceleration(target).tolist()
         result = self._ruckig.calculate(inp, self._traj)
         if result not in (ruckig.Result.Working, ruckig.Result.Finished):
             raise ServoError(
@@ -153,7 +163,25 @@ class ServoStream:
         # Rounding can put a sample a few ulp past a limit that the ramp only touches.
         v = np.clip(samples[:, 1], -self.v_max, self.v_max)
         a = np.clip(samples[:, 2], -self.a_max, self.a_max)
+        # A joint whose ramp ends at the next sample: rounding in its duration may leave
+        # ~1e-9 of the ramp, which would keep the next one from starting at rest acceleration.
+        done = (np.abs(v[-1] - target) <= 1e-9 * self.v_max) & (
+            np.abs(a[-1]) <= 1e-8 * self.j_max * self.Ts
+        )
+        v[-1, done], a[-1, done] = target[done], 0.0
         return ServoSegment(self.t.copy(), v, a, samples[:, 0])
+
+    def _one_sample_acceleration(self, target: np.ndarray) -> np.ndarray:
+        """Per joint, the peak acceleration of the symmetric ramp to ``target`` that lasts
+        exactly ``Ts`` where one exists (from rest acceleration, ``|Δv| ≤ j·Ts²/4``), else
+        ``a_max``."""
+        j, Ts = self.j_max, self.Ts
+        mag = np.abs(target - self._v)
+        disc = (j * Ts) ** 2 - 4.0 * j * mag
+        peak = 0.5 * (j * Ts - np.sqrt(np.maximum(disc, 0.0)))
+        ok = (self._a == 0.0) & (disc >= 0.0) & (peak <= self.a_max * (1 + PERIOD_TOL))
+        # peak change of zero needs no ramp; ruckig still wants a positive limit.
+        return np.where(ok, np.clip(peak, 1e-12 * self.a_max, self.a_max), self.a_max)
 
     def segment(self, v_target: object) -> ServoSegment:
         """The segment towards ``v_target`` (n,) [rad/s or m/s]; the stream moves on to its
@@ -172,7 +200,6 @@ def robot_stream(robot: RobotModel, Ts: float, rate: float = SERVO_RATE) -> Serv
     ``a_max``, ``j_max``) at ``rate`` [Hz] for samples of ``Ts`` [s]; None for a robot model
     without acceleration and jerk limits (its commands are held over each sample)."""
     servo_samples(Ts, rate)  # a bad rate is an error for every robot
-    a_max, j_max = getattr(robot, "a_max", None), getattr(robot, "j_max", None)
-    if a_max is None or j_max is None:
+    if not robot.has_dynamic_limits:
         return None
-    return ServoStream(robot.v_max, a_max, j_max, Ts, rate)
+    return ServoStream(robot.v_max, robot.a_max, robot.j_max, Ts, rate)
