@@ -1,11 +1,13 @@
 """The clearance guard: in the constraint modes no command takes a test point into a minimum
-distance at the next sample, even when the soft constraints' penalty is too weak to be exact."""
+distance during the next sample, even when the soft constraints' penalty is too weak to be
+exact: at the sample's end by default, or at each instant of the motion it is given."""
 
 from __future__ import annotations
 
 import dataclasses
 
 import numpy as np
+import pytest
 
 from cnmpc import robots
 from cnmpc.control import StepStatus
@@ -13,6 +15,7 @@ from cnmpc.control.clearance_guard import guard_velocity, pair_clearances
 from cnmpc.experiment import run_scenario
 from cnmpc.ocp.obstacles import Obstacles
 from cnmpc.scenarios import get_scenario
+from cnmpc.scenarios.scenario import static_obstacles
 from cnmpc.scenarios.paper import FIXED_Q0
 
 TS = 0.1
@@ -26,7 +29,8 @@ def _setup() -> tuple:
 
 
 def _positions(robot, points):
-    return lambda q: robot.test_point_positions(q, points)
+    """``Q (m, n) -> (m, nR, 3)``, one configuration at a time (the reference)."""
+    return lambda Q: np.stack([robot.test_point_positions(q, points) for q in Q])
 
 
 def _d_min(points) -> np.ndarray:
@@ -85,14 +89,88 @@ def test_commands_that_keep_clear_or_leave_are_unchanged() -> None:
     )
 
 
+def test_a_motion_through_an_obstacle_within_the_sample_is_scaled() -> None:
+    """The tool sweeps past an obstacle point: clear at the start and at the end of the
+    sample, inside the minimum distance half way. The end alone passes; the motion through
+    the sample does not, and the command is scaled until the motion keeps clear."""
+    robot, points, tool = _setup()
+    q = FIXED_Q0
+    J = np.stack(
+        [
+            (robot.test_point_positions(q + 1e-6 * e, points)[-1] - tool) / 1e-6
+            for e in np.eye(robot.n_joints)
+        ],
+        axis=1,
+    )
+    v = np.linalg.pinv(J) @ np.array([1.0, 0.0, 0.0])  # the tool along world x
+    v *= 0.9 / np.max(np.abs(v) / robot.v_max)
+
+    def tool_at(tau: float, v_: np.ndarray) -> np.ndarray:
+        return robot.test_point_positions(q + tau * v_, points)[-1]
+
+    end, mid = tool_at(TS, v), tool_at(TS / 2, v)
+    L = float(np.linalg.norm(end - tool))
+    side = np.cross(end - tool, [0.0, 0.0, 1.0])
+    obstacle = mid + 0.1 * L * side / np.linalg.norm(side)
+    obs = Obstacles(obstacle[None])
+    d_min = np.full(len(points), 1e-3)
+    d_min[-1] = 0.3 * L  # the tool's, the others' tiny: only the tool meets the obstacle
+    positions = _positions(robot, points)
+
+    def clearance(tau: float, v_: np.ndarray) -> float:
+        return float(np.linalg.norm(tool_at(tau, v_) - obstacle) - d_min[-1])
+
+    assert clearance(0.0, v) > 0.1 * L and clearance(TS, v) > 0.1 * L
+    assert clearance(TS / 2, v) < -0.1 * L
+    taus = TS * np.arange(1, 5) / 4
+
+    def motion(v_: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        return taus, q + np.outer(taus, v_)  # the held velocity, at four instants
+
+    # The end of the sample alone is clear: unchanged.
+    assert guard_velocity(positions, d_min, obs, q, v, TS) == (v, 1.0)
+    v_safe, alpha = guard_velocity(positions, d_min, obs, q, v, TS, motion=motion)
+    assert 0.0 < alpha < 1.0
+    np.testing.assert_allclose(v_safe, alpha * v)
+    # The scaled motion keeps clear all through the sample (checked densely), and stops short
+    # of the obstacle no farther than one checked instant needs.
+    dense = [clearance(tau, v_safe) for tau in np.linspace(0.0, TS, 101)]
+    assert min(dense) >= -1e-6
+    assert clearance(TS, v_safe) < 0.3 * L
+    # A family other than α·v: the guard returns the family's member.
+    slow = 0.1 * v  # itself clear all through the sample
+    v_fam, a_fam = guard_velocity(
+        positions, d_min, obs, q, v, TS, motion=motion, family=lambda a: slow + a * (v - slow)
+    )
+    assert 0.0 < a_fam < 1.0
+    np.testing.assert_allclose(v_fam, slow + a_fam * (v - slow))
+    assert min(clearance(tau, v_fam) for tau in np.linspace(0.0, TS, 101)) >= -1e-6
+    assert np.dot(v_fam, v) == pytest.approx(np.dot(v_safe, v), rel=0.05)  # the same stop
+
+
 def test_weak_penalty_would_collide_but_the_guard_keeps_clear() -> None:
-    """fixed-pose-obstacles with its constraints only (no barrier) and a slack weight of 1: the
+    """fixed-pose-obstacles with its constraints only (no barrier), a slack weight of 1 and one
+    more obstacle point on the arm's obstacle-free route (where its tool is 0.8 s in): the
     exact penalty is far too weak, so the optimum cuts through d_min; the guard holds the arm
     at the boundary instead."""
     sc = get_scenario("fixed-pose-obstacles")
     pb = sc.problem
+    free = dataclasses.replace(
+        sc,
+        problem=dataclasses.replace(pb, obstacles=dataclasses.replace(pb.obstacles, mode="none")),
+        obstacles=None,
+        duration=0.9,
+    )
+    route = run_scenario(free).log.q
+    tool = pb.robot.test_point_positions(route[8])[-1]
+    points = np.vstack([sc.obstacles(0.0).points, tool])
     weak = dataclasses.replace(pb.obstacles, mode="constraint", slack_weight=1.0)
-    sc = dataclasses.replace(sc, problem=dataclasses.replace(pb, obstacles=weak), duration=4.0)
+    sc = dataclasses.replace(
+        sc,
+        problem=dataclasses.replace(pb, obstacles=weak),
+        obstacles=static_obstacles(points),
+        duration=4.0,
+    )
     res = run_scenario(sc)
     m = res.metrics
     assert m["guarded_steps"] > 0

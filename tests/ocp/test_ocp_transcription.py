@@ -3,8 +3,9 @@
 Every case is checked against an independent reference: central finite differences for
 derivatives, and a NumPy evaluation of the cost and constraints from the robot's numeric
 forward kinematics. The reference uses its own stage layout, ``x_k = (q_k, v_{k−1}, θ_k, σ_k)``
-and ``u_k = (Δv_k, v_θ,k, s_k)`` with ``v_k = v_{k−1} + Δv_k`` (θ for paths, σ and s for
-constraint modes), not the transcription's offsets.
+and ``u_k = (Δv_k, v_θ,k, s_k)`` with ``v_k = v_{k−1} + Δv_k`` and
+``q_{k+1} = q_k + Ts·(v_{k−1} + v_k)/2`` (θ for paths, σ and s for constraint modes), not the
+transcription's offsets.
 """
 
 from __future__ import annotations
@@ -237,10 +238,10 @@ def _reference_cost_and_constraints(case: Case, w: np.ndarray) -> tuple[float, n
     cost, dyn, on_x = 0.0, [], [np.zeros(0)]  # on_x[j]: obstacle rows on x_j
     for k in range(N):
         xk, uk, x1 = w[tr.x_idx[k]], w[tr.u_idx[k]], w[tr.x_idx[k + 1]]
-        dv = uk[:n]
-        v = xk[n : 2 * n] + dv  # the velocity of stage k
+        dv, v_prev = uk[:n], xk[n : 2 * n]
+        v = v_prev + dv  # the velocity of stage k, reached by a symmetric ramp
         cost += Qa @ dv**2 + Qv @ x1[n : 2 * n] ** 2
-        nxt = [xk[:n] + TS * v, v]
+        nxt = [xk[:n] + TS * (v_prev + v) / 2, v]
         if pb.is_path:
             cost += wts.q_vtheta * uk[n] ** 2
             nxt.append([xk[th] + TS * uk[n]])
@@ -331,12 +332,12 @@ def _row_blocks(tr: Transcription) -> list[tuple[np.ndarray, np.ndarray]]:
 
 
 def _dynamics_jacobians(tr: Transcription) -> tuple[np.ndarray, np.ndarray]:
-    """d f/d x (nx, nx) and d f/d u (nx, nu) of ``f(x, u) = (q + Ts·(v + Δv), v + Δv,
+    """d f/d x (nx, nx) and d f/d u (nx, nu) of ``f(x, u) = (q + Ts·(v + Δv/2), v + Δv,
     θ + Ts·v_θ, s)``, written out block by block."""
     n, path, slack = tr.problem.robot.n_joints, tr.problem.is_path, tr.has_slack
     I, Z = np.eye(n), np.zeros((n, n))
     dx_rows = [np.hstack([I, TS * I]), np.hstack([Z, I])]  # q and v rows, columns (q, v)
-    du_rows = [TS * I, I]  # columns Δv
+    du_rows = [TS / 2 * I, I]  # columns Δv
     dx = np.zeros((tr.nx, tr.nx))
     du = np.zeros((tr.nx, tr.nu))
     dx[: 2 * n, : 2 * n] = np.vstack(dx_rows)
@@ -427,7 +428,7 @@ def test_velocities_are_the_last_command_plus_the_changes(case):
         uk[:n] = dv[k]
         v = xk[n : 2 * n] + dv[k]
         x1 = w[tr.x_idx[k + 1]]
-        x1[:n], x1[n : 2 * n] = xk[:n] + TS * v, v
+        x1[:n], x1[n : 2 * n] = xk[:n] + TS * (xk[n : 2 * n] + v) / 2, v
         if tr.problem.is_path:
             x1[2 * n] = xk[2 * n] + TS * uk[n]
         if tr.has_slack:
@@ -508,12 +509,13 @@ def _solve_within(case: Case, lbw: np.ndarray, ubw: np.ndarray) -> np.ndarray:
 
 def _braking_positions(q0: np.ndarray, v0: np.ndarray, dv_max: np.ndarray) -> np.ndarray:
     """Joint positions (N, n) at x_1..x_N braking from v0 as hard as the Δv bounds allow,
-    simulated stage by stage."""
+    simulated stage by stage (each sample covers the mean of its two velocities)."""
     q, v, out = q0.copy(), v0.copy(), []
     for k in range(N):
         step = dv_max if k == 0 else PLAN_DV_FRACTION * dv_max
-        v = np.sign(v) * np.maximum(np.abs(v) - step, 0.0)
-        q = q + TS * v
+        v_next = np.sign(v) * np.maximum(np.abs(v) - step, 0.0)
+        q = q + TS * (v + v_next) / 2
+        v = v_next
         out.append(q)
     return np.array(out)
 

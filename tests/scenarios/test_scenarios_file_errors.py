@@ -56,12 +56,18 @@ Np = 10
 duration = 3.0
 """
 Q0 = "q0 = [0.0, 0.5236, 0.0, -1.0472, 0.0, 1.0472, 0.0]"
+#: A 7-joint DH robot: no test points and, unlike a preset, no acceleration or jerk limits.
+DH = (
+    "dh = { rows = [[0.0, 1.5708, 0.3, 0.0], [0.4, 0.0, 0.0, 0.0], [0.4, 0.0, 0.0, 0.0],"
+    " [0.0, 1.5708, 0.0, 0.0], [0.0, -1.5708, 0.3, 0.0], [0.0, 1.5708, 0.0, 0.0],"
+    " [0.0, 0.0, 0.1, 0.0]] }"
+)
 
 CASES = {
     "unknown key": (
         ('preset = "lwr4"', 'preset = "lwr4"\npresett = 1'),
         "base.toml: [robot] key 'presett' (line 5): unknown key (did you mean 'preset'?); "
-        "allowed keys here: preset, dh, urdf, name, omni_base, q0, home",
+        "allowed keys here: preset, dh, urdf, name, omni_base, a_max, j_max, q0, home",
     ),
     "unknown section": (
         ("[run]", "[runn]\nx = 1\n[run]"),
@@ -179,17 +185,33 @@ CASES = {
     "obstacles without test points": (
         (
             'preset = "lwr4"',
-            "dh = { rows = [[0.0, 1.5708, 0.3, 0.0], [0.4, 0.0, 0.0, 0.0], [0.4, 0.0, 0.0, 0.0],"
-            " [0.0, 1.5708, 0.0, 0.0], [0.0, -1.5708, 0.3, 0.0], [0.0, 1.5708, 0.0, 0.0],"
-            " [0.0, 0.0, 0.1, 0.0]] }",
+            f"{DH}\na_max = 5.0\nj_max = 1000.0",
         ),
-        "[obstacles] key 'mode' (line 21): mode 'cost' needs test points: robot 'dh-robot' has "
+        "[obstacles] key 'mode' (line 23): mode 'cost' needs test points: robot 'dh-robot' has "
         "none; add [[obstacles.test_points]]",
     ),
     "servo rate not dividing Ts": (
         ("duration = 3.0", "duration = 3.0\nservo_rate = 7.0"),
         "base.toml: [run] key 'servo_rate' (line 36): Ts (0.1 s) must be a whole number ≥ 1 of "
         "servo periods (1/7 Hz = 0.142857 s)",
+    ),
+    "negative acceleration limit": (
+        ('preset = "lwr4"', 'preset = "lwr4"\na_max = -1.0'),
+        "[robot] key 'a_max' (line 5): expected a number ≥ 0 or one number ≥ 0 per joint, "
+        "got number -1.0",
+    ),
+    "zero jerk limit": (
+        ('preset = "lwr4"', 'preset = "lwr4"\nj_max = 0.0'),
+        "[robot] key 'j_max' (line 5): j_max must be > 0 [rad/s³ or m/s³] for every joint",
+    ),
+    "wrong length of an acceleration limit": (
+        ('preset = "lwr4"', 'preset = "lwr4"\na_max = [1.0, 2.0]'),
+        "[robot] key 'a_max' (line 5): expected 7 numbers (one per joint: joint1, joint2, "
+        "joint3, joint4, joint5, joint6, joint7), got 2",
+    ),
+    "negative platform acceleration": (
+        ('preset = "lwr4"', 'preset = "lwr4"\nomni_base = { a_xy = -1.0 }'),
+        "[robot] key 'omni_base.a_xy' (line 5): expected a finite number > 0, got number -1.0",
     ),
     "malformed TOML": (
         ("Np = 10", "Np = = 10"),
@@ -232,6 +254,40 @@ def test_each_error_names_the_key_in_one_line(
     err = capsys.readouterr().err
     assert err == f"cnmpc: error: {text}\n"
     assert not (tmp_path / "out").exists()
+
+
+@pytest.mark.parametrize(
+    ("given", "message"),
+    [
+        (
+            "j_max = 1000.0",
+            "base.toml: robot 'dh-robot' has no acceleration limit (a_max [rad/s² or m/s²]) for "
+            "joints ['joint1', 'joint2', 'joint3', 'joint4', 'joint5', 'joint6', 'joint7']; give "
+            "a_max (a scalar or one per joint) to RobotModel.from_urdf/from_dh/with_limits, or "
+            "[robot] a_max in a scenario file",
+        ),
+        (
+            "a_max = 5.0",
+            "base.toml: robot 'dh-robot' has no jerk limit (j_max [rad/s³ or m/s³]) for joints",
+        ),
+    ],
+)
+def test_a_dh_robot_without_acceleration_or_jerk_limits_names_the_key(
+    given: str, message: str, tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    """Unlike a preset, a DH table (or a URDF) carries no acceleration and jerk limits."""
+    base = BASE.replace('mode = "cost"', 'mode = "none"')
+    path = write(tmp_path, base.replace('preset = "lwr4"', f"{DH}\n{given}"))
+    with pytest.raises(ScenarioError) as excinfo:
+        load_scenario(path)
+    text = str(excinfo.value)
+    assert message.replace("base.toml", str(path)) in text, text
+    assert "\n" not in text
+    assert main(["run", str(path), "--out", str(tmp_path / "out"), "--steps", "1"]) == 2
+    assert capsys.readouterr().err == f"cnmpc: error: {text}\n"
+    # With both it loads, with the limits given.
+    sc = loads_scenario(base.replace('preset = "lwr4"', f"{DH}\na_max = 5.0\nj_max = 1000.0"))
+    assert list(sc.robot.a_max) == [5.0] * 7 and list(sc.robot.j_max) == [1000.0] * 7
 
 
 def test_a_missing_tip_link_names_the_key_and_lists_the_links(tmp_path: Path) -> None:
@@ -307,7 +363,14 @@ def _paths(doc: dict, prefix: tuple = ()) -> list[tuple]:
 
 
 BASE_DOC = tomllib.loads(BASE)
-PATHS = [*_paths(BASE_DOC), ("robot", "extra"), ("task", "poses", 0, "extra")]
+PATHS = [
+    *_paths(BASE_DOC),
+    ("robot", "extra"),
+    ("robot", "a_max"),
+    ("robot", "j_max"),
+    ("weights", "Qa"),
+    ("task", "poses", 0, "extra"),
+]
 
 
 @settings(max_examples=60, deadline=None)

@@ -89,7 +89,9 @@ def test_a_file_builds_the_objects_it_describes() -> None:
     assert sc.obstacle_settings.mode is ObstacleMode.COST
     assert sc.obstacle_settings.test_points is None  # the preset's eight
     # Defaults where the file says nothing.
-    assert (sc.weights.Qv, sc.weights.Qe, sc.weights.Re) == (1.0, 100.0, 1000.0)
+    assert (sc.weights.Qv, sc.weights.Qa, sc.weights.Qe, sc.weights.Re) == (1.0, 0.0, 100.0, 1e3)
+    for limit in ("a_max", "j_max"):  # the preset's own
+        np.testing.assert_array_equal(getattr(sc.robot, limit), getattr(robots.lwr4(), limit))
     np.testing.assert_allclose(sc.weights.Qq, [0.0, 0.01, 0.02, 0.03, 0.04, 0.05, 0.06])
     c = sc.controller
     assert (c.Ts, c.Np, c.solver, dict(c.solver_options)) == (0.05, 8, "ipopt", {"max_iter": 50})
@@ -123,6 +125,9 @@ def test_urdf_robot_with_relative_path_and_omni_base(tmp_path: Path) -> None:
             'preset = "lwr4"\nq0 = [',
             'urdf = { path = "arm.urdf", tip_link = "link7", base_link = "base_link" }\n'
             "omni_base = { mount_xyz = [0.35, 0.0, 0.7] }\n"
+            # A URDF has no acceleration or jerk limits: one per joint, the platform's first.
+            "a_max = [1.0, 1.0, 1.5, 7.5, 7.5, 7.5, 7.5, 7.5, 7.5, 7.5]\n"
+            "j_max = [20.0, 20.0, 30.0, 3750.0, 3750.0, 3750.0, 3750.0, 3750.0, 3750.0, 3750.0]\n"
             "q0 = [0.1, -0.2, 0.3, ",
         )
         .replace('mode = "cost"', 'mode = "none"')
@@ -132,9 +137,35 @@ def test_urdf_robot_with_relative_path_and_omni_base(tmp_path: Path) -> None:
     sc = load_scenario(tmp_path / "scene.toml")
     ref = robots.mobile_lwr4()
     assert sc.robot.n_joints == 10 and sc.robot.n_platform == 3
+    for limit in ("v_max", "a_max", "j_max"):
+        np.testing.assert_array_equal(getattr(sc.robot, limit), getattr(ref, limit), limit)
     rng = np.random.default_rng(1)
     for q in rng.uniform(-1.0, 1.0, (5, 10)):
         np.testing.assert_allclose(sc.robot.fk(q), ref.fk(q), atol=1e-9)
+
+
+def test_acceleration_and_jerk_limits_of_a_preset_and_its_platform() -> None:
+    text = SCENE.replace(
+        'preset = "lwr4"\nq0 = [',
+        'preset = "lwr4"\n'
+        "omni_base = { mount_xyz = [0.35, 0.0, 0.7], a_xy = 2.0, a_yaw = 3.0, j_xy = 40.0 }\n"
+        "q0 = [0.1, -0.2, 0.3, ",
+    ).replace("Qq = [", "Qa = 0.5\nQq = [0.0, 0.0, 0.0, ")
+    sc = loads_scenario(text)
+    arm = robots.lwr4()
+    # The platform's from the file, j_yaw its default; the arm keeps the preset's.
+    np.testing.assert_array_equal(sc.robot.a_max, [2.0, 2.0, 3.0, *arm.a_max])
+    np.testing.assert_array_equal(
+        sc.robot.j_max, [40.0, 40.0, robots.PLATFORM_LIMITS["j_yaw"], *arm.j_max]
+    )
+    assert sc.weights.Qa == 0.5
+    # [robot] a_max / j_max replace a preset's, one for all joints or one per joint.
+    sc = loads_scenario(SCENE.replace('preset = "lwr4"', 'preset = "lwr4"\na_max = 3.0'))
+    np.testing.assert_array_equal(sc.robot.a_max, np.full(7, 3.0))
+    np.testing.assert_array_equal(sc.robot.j_max, arm.j_max)
+    per_joint = [1000.0, 1100.0, 1200.0, 1300.0, 1400.0, 1500.0, 1600.0]
+    sc = loads_scenario(SCENE.replace('preset = "lwr4"', f'preset = "lwr4"\nj_max = {per_joint}'))
+    np.testing.assert_array_equal(sc.robot.j_max, per_joint)
 
 
 def test_dh_robot_from_a_file_matches_the_preset() -> None:
@@ -143,11 +174,14 @@ def test_dh_robot_from_a_file_matches_the_preset() -> None:
         'preset = "lwr4"',
         f"dh = {{ rows = [{rows}], q_min = {(-robots.LWR4_Q_MAX).tolist()}, "
         f"q_max = {robots.LWR4_Q_MAX.tolist()}, v_max = {robots.LWR4_V_MAX.tolist()} }}\n"
+        f"a_max = {robots.LWR4_A_MAX.tolist()}\n"  # one per joint
+        f"j_max = {robots.LWR4_J_MAX[0]}\n"  # one for all
         'name = "my-arm"',
     ).replace('mode = "cost"', 'mode = "none"')
     sc, ref = loads_scenario(text), robots.lwr4()
     assert sc.robot.name == "my-arm"
-    np.testing.assert_allclose(sc.robot.v_max, ref.v_max)
+    for limit in ("q_min", "q_max", "v_max", "a_max", "j_max"):
+        np.testing.assert_array_equal(getattr(sc.robot, limit), getattr(ref, limit), limit)
     for q in np.random.default_rng(2).uniform(-1.5, 1.5, (5, 7)):
         np.testing.assert_allclose(sc.robot.fk(q), ref.fk(q), atol=1e-12)
 

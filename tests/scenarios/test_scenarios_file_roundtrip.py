@@ -11,7 +11,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from cnmpc.ocp import Obstacles
+from cnmpc.ocp import ObstacleMode, Obstacles, ObstacleSettings
+from cnmpc.robot import RobotModel
 from cnmpc.robot.urdf import bundled_urdf
 from cnmpc.scenarios import paper
 from cnmpc.scenarios.files import (
@@ -29,6 +30,8 @@ from cnmpc.tasks import Pose, PoseTarget
 SMALL = """
 [robot]
 dh = { rows = [[0.0, 1.5708, 0.3, 0.0], [0.4, 0.0, 0.0, 0.0], [0.3, 0.0, 0.0, 0.0]] }
+a_max = 5.0
+j_max = [1000.0, 2000.0, 3000.0]
 q0 = [0.1, 0.5, -0.5]
 [task]
 kind = "pose"
@@ -72,7 +75,10 @@ def test_round_trip_keeps_a_relative_urdf_usable(
 ) -> None:
     (tmp_path / "arm.urdf").write_bytes(bundled_urdf("lwr4").read_bytes())
     text = builtin_path("panda-pose-obstacles").read_text()
-    text = text.replace('preset = "panda"', 'urdf = { path = "arm.urdf", tip_link = "link7" }')
+    text = text.replace(
+        'preset = "panda"',
+        'urdf = { path = "arm.urdf", tip_link = "link7" }\na_max = 7.5\nj_max = 3750.0',
+    )
     text = text.replace("panda_link", "link")  # test points on the LWR's links
     text = text.replace(
         "q0 = [0.0, -0.7853981633974483, 0.0, -2.356194490192345,", "q0 = [0.0, 0.5, 0.0, -1.0,"
@@ -104,3 +110,34 @@ def test_the_comparison_sees_a_changed_weight_point_or_pose(
     for b in changed:
         with pytest.raises(AssertionError):
             same_scenario(a.scenario(), b.scenario())
+
+
+def test_a_dh_or_urdf_robot_is_dumped_with_its_acceleration_and_jerk_limits(
+    tmp_path: Path, same_scenario: Callable[..., None]
+) -> None:
+    """The limits are written from the robot object (a DH table or URDF has none), one per
+    joint, so a robot changed in Python keeps them, and a file that gave one for all reads
+    back the same."""
+    a = loads_scenario(SMALL)
+    doc = tomllib.loads(dump_scenario(a))["robot"]
+    assert (doc["a_max"], doc["j_max"]) == ([5.0] * 3, [1000.0, 2000.0, 3000.0])
+    same_scenario(a.scenario(), loads_scenario(dump_scenario(a)).scenario())
+    # A robot given in Python, with a [robot] table without the limits.
+    urdf = tmp_path / "arm.urdf"
+    urdf.write_bytes(bundled_urdf("lwr4").read_bytes())
+    panda = load_scenario(builtin_path("panda-pose-obstacles"))
+    a_max = [1.0, 2.0, 3.0, 4.0, 5.0, 6.0, 7.0]
+    robot = RobotModel.from_urdf(urdf, "link7", a_max=a_max, j_max=500.0)
+    b = dataclasses.replace(
+        panda,
+        robot=robot,
+        robot_doc={"urdf": {"path": str(urdf), "tip_link": "link7"}},
+        q0=np.array([0.0, 0.5, 0.0, -1.0, 0.0, 1.0, 0.0]),
+        obstacle_settings=ObstacleSettings(mode=ObstacleMode.NONE),
+        obstacles=Obstacles(np.zeros((0, 3))),
+    )
+    c = loads_scenario(dump_scenario(b))
+    np.testing.assert_array_equal(c.robot.a_max, a_max)
+    np.testing.assert_array_equal(c.robot.j_max, np.full(7, 500.0))
+    # A preset's limits stay the preset's: nothing is written.
+    assert "a_max" not in tomllib.loads(dump_scenario(panda))["robot"]

@@ -180,7 +180,7 @@ class ServoStream:
         disc = (j * Ts) ** 2 - 4.0 * j * mag
         peak = 0.5 * (j * Ts - np.sqrt(np.maximum(disc, 0.0)))
         ok = (self._a == 0.0) & (disc >= 0.0) & (peak <= self.a_max * (1 + PERIOD_TOL))
-        # peak change of zero needs no ramp; ruckig still wants a positive limit.
+        # A change of zero needs no ramp; ruckig still wants a positive limit.
         return np.where(ok, np.clip(peak, 1e-12 * self.a_max, self.a_max), self.a_max)
 
     def segment(self, v_target: object) -> ServoSegment:
