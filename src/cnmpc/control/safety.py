@@ -21,13 +21,19 @@ def clamp_velocity(
     and within ``dv_max`` of the last command ``v_last`` (acceleration limits).
 
     Non-finite entries become 0. Inside the limits one step of ``Ts`` may reach a limit but not
-    cross it; outside them a joint may only move back in. The acceleration limits come last and
-    win: a command is never a step, and the OCP's position bounds plan the braking in time.
+    cross it; outside them a joint may only move back in. Without ``v_last`` the velocity is
+    held over the sample (``q + Ts·v``); with it the sample covers ``Ts·(v_last + v)/2`` (the
+    servo stream's ramp). The acceleration limits come last and win: a command is never a
+    step, and the OCP's position bounds plan the braking in time.
     """
     v = np.where(np.isfinite(v), v, 0.0)
+    held = np.zeros_like(v) if v_last is None else v_last
+    gain = 1.0 if v_last is None else 2.0  # displacement = Ts·(held + v)/gain
     with np.errstate(invalid="ignore"):
-        lo = np.minimum(np.where(np.isfinite(q_min), (q_min - q) / Ts, -np.inf), 0.0)
-        hi = np.maximum(np.where(np.isfinite(q_max), (q_max - q) / Ts, np.inf), 0.0)
+        room_lo = np.minimum(np.where(np.isfinite(q_min), q_min - q, -np.inf), 0.0)
+        room_hi = np.maximum(np.where(np.isfinite(q_max), q_max - q, np.inf), 0.0)
+    lo = gain * room_lo / Ts - held
+    hi = gain * room_hi / Ts - held
     v = np.clip(v, np.maximum(lo, -v_max), np.minimum(hi, v_max))
     if v_last is None or dv_max is None:
         return v
