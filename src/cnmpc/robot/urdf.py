@@ -35,6 +35,7 @@ from collections.abc import Sequence
 from dataclasses import replace
 from importlib.resources import files
 from pathlib import Path
+from typing import NamedTuple
 
 import numpy as np
 import pinocchio as pin
@@ -104,6 +105,57 @@ def load_urdf(
             ``base_link`` is not an ancestor of ``tip_link``; the chain has an unsupported
             joint (floating, planar, spherical, mimic, ...) or no moving joint.
     """
+    chain = read_chain(path, tip_link, base_link, v_max_default, package_dirs)
+    shapes: tuple[Visual, ...] = ()
+    if visuals:
+        shapes = urdf_visuals(
+            chain.model, chain.path, chain.link_frames, chain.link_names, list(chain.dirs)
+        )
+    return RobotModel(
+        name=name or chain.model.name or Path(path).stem,
+        joints=chain.joints,
+        tool=chain.tool,
+        home=None if home is None else np.asarray(home, dtype=float),
+        test_points=tuple(test_points),
+        visuals=shapes,
+    )
+
+
+class UrdfChain(NamedTuple):
+    """The serial chain of a URDF from a base link to a tip link, with its Pinocchio model.
+
+    Attributes:
+        path: the URDF file.
+        model: Pinocchio's model of the whole URDF.
+        joints: the chain's moving joints, as in the RobotModel.
+        tool: 4×4 transform from the last link frame to the tip link [m].
+        link_frames: Pinocchio frame ids of our link frames 0..n (the base link, then each
+            moving joint's child link).
+        dirs: where mesh files are looked for (``package://`` names).
+    """
+
+    path: Path
+    model: pin.Model
+    joints: tuple[Joint, ...]
+    tool: np.ndarray
+    link_frames: tuple[int, ...]
+    dirs: tuple[str, ...]
+
+    @property
+    def link_names(self) -> tuple[str, ...]:
+        """Our names of the link frames 0..n (``"base"``, then each joint's link)."""
+        return (BASE_LINK, *(j.link for j in self.joints))
+
+
+def read_chain(
+    path: str | os.PathLike[str],
+    tip_link: str,
+    base_link: str | None = None,
+    v_max_default: float = 1.0,
+    package_dirs: Sequence[str | os.PathLike[str]] = (),
+) -> UrdfChain:
+    """The chain from ``base_link`` (default: the URDF root) to ``tip_link``; arguments and
+    errors as in :func:`load_urdf`."""
     v_default = positive("v_max_default", v_max_default)
     model = _parse(path)
     tip = _body_frame(model, tip_link, "tip_link")
@@ -118,22 +170,11 @@ def load_urdf(
     chain = _frames_between(model, base, tip)
     joints, tool = _chain_joints(model, chain, v_default)
     joints = _rename_links(joints, _all_links(model))
-    shapes: tuple[Visual, ...] = ()
-    if visuals:
-        # Our link frames: the base link, then the child link after each joint frame.
-        link_frames = [chain[0]]
-        link_frames += [chain[k + 1] for k, f in enumerate(chain) if model.frames[f].type == _JOINT]
-        names = [BASE_LINK, *(j.link for j in joints)]
-        dirs = visual_package_dirs(Path(path), package_dirs)
-        shapes = urdf_visuals(model, Path(path), link_frames, names, dirs)
-    return RobotModel(
-        name=name or model.name or Path(path).stem,
-        joints=joints,
-        tool=tool,
-        home=None if home is None else np.asarray(home, dtype=float),
-        test_points=tuple(test_points),
-        visuals=shapes,
-    )
+    # Our link frames: the base link, then the child link after each joint frame.
+    link_frames = [chain[0]]
+    link_frames += [chain[k + 1] for k, f in enumerate(chain) if model.frames[f].type == _JOINT]
+    dirs = visual_package_dirs(Path(path), package_dirs)
+    return UrdfChain(Path(path), model, joints, tool, tuple(link_frames), tuple(dirs))
 
 
 # -- parsing and frame lookup --------------------------------------------------------------------

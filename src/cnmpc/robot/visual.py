@@ -21,6 +21,7 @@ import numpy as np
 import pinocchio as pin
 
 from cnmpc.errors import RobotModelError
+from cnmpc.robot.link_owner import chain_joint_links, owner_link
 
 VisualKind = Literal["mesh", "box", "cylinder", "sphere"]
 KINDS: tuple[str, ...] = ("mesh", "box", "cylinder", "sphere")
@@ -115,32 +116,16 @@ def _read(
         return ()
     data = model.createData()
     pin.framesForwardKinematics(model, data, pin.neutral(model))
-    chain_joint = {model.frames[f].parentJoint: i for i, f in enumerate(link_frames) if i > 0}
-    base_joint = model.frames[link_frames[0]].parentJoint
+    links = chain_joint_links(model, link_frames)
     visuals = []
     for obj in geom.geometryObjects:
-        link = _owner(model, obj.parentJoint, chain_joint, base_joint)
+        link = owner_link(model, obj.parentJoint, links)
         if link is None:
             continue
         world = data.oMi[obj.parentJoint] * obj.placement  # at the neutral configuration
         origin = (data.oMf[link_frames[link]].inverse() * world).homogeneous
         visuals.append(_visual(obj, link_names[link], np.array(origin)))
     return tuple(visuals)
-
-
-def _owner(
-    model: pin.Model, joint: int, chain_joint: dict[int, int], base_joint: int
-) -> int | None:
-    """Our link index that a geometry on Pinocchio joint ``joint`` moves with: the nearest
-    chain joint at or above it, else the base (0); None for geometry above the base link."""
-    while True:
-        if joint in chain_joint:
-            return chain_joint[joint]
-        if joint == base_joint:
-            return 0
-        if joint == 0:
-            return None
-        joint = model.parents[joint]
 
 
 def _visual(obj: pin.GeometryObject, link: str, origin: np.ndarray) -> Visual:
