@@ -1,9 +1,21 @@
-"""Robot presets of the paper: the KUKA LWR IV, fixed and on an omnidirectional platform."""
+"""Robot presets of the paper: the KUKA LWR IV, fixed and on an omnidirectional platform.
+
+Each has a collision model (:mod:`cnmpc.collision`): the Panda's and xArm 7's spheres are fitted
+to their URDF collision meshes, pairs from their SRDFs; the LWR IV's and the platform's are
+hand-made (:mod:`cnmpc.collision.handmade`), the LWR IV's pairs sampled.
+"""
 
 from __future__ import annotations
 
+import functools
+from dataclasses import replace
+
 import numpy as np
 
+from cnmpc.collision.handmade import box_spheres, lwr4_spheres
+from cnmpc.collision.pairs import sampled_model
+from cnmpc.collision.parts import PartSpheres
+from cnmpc.collision.sphere import CollisionModel, CollisionSphere
 from cnmpc.robot import RobotModel, TestPoint
 from cnmpc.robot import transforms as tf
 
@@ -24,6 +36,9 @@ LWR4_V_MAX = np.deg2rad([110, 110, 128, 128, 204, 184, 184])
 #: frame sits on the floor at its centre; the arm stands on its top, 0.35 m ahead of the centre.
 PLATFORM_SIZE = (1.2, 0.7, 0.7)
 PLATFORM_MOUNT = tf.translation([0.35, 0.0, 0.7])
+#: The box is covered by 4 × 2 × 2 spheres of radius 0.296 m, one per 0.3 × 0.35 × 0.35 m cell;
+#: they reach at most 0.15 m beyond its faces.
+PLATFORM_CELLS = (4, 2, 2)
 
 
 def lwr4_test_points(d_min: float = 0.2, c: float = 0.1) -> tuple[TestPoint, ...]:
@@ -43,7 +58,7 @@ def lwr4_test_points(d_min: float = 0.2, c: float = 0.1) -> tuple[TestPoint, ...
 
 def lwr4(*, home: np.ndarray | None = None) -> RobotModel:
     """7-DoF KUKA LWR IV on a fixed base, with eight test points of d_min 0.2 m."""
-    return RobotModel.from_dh(
+    robot = RobotModel.from_dh(
         LWR4_DH,
         q_min=-LWR4_Q_MAX,
         q_max=LWR4_Q_MAX,
@@ -52,6 +67,14 @@ def lwr4(*, home: np.ndarray | None = None) -> RobotModel:
         name="lwr4",
         test_points=lwr4_test_points(),
     )
+    return replace(robot, collision=_lwr4_collision(tuple(robot.home)))
+
+
+@functools.cache
+def _lwr4_collision(home: tuple[float, ...]) -> CollisionModel:
+    """The LWR IV's hand-made spheres, pairs sampled (once per home configuration)."""
+    robot = RobotModel.from_dh(LWR4_DH, q_min=-LWR4_Q_MAX, q_max=LWR4_Q_MAX, home=home)
+    return sampled_model(robot, PartSpheres.of_links(lwr4_spheres()))
 
 
 def mobile_lwr4() -> RobotModel:
@@ -62,8 +85,17 @@ def mobile_lwr4() -> RobotModel:
     0.8 m/s per axis and 1.0 rad/s.
     """
     return lwr4().with_omni_base(
-        PLATFORM_MOUNT, platform_points=_omni_platform_points(), name="mobile-lwr4"
+        PLATFORM_MOUNT,
+        platform_points=_omni_platform_points(),
+        platform_spheres=omni_platform_spheres(),
+        name="mobile-lwr4",
     )
+
+
+def omni_platform_spheres() -> tuple[CollisionSphere, ...]:
+    """Spheres covering the OmniRob box (:data:`PLATFORM_SIZE`, :data:`PLATFORM_CELLS`)."""
+    centre = (0.0, 0.0, PLATFORM_SIZE[2] / 2)
+    return box_spheres("platform", PLATFORM_SIZE, centre, PLATFORM_CELLS)
 
 
 def _points(
@@ -83,9 +115,11 @@ def _omni_platform_points() -> tuple[TestPoint, ...]:
 
 # -- robots of the optional example-robot-data package (pip install 'cnmpc[robots]') ----------
 PANDA_URDF = "panda_description/urdf/panda.urdf"
+PANDA_SRDF = "panda_description/srdf/panda.srdf"
 #: Franka's "ready" configuration, mid-range in every joint (q = 0 violates joint 4's limits).
 PANDA_HOME = np.array([0.0, -np.pi / 4, 0.0, -3 * np.pi / 4, 0.0, np.pi / 2, np.pi / 4])
 XARM7_URDF = "xarm_description/urdf/xarm7.urdf"
+XARM7_SRDF = "xarm_description/srdf/xarm7.srdf"
 #: xArm 7 with the forearm level and the flange pointing down (q = 0 folds the forearm down).
 XARM7_HOME = np.array([0.0, 0.0, 0.0, np.pi / 2, 0.0, np.pi / 2, 0.0])
 
@@ -114,14 +148,19 @@ def panda(*, home: np.ndarray | None = None) -> RobotModel:
     Needs ``pip install 'cnmpc[robots]'``; home defaults to Franka's ready pose.
     """
     home = PANDA_HOME if home is None else home
-    return _example_robot(PANDA_URDF, "panda_hand_tcp", "panda", home, panda_test_points())
+    return _example_robot(
+        PANDA_URDF, PANDA_SRDF, "panda_hand_tcp", "panda", home, panda_test_points()
+    )
 
 
 def mobile_panda() -> RobotModel:
     """10-DoF mobile Panda: the Panda on the OmniRob-sized platform of :func:`mobile_lwr4`
     (same mount, speed limits and two platform test points)."""
     return panda().with_omni_base(
-        PLATFORM_MOUNT, platform_points=_omni_platform_points(), name="mobile-panda"
+        PLATFORM_MOUNT,
+        platform_points=_omni_platform_points(),
+        platform_spheres=omni_platform_spheres(),
+        name="mobile-panda",
     )
 
 
@@ -146,21 +185,27 @@ def xarm7(*, home: np.ndarray | None = None) -> RobotModel:
     Needs ``pip install 'cnmpc[robots]'``.
     """
     home = XARM7_HOME if home is None else home
-    return _example_robot(XARM7_URDF, "link7", "xarm7", home, xarm7_test_points())
+    return _example_robot(XARM7_URDF, XARM7_SRDF, "link7", "xarm7", home, xarm7_test_points())
 
 
 def _example_robot(
     urdf: str,
+    srdf: str,
     tip_link: str,
     name: str,
     home: np.ndarray,
     test_points: tuple[TestPoint, ...],
 ) -> RobotModel:
-    """A robot from example-robot-data's ``urdf`` (a path inside the package)."""
+    """A robot from example-robot-data's ``urdf`` and ``srdf`` (paths inside the package)."""
     from cnmpc.robot.example_data import example_robot_urdf
 
     return RobotModel.from_urdf(
-        example_robot_urdf(urdf), tip_link, name=name, home=home, test_points=test_points
+        example_robot_urdf(urdf),
+        tip_link,
+        name=name,
+        home=home,
+        test_points=test_points,
+        srdf=example_robot_urdf(srdf),
     )
 
 

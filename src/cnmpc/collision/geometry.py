@@ -21,6 +21,10 @@ from cnmpc.robot.link_owner import chain_joint_links, owner_link
 from cnmpc.robot.urdf import UrdfChain
 
 
+class MeshError(RobotModelError):
+    """A URDF's collision geometry cannot be read (a mesh file is missing or unreadable)."""
+
+
 @dataclass(frozen=True, eq=False)
 class LinkGeometry:
     """The collision geometry of one URDF link, as a triangle surface in our link frame.
@@ -43,7 +47,7 @@ def collision_model(chain: UrdfChain) -> pin.GeometryModel:
     """Pinocchio's collision geometry of the whole URDF.
 
     Raises:
-        RobotModelError: a mesh file is missing or unreadable.
+        MeshError: a mesh file is missing or unreadable.
     """
     try:
         return pin.buildGeomFromUrdf(
@@ -51,7 +55,7 @@ def collision_model(chain: UrdfChain) -> pin.GeometryModel:
         )
     except (ValueError, RuntimeError) as e:
         detail = " ".join(str(e).split())
-        raise RobotModelError(
+        raise MeshError(
             f"cannot read the collision geometry of URDF {str(chain.path)!r}: {detail}. Pass "
             "package_dirs= if meshes use package:// names"
         ) from None

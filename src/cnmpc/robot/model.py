@@ -11,6 +11,7 @@ import casadi as cs
 import numpy as np
 
 from cnmpc._validate import as_array, as_vector
+from cnmpc.collision.sphere import CollisionModel, CollisionSphere
 from cnmpc.errors import RobotModelError
 from cnmpc.robot import transforms as tf
 from cnmpc.robot.joint import Joint, JointKind
@@ -34,6 +35,8 @@ class RobotModel:
         test_points: default test points for obstacle avoidance.
         n_platform: number of leading omnidirectional-platform joints (0, or 3 for x, y, yaw).
         visuals: the links' meshes and shapes for the viewer (from a URDF), or none.
+        collision: spheres on the links and the pairs checked for self-collision
+            (:mod:`cnmpc.collision`), or None.
 
     Link frames are named: ``"base"`` (frame 0), each joint's ``link`` (frame i), and
     ``"tool"`` (the end effector).
@@ -47,6 +50,7 @@ class RobotModel:
     test_points: tuple[TestPoint, ...] = ()
     n_platform: int = 0
     visuals: tuple[Visual, ...] = ()
+    collision: CollisionModel | None = None
 
     def __post_init__(self) -> None:
         if not isinstance(self.name, str):
@@ -91,6 +95,14 @@ class RobotModel:
             if not isinstance(v, Visual):
                 raise RobotModelError(f"visuals must be cnmpc Visual, got {type(v).__name__}")
             self.link_index(v.link)
+        if self.collision is not None:
+            if not isinstance(self.collision, CollisionModel):
+                raise RobotModelError(
+                    f"collision must be a cnmpc CollisionModel or None, got "
+                    f"{type(self.collision).__name__}"
+                )
+            for sphere in self.collision.spheres:
+                self.link_index(sphere.link)
 
     # -- construction ---------------------------------------------------------------------------
     @classmethod
@@ -141,6 +153,7 @@ class RobotModel:
         v_xy: float = 0.8,
         v_yaw: float = 1.0,
         platform_points: Sequence[TestPoint] = (),
+        platform_spheres: Sequence[CollisionSphere] = (),
         name: str | None = None,
     ) -> RobotModel:
         """This arm on an omnidirectional platform: prismatic x, prismatic y, revolute yaw.
@@ -150,6 +163,8 @@ class RobotModel:
             v_xy: platform translation speed limit per axis [m/s].
             v_yaw: platform yaw rate limit [rad/s].
             platform_points: test points on the platform, in link ``"platform"``.
+            platform_spheres: collision spheres of the platform, in link ``"platform"``; they
+                are checked against every arm link but the first (:mod:`cnmpc.collision.mobile`).
         """
         if self.n_platform:
             raise RobotModelError(f"robot {self.name!r} already has an omnidirectional base")
@@ -176,6 +191,9 @@ class RobotModel:
             replace(v, link="platform", origin=arm_base @ v.origin) if v.link == BASE_LINK else v
             for v in self.visuals
         )
+        from cnmpc.collision.mobile import on_platform
+
+        collision = on_platform(self.collision, arm_base, platform_spheres, self.joints[0].link)
         return RobotModel(
             name=name or f"mobile-{self.name}",
             joints=(*platform, first, *self.joints[1:]),
@@ -184,6 +202,7 @@ class RobotModel:
             test_points=(*platform_points, *arm_points),
             n_platform=3,
             visuals=visuals,
+            collision=collision,
         )
 
     # -- sizes and limits -----------------------------------------------------------------------

@@ -85,6 +85,9 @@ def load_urdf(
     v_max_default: float = 1.0,
     package_dirs: Sequence[str | os.PathLike[str]] = (),
     visuals: bool = True,
+    collision: bool = True,
+    collision_tolerance: float = 0.01,
+    srdf: str | os.PathLike[str] | None = None,
 ) -> RobotModel:
     """Read the serial chain from ``base_link`` to ``tip_link`` of a URDF file.
 
@@ -99,11 +102,17 @@ def load_urdf(
         package_dirs: folders holding the packages of ``package://NAME/...`` mesh names, searched
             before the URDF's folder and its ancestors.
         visuals: read the visual geometry (Pinocchio loads every mesh, once per file).
+        collision: fit collision spheres to the ``<collision>`` geometry
+            (:mod:`cnmpc.collision`; cached on disk); none if the URDF has no such geometry.
+        collision_tolerance: the spheres' excess tolerance [m] (:mod:`cnmpc.collision.fit`).
+        srdf: an SRDF file whose ``disable_collisions`` choose the self-collision pairs;
+            without one they are sampled (:mod:`cnmpc.collision.pairs`).
 
     Raises:
         RobotModelError: the file is missing, unreadable or not a URDF; a link is unknown;
             ``base_link`` is not an ancestor of ``tip_link``; the chain has an unsupported
-            joint (floating, planar, spherical, mimic, ...) or no moving joint.
+            joint (floating, planar, spherical, mimic, ...) or no moving joint; the SRDF is
+            invalid or names a link the URDF lacks.
     """
     chain = read_chain(path, tip_link, base_link, v_max_default, package_dirs)
     shapes: tuple[Visual, ...] = ()
@@ -111,7 +120,7 @@ def load_urdf(
         shapes = urdf_visuals(
             chain.model, chain.path, chain.link_frames, chain.link_names, list(chain.dirs)
         )
-    return RobotModel(
+    robot = RobotModel(
         name=name or chain.model.name or Path(path).stem,
         joints=chain.joints,
         tool=chain.tool,
@@ -119,6 +128,12 @@ def load_urdf(
         test_points=tuple(test_points),
         visuals=shapes,
     )
+    if not collision:
+        return robot
+    from cnmpc.collision.build import urdf_collision_or_warn
+
+    model = urdf_collision_or_warn(robot, chain, tolerance=collision_tolerance, srdf=srdf)
+    return robot if model is None else replace(robot, collision=model)
 
 
 class UrdfChain(NamedTuple):
