@@ -27,10 +27,9 @@ from typing import NamedTuple
 
 import numpy as np
 
-from cnmpc._validate import positive
+from cnmpc._validate import positive, positive_int
 from cnmpc.collision.geometry import LinkGeometry
 from cnmpc.collision.sphere import CollisionSphere
-from cnmpc.errors import InputError
 
 #: Default excess tolerance [m] and sphere budget per link.
 TOLERANCE = 0.01
@@ -68,8 +67,7 @@ def fit_spheres(
         max_spheres: the most spheres (≥ 1); the tolerance may be missed at this count.
     """
     tol = positive("tolerance", tolerance)
-    if isinstance(max_spheres, bool) or not isinstance(max_spheres, int) or max_spheres < 1:
-        raise InputError(f"max_spheres must be an integer ≥ 1, got {max_spheres!r}")
+    max_spheres = positive_int("max_spheres", max_spheres)
     V = np.asarray(geometry.vertices, dtype=float)
     if len(V) == 0:
         return LinkFit((), 0.0)

@@ -22,6 +22,7 @@ from typing import NamedTuple
 import casadi as cs
 import numpy as np
 
+from cnmpc._validate import positive_int
 from cnmpc.collision.parts import PartSpheres
 from cnmpc.collision.sphere import CollisionModel
 from cnmpc.errors import InputError
@@ -110,9 +111,8 @@ def _sampled_out(
     seed: int,
 ) -> dict[frozenset[str], str]:
     """The candidate pairs that sampling leaves out, with the reason."""
-    if isinstance(samples, bool) or not isinstance(samples, int) or samples < 1:
-        raise InputError(f"samples must be an integer ≥ 1, got {samples!r}")
-    if not 0 < always <= 1:
+    samples = positive_int("samples", samples)
+    if isinstance(always, bool) or not isinstance(always, int | float) or not 0 < always <= 1:
         raise InputError(f"always must be a fraction in (0, 1], got {always!r}")
     lo, hi = _sampling_box(robot)
     Q = np.random.default_rng(seed).uniform(lo, hi, size=(samples, robot.n_joints))
