@@ -118,8 +118,8 @@ def _principal_axes(X: np.ndarray) -> np.ndarray:
     """3×3 rotation whose columns are the principal axes of the rows of ``X``, largest first."""
     if len(X) < 2:
         return np.eye(3)
-    _, _, vt = np.linalg.svd(X, full_matrices=True)
-    axes = vt.T
+    _, vecs = np.linalg.eigh(X.T @ X)  # ascending eigenvalues
+    axes = vecs[:, ::-1].copy()
     if np.linalg.det(axes) < 0:
         axes[:, 2] *= -1
     return axes
