@@ -7,13 +7,14 @@ The method, for one link's triangle surface (:class:`~cnmpc.collision.geometry.L
    triangle inside a slice is a convex polygon whose corners are the triangle's vertices inside
    the slice and the points where its edges cross the planes ``t = a`` and ``t = b``. These
    *slice points* are computed exactly.
-3. Each slice gets one sphere: centred at the middle of the slice points' bounding box (in
-   principal axes), radius the largest distance to a slice point. A ball is convex, so it holds
+3. Each slice gets one sphere: its centre near that of the smallest ball holding the slice
+   points (Bădoiu–Clarkson iterations from the middle of their bounding box), its radius the
+   largest distance from there to a slice point. A ball is convex, so it holds
    the convex hull of the slice points, which holds every polygon of the slice and the solid
    they bound: **the spheres cover every point of the geometry, by construction**.
-4. The *excess* of a sphere is ``R − ρ``, with ``ρ`` the radius of the circle about the same
-   centre that holds the slice points projected along ``e₁``: how much the sphere is larger
-   than the slice's cross-section needs, because the slice has a length. It falls to 0 as
+4. The *excess* of a sphere is ``R − ρ``, with ``ρ`` the radius of the cylinder along ``e₁``
+   through the same centre that holds the slice points: how much the sphere is larger than
+   the slice's cross-section needs, because the slice has a length. It falls to 0 as
    slices get thinner. Starting from one slice, the slice with the largest excess is halved
    until every excess is at most ``tolerance`` [m] or there are ``max_spheres``.
 
@@ -26,6 +27,7 @@ from __future__ import annotations
 from typing import NamedTuple
 
 import numpy as np
+from scipy.spatial import ConvexHull, QhullError
 
 from cnmpc._validate import positive, positive_int
 from cnmpc.collision.geometry import LinkGeometry
@@ -107,11 +109,33 @@ def _slice(P: np.ndarray, edges: np.ndarray, a: float, b: float) -> _Slice:
     pts = slice_points(P, edges, a, b)
     if len(pts) == 0:
         return _Slice(a, b, np.array([0.5 * (a + b), 0.0, 0.0]), 0.0, 0.0)
-    centre = 0.5 * (pts.min(axis=0) + pts.max(axis=0))
-    d = pts - centre
+    centre = _small_ball_centre(_hull_points(pts), 0.5 * (pts.min(axis=0) + pts.max(axis=0)))
+    d = pts - centre  # the radius from every slice point: the cover holds whatever the centre
     radius = float(np.sqrt(np.max(np.sum(d**2, axis=1))))
     rho = float(np.sqrt(np.max(np.sum(d[:, 1:] ** 2, axis=1))))
     return _Slice(a, b, centre, radius, radius - rho)
+
+
+def _hull_points(pts: np.ndarray) -> np.ndarray:
+    """The convex hull's vertices of ``pts`` (all of them if the hull is flat)."""
+    try:
+        return pts[ConvexHull(pts).vertices]
+    except (QhullError, ValueError):
+        return pts
+
+
+def _small_ball_centre(pts: np.ndarray, start: np.ndarray, iterations: int = 120) -> np.ndarray:
+    """A centre near that of the smallest ball holding ``pts``: Bădoiu–Clarkson steps towards
+    the farthest point (step 1/(k+2)) from ``start``, keeping the best centre seen."""
+    c, best = start.copy(), start.copy()
+    best_r2 = float(np.max(np.sum((pts - start) ** 2, axis=1)))
+    for k in range(iterations):
+        d2 = np.sum((pts - c) ** 2, axis=1)
+        far = int(np.argmax(d2))
+        if d2[far] < best_r2:
+            best_r2, best = float(d2[far]), c.copy()
+        c = c + (pts[far] - c) / (k + 2)
+    return best
 
 
 def _principal_axes(X: np.ndarray) -> np.ndarray:
