@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import functools
 from dataclasses import replace
+from typing import TYPE_CHECKING
 
 import numpy as np
 
@@ -16,8 +17,12 @@ from cnmpc.collision.handmade import box_spheres, lwr4_spheres
 from cnmpc.collision.pairs import sampled_model
 from cnmpc.collision.parts import PartSpheres
 from cnmpc.collision.sphere import CollisionModel, CollisionSphere
+from cnmpc.errors import InputError
 from cnmpc.robot import RobotModel, TestPoint
 from cnmpc.robot import transforms as tf
+
+if TYPE_CHECKING:
+    from cnmpc.collision.reference import MeshDistances
 
 #: LWR IV standard DH (a, alpha, d, theta): 0.3105 m base to axis 2, 0.078 m to the flange.
 LWR4_DH = (
@@ -206,6 +211,26 @@ def _example_robot(
         home=home,
         test_points=test_points,
         srdf=example_robot_urdf(srdf),
+    )
+
+
+def mesh_reference(preset: str) -> MeshDistances:
+    """Self distances on the URDF collision meshes of ``"panda"``, ``"mobile-panda"`` or
+    ``"xarm7"``, pairs as in the robot's SRDF (:mod:`cnmpc.collision.reference`): the
+    independent check of their sphere models."""
+    from cnmpc.collision.reference import MeshDistances
+    from cnmpc.robot.example_data import example_robot_urdf
+
+    refs = {
+        "panda": (PANDA_URDF, PANDA_SRDF, "panda_hand_tcp", 0),
+        "mobile-panda": (PANDA_URDF, PANDA_SRDF, "panda_hand_tcp", 3),
+        "xarm7": (XARM7_URDF, XARM7_SRDF, "link7", 0),
+    }
+    if preset not in refs:
+        raise InputError(f"mesh_reference: preset must be one of {sorted(refs)}, got {preset!r}")
+    urdf, srdf, tip, skip = refs[preset]
+    return MeshDistances.from_urdf(
+        example_robot_urdf(urdf), tip, srdf=example_robot_urdf(srdf), skip=skip
     )
 
 

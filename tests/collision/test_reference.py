@@ -7,6 +7,7 @@ import pytest
 
 from cnmpc import robots
 from cnmpc.collision.reference import MeshDistances
+from cnmpc.errors import InputError
 from cnmpc.robot.example_data import example_robot_urdf
 from cnmpc.robot.link_owner import urdf_link_names
 
@@ -55,3 +56,16 @@ def test_the_panda_home_pose_is_clear_of_itself_on_the_meshes() -> None:
         srdf=example_robot_urdf(robots.PANDA_SRDF),
     )
     assert ref.min_distance(robots.PANDA_HOME).distance > 0.1
+
+
+def test_the_mobile_reference_ignores_the_platform_and_finds_the_closest_step() -> None:
+    arm, mobile = robots.mesh_reference("panda"), robots.mesh_reference("mobile-panda")
+    q = robots.PANDA_HOME
+    assert mobile.min_distance(np.r_[1.0, -2.0, 0.5, q]) == arm.min_distance(q)
+    folded = q.copy()
+    folded[3] = -0.1  # the elbow stretched: the hand moves away from the body
+    run = np.array([q, folded, q])
+    best, k = arm.min_along(run)
+    assert best == min(arm.min_distance(x) for x in run) and best == arm.min_distance(run[k])
+    with pytest.raises(InputError, match="mesh_reference"):
+        robots.mesh_reference("lwr4")

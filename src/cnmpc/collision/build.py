@@ -45,7 +45,7 @@ def urdf_spheres(
         out = PartSpheres((), ())
         for g in link_geometry(chain):
             spheres = fit_spheres(g, tolerance, max_spheres).spheres
-            out = out + PartSpheres(spheres, (g.source,) * len(spheres))
+            out = out.joined(PartSpheres(spheres, (g.source,) * len(spheres)))
         return out
 
     if not cache:

@@ -36,7 +36,6 @@ class PartSpheres(NamedTuple):
             )
         return self
 
-    def __add__(self, other: object) -> PartSpheres:  # type: ignore[override]
-        if not isinstance(other, PartSpheres):
-            return NotImplemented
+    def joined(self, other: PartSpheres) -> PartSpheres:
+        """These spheres, then ``other``'s."""
         return PartSpheres(self.spheres + other.spheres, self.parts + other.parts)

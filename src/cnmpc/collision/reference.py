@@ -38,10 +38,23 @@ class LinkDistance(NamedTuple):
 
 
 class MeshDistances:
-    """Distances between the URDF collision geometry of a chain's link pairs (module doc)."""
+    """Distances between the URDF collision geometry of a chain's link pairs (module doc).
 
-    def __init__(self, chain: UrdfChain, srdf: str | os.PathLike[str] | None = None) -> None:
+    Args:
+        chain: the URDF chain.
+        srdf: an SRDF file whose ``disable_collisions`` pairs are not checked.
+        skip: leading entries of our ``q`` that are not URDF joints (3 for an arm on an
+            omnidirectional platform, which moves the arm as a whole).
+
+    Attributes:
+        pairs: the checked URDF link pairs, one per pair of geometry objects.
+    """
+
+    def __init__(
+        self, chain: UrdfChain, srdf: str | os.PathLike[str] | None = None, skip: int = 0
+    ) -> None:
         self.chain = chain
+        self.skip = skip
         self.geom = collision_model(chain)
         owner = urdf_link_names(chain.model, chain.link_frames, chain.link_names)
         frame_link = {
@@ -76,15 +89,18 @@ class MeshDistances:
         *,
         srdf: str | os.PathLike[str] | None = None,
         package_dirs: Sequence[str | os.PathLike[str]] = (),
+        skip: int = 0,
     ) -> MeshDistances:
         """The reference for the chain from ``base_link`` to ``tip_link`` of a URDF."""
-        return cls(read_chain(path, tip_link, base_link, package_dirs=package_dirs), srdf)
+        chain = read_chain(path, tip_link, base_link, package_dirs=package_dirs)
+        return cls(chain, srdf, skip)
 
     def pin_q(self, q: np.ndarray) -> np.ndarray:
         """Pinocchio's configuration for our ``q``: chain joints set by name, others neutral."""
         model = self.chain.model
         qp = pin.neutral(model)
-        for joint, qi in zip(self.chain.joints, np.asarray(q, dtype=float), strict=True):
+        arm_q = np.asarray(q, dtype=float)[self.skip :]
+        for joint, qi in zip(self.chain.joints, arm_q, strict=True):
             jid = model.getJointId(joint.name)
             k = model.idx_qs[jid]
             if model.nqs[jid] == 2:  # continuous joint: (cos, sin)
@@ -109,3 +125,9 @@ class MeshDistances:
     def min_distance(self, q: np.ndarray) -> LinkDistance:
         """The smallest distance over the checked pairs at ``q``."""
         return min(self.distances(q))
+
+    def min_along(self, Q: np.ndarray) -> tuple[LinkDistance, int]:
+        """The smallest distance along a run of configurations ``Q`` (k, n), and its step."""
+        dists = [self.min_distance(q) for q in np.atleast_2d(np.asarray(Q, dtype=float))]
+        k = int(np.argmin([d.distance for d in dists]))
+        return dists[k], k
