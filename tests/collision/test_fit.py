@@ -31,7 +31,7 @@ def face_samples(g: LinkGeometry, per_face: int, rng: np.random.Generator) -> np
     return np.vstack([inner.reshape(-1, 3), mids])
 
 
-@pytest.mark.parametrize(("arm", "per_face", "most"), [("panda_arm", 40, 48), ("xarm_arm", 3, 32)])
+@pytest.mark.parametrize(("arm", "per_face", "most"), [("panda_arm", 40, 32), ("xarm_arm", 3, 22)])
 def test_spheres_cover_every_vertex_and_face_of_the_urdf_meshes(
     arm: str, per_face: int, most: int, request: pytest.FixtureRequest
 ) -> None:
