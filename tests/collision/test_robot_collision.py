@@ -89,3 +89,15 @@ def test_a_missing_collision_mesh_warns_and_leaves_no_model(tmp_path: Path) -> N
     with pytest.warns(UserWarning, match="no collision model"):
         robot = load_urdf(urdf, tip_link="b", visuals=False)
     assert robot.collision is None
+
+
+def test_a_chain_from_a_middle_link_drops_the_links_above_it_and_their_srdf_pairs() -> None:
+    urdf = example_robot_urdf(robots.XARM7_URDF)
+    srdf = example_robot_urdf(robots.XARM7_SRDF)
+    robot = load_urdf(urdf, tip_link="link7", base_link="link2", srdf=srdf, visuals=False)
+    links = {s.link for s in robot.collision.spheres}
+    assert "base" in links and "link3" in links  # link2's geometry rides on our base
+    full = robots.xarm7().collision
+    assert len(robot.collision.spheres) == len(full.spheres) - sum(
+        s.link in ("base", "link1") for s in full.spheres
+    )
