@@ -85,3 +85,15 @@ def test_fit_rejects_bad_options(panda_arm) -> None:
         fit_spheres(g, -0.01)
     with pytest.raises(InputError, match="max_spheres"):
         fit_spheres(g, 0.01, max_spheres=0)
+
+
+def test_two_parts_with_a_gap_get_no_sphere_in_the_gap() -> None:
+    box = surface(coal.Box(0.1, 0.1, 0.1))
+    far = box.vertices + np.array([1.0, 0.0, 0.0])
+    g = LinkGeometry(
+        "link1", np.vstack([box.vertices, far]), np.vstack([box.triangles, box.triangles + 8]), "l1"
+    )
+    fit = fit_spheres(g, 0.001, max_spheres=4)
+    assert np.max(outside(g.vertices, fit.spheres)) <= 1e-9
+    centres = np.array([s.centre for s in fit.spheres])
+    assert np.all((centres[:, 0] < 0.06) | (centres[:, 0] > 0.94))  # none in the gap

@@ -11,7 +11,7 @@ import pytest
 from cnmpc import robots
 from cnmpc.collision.handmade import box_spheres
 from cnmpc.collision.sphere import CollisionModel, CollisionSphere
-from cnmpc.errors import RobotModelError
+from cnmpc.errors import InputError, RobotModelError
 from cnmpc.robot.example_data import example_robot_urdf
 from cnmpc.robot.urdf import bundled_urdf, load_urdf
 
@@ -101,3 +101,8 @@ def test_a_chain_from_a_middle_link_drops_the_links_above_it_and_their_srdf_pair
     assert len(robot.collision.spheres) == len(full.spheres) - sum(
         s.link in ("base", "link1") for s in full.spheres
     )
+
+
+def test_a_bad_collision_tolerance_is_an_error_naming_it() -> None:
+    with pytest.raises(InputError, match="collision_tolerance"):
+        load_urdf(bundled_urdf("lwr4"), tip_link="link7", collision_tolerance=0.0)

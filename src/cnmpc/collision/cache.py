@@ -26,7 +26,7 @@ from cnmpc.robot.urdf import UrdfChain
 from cnmpc.solvers.codegen import cache_root
 
 #: Bump when the fitting method or the file layout changes.
-FIT_VERSION = 2
+FIT_VERSION = 3
 
 
 def cache_dir() -> Path:

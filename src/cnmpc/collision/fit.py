@@ -56,6 +56,7 @@ class _Slice(NamedTuple):
     centre: np.ndarray  # in principal-axes coordinates
     radius: float
     excess: float
+    empty: bool = False  # no geometry in this slice (a gap between parts): no sphere
 
 
 def fit_spheres(
@@ -85,7 +86,11 @@ def fit_spheres(
             break
         mid = 0.5 * (s.a + s.b)
         slices[worst : worst + 1] = [_slice(P, edges, s.a, mid), _slice(P, edges, mid, s.b)]
-    spheres = tuple(CollisionSphere(geometry.link, mu + axes @ s.centre, s.radius) for s in slices)
+    spheres = tuple(
+        CollisionSphere(geometry.link, mu + axes @ s.centre, s.radius)
+        for s in slices
+        if not s.empty
+    )
     return LinkFit(spheres, max(s.excess for s in slices))
 
 
@@ -108,7 +113,7 @@ def slice_points(P: np.ndarray, edges: np.ndarray, a: float, b: float) -> np.nda
 def _slice(P: np.ndarray, edges: np.ndarray, a: float, b: float) -> _Slice:
     pts = slice_points(P, edges, a, b)
     if len(pts) == 0:
-        return _Slice(a, b, np.array([0.5 * (a + b), 0.0, 0.0]), 0.0, 0.0)
+        return _Slice(a, b, np.array([0.5 * (a + b), 0.0, 0.0]), 0.0, 0.0, empty=True)
     centre = _small_ball_centre(_hull_points(pts), 0.5 * (pts.min(axis=0) + pts.max(axis=0)))
     d = pts - centre  # the radius from every slice point: the cover holds whatever the centre
     radius = float(np.sqrt(np.max(np.sum(d**2, axis=1))))

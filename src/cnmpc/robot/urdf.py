@@ -114,6 +114,7 @@ def load_urdf(
             joint (floating, planar, spherical, mimic, ...) or no moving joint; the SRDF is
             invalid or names a link the URDF lacks.
     """
+    tolerance = positive("collision_tolerance", collision_tolerance)
     chain = read_chain(path, tip_link, base_link, v_max_default, package_dirs)
     shapes: tuple[Visual, ...] = ()
     if visuals:
@@ -132,7 +133,7 @@ def load_urdf(
         return robot
     from cnmpc.collision.build import urdf_collision_or_warn
 
-    model = urdf_collision_or_warn(robot, chain, tolerance=collision_tolerance, srdf=srdf)
+    model = urdf_collision_or_warn(robot, chain, tolerance=tolerance, srdf=srdf)
     return robot if model is None else replace(robot, collision=model)
 
 
