@@ -106,3 +106,9 @@ def test_a_chain_from_a_middle_link_drops_the_links_above_it_and_their_srdf_pair
 def test_a_bad_collision_tolerance_is_an_error_naming_it() -> None:
     with pytest.raises(InputError, match="collision_tolerance"):
         load_urdf(bundled_urdf("lwr4"), tip_link="link7", collision_tolerance=0.0)
+
+
+def test_platform_spheres_must_be_on_the_platform() -> None:
+    wrong = (CollisionSphere("base", np.zeros(3), 0.3),)
+    with pytest.raises(RobotModelError, match=r"platform_spheres.*'platform'"):
+        robots.lwr4().with_omni_base(robots.PLATFORM_MOUNT, platform_spheres=wrong)
