@@ -47,7 +47,9 @@ class ScriptedController:
         self.clock, self.cost, self.n, self.k = clock, cost, n, 0
         self.times: list[float] = []
 
-    def step(self, q: object, t: float = 0.0, obstacles: object = None) -> Command:
+    def step(
+        self, q: object, t: float = 0.0, obstacles: object = None, v_sent: object = None
+    ) -> Command:
         self.times.append(t)
         self.clock.now += self.cost.get(self.k, 0.001)
         self.k += 1
@@ -86,7 +88,9 @@ def test_errors_and_ctrl_c_stop_the_robot() -> None:
     kw = {"period": 0.1, "v_max": np.ones(2), "clock": clock, "sleep": clock.sleep}
 
     class Failing(ScriptedController):
-        def step(self, q: object, t: float = 0.0, obstacles: object = None) -> Command:
+        def step(
+            self, q: object, t: float = 0.0, obstacles: object = None, v_sent: object = None
+        ) -> Command:
             if self.k == 2:
                 raise self.exc
             return super().step(q, t, obstacles)
@@ -169,7 +173,9 @@ class SleepingController:
     def __init__(self, cost: dict[int, float], n: int = 2) -> None:
         self.cost, self.n, self.k = cost, n, 0
 
-    def step(self, q: object, t: float = 0.0, obstacles: object = None) -> Command:
+    def step(
+        self, q: object, t: float = 0.0, obstacles: object = None, v_sent: object = None
+    ) -> Command:
         time.sleep(self.cost.get(self.k, 0.001))
         self.k += 1
         z = np.zeros((1, self.n))

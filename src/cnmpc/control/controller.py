@@ -137,7 +137,9 @@ class Controller:
         return cmd
 
     # -- one control step ---------------------------------------------------------------------
-    def step(self, q: object, t: float = 0.0, obstacles: object = None) -> Command:
+    def step(
+        self, q: object, t: float = 0.0, obstacles: object = None, v_sent: object = None
+    ) -> Command:
         """One receding-horizon step.
 
         Args:
@@ -145,6 +147,9 @@ class Controller:
             t: current time [s], for trajectory references.
             obstacles: obstacle points now: an (m, 3) array [m], :class:`Obstacles` (with
                 velocities), or ``None``.
+            v_sent: the velocity last sent to the robot [rad/s or m/s], when it was not this
+                controller's last command (a real-time loop sent a safe one instead); the new
+                command stays within the acceleration limits of it. Default: the last command.
 
         Returns:
             the :class:`Command` to apply until the next step.
@@ -154,6 +159,8 @@ class Controller:
         q = robot.check_q(q)
         t = finite_time(t)
         obs = Obstacles.coerce(obstacles)
+        if v_sent is not None:
+            self._last_v = self._start_velocity(v_sent)
         N, n = pb.horizon, robot.n_joints
 
         guess = self._warm_guess(q, t)

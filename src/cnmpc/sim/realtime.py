@@ -53,7 +53,9 @@ class RobotIO(Protocol):
 class StepController(Protocol):
     """What the loop needs of a controller (:class:`~cnmpc.control.Controller` is one)."""
 
-    def step(self, q: object, t: float = 0.0, obstacles: object = None) -> Command: ...
+    def step(
+        self, q: object, t: float = 0.0, obstacles: object = None, v_sent: object = None
+    ) -> Command: ...
 
 
 @dataclass(frozen=True, eq=False)
@@ -117,9 +119,12 @@ def run_realtime(
 ) -> RealtimeReport:
     """Run ``controller`` on ``io`` at a fixed rate for ``duration`` [s], then stop the robot.
 
-    Each cycle k starts at ``k·period``: read q, ``controller.step(q, t_k, obstacles(t_k))``,
-    send its velocity. A step that is not done within ``deadline`` of the cycle's start is
-    discarded and a decelerating command (towards rest at ``v_max/0.5 s``) is sent instead; a
+    The controller's ``warm_up`` (if it has one) solves the first problem before the clock
+    starts. Each cycle k starts at ``k·period``: read q,
+    ``controller.step(q, t_k, obstacles(t_k), v_sent=v_{k−1})``, send its velocity. A step that
+    is not done within ``deadline`` of the cycle's start is
+    discarded and a decelerating command (towards rest at ``v_max/0.5 s``, within the
+    controller's acceleration limits) is sent instead, and the next step plans from it; a
     step that runs past later starts skips them (counted in ``missed_ticks``). With a servo
     stream, the commands (the decelerating ones too) go through it and a
     :class:`~cnmpc.sim.servo_thread.ServoThread` sends its set points every servo period;
@@ -158,6 +163,10 @@ def run_realtime(
     rec: dict[str, list] = {k: [] for k in ("t", "q", "v", "ms", "late", "over")}
     v_last = np.zeros_like(v_max)
     missed, stopped_by, k = 0, "duration", 0
+    warm_up = getattr(controller, "warm_up", None)
+    if callable(warm_up):  # the first problem, which takes longest, before the clock starts
+        warm_up(np.asarray(io.read(), dtype=float), 0.0, obstacles(0.0) if obstacles else None)
+    dv_max = _dv_max(controller)
     start = clock()
     sender = None if stream is None else ServoThread(stream, io.send, clock, sleep)
     send = io.send if sender is None else sender.submit
@@ -174,11 +183,11 @@ def run_realtime(
             q = np.asarray(io.read(), dtype=float)
             t = k * period
             obs = obstacles(t) if obstacles is not None else None
-            cmd = controller.step(q, t, obs)
+            cmd = controller.step(q, t, obs, v_sent=v_last)
             done = clock()
             late = done - tick > deadline
             if late:
-                v = decelerate(v_last, v_max, period)
+                v = decelerate(v_last, v_max, period, dv_max)
                 LOG.warning(
                     "cycle %d overran: command ready %.1f ms after the start, deadline %.1f ms",
                     k,
@@ -225,6 +234,12 @@ def run_realtime(
     )
 
 
+def _dv_max(controller: StepController) -> np.ndarray | None:
+    """The controller's largest velocity change per sample (its transcription's), if any."""
+    transcription = getattr(controller, "transcription", None)
+    return None if transcription is None else transcription.dv_max
+
+
 def _loop_stream(
     servo: ServoStream | None, controller: StepController, period: float, rate: float
 ) -> ServoStream | None:
@@ -269,18 +284,35 @@ class DelayCompensatedController(Controller):
         self.servo_rate = servo_rate
         super().__init__(*args, **kwargs)
 
-    def reset(self, theta0: float | None = None) -> None:
-        super().reset(theta0)
+    def reset(self, theta0: float | None = None, v0: object = None) -> None:
+        super().reset(theta0, v0)
+        self._clear_pending()
+
+    def warm_up(
+        self, q0: object, t: float = 0.0, obstacles: object = None, v0: object = None
+    ) -> Command:
+        cmd = super().warm_up(q0, t, obstacles, v0)
+        self._clear_pending()  # the warm-up's command was not sent
+        return cmd
+
+    def _clear_pending(self) -> None:
+        """No command on its way: the displacements still to come are zero, the stream copy
+        is where the robot is (moving with the last command)."""
         self._pending: deque[np.ndarray] = deque(
             (np.zeros(self.robot.n_joints) for _ in range(self.delay)), maxlen=self.delay
         )
         self._stream = robot_stream(self.robot, self.problem.Ts, self.servo_rate)
+        if self._stream is not None:
+            self._stream.reset(self._last_v)
 
-    def step(self, q: object, t: float = 0.0, obstacles: object = None) -> Command:
+    def step(
+        self, q: object, t: float = 0.0, obstacles: object = None, v_sent: object = None
+    ) -> Command:
         q = self.robot.check_q(q)
         Ts = self.problem.Ts
         q_hat = q + sum(self._pending, np.zeros_like(q))
-        cmd = super().step(q_hat, t + self.delay * Ts, obstacles)  # plan from when it acts
+        # Plan from when it acts.
+        cmd = super().step(q_hat, t + self.delay * Ts, obstacles, v_sent)
         if self.delay:
             moved = Ts * cmd.v if self._stream is None else self._stream.segment(cmd.v).dq[-1]
             self._pending.append(moved)
