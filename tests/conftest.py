@@ -50,7 +50,9 @@ def first_step() -> Callable[..., FirstStep]:
 def _planar_arm(links: int = 3) -> RobotModel:
     """A planar arm of ``links`` 0.4 m links in the xy plane, with spheres on every link and
     pairs between non-adjacent links."""
-    robot = RobotModel.from_dh([(0.4, 0.0, 0.0, 0.0)] * links, v_max=1.5, name="planar")
+    robot = RobotModel.from_dh(
+        [(0.4, 0.0, 0.0, 0.0)] * links, v_max=1.5, a_max=15.0, j_max=300.0, name="planar"
+    )
     names = robot.link_names
     spheres = [CollisionSphere("base", np.zeros(3), 0.08)]
     for name in names[1:-1]:

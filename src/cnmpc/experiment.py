@@ -41,6 +41,7 @@ def run_scenario(
     plant: Plant | PlantSpec | str | None = None,
     compensate_delay: int = 0,
     source: str | None = None,
+    servo_rate: float | None = None,
 ) -> RunResult:
     """Simulate ``scenario`` in closed loop.
 
@@ -50,16 +51,23 @@ def run_scenario(
     (:class:`~cnmpc.sim.realtime.DelayCompensatedController`); 0: plain controller.
     ``source``: where the scenario came from, stored in the log for ``cnmpc replay`` (the
     absolute path of a scenario file); default ``scenario.name`` (a built-in).
+    ``servo_rate``: rate of the jerk-limited stream that carries each command to the plant
+    [Hz] (:func:`~cnmpc.sim.runner.simulate`); the scenario's by default.
     """
     name = solver or scenario.solver
     # The scenario's own options are for its own solver only.
     own = scenario.solver_options if name == scenario.solver else {}
     opts = {**QUIET.get(name, {}), **own, **(solver_options or {})}
+    rate = scenario.servo_rate if servo_rate is None else servo_rate
     n_steps = scenario.steps if steps is None else positive_int("steps", steps)
     t_build = time.perf_counter()
     if compensate_delay:
         controller: Controller = DelayCompensatedController(
-            scenario.problem, solver=name, solver_options=opts, delay=compensate_delay
+            scenario.problem,
+            solver=name,
+            solver_options=opts,
+            delay=compensate_delay,
+            servo_rate=rate,
         )
     else:
         controller = Controller(scenario.problem, solver=name, solver_options=opts)
@@ -74,10 +82,12 @@ def run_scenario(
         obstacles=scenario.obstacles,
         on_step=on_step,
         scenario=source or scenario.name,
+        servo_rate=rate,
     )
     metrics = compute_metrics(log, scenario, name)
     metrics["plant"] = plant_label(plant)
     metrics["delay_compensation"] = compensate_delay
+    metrics["servo_rate_hz"] = float(rate) if log.has_stream else None
     return RunResult(scenario, log, metrics, controller, build_time_s)
 
 

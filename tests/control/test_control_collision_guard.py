@@ -32,7 +32,7 @@ def test_guard_keeps_clear_pairs_clear_and_depth_from_growing(
     tr = transcribe(pb)
     extra = collision_clearances(tr)
     np.testing.assert_allclose(
-        extra(np.array([0.1, 0.2, 0.3])), _reference(pb, [0.1, 0.2, 0.3], sphere_centres)
+        extra(np.array([[0.1, 0.2, 0.3]]))[0], _reference(pb, [0.1, 0.2, 0.3], sphere_centres)
     )
     rng = np.random.default_rng(11)
     scaled = 0
@@ -40,7 +40,13 @@ def test_guard_keeps_clear_pairs_clear_and_depth_from_growing(
         q = rng.uniform(-2.5, 2.5, 3)
         v = rng.uniform(-15.0, 15.0, 3)
         v_out, alpha = guard_velocity(
-            lambda q: np.zeros((0, 3)), np.zeros(0), Obstacles.coerce(None), q, v, pb.Ts, extra
+            lambda Q: np.zeros((len(Q), 0, 3)),
+            np.zeros(0),
+            Obstacles.coerce(None),
+            q,
+            v,
+            pb.Ts,
+            extra=extra,
         )
         now = _reference(pb, q, sphere_centres)
         after = _reference(pb, q + pb.Ts * v_out, sphere_centres)

@@ -9,7 +9,7 @@ import casadi as cs
 import numpy as np
 import pytest
 
-from cnmpc import Controller, Pose, PoseTarget
+from cnmpc import Controller, Pose, PoseTarget, simulate
 from cnmpc.ocp import transcribe
 from cnmpc.ocp.collision_slots import PARK
 from cnmpc.scene import Scene, clearance_value, signed_distance
@@ -93,22 +93,21 @@ def test_self_collision_off_and_mode_none_without_scene_give_no_rows(collision_p
 
 
 def _fold(_problem, _centres, self_collision: bool, solver: str) -> float:
-    """The planar arm sent to a pose next to its own base; the smallest pair clearance [m]."""
+    """The planar arm sent to a pose next to its own base (closed loop through the servo
+    stream); the smallest pair clearance [m], from the numeric frames at every step."""
     pb = _problem(mode="none", scene=Scene(), self_collision=self_collision)
     pb = replace(pb, task=PoseTarget(Pose(np.array([0.12, 0.0, 0.0]), np.eye(3))), horizon=8)
-    ctl = Controller(pb, solver=solver)
-    q = np.array([0.3, 1.0, 1.0])
-    worst = np.inf
+    log = simulate(Controller(pb, solver=solver), np.array([0.3, 1.0, 1.0]), 60)
     model = pb.robot.collision
     pairs = np.array(model.pairs)
     radii = model.radii()
     R = radii[pairs[:, 0]] + radii[pairs[:, 1]] + pb.obstacles.self_margin
-    for k in range(60):
-        q = q + pb.Ts * ctl.step(q, t=k * pb.Ts).v
+    worst = np.inf
+    for q in log.q:
         C = _centres(pb.robot, q)
-        worst = min(
-            worst, float((np.linalg.norm(C[pairs[:, 0]] - C[pairs[:, 1]], axis=-1) - R).min())
-        )
+        d = np.linalg.norm(C[pairs[:, 0]] - C[pairs[:, 1]], axis=-1) - R
+        worst = min(worst, float(d.min()))
+    np.testing.assert_allclose(log.self_clearance.min(), worst, atol=1e-9)  # the log agrees
     return worst
 
 
@@ -118,4 +117,6 @@ def test_self_collision_keeps_the_folding_arm_out_of_itself(
 ) -> None:
     # The reference: without it the arm cuts into itself.
     assert _fold(collision_problem, sphere_centres, False, solver) < -0.02
-    assert _fold(collision_problem, sphere_centres, True, solver) > -1e-6
+    # Held at the boundary, the guard's depth tolerance (1e-6 m per step) lets a pair creep in
+    # by a few µm per second under the acceleration limits: well below a tenth of a millimetre.
+    assert _fold(collision_problem, sphere_centres, True, solver) > -1e-4

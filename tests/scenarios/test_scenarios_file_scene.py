@@ -17,6 +17,8 @@ TEXT = """
 [robot]
 dh = { rows = [[0.4, 0.0, 0.0, 0.0], [0.4, 0.0, 0.0, 0.0], [0.4, 0.0, 0.0, 0.0]] }
 q0 = [0.3, 1.0, 1.0]
+a_max = 15.0
+j_max = 300.0
 self_collision = false
 
 [[robot.spheres]]

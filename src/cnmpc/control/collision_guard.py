@@ -10,8 +10,9 @@ from cnmpc.ocp.transcription import Transcription
 
 
 def collision_clearances(tr: Transcription) -> Clearances | None:
-    """``q -> (k,)`` clearances [m] of every pair the OCP constrains (all sphere pairs, not only
-    the slotted ones; every sphere against every primitive), or ``None`` if there are none."""
+    """``Q (m, n) -> (m, k)`` clearances [m] at m configurations of every pair the OCP
+    constrains (all sphere pairs, not only the slotted ones; every sphere against every
+    primitive), or ``None`` if there are none."""
     col = tr.collision
     if col is None or not col.has_constraints:
         return None
@@ -19,13 +20,13 @@ def collision_clearances(tr: Transcription) -> Clearances | None:
     use_self = bool(col.self_constraint and col.n_self)
     use_scene = bool(col.scene_constraint and col.n_prims)
 
-    def clearances(q: np.ndarray) -> np.ndarray:
-        C = bodies.centres(q)
+    def clearances(Q: np.ndarray) -> np.ndarray:
+        C = bodies.centres_along(np.atleast_2d(Q))  # (m, spheres, 3)
         parts = []
         if use_self:
             parts.append(bodies.self_clearances(C))
         if use_scene:
-            parts.append(bodies.scene_clearances(C).ravel())
-        return np.concatenate(parts)
+            parts.append(bodies.scene_clearances(C).reshape(len(C), -1))
+        return np.concatenate(parts, axis=1)
 
     return clearances

@@ -244,7 +244,10 @@ def collision_slots(problem: Problem) -> CollisionSlots | None:
         n_self=n_self,
         n_scene=n_scene,
         self_constraint=True,
-        self_barrier=mode.cost,
+        # No barrier on pairs: they are constraints in every mode, and a barrier on spheres
+        # that always sit close (neighbouring links) holds the motion back: fixed-pose in mode
+        # "cost" stalls 0.106 m from its target with it (weight 0.01), 1.7 mm after 3 s without.
+        self_barrier=False,
         scene_constraint=mode.constraint,
         scene_barrier=mode.cost,
         barrier_c=settings.collision_c,

@@ -57,14 +57,14 @@ class ObstacleSettings:
             already too close. With a large weight the slack is zero whenever (37) can hold.
         self_collision: keep the robot's collision spheres apart, ``‖c_a − c_b‖ ≥ r_a + r_b +
             self_margin`` for the pairs of its collision model, as constraints in every mode
-            (and a barrier too in the cost modes); no effect on a robot without a model.
+            (no barrier); no effect on a robot without a model.
         self_margin: extra distance between the surfaces of two spheres of a pair [m].
         self_slots: sphere pairs per stage in the NLP: each step the ones that come nearest
             over the predicted motion (as ``slots``, ``ocp/collision_bodies.py``).
         scene_d_min: minimum distance from a collision sphere's surface to a scene primitive
             [m] (test points, on robots without a collision model, keep their own d_min).
         scene_slots: robot spheres per primitive and stage in the NLP, the nearest ones.
-        collision_c: weight of the barrier terms of sphere pairs and primitives [m²].
+        collision_c: weight of the barrier terms of the scene's primitives [m²] (cost modes).
     """
 
     mode: ObstacleMode = ObstacleMode.NONE

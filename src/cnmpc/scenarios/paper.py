@@ -12,6 +12,10 @@ from cnmpc.scenarios.scenario import Scenario, static_obstacles
 from cnmpc.tasks import Path, Pose, PoseTarget, Trajectory
 
 TS, NP = 0.1, 10  # 0.1 s sample time, 10 steps: the paper's 1 s horizon
+#: The paper has no self-collision: its eight experiments are reproduced as published. With it
+#: (the LWR IV's hand-made spheres), mobile-trajectory's largest tracking error grows from 3.3 to
+#: 10.6 mm (docs/collision.md).
+PAPER_SELF_COLLISION = False
 
 #: VI-A start: elbow bent, tool pointing down and forward.
 FIXED_Q0 = np.deg2rad([0.0, 30.0, 0.0, -60.0, 0.0, 60.0, 0.0])
@@ -51,7 +55,14 @@ def fixed_pose() -> Scenario:
 
     Weights: Qv 1, Qq 0.01, Qe 100, Rq 0, Re 1000, as in VI-B (VI-A gives none).
     """
-    pb = Problem(robots.lwr4(), PoseTarget(fixed_target()), Ts=TS, horizon=NP, weights=Weights())
+    pb = Problem(
+        robots.lwr4(),
+        PoseTarget(fixed_target()),
+        Ts=TS,
+        horizon=NP,
+        weights=Weights(),
+        obstacles=ObstacleSettings(self_collision=PAPER_SELF_COLLISION),
+    )
     return Scenario(
         "fixed-pose",
         "VI-A: 7-DoF LWR IV to a reference pose, no obstacles",
@@ -68,11 +79,16 @@ def fixed_pose_obstacles() -> Scenario:
     Choices (measured, see docs/scenarios.md): obstacles in the cost *and* the constraints, arm
     barrier weight c = 0.01 and pose weights Qe = 1000, Re = 10000. With the cost alone and
     VI-B's weights the arm either stops 2–20 cm short of the pose or brushes an obstacle
-    (clearance −1 cm): the barrier guarantees nothing, as the paper says.
+    (clearance −1 cm): the barrier guarantees nothing, as the paper says. The constraints'
+    exact penalty is 1e5: with acceleration limits the arm cannot stop at once, and with 1e4 the
+    optimum cut 2.4 mm into a minimum distance where no braking the limits allow could save it.
     """
     robot = robots.lwr4()
     obstacles = ObstacleSettings(
-        mode=ObstacleMode.BOTH, test_points=robots.lwr4_test_points(c=0.01)
+        mode=ObstacleMode.BOTH,
+        test_points=robots.lwr4_test_points(c=0.01),
+        slack_weight=1e5,
+        self_collision=PAPER_SELF_COLLISION,
     )
     pb = Problem(
         robot,
@@ -138,7 +154,7 @@ def _mobile_scenario(
 
 
 def _mobile(name: str, desc: str, mode: ObstacleMode, paper: str) -> Scenario:
-    obstacles = ObstacleSettings(mode=mode)
+    obstacles = ObstacleSettings(mode=mode, self_collision=PAPER_SELF_COLLISION)
     pb = Problem(
         robots.mobile_lwr4(),
         mobile_trajectory_task(),
@@ -201,7 +217,7 @@ def _mobile_path(name: str, desc: str, mode: ObstacleMode, paper: str) -> Scenar
         Ts=TS,
         horizon=NP,
         weights=PATH_WEIGHTS,
-        obstacles=ObstacleSettings(mode=mode),
+        obstacles=ObstacleSettings(mode=mode, self_collision=PAPER_SELF_COLLISION),
         v_theta_max=0.2,
     )
     return _mobile_scenario(name, desc, pb, mode, 40.0, paper)

@@ -26,3 +26,44 @@ def max_velocity_change(a_max: np.ndarray, j_max: np.ndarray, Ts: float) -> np.n
     a = np.asarray(a_max, dtype=float)
     j = np.asarray(j_max, dtype=float)
     return np.where(Ts >= 2.0 * a / j, a * (Ts - a / j), 0.25 * j * Ts**2)
+
+
+def ramp_displacement(
+    v0: np.ndarray, v1: np.ndarray, j_max: np.ndarray, Ts: float, t: np.ndarray
+) -> np.ndarray:
+    """Displacement at times ``t`` of the servo stream's ramp from ``v0`` to ``v1``.
+
+    The stream (:class:`~cnmpc.servo.stream.ServoStream`) takes exactly one sample ``Ts`` for
+    every change within :func:`max_velocity_change`: jerk ``±j`` to the peak acceleration
+    ``A``, ``A`` held, jerk back to zero, with ``A`` the smaller root of
+    ``|Δv| = A·(Ts − A/j)`` (so ``A ≤ a_max``). The profile is point-symmetric about ``Ts/2``,
+    so the sample covers ``Ts·(v0 + v1)/2``, the OCP's model. After ``Ts`` it holds ``v1``.
+
+    Args:
+        v0, v1: start and target velocities (n,) [rad/s or m/s], ``|v1 − v0|`` within
+            ``j·Ts²/4`` (larger changes are treated as that).
+        j_max: jerk limits (n,) [rad/s³ or m/s³].
+        Ts: sample time [s].
+        t: times from the ramp's start (m,) [s], ≥ 0.
+
+    Returns:
+        the displacements (m, n) [rad or m].
+    """
+    v0, v1 = np.asarray(v0, dtype=float), np.asarray(v1, dtype=float)
+    j = np.asarray(j_max, dtype=float)
+    t = np.asarray(t, dtype=float)[:, None]
+    dv = v1 - v0
+    s = np.sign(dv)
+    mag = np.minimum(np.abs(dv), 0.25 * j * Ts**2)
+    A = 0.5 * (j * Ts - np.sqrt(np.maximum((j * Ts) ** 2 - 4.0 * j * mag, 0.0)))
+    t1 = A / j
+    x_T = Ts * (v0 + v1) / 2
+    # Phase 1 (jerk s·j), phase 2 (acceleration s·A), phase 3 (jerk −s·j, from the end), hold.
+    p1 = v0 * t + s * j * t**3 / 6
+    x1 = v0 * t1 + s * j * t1**3 / 6
+    tau = t - t1
+    p2 = x1 + (v0 + s * j * t1**2 / 2) * tau + s * A * tau**2 / 2
+    r = Ts - t
+    p3 = x_T - (v1 * r - s * j * r**3 / 6)
+    hold = x_T + v1 * (t - Ts)
+    return np.where(t >= Ts, hold, np.where(t >= Ts - t1, p3, np.where(t >= t1, p2, p1)))

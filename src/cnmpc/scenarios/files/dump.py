@@ -29,6 +29,10 @@ def _plain(value: Any) -> Any:
 
 def _robot(sc: LoadedScenario, base_dir: Path | None) -> dict[str, Any]:
     doc = dict(sc.robot_doc)
+    if "dh" in doc or "urdf" in doc:
+        # A DH table or a URDF has no acceleration or jerk limits: write the robot's own, one
+        # per joint (platform first), which is also what they become after an omni_base.
+        doc["a_max"], doc["j_max"] = sc.robot.a_max, sc.robot.j_max
     urdf = doc.get("urdf")
     if urdf is not None and not urdf["path"].startswith(PREFIX) and base_dir is not None:
         # A relative path was relative to the file it came from: write it absolute.
@@ -41,7 +45,7 @@ def _robot(sc: LoadedScenario, base_dir: Path | None) -> dict[str, Any]:
 
 
 def _weights(w: Weights) -> dict[str, Any]:
-    names = ("Qv", "Qq", "Qe", "Rq", "Re", "q_vtheta", "q_theta", "r_theta", "r_O")
+    names = ("Qv", "Qa", "Qq", "Qe", "Rq", "Re", "q_vtheta", "q_theta", "r_theta", "r_O")
     return {k: getattr(w, k) if np.ndim(getattr(w, k)) == 0 else list(getattr(w, k)) for k in names}
 
 
@@ -113,6 +117,7 @@ def scenario_document(sc: LoadedScenario, base_dir: Path | None = None) -> dict[
             "duration": r.duration,
             "position_tol": r.position_tol,
             "orientation_tol": r.orientation_tol,
+            "servo_rate": r.servo_rate,
         },
     }
     return _plain(doc)

@@ -16,6 +16,7 @@ from dataclasses import dataclass, field
 from typing import Any
 
 from cnmpc.errors import ScenarioError
+from cnmpc.servo import SERVO_RATE
 
 REQUIRED = object()  # marker: the key has no default
 
@@ -375,6 +376,10 @@ OMNI_BASE = {
     ),
     "v_xy": Key(Number(0.0, strict=True), 0.8, "m/s", "platform speed limit per axis"),
     "v_yaw": Key(Number(0.0, strict=True), 1.0, "rad/s", "platform yaw rate limit"),
+    "a_xy": Key(Number(0.0, strict=True), 1.0, "m/s²", "platform acceleration limit per axis"),
+    "a_yaw": Key(Number(0.0, strict=True), 1.5, "rad/s²", "platform yaw acceleration limit"),
+    "j_xy": Key(Number(0.0, strict=True), 20.0, "m/s³", "platform jerk limit per axis"),
+    "j_yaw": Key(Number(0.0, strict=True), 30.0, "rad/s³", "platform yaw jerk limit"),
 }
 SPHERE = {
     "link": Key(String(), REQUIRED, "", "link frame the sphere is fixed in"),
@@ -390,6 +395,19 @@ ROBOT = {
     ),
     "omni_base": Key(
         Table(OMNI_BASE), None, "", "put the arm on an omnidirectional base (x, y, yaw)"
+    ),
+    "a_max": Key(
+        ScalarOrVector(0.0),
+        None,
+        "rad/s² or m/s²",
+        "acceleration limits, one per joint or one for all; a preset's own by default, "
+        "required for 'dh' and 'urdf' robots (a URDF has none)",
+    ),
+    "j_max": Key(
+        ScalarOrVector(0.0),
+        None,
+        "rad/s³ or m/s³",
+        "jerk limits, one per joint or one for all; like a_max",
     ),
     "q0": Key(Vector(), REQUIRED, "rad or m", "start configuration, one value per joint"),
     "home": Key(
@@ -457,7 +475,7 @@ OBSTACLES = {
     ),
     "scene_slots": Key(Integer(1), 4, "", "robot spheres per primitive passed to the solver"),
     "collision_c": Key(
-        Number(0.0, strict=True), 0.01, "m²", "barrier weight of sphere pairs and primitives"
+        Number(0.0, strict=True), 0.01, "m²", "barrier weight of scene primitives (cost modes)"
     ),
 }
 HALFSPACE = {
@@ -480,6 +498,12 @@ SCENE = {
 }
 WEIGHTS = {
     "Qv": Key(ScalarOrVector(0.0), 1.0, "1/(rad/s)²", "joint velocities, per joint"),
+    "Qa": Key(
+        ScalarOrVector(0.0),
+        0.0,
+        "1/(rad/s)²",
+        "velocity changes v_k − v_{k−1} between stages, per joint",
+    ),
     "Qq": Key(ScalarOrVector(0.0), 0.01, "1/rad²", "joint positions away from home, per joint"),
     "Qe": Key(
         ScalarOrVector(0.0, "pose axis (x, y, z, rx, ry, rz)"),
@@ -514,6 +538,9 @@ RUN = {
     ),
     "orientation_tol": Key(
         Number(0.0, strict=True), 1e-2, "rad", "final orientation error counted as reached"
+    ),
+    "servo_rate": Key(
+        Number(0.0, strict=True), SERVO_RATE, "Hz", "rate of the jerk-limited set-point stream"
     ),
 }
 SECTIONS: dict[str, Mapping[str, Key]] = {
