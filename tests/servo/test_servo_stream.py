@@ -25,7 +25,7 @@ def streams(draw: st.DrawFn) -> tuple[ServoStream, np.ndarray, list[np.ndarray]]
     v_max, a_max, j_max = arr(0.01, 10.0), arr(0.05, 1000.0), arr(10.0, 1e6)
     Ts = draw(st.sampled_from([0.002, 0.004, 0.01, 0.02, 0.1, 0.5]))
     rate = draw(st.sampled_from([500.0, 1000.0]))
-    stream = ServoStream(v_max, a_max, j_max, Ts, rate)
+    stream = ServoStream(v_max, a_max, j_max, Ts, rate, spread=draw(st.booleans()))
     full = np.array(draw(st.lists(st.sampled_from([-1.0, 0.0, 1.0]), min_size=n, max_size=n)))
     v0 = np.where(full != 0, full, arr(-1.0, 1.0)) * v_max
     reach = max_velocity_change(a_max, j_max, Ts)
@@ -61,9 +61,14 @@ def test_every_sample_is_within_the_limits_and_reachable_targets_are_reached(
         np.testing.assert_allclose(np.diff(np.r_[0.0, seg.t]), dt, rtol=1e-9)
         # Joints that start at rest acceleration within one sample's reach get there.
         reach = max_velocity_change(stream.a_max, stream.j_max, stream.Ts)
-        done = (a_start == 0.0) & (np.abs(target - v_start) <= reach * (1 - 1e-9))
-        np.testing.assert_allclose(seg.v[-1, done], target[done], rtol=1e-9, atol=1e-12)
+        at_rest = np.abs(a_start) <= 1e-12 * stream.a_max
+        done = at_rest & (np.abs(target - v_start) <= reach * (1 - 1e-9))
+        v_tol = REL * stream.v_max[done]
+        assert np.all(np.abs(seg.v[-1, done] - target[done]) <= v_tol)
         assert np.all(np.abs(seg.a[-1, done]) <= REL * stream.a_max[done])
+        if stream.spread:  # a ramp over the whole sample: the trapezoid's displacement
+            trap = stream.Ts * (v_start + target) / 2
+            assert np.all(np.abs(seg.dq[-1, done] - trap[done]) <= v_tol * stream.Ts)
         np.testing.assert_array_equal(stream.velocity, seg.v[-1])
         vs.extend(seg.v)
     v = np.array(vs)
@@ -180,3 +185,14 @@ def test_a_failed_plan_is_a_servo_error_not_nan(monkeypatch: pytest.MonkeyPatch)
     with pytest.raises(ServoError, match="ruckig could not plan"):
         s.segment(np.ones(2))
     np.testing.assert_array_equal(s.velocity, 0.0)  # the stream did not move
+
+
+def test_a_spread_ramp_takes_the_whole_sample_and_moves_like_the_trapezoid() -> None:
+    limits = (np.full(2, 2.0), np.full(2, 10.0), np.full(2, 5000.0))
+    fast, spread = ServoStream(*limits, Ts=0.1), ServoStream(*limits, Ts=0.1, spread=True)
+    target = np.array([0.5, 1.5])  # joint 1 needs 0.152 s: more than one sample
+    a, b = fast.segment(target), spread.segment(target)
+    assert b.v[-1, 0] == pytest.approx(0.5) and abs(b.v[49, 0] - 0.25) < 0.01
+    assert b.dq[-1, 0] == pytest.approx(0.1 * 0.5 / 2, rel=1e-12)
+    assert np.abs(b.a[:, 0]).max() < 0.6 * np.abs(a.a[:, 0]).max()  # gentler
+    np.testing.assert_array_equal(a.v[:, 1], b.v[:, 1])  # time-optimal where it cannot reach

@@ -11,6 +11,7 @@ continuous in velocity and acceleration across samples, so its limits hold every
 
 from __future__ import annotations
 
+from itertools import chain
 from typing import TYPE_CHECKING, NamedTuple
 
 import numpy as np
@@ -61,6 +62,16 @@ def servo_samples(Ts: float, rate: float) -> int:
     return m
 
 
+def _copy_input(inp: ruckig.InputParameter, n: int) -> ruckig.InputParameter:
+    """A second input with the same interface and limits."""
+    out = ruckig.InputParameter(n)
+    out.control_interface = inp.control_interface
+    out.max_velocity, out.max_acceleration = inp.max_velocity, inp.max_acceleration
+    out.max_jerk = inp.max_jerk
+    out.current_position, out.target_acceleration = inp.current_position, inp.target_acceleration
+    return out
+
+
 class ServoStream:
     """The jerk-limited set-point stream of n joints (see the module's docstring).
 
@@ -70,6 +81,11 @@ class ServoStream:
         j_max: jerk limits (n,) [rad/s³ or m/s³].
         Ts: controller sample time [s], a whole number of servo periods.
         rate: servo rate [Hz].
+        spread: False: every joint ramps time-optimally, as fast as its limits allow. True:
+            a joint that can reach its target within ``Ts`` ramps over the whole sample
+            instead (ruckig's time synchronisation with ``Ts`` as the minimum duration): lower
+            acceleration and jerk, and from rest acceleration it moves by exactly
+            ``Ts·(v_start + v_target)/2``, a displacement a model can predict.
     """
 
     def __init__(
@@ -79,6 +95,7 @@ class ServoStream:
         j_max: np.ndarray,
         Ts: float,
         rate: float = 1000.0,
+        spread: bool = False,
     ) -> None:
         n = len(np.atleast_1d(v_max))
         if n < 1:
@@ -91,6 +108,7 @@ class ServoStream:
         self.n = n
         self.t = np.arange(1, self.m + 1) / self.rate
         self.t[-1] = self.Ts  # the last instant is the next controller sample, exactly
+        self._times = self.t.tolist()
         self._ruckig = ruckig.Ruckig(n)
         self._traj = ruckig.Trajectory(n)
         self._inp = ruckig.InputParameter(n)
@@ -103,6 +121,11 @@ class ServoStream:
         inp.max_jerk = self.j_max.tolist()
         inp.current_position = [0.0] * n
         inp.target_acceleration = [0.0] * n
+        self.spread = bool(spread)
+        self._spread_inp = _copy_input(inp, n)
+        self._spread_inp.synchronization = ruckig.Synchronization.Time
+        self._spread_inp.minimum_duration = self.Ts
+        self._spread_traj = ruckig.Trajectory(n)
         self.reset()
 
     @property
@@ -136,24 +159,47 @@ class ServoStream:
         """The segment towards ``v_target`` (n,) [rad/s or m/s], without advancing the
         stream (e.g. to check the positions of the interpolated motion)."""
         target = np.clip(as_vector("v_target", v_target, self.n), -self.v_max, self.v_max)
-        inp = self._inp
+        self._plan(self._inp, self._traj, target)
+        reach = np.zeros(self.n, dtype=bool)
+        if self.spread:  # the joints that make it within Ts take all of it
+            reach = np.array(self._traj.independent_min_durations) <= self.Ts * (1 + 1e-12)
+        if reach.all():
+            self._spread_inp.enabled = reach.tolist()
+            self._plan(self._spread_inp, self._spread_traj, target)
+            samples = self._sample(self._spread_traj)
+        else:
+            samples = self._sample(self._traj)
+            if reach.any():
+                self._spread_inp.enabled = reach.tolist()
+                self._plan(self._spread_inp, self._spread_traj, target)
+                samples[:, :, reach] = self._sample(self._spread_traj)[:, :, reach]
+        # Rounding can put a sample a few ulp past a limit that the ramp only touches.
+        v = np.clip(samples[:, 1], -self.v_max, self.v_max)
+        a = np.clip(samples[:, 2], -self.a_max, self.a_max)
+        return ServoSegment(self.t.copy(), v, a, samples[:, 0])
+
+    def _plan(
+        self, inp: ruckig.InputParameter, traj: ruckig.Trajectory, target: np.ndarray
+    ) -> None:
+        """Ruckig's ramp from the stream's state to ``target`` into ``traj``."""
         inp.current_velocity = self._v.tolist()
         inp.current_acceleration = self._a.tolist()
         inp.target_velocity = target.tolist()
-        result = self._ruckig.calculate(inp, self._traj)
+        result = self._ruckig.calculate(inp, traj)
         if result not in (ruckig.Result.Working, ruckig.Result.Finished):
             raise ServoError(
                 f"ruckig could not plan the ramp from v {self._v}, a {self._a} to {target}: "
                 f"{result}"
             )
-        at = self._traj.at_time
-        samples = np.array([at(float(t)) for t in self.t])  # (m, 3, n): position, v, a
+
+    def _sample(self, traj: ruckig.Trajectory) -> np.ndarray:
+        """Samples (m, 3, n) of position, velocity and acceleration of ``traj``."""
+        # (m, 3, n): position, velocity, acceleration; fromiter is ~2× faster than np.array.
+        flat = chain.from_iterable(chain.from_iterable(map(traj.at_time, self._times)))
+        samples = np.fromiter(flat, float, self.m * 3 * self.n).reshape(self.m, 3, self.n)
         if not np.all(np.isfinite(samples)):
-            raise ServoError(f"ruckig returned a non-finite ramp towards {target}")
-        # Rounding can put a sample a few ulp past a limit that the ramp only touches.
-        v = np.clip(samples[:, 1], -self.v_max, self.v_max)
-        a = np.clip(samples[:, 2], -self.a_max, self.a_max)
-        return ServoSegment(self.t.copy(), v, a, samples[:, 0])
+            raise ServoError("ruckig returned a non-finite ramp")
+        return samples
 
     def segment(self, v_target: object) -> ServoSegment:
         """The segment towards ``v_target`` (n,) [rad/s or m/s]; the stream moves on to its
