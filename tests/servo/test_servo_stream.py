@@ -2,6 +2,9 @@
 
 from __future__ import annotations
 
+import re
+from pathlib import Path
+
 import numpy as np
 import pytest
 import ruckig
@@ -196,3 +199,12 @@ def test_a_spread_ramp_takes_the_whole_sample_and_moves_like_the_trapezoid() -> 
     assert b.dq[-1, 0] == pytest.approx(0.1 * 0.5 / 2, rel=1e-12)
     assert np.abs(b.a[:, 0]).max() < 0.6 * np.abs(a.a[:, 0]).max()  # gentler
     np.testing.assert_array_equal(a.v[:, 1], b.v[:, 1])  # time-optimal where it cannot reach
+
+
+def test_docs_example_runs() -> None:
+    doc = Path(__file__).resolve().parents[2] / "docs" / "servo-stream.md"
+    code = re.search(r"```python\n(.*?)```", doc.read_text(), re.S)
+    assert code is not None
+    scope: dict = {}
+    exec(compile(code.group(1), str(doc), "exec"), scope)
+    np.testing.assert_allclose(scope["seg"].v[-1], 0.5)
