@@ -13,6 +13,7 @@ from hypothesis import strategies as st
 
 from cnmpc.errors import InputError, ServoError
 from cnmpc.servo import ServoStream, max_velocity_change
+from cnmpc.servo.ramp import ramp_displacement
 
 REL = 1e-9  # relative tolerance on the limits (rounding in ruckig and in the differences:
 # at 1 kHz ~eps·v/dt² ≈ 2e-9 rad/s³ on the jerk, so j_max ≥ 10 keeps it below REL·j_max)
@@ -28,7 +29,7 @@ def streams(draw: st.DrawFn) -> tuple[ServoStream, np.ndarray, list[np.ndarray]]
     v_max, a_max, j_max = arr(0.01, 10.0), arr(0.05, 1000.0), arr(10.0, 1e6)
     Ts = draw(st.sampled_from([0.002, 0.004, 0.01, 0.02, 0.1, 0.5]))
     rate = draw(st.sampled_from([500.0, 1000.0]))
-    stream = ServoStream(v_max, a_max, j_max, Ts, rate, spread=draw(st.booleans()))
+    stream = ServoStream(v_max, a_max, j_max, Ts, rate)
     full = np.array(draw(st.lists(st.sampled_from([-1.0, 0.0, 1.0]), min_size=n, max_size=n)))
     v0 = np.where(full != 0, full, arr(-1.0, 1.0)) * v_max
     reach = max_velocity_change(a_max, j_max, Ts)
@@ -64,14 +65,9 @@ def test_every_sample_is_within_the_limits_and_reachable_targets_are_reached(
         np.testing.assert_allclose(np.diff(np.r_[0.0, seg.t]), dt, rtol=1e-9)
         # Joints that start at rest acceleration within one sample's reach get there.
         reach = max_velocity_change(stream.a_max, stream.j_max, stream.Ts)
-        at_rest = np.abs(a_start) <= 1e-12 * stream.a_max
-        done = at_rest & (np.abs(target - v_start) <= reach * (1 - 1e-9))
-        v_tol = REL * stream.v_max[done]
-        assert np.all(np.abs(seg.v[-1, done] - target[done]) <= v_tol)
+        done = (a_start == 0.0) & (np.abs(target - v_start) <= reach * (1 - 1e-9))
+        np.testing.assert_allclose(seg.v[-1, done], target[done], rtol=1e-9, atol=1e-12)
         assert np.all(np.abs(seg.a[-1, done]) <= REL * stream.a_max[done])
-        if stream.spread:  # a ramp over the whole sample: the trapezoid's displacement
-            trap = stream.Ts * (v_start + target) / 2
-            assert np.all(np.abs(seg.dq[-1, done] - trap[done]) <= v_tol * stream.Ts)
         np.testing.assert_array_equal(stream.velocity, seg.v[-1])
         vs.extend(seg.v)
     v = np.array(vs)
@@ -84,14 +80,17 @@ def test_every_sample_is_within_the_limits_and_reachable_targets_are_reached(
 
 
 def _dense(v0: np.ndarray, target: np.ndarray, s: ServoStream) -> ruckig.Trajectory:
-    """An independent ruckig plan of the same ramp."""
+    """An independent ruckig plan of the same ramp: the symmetric one-sample profile, whose
+    peak acceleration solves |Δv| = A·(Ts − A/j)."""
+    mag = np.abs(target - v0)
+    peak = 0.5 * (s.j_max * s.Ts - np.sqrt((s.j_max * s.Ts) ** 2 - 4 * s.j_max * mag))
     inp = ruckig.InputParameter(s.n)
     inp.control_interface = ruckig.ControlInterface.Velocity
     inp.synchronization = ruckig.Synchronization.No
     inp.current_position, inp.current_velocity = [0.0] * s.n, v0.tolist()
     inp.current_acceleration = [0.0] * s.n
     inp.target_velocity, inp.target_acceleration = target.tolist(), [0.0] * s.n
-    inp.max_velocity, inp.max_acceleration = s.v_max.tolist(), s.a_max.tolist()
+    inp.max_velocity, inp.max_acceleration = s.v_max.tolist(), peak.tolist()
     inp.max_jerk = s.j_max.tolist()
     traj = ruckig.Trajectory(s.n)
     assert ruckig.Ruckig(s.n).calculate(inp, traj) in (
@@ -104,7 +103,8 @@ def _dense(v0: np.ndarray, target: np.ndarray, s: ServoStream) -> ruckig.Traject
 def test_displacement_is_the_integral_of_the_velocity() -> None:
     v_max, a_max, j_max = np.array([1.0, 2.0, 0.5]), np.array([10.0, 3.0, 20.0]), np.full(3, 500.0)
     s = ServoStream(v_max, a_max, j_max, Ts=0.1)
-    v0, target = np.array([0.2, -1.5, 0.0]), np.array([-0.9, 2.0, 0.5])
+    v0 = np.array([0.2, -1.5, 0.0])
+    target = v0 + np.array([-0.9, 0.8, 0.4]) * max_velocity_change(a_max, j_max, 0.1)
     s.reset(v0)
     seg = s.segment(target)
     traj = _dense(v0, target, s)
@@ -190,15 +190,23 @@ def test_a_failed_plan_is_a_servo_error_not_nan(monkeypatch: pytest.MonkeyPatch)
     np.testing.assert_array_equal(s.velocity, 0.0)  # the stream did not move
 
 
-def test_a_spread_ramp_takes_the_whole_sample_and_moves_like_the_trapezoid() -> None:
-    limits = (np.full(2, 2.0), np.full(2, 10.0), np.full(2, 5000.0))
-    fast, spread = ServoStream(*limits, Ts=0.1), ServoStream(*limits, Ts=0.1, spread=True)
-    target = np.array([0.5, 1.5])  # joint 1 needs 0.152 s: more than one sample
-    a, b = fast.segment(target), spread.segment(target)
-    assert b.v[-1, 0] == pytest.approx(0.5) and abs(b.v[49, 0] - 0.25) < 0.01
-    assert b.dq[-1, 0] == pytest.approx(0.1 * 0.5 / 2, rel=1e-12)
-    assert np.abs(b.a[:, 0]).max() < 0.6 * np.abs(a.a[:, 0]).max()  # gentler
-    np.testing.assert_array_equal(a.v[:, 1], b.v[:, 1])  # time-optimal where it cannot reach
+@settings(max_examples=60, deadline=None)
+@given(case=streams())
+def test_a_reachable_change_is_the_closed_form_ramp_over_exactly_one_sample(
+    case: tuple[ServoStream, np.ndarray, list[np.ndarray]],
+) -> None:
+    """From rest acceleration, a change within one sample's reach takes exactly Ts and covers
+    Ts·(v0 + v1)/2 (the OCP's model); every servo instant matches ramp_displacement."""
+    stream, v0, targets = case
+    stream.reset(v0)
+    reach = max_velocity_change(stream.a_max, stream.j_max, stream.Ts)
+    target = np.clip(v0 + np.clip(targets[0] - v0, -reach, reach), -stream.v_max, stream.v_max)
+    seg = stream.segment(target)
+    scale = np.maximum(np.abs(v0) + np.abs(target), 1.0) * stream.Ts
+    np.testing.assert_allclose(seg.dq[-1], stream.Ts * (v0 + target) / 2, atol=1e-9 * scale.max())
+    closed = ramp_displacement(v0, target, stream.j_max, stream.Ts, seg.t)
+    np.testing.assert_allclose(seg.dq, closed, atol=1e-9 * scale.max())
+    np.testing.assert_allclose(seg.v[-1], target, rtol=1e-9, atol=1e-12)
 
 
 def test_docs_example_runs() -> None:

@@ -2,11 +2,20 @@
 
 The controller sends one velocity per sample ``Ts``; a robot's joint-velocity interface wants
 a set point every servo period (1 ms) that respects its acceleration and jerk limits. Each
-sample, :class:`ServoStream` plans ruckig's time-optimal ramp (velocity interface, every
-joint on its own) from the stream's current velocity and acceleration to the new command
-with zero acceleration, and samples it at the servo period over one ``Ts``. A ramp longer
-than ``Ts`` is cut at ``Ts`` and the next sample starts from where it was: the stream is
-continuous in velocity and acceleration across samples, so its limits hold everywhere.
+sample, :class:`ServoStream` plans ruckig's jerk-limited ramp (velocity interface) from the
+stream's current velocity and acceleration to the new command with zero acceleration, and
+samples it at the servo period. For a change within
+:func:`~cnmpc.servo.ramp.max_velocity_change` (the controller's commands, from rest
+acceleration) each joint's acceleration limit for that ramp is lowered to the peak ``A`` of
+the symmetric profile that lasts exactly one sample (``|Δv| = A·(Ts − A/j)``, ``A ≤ a_max``):
+ruckig's time-optimal ramp is then that profile, point-symmetric about ``Ts/2``, covering
+``Ts·(v0 + v1)/2``. That is the OCP's model, so the kinematic plant driven by the stream moves
+exactly as planned (:func:`~cnmpc.servo.ramp.ramp_displacement` is the same profile in closed
+form). (ruckig's ``minimum_duration`` alone does not do this: it may reach the target early
+and hold it.) A ramp
+longer than ``Ts`` (a larger change) is cut at ``Ts`` and the next sample starts from where it
+was: the stream is continuous in velocity and acceleration across samples, so its limits hold
+everywhere.
 """
 
 from __future__ import annotations
@@ -62,16 +71,6 @@ def servo_samples(Ts: float, rate: float) -> int:
     return m
 
 
-def _copy_input(inp: ruckig.InputParameter, n: int) -> ruckig.InputParameter:
-    """A second input with the same interface and limits."""
-    out = ruckig.InputParameter(n)
-    out.control_interface = inp.control_interface
-    out.max_velocity, out.max_acceleration = inp.max_velocity, inp.max_acceleration
-    out.max_jerk = inp.max_jerk
-    out.current_position, out.target_acceleration = inp.current_position, inp.target_acceleration
-    return out
-
-
 class ServoStream:
     """The jerk-limited set-point stream of n joints (see the module's docstring).
 
@@ -81,11 +80,6 @@ class ServoStream:
         j_max: jerk limits (n,) [rad/s³ or m/s³].
         Ts: controller sample time [s], a whole number of servo periods.
         rate: servo rate [Hz].
-        spread: False: every joint ramps time-optimally, as fast as its limits allow. True:
-            a joint that can reach its target within ``Ts`` ramps over the whole sample
-            instead (ruckig's time synchronisation with ``Ts`` as the minimum duration): lower
-            acceleration and jerk, and from rest acceleration it moves by exactly
-            ``Ts·(v_start + v_target)/2``, a displacement a model can predict.
     """
 
     def __init__(
@@ -95,7 +89,6 @@ class ServoStream:
         j_max: np.ndarray,
         Ts: float,
         rate: float = 1000.0,
-        spread: bool = False,
     ) -> None:
         n = len(np.atleast_1d(v_max))
         if n < 1:
@@ -114,18 +107,13 @@ class ServoStream:
         self._inp = ruckig.InputParameter(n)
         inp = self._inp
         inp.control_interface = ruckig.ControlInterface.Velocity
-        # Each joint time-optimal: a change within max_velocity_change is done within Ts.
+        # Each joint on its own: one that cannot get there within Ts slows no other down.
         inp.synchronization = ruckig.Synchronization.No
         inp.max_velocity = self.v_max.tolist()
         inp.max_acceleration = self.a_max.tolist()
         inp.max_jerk = self.j_max.tolist()
         inp.current_position = [0.0] * n
         inp.target_acceleration = [0.0] * n
-        self.spread = bool(spread)
-        self._spread_inp = _copy_input(inp, n)
-        self._spread_inp.synchronization = ruckig.Synchronization.Time
-        self._spread_inp.minimum_duration = self.Ts
-        self._spread_traj = ruckig.Trajectory(n)
         self.reset()
 
     @property
@@ -159,47 +147,44 @@ class ServoStream:
         """The segment towards ``v_target`` (n,) [rad/s or m/s], without advancing the
         stream (e.g. to check the positions of the interpolated motion)."""
         target = np.clip(as_vector("v_target", v_target, self.n), -self.v_max, self.v_max)
-        self._plan(self._inp, self._traj, target)
-        reach = np.zeros(self.n, dtype=bool)
-        if self.spread:  # the joints that make it within Ts take all of it
-            reach = np.array(self._traj.independent_min_durations) <= self.Ts * (1 + 1e-12)
-        if reach.all():
-            self._spread_inp.enabled = reach.tolist()
-            self._plan(self._spread_inp, self._spread_traj, target)
-            samples = self._sample(self._spread_traj)
-        else:
-            samples = self._sample(self._traj)
-            if reach.any():
-                self._spread_inp.enabled = reach.tolist()
-                self._plan(self._spread_inp, self._spread_traj, target)
-                samples[:, :, reach] = self._sample(self._spread_traj)[:, :, reach]
-        # Rounding can put a sample a few ulp past a limit that the ramp only touches.
-        v = np.clip(samples[:, 1], -self.v_max, self.v_max)
-        a = np.clip(samples[:, 2], -self.a_max, self.a_max)
-        return ServoSegment(self.t.copy(), v, a, samples[:, 0])
-
-    def _plan(
-        self, inp: ruckig.InputParameter, traj: ruckig.Trajectory, target: np.ndarray
-    ) -> None:
-        """Ruckig's ramp from the stream's state to ``target`` into ``traj``."""
+        inp = self._inp
         inp.current_velocity = self._v.tolist()
         inp.current_acceleration = self._a.tolist()
         inp.target_velocity = target.tolist()
-        result = self._ruckig.calculate(inp, traj)
+        inp.max_acceleration = self._one_sample_acceleration(target).tolist()
+        result = self._ruckig.calculate(inp, self._traj)
         if result not in (ruckig.Result.Working, ruckig.Result.Finished):
             raise ServoError(
                 f"ruckig could not plan the ramp from v {self._v}, a {self._a} to {target}: "
                 f"{result}"
             )
-
-    def _sample(self, traj: ruckig.Trajectory) -> np.ndarray:
-        """Samples (m, 3, n) of position, velocity and acceleration of ``traj``."""
         # (m, 3, n): position, velocity, acceleration; fromiter is ~2× faster than np.array.
-        flat = chain.from_iterable(chain.from_iterable(map(traj.at_time, self._times)))
+        flat = chain.from_iterable(chain.from_iterable(map(self._traj.at_time, self._times)))
         samples = np.fromiter(flat, float, self.m * 3 * self.n).reshape(self.m, 3, self.n)
         if not np.all(np.isfinite(samples)):
-            raise ServoError("ruckig returned a non-finite ramp")
-        return samples
+            raise ServoError(f"ruckig returned a non-finite ramp towards {target}")
+        # Rounding can put a sample a few ulp past a limit that the ramp only touches.
+        v = np.clip(samples[:, 1], -self.v_max, self.v_max)
+        a = np.clip(samples[:, 2], -self.a_max, self.a_max)
+        # A joint whose ramp ends at the next sample: rounding in its duration may leave
+        # ~1e-9 of the ramp, which would keep the next one from starting at rest acceleration.
+        done = (np.abs(v[-1] - target) <= 1e-9 * self.v_max) & (
+            np.abs(a[-1]) <= 1e-8 * self.j_max * self.Ts
+        )
+        v[-1, done], a[-1, done] = target[done], 0.0
+        return ServoSegment(self.t.copy(), v, a, samples[:, 0])
+
+    def _one_sample_acceleration(self, target: np.ndarray) -> np.ndarray:
+        """Per joint, the peak acceleration of the symmetric ramp to ``target`` that lasts
+        exactly ``Ts`` where one exists (from rest acceleration, ``|Δv| ≤ j·Ts²/4``), else
+        ``a_max``."""
+        j, Ts = self.j_max, self.Ts
+        mag = np.abs(target - self._v)
+        disc = (j * Ts) ** 2 - 4.0 * j * mag
+        peak = 0.5 * (j * Ts - np.sqrt(np.maximum(disc, 0.0)))
+        ok = (self._a == 0.0) & (disc >= 0.0) & (peak <= self.a_max * (1 + PERIOD_TOL))
+        # A change of zero needs no ramp; ruckig still wants a positive limit.
+        return np.where(ok, np.clip(peak, 1e-12 * self.a_max, self.a_max), self.a_max)
 
     def segment(self, v_target: object) -> ServoSegment:
         """The segment towards ``v_target`` (n,) [rad/s or m/s]; the stream moves on to its
@@ -218,7 +203,6 @@ def robot_stream(robot: RobotModel, Ts: float, rate: float = SERVO_RATE) -> Serv
     ``a_max``, ``j_max``) at ``rate`` [Hz] for samples of ``Ts`` [s]; None for a robot model
     without acceleration and jerk limits (its commands are held over each sample)."""
     servo_samples(Ts, rate)  # a bad rate is an error for every robot
-    a_max, j_max = getattr(robot, "a_max", None), getattr(robot, "j_max", None)
-    if a_max is None or j_max is None:
+    if not robot.has_dynamic_limits:
         return None
-    return ServoStream(robot.v_max, a_max, j_max, Ts, rate)
+    return ServoStream(robot.v_max, robot.a_max, robot.j_max, Ts, rate)

@@ -269,12 +269,26 @@ class DelayCompensatedController(Controller):
         self.servo_rate = servo_rate
         super().__init__(*args, **kwargs)
 
-    def reset(self, theta0: float | None = None) -> None:
-        super().reset(theta0)
+    def reset(self, theta0: float | None = None, v0: object = None) -> None:
+        super().reset(theta0, v0)
+        self._forget_pending(v0)
+
+    def _forget_pending(self, v0: object) -> None:
+        """No command on its way; the stream's copy at ``v0`` (at rest by default)."""
         self._pending: deque[np.ndarray] = deque(
             (np.zeros(self.robot.n_joints) for _ in range(self.delay)), maxlen=self.delay
         )
         self._stream = robot_stream(self.robot, self.problem.Ts, self.servo_rate)
+        if self._stream is not None:
+            self._stream.reset(v0)
+
+    def warm_up(
+        self, q0: object, t: float = 0.0, obstacles: object = None, v0: object = None
+    ) -> Command:
+        cmd = super().warm_up(q0, t, obstacles, v0)
+        self._forget_pending(v0)  # nothing was sent
+        self._guess_t += self.delay * self.problem.Ts  # its plan is for when commands act
+        return cmd
 
     def step(self, q: object, t: float = 0.0, obstacles: object = None) -> Command:
         q = self.robot.check_q(q)
