@@ -1,11 +1,28 @@
-"""Robot presets of the paper: the KUKA LWR IV, fixed and on an omnidirectional platform."""
+"""Robot presets of the paper: the KUKA LWR IV, fixed and on an omnidirectional platform.
+
+Each has a collision model (:mod:`cnmpc.collision`): the Panda's and xArm 7's spheres are fitted
+to their URDF collision meshes, pairs from their SRDFs; the LWR IV's and the platform's are
+hand-made (:mod:`cnmpc.collision.handmade`), the LWR IV's pairs sampled.
+"""
 
 from __future__ import annotations
 
+import functools
+from dataclasses import replace
+from typing import TYPE_CHECKING
+
 import numpy as np
 
+from cnmpc.collision.handmade import box_spheres, lwr4_spheres
+from cnmpc.collision.pairs import sampled_model
+from cnmpc.collision.parts import PartSpheres
+from cnmpc.collision.sphere import CollisionModel, CollisionSphere
+from cnmpc.errors import InputError
 from cnmpc.robot import RobotModel, TestPoint
 from cnmpc.robot import transforms as tf
+
+if TYPE_CHECKING:
+    from cnmpc.collision.reference import MeshDistances
 
 #: LWR IV standard DH (a, alpha, d, theta): 0.3105 m base to axis 2, 0.078 m to the flange.
 LWR4_DH = (
@@ -41,6 +58,9 @@ PLATFORM_LIMITS = {
     "j_xy": 20.0,
     "j_yaw": 30.0,
 }
+#: The box is covered by 4 × 2 × 2 spheres of radius 0.296 m, one per 0.3 × 0.35 × 0.35 m cell;
+#: they reach at most 0.15 m beyond its faces.
+PLATFORM_CELLS = (4, 2, 2)
 
 
 def lwr4_test_points(d_min: float = 0.2, c: float = 0.1) -> tuple[TestPoint, ...]:
@@ -60,7 +80,7 @@ def lwr4_test_points(d_min: float = 0.2, c: float = 0.1) -> tuple[TestPoint, ...
 
 def lwr4(*, home: np.ndarray | None = None) -> RobotModel:
     """7-DoF KUKA LWR IV on a fixed base, with eight test points of d_min 0.2 m."""
-    return RobotModel.from_dh(
+    robot = RobotModel.from_dh(
         LWR4_DH,
         q_min=-LWR4_Q_MAX,
         q_max=LWR4_Q_MAX,
@@ -71,6 +91,14 @@ def lwr4(*, home: np.ndarray | None = None) -> RobotModel:
         name="lwr4",
         test_points=lwr4_test_points(),
     )
+    return replace(robot, collision=_lwr4_collision(tuple(robot.home)))
+
+
+@functools.cache
+def _lwr4_collision(home: tuple[float, ...]) -> CollisionModel:
+    """The LWR IV's hand-made spheres, pairs sampled (once per home configuration)."""
+    robot = RobotModel.from_dh(LWR4_DH, q_min=-LWR4_Q_MAX, q_max=LWR4_Q_MAX, home=home)
+    return sampled_model(robot, PartSpheres.of_links(lwr4_spheres()))
 
 
 def mobile_lwr4() -> RobotModel:
@@ -83,9 +111,16 @@ def mobile_lwr4() -> RobotModel:
     return lwr4().with_omni_base(
         PLATFORM_MOUNT,
         platform_points=_omni_platform_points(),
+        platform_spheres=omni_platform_spheres(),
         name="mobile-lwr4",
         **PLATFORM_LIMITS,
     )
+
+
+def omni_platform_spheres() -> tuple[CollisionSphere, ...]:
+    """Spheres covering the OmniRob box (:data:`PLATFORM_SIZE`, :data:`PLATFORM_CELLS`)."""
+    centre = (0.0, 0.0, PLATFORM_SIZE[2] / 2)
+    return box_spheres("platform", PLATFORM_SIZE, centre, PLATFORM_CELLS)
 
 
 def _points(
@@ -105,12 +140,14 @@ def _omni_platform_points() -> tuple[TestPoint, ...]:
 
 # -- robots of the optional example-robot-data package (pip install 'cnmpc[robots]') ----------
 PANDA_URDF = "panda_description/urdf/panda.urdf"
+PANDA_SRDF = "panda_description/srdf/panda.srdf"
 #: Franka's "ready" configuration, mid-range in every joint (q = 0 violates joint 4's limits).
 PANDA_HOME = np.array([0.0, -np.pi / 4, 0.0, -3 * np.pi / 4, 0.0, np.pi / 2, np.pi / 4])
 #: Franka's published joint limits for the Panda ("Robot and interface specifications").
 PANDA_A_MAX = np.array([15.0, 7.5, 10.0, 12.5, 15.0, 20.0, 20.0])  # [rad/s²]
 PANDA_J_MAX = np.array([7500.0, 3750.0, 5000.0, 6250.0, 7500.0, 10000.0, 10000.0])  # [rad/s³]
 XARM7_URDF = "xarm_description/urdf/xarm7.urdf"
+XARM7_SRDF = "xarm_description/srdf/xarm7.srdf"
 #: xArm 7 with the forearm level and the flange pointing down (q = 0 folds the forearm down).
 XARM7_HOME = np.array([0.0, 0.0, 0.0, np.pi / 2, 0.0, np.pi / 2, 0.0])
 #: UFACTORY's joint-motion maxima for the xArm series: 1146 °/s² and 28647 °/s³.
@@ -143,7 +180,7 @@ def panda(*, home: np.ndarray | None = None) -> RobotModel:
     """
     home = PANDA_HOME if home is None else home
     return _example_robot(
-        PANDA_URDF, "panda_hand_tcp", "panda", home, panda_test_points()
+        PANDA_URDF, PANDA_SRDF, "panda_hand_tcp", "panda", home, panda_test_points()
     ).with_limits(a_max=PANDA_A_MAX, j_max=PANDA_J_MAX)
 
 
@@ -153,6 +190,7 @@ def mobile_panda() -> RobotModel:
     return panda().with_omni_base(
         PLATFORM_MOUNT,
         platform_points=_omni_platform_points(),
+        platform_spheres=omni_platform_spheres(),
         name="mobile-panda",
         **PLATFORM_LIMITS,
     )
@@ -179,23 +217,49 @@ def xarm7(*, home: np.ndarray | None = None) -> RobotModel:
     Needs ``pip install 'cnmpc[robots]'``.
     """
     home = XARM7_HOME if home is None else home
-    return _example_robot(XARM7_URDF, "link7", "xarm7", home, xarm7_test_points()).with_limits(
-        a_max=XARM7_A_MAX, j_max=XARM7_J_MAX
-    )
+    return _example_robot(
+        XARM7_URDF, XARM7_SRDF, "link7", "xarm7", home, xarm7_test_points()
+    ).with_limits(a_max=XARM7_A_MAX, j_max=XARM7_J_MAX)
 
 
 def _example_robot(
     urdf: str,
+    srdf: str,
     tip_link: str,
     name: str,
     home: np.ndarray,
     test_points: tuple[TestPoint, ...],
 ) -> RobotModel:
-    """A robot from example-robot-data's ``urdf`` (a path inside the package)."""
+    """A robot from example-robot-data's ``urdf`` and ``srdf`` (paths inside the package)."""
     from cnmpc.robot.example_data import example_robot_urdf
 
     return RobotModel.from_urdf(
-        example_robot_urdf(urdf), tip_link, name=name, home=home, test_points=test_points
+        example_robot_urdf(urdf),
+        tip_link,
+        name=name,
+        home=home,
+        test_points=test_points,
+        srdf=example_robot_urdf(srdf),
+    )
+
+
+def mesh_reference(preset: str) -> MeshDistances:
+    """Self distances on the URDF collision meshes of ``"panda"``, ``"mobile-panda"`` or
+    ``"xarm7"``, pairs as in the robot's SRDF (:mod:`cnmpc.collision.reference`): the
+    independent check of their sphere models."""
+    from cnmpc.collision.reference import MeshDistances
+    from cnmpc.robot.example_data import example_robot_urdf
+
+    refs = {
+        "panda": (PANDA_URDF, PANDA_SRDF, "panda_hand_tcp", 0),
+        "mobile-panda": (PANDA_URDF, PANDA_SRDF, "panda_hand_tcp", 3),
+        "xarm7": (XARM7_URDF, XARM7_SRDF, "link7", 0),
+    }
+    if preset not in refs:
+        raise InputError(f"mesh_reference: preset must be one of {sorted(refs)}, got {preset!r}")
+    urdf, srdf, tip, skip = refs[preset]
+    return MeshDistances.from_urdf(
+        example_robot_urdf(urdf), tip, srdf=example_robot_urdf(srdf), skip=skip
     )
 
 

@@ -185,3 +185,12 @@ def test_delay_compensation_predicts_with_the_stream() -> None:
     np.testing.assert_allclose(log.q_pred[1:-1, 0], log.q[2:], atol=1e-7)
     held = log.q[1:-1] + sc.problem.Ts * log.v[:-2]  # what q + Ts·v would have predicted
     assert np.abs(held - log.q[2:]).max() > 1e-3
+
+
+def test_delay_compensation_warm_up_leaves_the_first_step_warm() -> None:
+    sc = get_scenario("fixed-pose")
+    ctrl = DelayCompensatedController(sc.problem, solver_options={"sb": "yes"}, delay=1)
+    first = ctrl.warm_up(sc.q0, 0.0)
+    step = ctrl.step(sc.q0, 0.0)  # the same problem (planned for t + Ts), from its solution
+    assert step.iterations <= 5 < first.iterations
+    np.testing.assert_allclose(step.v, first.v, atol=1e-8)
