@@ -2,6 +2,9 @@
 
 from __future__ import annotations
 
+import re
+from pathlib import Path
+
 import numpy as np
 import pytest
 import ruckig
@@ -204,3 +207,12 @@ def test_a_reachable_change_is_the_closed_form_ramp_over_exactly_one_sample(
     closed = ramp_displacement(v0, target, stream.j_max, stream.Ts, seg.t)
     np.testing.assert_allclose(seg.dq, closed, atol=1e-9 * scale.max())
     np.testing.assert_allclose(seg.v[-1], target, rtol=1e-9, atol=1e-12)
+
+
+def test_docs_example_runs() -> None:
+    doc = Path(__file__).resolve().parents[2] / "docs" / "servo-stream.md"
+    code = re.search(r"```python\n(.*?)```", doc.read_text(), re.S)
+    assert code is not None
+    scope: dict = {}
+    exec(compile(code.group(1), str(doc), "exec"), scope)
+    np.testing.assert_allclose(scope["seg"].v[-1], 0.5)
