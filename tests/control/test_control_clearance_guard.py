@@ -9,14 +9,15 @@ import dataclasses
 import numpy as np
 import pytest
 
-from cnmpc import robots
+from cnmpc import Controller, ObstacleMode, ObstacleSettings, Pose, PoseTarget, Problem, robots
 from cnmpc.control import StepStatus
 from cnmpc.control.clearance_guard import guard_velocity, pair_clearances
 from cnmpc.experiment import run_scenario
 from cnmpc.ocp.obstacles import Obstacles
 from cnmpc.scenarios import get_scenario
-from cnmpc.scenarios.scenario import static_obstacles
 from cnmpc.scenarios.paper import FIXED_Q0
+from cnmpc.scenarios.scenario import static_obstacles
+from cnmpc.servo import max_velocity_change
 
 TS = 0.1
 
@@ -177,3 +178,34 @@ def test_weak_penalty_would_collide_but_the_guard_keeps_clear() -> None:
     assert m["collision_steps"] == 0 and m["min_clearance_m"] >= -1e-6
     assert m["solver_failures"] == 0
     assert set(res.log.status) <= {StepStatus.SOLVED.value, StepStatus.GUARDED.value}
+
+
+def test_a_guarded_command_keeps_the_joint_limits_the_clamp_kept() -> None:
+    """A joint 1 cm below its limit, moving towards it at 0.5 rad/s, with an obstacle point
+    just ahead of the flange: the clamp stops it at the limit (the ramp covers
+    ``Ts·(v_last + v)/2``, so that takes a reversing command), and the guard's scaled command
+    may not undo that. It may pass the limit only as far as braking as hard as the
+    acceleration limits allow must."""
+    robot = robots.lwr4()
+    pb = Problem(
+        robot,
+        PoseTarget(Pose.from_matrix(robot.fk(FIXED_Q0))),
+        horizon=5,
+        obstacles=ObstacleSettings(mode=ObstacleMode.CONSTRAINT, slots=2),
+    )
+    ctrl = Controller(pb, solver_options={"sb": "yes", "max_iter": 50})
+    j, i = 5, 7  # joint 6; the flange's test point
+    q = FIXED_Q0.copy()
+    q[j] = robot.q_max[j] - 0.01
+    v0 = np.zeros(robot.n_joints)
+    v0[j] = 0.5
+    P0, P1 = (robot.test_point_positions(x) for x in (q, q + TS * v0))
+    ahead = (P1[i] - P0[i]) / np.linalg.norm(P1[i] - P0[i])
+    obstacle = P0[i] + (robot.test_points[i].d_min + 0.01) * ahead
+    ctrl.reset(v0=v0)
+    cmd = ctrl.step(q, 0.0, obstacle[None])
+    assert cmd.status is StepStatus.GUARDED
+    dv_max = max_velocity_change(robot.a_max, robot.j_max, TS)
+    q_next = q + TS * (v0 + cmd.v) / 2
+    forced = q + TS * (2 * v0 - dv_max) / 2  # the hardest braking
+    assert np.all(q_next <= np.maximum(np.maximum(robot.q_max, q), forced) + 1e-9)

@@ -18,6 +18,7 @@ from cnmpc.control import StepStatus
 from cnmpc.ocp import ObstacleMode, ObstacleSettings
 from cnmpc.scenarios.paper import FIXED_Q0
 from cnmpc.scenarios.scenario import Scenario
+from cnmpc.servo import max_velocity_change
 from cnmpc.sim import simulate
 from cnmpc.sim.clearance import clearance
 from cnmpc.sim.metrics import compute_metrics
@@ -152,7 +153,8 @@ def test_solver_faults_fall_back_then_stop_and_are_counted(fault: str) -> None:
     far = cnmpc.Pose.from_rpy(robot.fk(FIXED_Q0)[:3, 3] + [0.4, 0.4, -0.2], [0.5, 0.3, 1.0])
     pb = cnmpc.Problem(robot, cnmpc.PoseTarget(far), horizon=6)
     ctrl = cnmpc.Controller(pb, solver_options=QUIET)
-    ctrl.backend = _FaultyBackend(ctrl.backend, ok=3, fault=fault)  # only this controller
+    # simulate() warms the controller up first (one solve), then 3 steps solve.
+    ctrl.backend = _FaultyBackend(ctrl.backend, ok=4, fault=fault)  # only this controller
 
     def budget(k: int, cmd: cnmpc.Command) -> None:
         # A 30 ms budget from step 3 on (the slow backend sleeps 60 ms), none before, so
@@ -173,19 +175,25 @@ def test_solver_faults_fall_back_then_stop_and_are_counted(fault: str) -> None:
     # Deceleration within the limits: at most v_max·Ts/STOP_TIME per step and joint.
     dv = np.abs(np.diff(log.v[7:], axis=0))
     assert np.all(dv <= robot.v_max * 0.1 / 0.5 + 1e-9)
+    # Every command, solved, fallback or stopping, within the acceleration limits of the one
+    # before (the first of rest).
+    dv_max = max_velocity_change(robot.a_max, robot.j_max, pb.Ts)
+    assert np.all(np.abs(np.diff(log.v, axis=0, prepend=0.0)) <= dv_max + 1e-12)
     m = compute_metrics(log, sc, "ipopt")
     assert m["solver_failures"] == sc.steps - 3
     assert m["fallback_steps"] == 5 and m["stopping_steps"] == sc.steps - 8
 
 
 def test_ipopt_stops_at_the_time_budget_itself() -> None:
-    # A 2 ms budget IPOPT cannot meet: it returns at the budget (max_wall_time), and the
-    # controller brings the robot to rest instead of waiting for a late solution.
+    # A 0.1 ms budget IPOPT cannot meet: every solve of the loop returns at the budget
+    # (max_wall_time), and the controller follows the warm-up's plan instead of waiting for a
+    # late solution. The warm-up's cold solve has no budget: it runs before the loop.
     robot = robots.lwr4()
     far = cnmpc.Pose.from_rpy(robot.fk(FIXED_Q0)[:3, 3] + [0.4, 0.4, -0.2], [0.5, 0.3, 1.0])
     pb = cnmpc.Problem(robot, cnmpc.PoseTarget(far))
-    ctrl = cnmpc.Controller(pb, solver_options=QUIET, max_solve_time=2.0)
+    ctrl = cnmpc.Controller(pb, solver_options=QUIET, max_solve_time=0.1)
+    assert ctrl.warm_up(FIXED_Q0, 0.0).solver_status == "Solve_Succeeded"
     for k in range(3):
         cmd = ctrl.step(FIXED_Q0, 0.1 * k)
-        assert cmd.status is StepStatus.STOPPING and _safe(cmd, robot)
-        assert cmd.solver_status == "Maximum_WallTime_Exceeded"
+        assert cmd.status is StepStatus.FALLBACK and _safe(cmd, robot)
+        assert cmd.solver_status == "Maximum_WallTime_Exceeded", k

@@ -31,7 +31,9 @@ def _evaluate(tr: Transcription, w: np.ndarray, p: np.ndarray) -> tuple[np.ndarr
 def test_path_at_fixed_theta_equals_pose_target(mode: ObstacleMode) -> None:
     robot = mobile_lwr4()
     path: Path = paper.mobile_path_task()
-    weights = Weights(Qv=1.0, Qa=0.5, Qq=0.05, Qe=100.0, Rq=0.1, Re=1000.0, q_theta=0.0, r_theta=0.0)
+    weights = Weights(
+        Qv=1.0, Qa=0.5, Qq=0.05, Qe=100.0, Rq=0.1, Re=1000.0, q_theta=0.0, r_theta=0.0
+    )
     settings = ObstacleSettings(mode=mode, slots=len(paper.MOBILE_OBSTACLES))
     kw = {"horizon": 4, "weights": weights, "obstacles": settings}
     tr_path = transcribe(Problem(robot, path, **kw))

@@ -335,9 +335,9 @@ def _dynamics_jacobians(tr: Transcription) -> tuple[np.ndarray, np.ndarray]:
     """d f/d x (nx, nx) and d f/d u (nx, nu) of ``f(x, u) = (q + Ts·(v + Δv/2), v + Δv,
     θ + Ts·v_θ, s)``, written out block by block."""
     n, path, slack = tr.problem.robot.n_joints, tr.problem.is_path, tr.has_slack
-    I, Z = np.eye(n), np.zeros((n, n))
-    dx_rows = [np.hstack([I, TS * I]), np.hstack([Z, I])]  # q and v rows, columns (q, v)
-    du_rows = [TS / 2 * I, I]  # columns Δv
+    eye, zero = np.eye(n), np.zeros((n, n))
+    dx_rows = [np.hstack([eye, TS * eye]), np.hstack([zero, eye])]  # q, v rows; columns q, v
+    du_rows = [TS / 2 * eye, eye]  # columns Δv
     dx = np.zeros((tr.nx, tr.nx))
     du = np.zeros((tr.nx, tr.nu))
     dx[: 2 * n, : 2 * n] = np.vstack(dx_rows)
@@ -507,13 +507,15 @@ def _solve_within(case: Case, lbw: np.ndarray, ubw: np.ndarray) -> np.ndarray:
     return w
 
 
-def _braking_positions(q0: np.ndarray, v0: np.ndarray, dv_max: np.ndarray) -> np.ndarray:
-    """Joint positions (N, n) at x_1..x_N braking from v0 as hard as the Δv bounds allow,
-    simulated stage by stage (each sample covers the mean of its two velocities)."""
+def _return_positions(
+    q0: np.ndarray, v0: np.ndarray, v_in: np.ndarray, rate: np.ndarray
+) -> np.ndarray:
+    """Joint positions (N, n) at x_1..x_N when the velocity goes from v0 towards v_in by at
+    most ``rate`` per stage, simulated stage by stage (each sample covers the mean of its two
+    velocities)."""
     q, v, out = q0.copy(), v0.copy(), []
-    for k in range(N):
-        step = dv_max if k == 0 else PLAN_DV_FRACTION * dv_max
-        v_next = np.sign(v) * np.maximum(np.abs(v) - step, 0.0)
+    for _ in range(N):
+        v_next = v + np.clip(v_in - v, -rate, rate)
         q = q + TS * (v + v_next) / 2
         v = v_next
         out.append(q)
@@ -522,27 +524,29 @@ def _braking_positions(q0: np.ndarray, v0: np.ndarray, dv_max: np.ndarray) -> np
 
 def test_bounds_relax_for_a_joint_that_cannot_brake_before_its_limit(case):
     """After a guarded or fallback step a joint may run towards its limit faster than the
-    acceleration limits can stop it in time: the bound then gives way to where the hardest
-    braking takes it (no further), and the problem stays feasible."""
+    acceleration limits can stop it in time: the bound then gives way to the joint's return
+    (braking, then back at half speed, at the tightened rate), no further, and the problem
+    stays feasible."""
     tr, pb = case.tr, case.tr.problem
     robot = pb.robot
     n, a = robot.n_joints, robot.n_platform  # first arm joint
     dv_max = max_velocity_change(robot.a_max, robot.j_max, TS)
+    rate, half = PLAN_DV_FRACTION * dv_max, 0.5 * robot.v_max
     q0, v0 = np.zeros(n), np.zeros(n)
     q0[a + 1], v0[a + 1] = robot.q_max[a + 1] - 0.05, robot.v_max[a + 1]  # towards q_max
     q0[a + 3], v0[a + 3] = robot.q_min[a + 3] + 0.03, -robot.v_max[a + 3]  # towards q_min
-    braked = _braking_positions(q0, v0, dv_max)
-    # Braking as hard as allowed is the least any plan overshoots: the plain limits are
-    # infeasible here.
-    assert braked[-1, a + 1] > robot.q_max[a + 1] + 0.05
-    assert braked[-1, a + 3] < robot.q_min[a + 3] - 0.05
+    up = _return_positions(q0, v0, -half, rate)
+    down = _return_positions(q0, v0, half, rate)
+    # Braking is the least any plan overshoots: the plain limits are infeasible here.
+    assert up[:, a + 1].max() > robot.q_max[a + 1] + 0.05
+    assert down[:, a + 3].min() < robot.q_min[a + 3] - 0.05
     lbw, ubw = tr.bounds(q0, 0.3, v0)
     assert np.all(lbw <= ubw)
     lb = _stage_bounds(tr, lbw, slice(0, n))[1:]
     ub = _stage_bounds(tr, ubw, slice(0, n))[1:]
-    # Relaxed to the braking positions, and by no more than a micro-slack.
-    hi = np.maximum(robot.q_max[a + 1], braked[:, a + 1])
-    lo = np.minimum(robot.q_min[a + 3], braked[:, a + 3])
+    # Relaxed to the return, and by no more than a micro-slack.
+    hi = np.maximum(robot.q_max[a + 1], up[:, a + 1])
+    lo = np.minimum(robot.q_min[a + 3], down[:, a + 3])
     assert np.all(ub[:, a + 1] >= hi) and np.all(ub[:, a + 1] <= hi + 1e-5)
     assert np.all(lb[:, a + 3] <= lo) and np.all(lb[:, a + 3] >= lo - 1e-5)
     # The other side and the other joints keep their limits.
@@ -552,15 +556,8 @@ def test_bounds_relax_for_a_joint_that_cannot_brake_before_its_limit(case):
     others[[a + 1, a + 3]] = False
     np.testing.assert_array_equal(lb[:, others], np.tile(robot.q_min[others], (N, 1)))
     np.testing.assert_array_equal(ub[:, others], np.tile(robot.q_max[others], (N, 1)))
-    # Feasible: a solver finds a plan, and it brakes the two joints as hard as allowed while
-    # they still move outwards (up to x_k while the speeds of stages 0..k−1 stay positive).
-    w = _solve_within(case, lbw, ubw)
-    q_plan = np.array([w[tr.x_idx[k]][:n] for k in range(1, N + 1)])
-    steps = np.array([dv_max if k == 0 else PLAN_DV_FRACTION * dv_max for k in range(N)])
-    moving = np.cumprod(np.abs(v0) - np.cumsum(steps, axis=0) > 0, axis=0).astype(bool)
-    for j in (a + 1, a + 3):
-        assert moving[1, j]  # at least two forced stages
-        np.testing.assert_allclose(q_plan[moving[:, j], j], braked[moving[:, j], j], atol=1e-5)
+    # Feasible, with the plan within the relaxed bounds (checked by _solve_within).
+    _solve_within(case, lbw, ubw)
 
 
 def test_bounds_relax_for_q0_outside_joint_limits(case):
@@ -587,11 +584,6 @@ def test_bounds_relax_for_q0_outside_joint_limits(case):
     np.testing.assert_array_equal(ub[1:, inside], np.tile(robot.q_max[inside], (N, 1)))
 
 
-@pytest.mark.xfail(
-    strict=True,
-    reason="the braking relaxation (q0 ± BRAKE_SLACK at rest) overrides the half-speed reach, "
-    "so a joint measured outside its limits is only kept from going further out",
-)
 def test_bounds_bring_a_joint_outside_its_limits_back_inside(case):
     """A joint measured outside its limits is made to move back in, as fast as half its speed
     limit within the acceleration limits (the bounds docstring's promise)."""

@@ -57,7 +57,7 @@ def random_robot(rng: np.random.Generator, n: int) -> cnmpc.RobotModel:
 
 
 @settings(
-    max_examples=10,
+    max_examples=12,
     deadline=None,
     suppress_health_check=[HealthCheck.too_slow],
     derandomize=True,
@@ -105,10 +105,13 @@ def test_random_scenes_give_finite_commands_within_limits(
         # Within the acceleration limits of the command before (or of the start's velocity).
         assert np.all(np.abs(v - v_last) <= dv_max + 1e-12), (cmd.status, v - v_last, dv_max)
         # A joint goes past a position limit (or further past it) only while braking as hard
-        # as the acceleration limits allow; at rest, never.
-        q_next = q + pb.Ts * v
-        hi = np.maximum(np.maximum(robot.q_max, q), q + pb.Ts * (v_last - dv_max))
-        lo = np.minimum(np.minimum(robot.q_min, q), q + pb.Ts * (v_last + dv_max))
+        # as the acceleration limits allow; at rest, never. The servo stream's ramp covers
+        # Ts·(v_{k−1} + v_k)/2 in a sample.
+        q_next = q + pb.Ts * (v_last + v) / 2
+        brake_hi = q + pb.Ts * (2 * v_last - dv_max) / 2
+        brake_lo = q + pb.Ts * (2 * v_last + dv_max) / 2
+        hi = np.maximum(np.maximum(robot.q_max, q), brake_hi)
+        lo = np.minimum(np.minimum(robot.q_min, q), brake_lo)
         assert np.all(q_next <= hi + 1e-9), cmd.status
         assert np.all(q_next >= lo - 1e-9), cmd.status
         q, v_last = q_next, v

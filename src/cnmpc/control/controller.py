@@ -195,7 +195,13 @@ class Controller:
                     np.clip(w[self._ui[0, tr.stage.v_theta]], pb.v_theta_min, pb.v_theta_max)
                 )
         else:
-            self._guess = Guess(w) if finite else None
+            # A late or failed solve still starts the next one warm (and so within the time
+            # budget, which only the warm solver has: Controller.warm_up runs the cold one).
+            duals = np.all(np.isfinite(res.lam_w)) and np.all(np.isfinite(res.lam_g))
+            if not finite:
+                self._guess = None
+            else:
+                self._guess = Guess(w, res.lam_w, res.lam_g) if duals else Guess(w)
             if self._plan is not None and len(self._plan):
                 status, v = StepStatus.FALLBACK, self._plan[0]
                 self._plan = self._plan[1:]
@@ -215,7 +221,9 @@ class Controller:
                 v,
                 pb.Ts,
                 motion=self._motion(q, last),
-                family=lambda a: rate_limit(a * v_cmd, last, self._dv_max, robot.v_max),
+                family=lambda a: clamp_velocity(
+                    a * v_cmd, q, robot.q_min, robot.q_max, robot.v_max, pb.Ts, last, self._dv_max
+                ),
             )
             if scale < 1.0:
                 status = StepStatus.GUARDED if status is StepStatus.SOLVED else status

@@ -62,7 +62,7 @@ FAR_AWAY = 1e3  # [m] where unused obstacle slots are parked
 #: allowed onto a joint limit leaves the next step a feasible set of width ~1e-4 rad, where
 #: IPOPT needs hundreds of iterations (seen on fixed-pose).
 PLAN_DV_FRACTION = 0.9
-BRAKE_SLACK = 1e-6  # [rad or m] keeps a bound relaxed for braking from being met with equality
+BRAKE_SLACK = 1e-6  # [rad or m] keeps a relaxed joint bound off the return trajectory itself
 SLACK_QUADRATIC = 1.0  # small quadratic slack weight, keeps the QP Hessian positive definite
 
 
@@ -222,14 +222,16 @@ class Transcription:
         """Variable bounds for the measured ``q0``, path parameter ``theta0`` and the command
         last sent ``v0`` [rad/s or m/s] (default: at rest).
 
-        A joint measured outside its limits (encoder noise, overshoot) would make
-        ``q_min ≤ q(k)`` infeasible; its bound is relaxed to what half its speed limit
-        reaches by step k, so the solution moves it back inside. A joint moving towards a limit
-        faster than it can brake (after a guarded or fallback step) would too; its bound is
-        relaxed to where the hardest braking the bounds allow takes it.
+        A joint measured outside its limits (encoder noise, overshoot), or moving towards one
+        faster than it can brake (after a guarded or fallback step), would make
+        ``q_min ≤ q(k) ≤ q_max`` infeasible. Each side's bound is relaxed to the joint's
+        return: from ``v0``, the velocity changed towards half the speed limit inwards at the
+        tightened rate ``PLAN_DV_FRACTION·dv_max`` per stage. The bounds allow all of
+        ``dv_max`` at stage 0, so the relaxed problem keeps an interior, and its solution
+        brings the joint back inside.
         """
         # Called every control step: only the rows of x_0 and the joints depend on it.
-        lbw, ubw, reach, qi = self._bounds_template
+        lbw, ubw, qi = self._bounds_template
         lbw, ubw = lbw.copy(), ubw.copy()
         robot, st = self.problem.robot, self.stage
         v0 = np.zeros(robot.n_joints) if v0 is None else v0
@@ -238,28 +240,26 @@ class Transcription:
         lbw[x0[st.v]] = ubw[x0[st.v]] = v0
         if st.theta is not None:
             lbw[x0[st.theta]] = ubw[x0[st.theta]] = theta0
-        braked = self._braking(q0, v0)
-        lbw[qi[1:]] = np.minimum(np.minimum(robot.q_min, q0 + reach), braked - BRAKE_SLACK)
-        ubw[qi[1:]] = np.maximum(np.maximum(robot.q_max, q0 - reach), braked + BRAKE_SLACK)
+        half = 0.5 * robot.v_max
+        lbw[qi[1:]] = np.minimum(robot.q_min, self._return(q0, v0, half) - BRAKE_SLACK)
+        ubw[qi[1:]] = np.maximum(robot.q_max, self._return(q0, v0, -half) + BRAKE_SLACK)
         return lbw, ubw
 
-    def _braking(self, q0: np.ndarray, v0: np.ndarray) -> np.ndarray:
-        """Joint positions (N, n) of x_1..x_N when braking from ``v0`` as hard as the bounds
-        allow (``dv_max`` at stage 0, the tightened change after)."""
-        Ts, dv = self.problem.Ts, self.dv_max
-        steps = np.where(np.arange(self.N)[:, None] == 0, dv, PLAN_DV_FRACTION * dv)
-        speed = np.maximum(np.abs(v0) - np.cumsum(steps, axis=0), 0.0)  # (N, n)
-        v = np.sign(v0) * np.vstack([np.abs(v0), speed])  # v_{−1} = v0, v_0 … v_{N−1}
-        return q0 + 0.5 * Ts * np.cumsum(v[:-1] + v[1:], axis=0)
+    def _return(self, q0: np.ndarray, v0: np.ndarray, v_in: np.ndarray) -> np.ndarray:
+        """Joint positions (N, n) of x_1..x_N when the velocity goes from ``v0`` towards
+        ``v_in`` by ``PLAN_DV_FRACTION·dv_max`` per stage (the stream's ramps in between)."""
+        Ts, rate = self.problem.Ts, PLAN_DV_FRACTION * self.dv_max
+        d = v0 - v_in
+        steps = np.arange(self.N + 1)[:, None] * rate  # 0 for v_{−1}
+        V = v_in + np.sign(d) * np.maximum(np.abs(d) - steps, 0.0)  # v_{−1} = v0, v_0 … v_{N−1}
+        return q0 + 0.5 * Ts * np.cumsum(V[:-1] + V[1:], axis=0)
 
     @cached_property
-    def _bounds_template(self) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
-        """Bounds for q0 = 0, θ0 = 0; half the speed limit's reach by step k = 1..N (N, n);
-        the joint indices of x_0..x_N (N+1, n)."""
+    def _bounds_template(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Bounds for q0 = 0, θ0 = 0, at rest; the joint indices of x_0..x_N (N+1, n)."""
         n = self.problem.robot.n_joints
-        reach = 0.5 * np.arange(1, self.N + 1)[:, None] * self.problem.Ts * self.problem.robot.v_max
         qi = np.stack(self.x_idx)[:, :n]
-        return (*self._bounds_loop(np.zeros(n), 0.0), reach, qi)
+        return (*self._bounds_loop(np.zeros(n), 0.0), qi)
 
     def _bounds_loop(self, q0: np.ndarray, theta0: float) -> tuple[np.ndarray, np.ndarray]:
         """:meth:`bounds`, stage by stage (builds the template)."""
@@ -269,10 +269,7 @@ class Transcription:
         ubw = np.empty(self.n_w)
         lbw[self.x_idx[0]] = ubw[self.x_idx[0]] = self.state(q0, theta0)
         for k in range(1, self.N + 1):
-            reach = 0.5 * k * pb.Ts * robot.v_max
-            lo = np.minimum(robot.q_min, q0 + reach)
-            hi = np.maximum(robot.q_max, q0 - reach)
-            xl, xu = [lo, -robot.v_max], [hi, robot.v_max]
+            xl, xu = [robot.q_min, -robot.v_max], [robot.q_max, robot.v_max]
             if pb.is_path:
                 xl.append([pb.task.theta_min])
                 xu.append([pb.task.theta_max])
