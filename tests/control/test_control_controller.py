@@ -30,7 +30,7 @@ def test_closed_loop_converges_to_reachable_target(lwr_controller: cnmpc.Control
     for k in range(80):
         cmd = lwr_controller.step(q, 0.1 * k)
         assert cmd.ok
-        q = q + 0.1 * cmd.v
+        q = cmd.q_next  # the stream ramps from the last command to this one
         errors.append(np.linalg.norm(robot.fk(q)[:3, 3] - target.p))
     T = robot.fk(q)
     assert errors[-1] < 1e-3
@@ -52,7 +52,7 @@ def test_commands_respect_velocity_limits_far_from_target() -> None:
         assert np.all(np.abs(cmd.v) <= robot.v_max + 1e-9)
         assert np.all(np.abs(cmd.v_pred) <= robot.v_max + 1e-6)
         saturated |= bool(np.any(np.abs(cmd.v) > 0.99 * robot.v_max))
-        q = q + 0.1 * cmd.v
+        q = cmd.q_next  # the stream ramps from the last command to this one
     assert saturated, "the test should drive at least one joint to its limit"
 
 
@@ -65,7 +65,8 @@ def test_command_contents_and_platform_frame() -> None:
     cmd = ctrl.step(q0, 0.0)
     assert cmd.q_pred.shape == (11, 10) and cmd.v_pred.shape == (10, 10)
     np.testing.assert_allclose(cmd.q_pred[0], q0)
-    np.testing.assert_allclose(cmd.q_next, q0 + 0.1 * cmd.v)
+    # From rest, the stream's ramp covers half of Ts·v over the first sample.
+    np.testing.assert_allclose(cmd.q_next, q0 + 0.5 * 0.1 * cmd.v)
     c, s = np.cos(0.7), np.sin(0.7)
     vx, vy = cmd.platform_velocity[:2]
     # (38): world-frame prismatic velocities seen in the rotated platform frame.
@@ -133,7 +134,7 @@ def test_solver_failure_falls_back_then_stops(nan: bool) -> None:
         assert np.all(np.isfinite(cmd.v)) and np.all(np.abs(cmd.v) <= pb.robot.v_max)
         statuses.append(cmd.status)
         speeds.append(np.abs(cmd.v).max())
-        q = q + 0.1 * cmd.v
+        q = cmd.q_next  # the stream ramps from the last command to this one
     assert statuses[:2] == [StepStatus.SOLVED] * 2
     assert statuses[2:11] == [StepStatus.FALLBACK] * 9  # the rest of the last plan
     assert set(statuses[11:]) == {StepStatus.STOPPING}

@@ -38,9 +38,8 @@ def _assert_safe_command(ctrl: cnmpc.Controller, q: np.ndarray, cmd: cnmpc.Comma
     robot = ctrl.robot
     assert np.all(np.isfinite(cmd.v))
     assert np.all(np.abs(cmd.v) <= robot.v_max + 1e-12)
-    q_next = q + ctrl.problem.Ts * cmd.v
-    assert np.all(q_next >= robot.q_min - 1e-9)
-    assert np.all(q_next <= robot.q_max + 1e-9)
+    assert np.all(cmd.q_next >= robot.q_min - 1e-9)  # where the stream takes the joints
+    assert np.all(cmd.q_next <= robot.q_max + 1e-9)
 
 
 @pytest.mark.parametrize("mode", [ObstacleMode.COST, ObstacleMode.CONSTRAINT, ObstacleMode.BOTH])
@@ -58,12 +57,14 @@ def test_start_inside_minimum_distance_recovers(mode: ObstacleMode) -> None:
     for k in range(40):
         cmd = ctrl.step(q, 0.1 * k, obstacle[None])
         _assert_safe_command(ctrl, q, cmd)
-        assert cmd.status is StepStatus.SOLVED
-        q = q + 0.1 * cmd.v
+        assert cmd.ok  # solved, or solved and scaled by the guard
+        q = cmd.q_next  # the servo stream's ramp from the last command
         cl.append(clearance(robot, q, robot.test_points, obstacle[None]))
         violation.append(_violation(robot, q, obstacle))
-    # The first command already reduces the total depth of the test points inside d_min.
-    assert violation[1] < 0.8 * violation[0]
+    # From rest the acceleration limits allow only a ramp: the total depth of the test points
+    # inside d_min falls from the first command on, by a fifth within 0.3 s.
+    assert violation[1] < violation[0] and violation[2] < violation[1]
+    assert violation[3] < 0.8 * violation[0]
     first_clear = next((k for k, c in enumerate(cl) if c >= 0.0), None)
     assert first_clear is not None and first_clear <= 10, f"not clear after 1 s: {cl[:11]}"
     assert min(cl[first_clear:]) >= -1e-3, "once clear, it stays clear"
@@ -99,8 +100,8 @@ def test_obstacle_moving_into_the_robot_at_half_a_metre_per_second(known_velocit
         obs = obstacle_at(t)
         cmd = ctrl.step(q, t, obs)
         _assert_safe_command(ctrl, q, cmd)
-        assert cmd.status is StepStatus.SOLVED
-        q = q + 0.1 * cmd.v
+        assert cmd.ok
+        q = cmd.q_next
         cl.append(clearance(robot, q, robot.test_points, obstacle_at(t + 0.1).points))
     cl = np.array(cl)
     # At rest the obstacle would be 15 cm inside the elbow's minimum distance.
