@@ -1,13 +1,16 @@
 # Two entry points for a fresh machine: `make demo` and `make test`.
-PYTHON ?= python3.11
+# The interpreter for .venv: PYTHON=... if given, else the first python3.X (X >= 11) on PATH.
+PYTHON ?=
 VENV := .venv
 BIN := $(VENV)/bin
 OUT ?= out
+# pip's "a new release of pip is available" notice is noise in a demo's output.
+export PIP_DISABLE_PIP_VERSION_CHECK := 1
 
 .PHONY: demo test lint clean
 
 $(BIN)/python:
-	$(PYTHON) -m venv $(VENV)
+	@py=$$($(SHELL) tools/find-python.sh $(PYTHON)) && echo "$$py -m venv $(VENV)" && "$$py" -m venv $(VENV)
 	$(BIN)/pip install --quiet --upgrade pip
 
 $(VENV)/.installed: $(BIN)/python pyproject.toml

@@ -67,3 +67,14 @@ def test_errors_exit_2_with_one_line(argv: list[str], message: str) -> None:
     assert message in proc.stderr
     assert "Traceback" not in proc.stderr
     assert lines[-1].startswith("cnmpc: error:")
+
+
+def test_python_dash_m_cnmpc_is_the_cli() -> None:
+    def listing(module: str) -> subprocess.CompletedProcess[str]:
+        return subprocess.run(
+            [sys.executable, "-m", module, "scenarios"], capture_output=True, text=True, timeout=120
+        )
+
+    package, cli = listing("cnmpc"), listing("cnmpc.cli")
+    assert package.returncode == cli.returncode == 0, package.stderr
+    assert "fixed-pose " in package.stdout and package.stdout == cli.stdout

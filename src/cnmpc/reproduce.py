@@ -8,7 +8,7 @@ from datetime import date
 from pathlib import Path
 
 from cnmpc.experiment import RunResult, run_scenario, write_outputs
-from cnmpc.scenarios import get_scenario, scenario_names
+from cnmpc.scenarios import get_scenario, paper_scenario_names
 from cnmpc.ui import console, progress
 
 GROUPS = {
@@ -24,7 +24,7 @@ def reproduce(out: Path, solver: str | None = None) -> dict[str, RunResult]:
 
     out.mkdir(parents=True, exist_ok=True)
     results: dict[str, RunResult] = {}
-    for name in scenario_names():
+    for name in paper_scenario_names():
         sc = get_scenario(name)
         with progress(name, sc.steps) as advance:
             results[name] = run_scenario(sc, solver, on_step=lambda k, cmd: advance())

@@ -7,13 +7,13 @@ import pytest
 
 from cnmpc.errors import ScenarioError
 from cnmpc.experiment import run_scenario
-from cnmpc.scenarios import get_scenario, scenario_names
+from cnmpc.scenarios import get_scenario, paper_scenario_names
 from cnmpc.sim.clearance import clearance
 
 
 def test_scenario_registry() -> None:
-    assert scenario_names()[:2] == ["fixed-pose", "fixed-pose-obstacles"]
-    assert len(scenario_names()) == 8
+    assert paper_scenario_names()[:2] == ["fixed-pose", "fixed-pose-obstacles"]
+    assert len(paper_scenario_names()) == 8
     with pytest.raises(ScenarioError, match="unknown scenario 'nope'"):
         get_scenario("nope")
 

@@ -16,7 +16,7 @@ from cnmpc.errors import InputError
 from cnmpc.experiment import RunResult, run_scenario
 from cnmpc.ocp import ObstacleSettings, Problem, Weights
 from cnmpc.ocp.transcription import Transcription, transcribe
-from cnmpc.scenarios import get_scenario, scenario_names
+from cnmpc.scenarios import get_scenario, paper_scenario_names
 from cnmpc.scenarios.paper import FIXED_OBSTACLES, FIXED_Q0, fixed_target
 from cnmpc.scenarios.scenario import Scenario, static_obstacles
 from cnmpc.solvers import Guess, make_backend
@@ -161,7 +161,7 @@ def _tracking(res: RunResult) -> float:
 
 
 def test_every_paper_scenario_is_covered() -> None:
-    assert sorted(STEPS) == sorted(scenario_names())
+    assert sorted(STEPS) == sorted(paper_scenario_names())
 
 
 @pytest.mark.slow

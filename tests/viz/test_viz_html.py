@@ -11,7 +11,7 @@ from pathlib import Path
 import pytest
 
 from cnmpc.cli import main
-from cnmpc.scenarios import get_scenario, scenario_names
+from cnmpc.scenarios import get_scenario, paper_scenario_names
 
 pytest.importorskip("viser", reason="needs the viz extra")
 
@@ -30,7 +30,7 @@ def _recording(html: str) -> dict:
     return msgspec.msgpack.decode(inner[8 : 8 + n])
 
 
-@pytest.mark.parametrize("name", scenario_names())
+@pytest.mark.parametrize("name", paper_scenario_names())
 def test_each_paper_scenario_exports_a_self_contained_replay(name: str, make_log: object) -> None:
     from cnmpc.viz.html import replay_html
     from cnmpc.viz.scene import replay_from_log

@@ -6,7 +6,7 @@ from collections.abc import Sequence
 from dataclasses import dataclass
 
 from cnmpc.errors import InputError
-from cnmpc.scenarios import get_scenario, scenario_names
+from cnmpc.scenarios import get_scenario, paper_scenario_names
 from cnmpc.scenarios.scenario import Scenario
 from cnmpc.solvers import available_backends
 
@@ -40,7 +40,7 @@ class BenchCase:
 def resolve_scenarios(names: Sequence[str] | None) -> list[str]:
     """``names`` checked against the built-ins (all eight when ``None``), duplicates removed."""
     if not names:
-        return scenario_names()
+        return paper_scenario_names()
     out = list(dict.fromkeys(names))
     for name in out:
         get_scenario(name)  # raises ScenarioError naming the built-ins

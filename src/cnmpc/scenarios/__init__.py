@@ -12,13 +12,13 @@ from cnmpc.scenarios.files.builtin import PAPER
 from cnmpc.scenarios.scenario import Scenario, static_obstacles
 
 
-def scenario_names() -> list[str]:
+def paper_scenario_names() -> list[str]:
     """Names of the paper's scenarios, in the paper's order (``cnmpc reproduce`` runs these)."""
     return list(PAPER)
 
 
 def builtin_names() -> list[str]:
-    """Every built-in scenario: the paper's, then the other shipped files (Panda, ...)."""
+    """Every built-in scenario: :func:`paper_scenario_names`, then the other shipped files."""
     return files.builtin_names()
 
 
@@ -38,7 +38,7 @@ __all__ = [
     "Scenario",
     "builtin_names",
     "get_scenario",
+    "paper_scenario_names",
     "resolve_scenario",
-    "scenario_names",
     "static_obstacles",
 ]
