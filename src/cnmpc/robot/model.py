@@ -13,12 +13,10 @@ import numpy as np
 from cnmpc._validate import as_array, as_vector
 from cnmpc.errors import RobotModelError
 from cnmpc.robot import transforms as tf
+from cnmpc.robot.frame_names import BASE_LINK, TOOL_LINK
 from cnmpc.robot.joint import Joint, JointKind
 from cnmpc.robot.test_point import TestPoint
 from cnmpc.robot.visual import Visual
-
-BASE_LINK = "base"
-TOOL_LINK = "tool"
 
 
 @dataclass(frozen=True, eq=False)
@@ -130,9 +128,10 @@ class RobotModel:
         cls, path: str | Path, tip_link: str, base_link: str | None = None, **kwargs: object
     ) -> RobotModel:
         """Read the chain from ``base_link`` (default: the URDF root) to ``tip_link`` of a URDF."""
-        from cnmpc.robot.urdf import load_urdf
+        # The reader returns our constructor's arguments: cnmpc.robot.urdf imports this module.
+        from cnmpc.robot.urdf_read import read_urdf
 
-        return load_urdf(path, tip_link=tip_link, base_link=base_link, **kwargs)
+        return cls(**read_urdf(path, tip_link=tip_link, base_link=base_link, **kwargs)._asdict())
 
     def with_omni_base(
         self,

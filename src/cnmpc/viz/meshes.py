@@ -19,7 +19,7 @@ import numpy as np
 from cnmpc.robot import RobotModel
 from cnmpc.robot.visual import Visual
 from cnmpc.viz import style
-from cnmpc.viz.scene import Mesh
+from cnmpc.viz.bodies import Mesh
 
 #: Triangle budget per mesh file; 4000 keeps the Panda's 11 meshes at ≈1 MB of HTML.
 MAX_FACES = 4000

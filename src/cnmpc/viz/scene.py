@@ -24,63 +24,26 @@ from cnmpc.sim.log import RunLog
 from cnmpc.tasks import Path as PathTask
 from cnmpc.tasks import PoseTarget, Trajectory
 from cnmpc.viz import style
+from cnmpc.viz.bodies import Body, Box, Capsule, Mesh
 
 _MIN_SEGMENT = 1e-3  # shorter link segments are not drawn [m]
 _REFERENCE_SAMPLES = 300
 
-
-@dataclass(frozen=True, eq=False)
-class Capsule:
-    """A capsule fixed in link frame ``link``: axis along the local z of ``pose``, centred.
-
-    Attributes:
-        name: unique node name.
-        link: index into :meth:`RobotModel.frames` (0 = base, n + 1 = tool).
-        pose: 4×4 placement in the link frame [m].
-        length: distance between the two cap centres [m].
-        radius: [m].
-    """
-
-    name: str
-    link: int
-    pose: np.ndarray
-    length: float
-    radius: float
-
-
-@dataclass(frozen=True, eq=False)
-class Box:
-    """A box centred at ``pose`` in link frame ``link``, ``size`` (x, y, z) [m]."""
-
-    name: str
-    link: int
-    pose: np.ndarray
-    size: tuple[float, float, float]
-    color: style.RGB = style.PLATFORM
-
-
-@dataclass(frozen=True, eq=False)
-class Mesh:
-    """A triangle mesh placed at ``pose`` in link frame ``link`` (a URDF visual, see
-    :mod:`cnmpc.viz.meshes`).
-
-    Attributes:
-        vertices: (V, 3) in the mesh frame [m], scale applied.
-        faces: (F, 3) vertex indices.
-        color: RGB 0–255.
-        opacity: 0–1, or None for opaque.
-    """
-
-    name: str
-    link: int
-    pose: np.ndarray
-    vertices: np.ndarray
-    faces: np.ndarray
-    color: style.RGB = style.ROBOT
-    opacity: float | None = None
-
-
-Body = Capsule | Box | Mesh
+__all__ = [
+    "Body",
+    "Box",
+    "Capsule",
+    "Frame",
+    "Mesh",
+    "Replay",
+    "Scene",
+    "build_scene",
+    "frame_at",
+    "link_capsules",
+    "platform_box",
+    "reference_points",
+    "replay_from_log",
+]
 
 
 @dataclass(frozen=True, eq=False)

@@ -11,7 +11,8 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 
 from cnmpc.viz import style
-from cnmpc.viz.scene import Box, Capsule, Frame, Mesh, Scene
+from cnmpc.viz.bodies import Box, Capsule, Mesh
+from cnmpc.viz.scene import Frame, Scene
 
 if TYPE_CHECKING:
     import viser
