@@ -7,6 +7,7 @@ from collections.abc import Sequence
 import numpy as np
 
 from cnmpc.errors import InputError
+from cnmpc.limits import Range
 
 
 def _fmt(value: object) -> str:
@@ -22,8 +23,11 @@ def _arraylike(value: object) -> bool:
     return isinstance(value, np.ndarray | list | tuple)
 
 
-def as_array(name: str, value: object, shape: Sequence[int | None]) -> np.ndarray:
-    """Return ``value`` as a finite float array of ``shape`` (``None`` matches any length)."""
+def as_array(
+    name: str, value: object, shape: Sequence[int | None], limit: Range | None = None
+) -> np.ndarray:
+    """Return ``value`` as a finite float array of ``shape`` (``None`` matches any length),
+    every entry in ``limit`` if given (:mod:`cnmpc.limits`)."""
     try:
         arr = np.array(value, dtype=float)
     except (TypeError, ValueError):
@@ -36,22 +40,44 @@ def as_array(name: str, value: object, shape: Sequence[int | None]) -> np.ndarra
         raise InputError(f"{name} must have shape {_shape(shape)}, got shape {arr.shape}")
     if not np.all(np.isfinite(arr)):
         raise InputError(f"{name} must be finite, got {_fmt(arr)}")
+    if limit is not None:
+        bad = [float(x) for x in arr.ravel() if not limit.contains(float(x))]
+        if bad:
+            raise InputError(f"{name} must lie in {limit.text()}, got {bad[0]:g}")
     return arr
 
 
-def as_vector(name: str, value: object, n: int) -> np.ndarray:
+def in_range(name: str, value: object, limit: Range) -> float:
+    """A finite number in ``limit`` (:mod:`cnmpc.limits`)."""
+    if not _is_number(value) or not limit.contains(float(value)):
+        raise InputError(f"{name} must be a finite number in {limit.text()}, got {_fmt(value)}")
+    return float(value)
+
+
+def int_in_range(name: str, value: object, limit: Range) -> int:
+    """An integer in ``limit`` (:mod:`cnmpc.limits`)."""
+    if (
+        isinstance(value, bool)
+        or not isinstance(value, int | np.integer)
+        or not limit.contains(float(value))
+    ):
+        raise InputError(f"{name} must be an integer in {limit.text()}, got {_fmt(value)}")
+    return int(value)
+
+
+def as_vector(name: str, value: object, n: int, limit: Range | None = None) -> np.ndarray:
     """Return ``value`` as a finite float vector of length ``n``; a scalar is broadcast."""
     if np.ndim(value) == 0:
-        return as_array(name, np.full(n, value, dtype=float) if _is_number(value) else value, (n,))
-    return as_array(name, value, (n,))
+        value = np.full(n, value, dtype=float) if _is_number(value) else value
+    return as_array(name, value, (n,), limit)
 
 
-def as_nonneg_vector(name: str, value: object, n: int) -> np.ndarray:
+def as_nonneg_vector(name: str, value: object, n: int, limit: Range | None = None) -> np.ndarray:
     """A finite vector of length ``n`` with every entry ≥ 0 (diagonal of a PSD weight)."""
     arr = as_vector(name, value, n)
     if np.any(arr < 0):
         raise InputError(f"{name} must be ≥ 0 (a positive semi-definite diagonal), got {_fmt(arr)}")
-    return arr
+    return as_array(name, arr, (n,), limit)
 
 
 def positive(name: str, value: object) -> float:

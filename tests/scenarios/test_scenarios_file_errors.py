@@ -74,15 +74,15 @@ CASES = {
     ),
     "wrong type": (
         ("Ts = 0.1", 'Ts = "fast"'),
-        "[controller] key 'Ts' (line 31): expected a finite number > 0, got string 'fast'",
+        "[controller] key 'Ts' (line 31): expected a finite number in [0.0001, 10] s, got string 'fast'",
     ),
     "boolean for an integer": (
         ("Np = 10", "Np = true"),
-        "[controller] key 'Np' (line 32): expected an integer ≥ 1, got boolean true",
+        "[controller] key 'Np' (line 32): expected an integer in [1, 1000] steps, got boolean true",
     ),
     "out of range": (
         ("duration = 3.0", "duration = -1"),
-        "[run] key 'duration' (line 35): expected a finite number > 0, got number -1",
+        "[run] key 'duration' (line 35): expected a finite number in (0, 1e+06] s, got number -1",
     ),
     "wrong length of a pose": (
         ("rpy_deg = [180.0, 0.0, 0.0]", "rpy_deg = [180.0, 0.0]"),
@@ -94,7 +94,7 @@ CASES = {
     ),
     "a string in a vector": (
         ("position = [0.5, 0.2, 0.5]", 'position = [0.5, "y", 0.5]'),
-        "[task] key 'poses[1].position[1]': expected a finite number, got string 'y'",
+        "[task] key 'poses[1].position[1]': expected a finite number in [-10000, 10000] m or rad, got string 'y'",
     ),
     "wrong length of q0": (
         (Q0, "q0 = [0.0, 0.5]"),
@@ -116,8 +116,23 @@ CASES = {
     ),
     "negative weight": (
         ("Qq = 0.01", "Qv = -1.0"),
-        "[weights] key 'Qv' (line 28): expected a number ≥ 0 or one number ≥ 0 per joint, "
+        "[weights] key 'Qv' (line 28): expected a number in [0, 1e+12] or one number in [0, 1e+12] per joint, "
         "got number -1.0",
+    ),
+    "absurd minimum distance": (
+        ("Qq = 0.01", "Qq = 0.01\n[[obstacles.test_points]]\nlink = 'tool'\nd_min = 1e308"),
+        "[obstacles] key 'test_points[0].d_min' (line 31): expected a finite number in (0, 100] m, "
+        "got number 1e+308",
+    ),
+    "absurd position": (
+        ("position = [0.5, 0.2, 0.5]", "position = [0.5, 1e308, 0.5]"),
+        "[task] key 'poses[1].position[1]': expected a finite number in [-10000, 10000] m or rad, "
+        "got number 1e+308",
+    ),
+    "absurd weight": (
+        ("Qq = 0.01", "Qq = 1e13"),
+        "[weights] key 'Qq' (line 28): expected a number in [0, 1e+12] or one number in [0, 1e+12] "
+        "per joint, got number 10000000000000.0",
     ),
     "missing section": (
         ("[run]\nduration = 3.0\n", ""),

@@ -7,7 +7,8 @@ from enum import StrEnum
 
 import numpy as np
 
-from cnmpc._validate import as_array, positive, positive_int
+from cnmpc import limits
+from cnmpc._validate import as_array, in_range, int_in_range
 from cnmpc.errors import InputError
 from cnmpc.robot.test_point import TestPoint
 
@@ -65,9 +66,9 @@ class ObstacleSettings:
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "mode", ObstacleMode.parse(self.mode))
-        positive_int("obstacles.slots", self.slots)
-        positive("obstacles.barrier_margin", self.barrier_margin)
-        positive("obstacles.slack_weight", self.slack_weight)
+        int_in_range("obstacles.slots", self.slots, limits.SLOTS)
+        in_range("obstacles.barrier_margin", self.barrier_margin, limits.BARRIER_MARGIN)
+        in_range("obstacles.slack_weight", self.slack_weight, limits.POSITIVE_WEIGHT)
         if self.test_points is not None:
             if not isinstance(self.test_points, list | tuple):
                 raise InputError(
@@ -108,7 +109,7 @@ class Obstacles:
         pts = np.asarray(self.points, dtype=float) if _numeric(self.points) else self.points
         if isinstance(pts, np.ndarray) and pts.size == 0:
             pts = np.zeros((0, 3))
-        pts = as_array("obstacles", pts, (None, 3))
+        pts = as_array("obstacles", pts, (None, 3), limits.COORDINATE)
         object.__setattr__(self, "points", pts)
         if self.velocities is not None:
             vel = (
@@ -118,7 +119,7 @@ class Obstacles:
             )
             if isinstance(vel, np.ndarray) and vel.size == 0:
                 vel = np.zeros((0, 3))
-            vel = as_array("obstacle velocities", vel, (None, 3))
+            vel = as_array("obstacle velocities", vel, (None, 3), limits.VELOCITY_COMPONENT)
             if len(vel) != len(pts):
                 raise InputError(
                     f"obstacle velocities must have one row per point ({len(pts)}), got {len(vel)}"

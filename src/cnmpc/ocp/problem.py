@@ -4,7 +4,8 @@ from __future__ import annotations
 
 from dataclasses import dataclass, field
 
-from cnmpc._validate import nonneg, positive, positive_int
+from cnmpc import limits
+from cnmpc._validate import in_range, int_in_range
 from cnmpc.errors import InputError
 from cnmpc.ocp.obstacles import ObstacleSettings
 from cnmpc.ocp.weights import Weights
@@ -43,8 +44,8 @@ class Problem:
             raise InputError(
                 f"task must be a PoseTarget, Trajectory or Path, got {type(self.task).__name__}"
             )
-        positive("Ts", self.Ts)
-        positive_int("horizon", self.horizon)
+        in_range("Ts", self.Ts, limits.SAMPLE_TIME)
+        int_in_range("horizon", self.horizon, limits.HORIZON)
         if not isinstance(self.weights, Weights):
             raise InputError(f"weights must be a cnmpc.Weights, got {type(self.weights).__name__}")
         self.weights.check(self.robot.n_joints)
@@ -52,8 +53,8 @@ class Problem:
             raise InputError(
                 f"obstacles must be a cnmpc.ObstacleSettings, got {type(self.obstacles).__name__}"
             )
-        nonneg("v_theta_min", self.v_theta_min)
-        positive("v_theta_max", self.v_theta_max)
+        in_range("v_theta_min", self.v_theta_min, limits.SPEED)
+        in_range("v_theta_max", self.v_theta_max, limits.VELOCITY)
         if self.v_theta_min > self.v_theta_max:
             raise InputError(
                 f"v_theta_min ({self.v_theta_min}) must be ≤ v_theta_max ({self.v_theta_max})"

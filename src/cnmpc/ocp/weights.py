@@ -6,7 +6,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from cnmpc._validate import as_nonneg_vector, nonneg
+from cnmpc import limits
+from cnmpc._validate import as_nonneg_vector, in_range
 from cnmpc.errors import InputError
 
 ArrayLike = float | list[float] | tuple[float, ...] | np.ndarray
@@ -46,21 +47,21 @@ class Weights:
                 raise InputError(
                     f"weights.{name} must be a scalar or a 1-D diagonal, got shape {np.shape(value)}"
                 )
-            as_nonneg_vector(f"weights.{name}", value, max(np.size(value), 1))
+            as_nonneg_vector(f"weights.{name}", value, max(np.size(value), 1), limits.WEIGHT)
         for name in ("q_vtheta", "q_theta", "r_theta", "r_O"):
             self.scalar(name)
 
     def per_joint(self, name: str, n: int) -> np.ndarray:
         """The joint-space weight ``name`` (Qv, Qq or Rq) as a checked vector of length n."""
-        return as_nonneg_vector(f"weights.{name}", getattr(self, name), n)
+        return as_nonneg_vector(f"weights.{name}", getattr(self, name), n, limits.WEIGHT)
 
     def pose(self, name: str) -> np.ndarray:
         """The pose weight ``name`` (Qe or Re) as a checked 6-vector."""
-        return as_nonneg_vector(f"weights.{name}", getattr(self, name), 6)
+        return as_nonneg_vector(f"weights.{name}", getattr(self, name), 6, limits.WEIGHT)
 
     def scalar(self, name: str) -> float:
         """A scalar weight (q_vtheta, q_theta, r_theta, r_O), checked ≥ 0."""
-        return nonneg(f"weights.{name}", getattr(self, name))
+        return in_range(f"weights.{name}", getattr(self, name), limits.WEIGHT)
 
     def check(self, n: int) -> Weights:
         """Validate every weight for a robot with n joints; return self."""

@@ -6,6 +6,7 @@ from collections.abc import Sequence
 
 import numpy as np
 
+from cnmpc import limits
 from cnmpc._validate import as_array, as_vector
 from cnmpc.errors import RobotModelError
 from cnmpc.robot import transforms as tf
@@ -33,7 +34,7 @@ def dh_joints(
     about/along the previous frame's z axis, so ``motion(q)`` comes first and the constant DH
     transform goes to ``post``: ``Rz(θ+q) = Rz(q)Rz(θ)`` and ``Rz(θ)Tz(d+q) = Tz(q)Rz(θ)Tz(d)``.
     """
-    table = as_array("DH rows", rows, (None, 4))
+    table = as_array("DH rows", rows, (None, 4), limits.COORDINATE)
     n = len(table)
     if n == 0:
         raise RobotModelError("DH rows must have at least one row (a, alpha, d, theta)")
@@ -49,6 +50,9 @@ def dh_joints(
     if lo.shape != (n,) or hi.shape != (n,) or np.isnan(lo).any() or np.isnan(hi).any():
         raise RobotModelError(f"q_min and q_max must have {n} entries (one per DH row)")
     vel = as_vector("v_max", v_max, n)
+    too_fast = [v for v in vel if not limits.VELOCITY.contains(float(v))]
+    if too_fast:
+        raise RobotModelError(f"v_max must lie in {limits.VELOCITY.text()}, got {too_fast[0]:g}")
     return tuple(
         Joint(
             name=f"joint{i + 1}",

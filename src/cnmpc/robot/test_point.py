@@ -6,7 +6,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from cnmpc._validate import as_vector, positive
+from cnmpc import limits
+from cnmpc._validate import as_vector, in_range
 from cnmpc.errors import InputError
 
 
@@ -33,6 +34,8 @@ class TestPoint:
             raise InputError(
                 f"TestPoint.link must be a link name (str) or index (int), got {self.link!r}"
             )
-        object.__setattr__(self, "offset", as_vector("TestPoint.offset", self.offset, 3))
-        object.__setattr__(self, "d_min", positive("TestPoint.d_min", self.d_min))
-        object.__setattr__(self, "c", positive("TestPoint.c", self.c))
+        object.__setattr__(
+            self, "offset", as_vector("TestPoint.offset", self.offset, 3, limits.COORDINATE)
+        )
+        object.__setattr__(self, "d_min", in_range("TestPoint.d_min", self.d_min, limits.D_MIN))
+        object.__setattr__(self, "c", in_range("TestPoint.c", self.c, limits.POSITIVE_WEIGHT))

@@ -15,7 +15,8 @@ from typing import NamedTuple
 import numpy as np
 import pinocchio as pin
 
-from cnmpc._validate import positive
+from cnmpc import limits
+from cnmpc._validate import in_range
 from cnmpc.errors import RobotModelError
 from cnmpc.robot.frame_names import BASE_LINK, TOOL_LINK
 from cnmpc.robot.joint import Joint, JointKind
@@ -93,7 +94,7 @@ def read_urdf(
             ``base_link`` is not an ancestor of ``tip_link``; the chain has an unsupported
             joint (floating, planar, spherical, mimic, ...) or no moving joint.
     """
-    v_default = positive("v_max_default", v_max_default)
+    v_default = in_range("v_max_default", v_max_default, limits.VELOCITY)
     model = _parse(path)
     tip = _body_frame(model, tip_link, "tip_link")
     ancestors = _ancestor_bodies(model, tip)

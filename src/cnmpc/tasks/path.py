@@ -10,7 +10,8 @@ import casadi as cs
 import numpy as np
 from scipy.integrate import quad
 
-from cnmpc._validate import finite, positive
+from cnmpc import limits
+from cnmpc._validate import in_range
 from cnmpc.errors import InputError
 from cnmpc.tasks.pose import Pose, check_poses
 from cnmpc.tasks.pose_error import orientation_error_angle
@@ -44,7 +45,7 @@ class Path:
         poses = check_poses("path poses", poses)
         if len(poses) < 2:
             raise InputError(f"a path needs at least 2 poses, got {len(poses)}")
-        rho = positive("rotation_length", rotation_length)
+        rho = in_range("rotation_length", rotation_length, limits.TOLERANCE)
         if isinstance(refine, bool) or not isinstance(refine, int) or refine < 0:
             raise InputError(f"refine must be an integer ≥ 0, got {refine!r}")
         P = np.array([p.p for p in poses])
@@ -68,8 +69,8 @@ class Path:
         """Wrap ``pose_sym(θ) -> (p, R)`` written with CasADi operations (it must accept SX)."""
         if not callable(pose_sym):
             raise InputError(f"path function must be callable, got {pose_sym!r}")
-        theta_max = finite("path theta_max", theta_max)
-        theta_min = finite("path theta_min", theta_min)
+        theta_max = in_range("path theta_max", theta_max, limits.COORDINATE)
+        theta_min = in_range("path theta_min", theta_min, limits.COORDINATE)
         if not theta_max > theta_min:
             raise InputError(f"path theta_max must be > theta_min, got {theta_max} ≤ {theta_min}")
         return cls(pose_sym, float(theta_min), float(theta_max))

@@ -7,6 +7,7 @@ from dataclasses import dataclass
 import numpy as np
 from scipy.spatial.transform import Rotation
 
+from cnmpc import limits
 from cnmpc._validate import as_array
 from cnmpc.errors import InputError
 from cnmpc.robot.transforms import is_rotation
@@ -20,7 +21,7 @@ class Pose:
     R: np.ndarray
 
     def __post_init__(self) -> None:
-        object.__setattr__(self, "p", as_array("pose position", self.p, (3,)))
+        object.__setattr__(self, "p", as_array("pose position", self.p, (3,), limits.COORDINATE))
         R = as_array("pose rotation", self.R, (3, 3))
         if not is_rotation(R, 1e-6):
             raise InputError(
@@ -37,7 +38,7 @@ class Pose:
     @classmethod
     def from_quat(cls, p: object, quat_wxyz: object) -> Pose:
         """From a position [m] and a quaternion ``(w, x, y, z)`` (normalised here)."""
-        q = as_array("quaternion (w, x, y, z)", quat_wxyz, (4,))
+        q = as_array("quaternion (w, x, y, z)", quat_wxyz, (4,), limits.COORDINATE)
         if np.linalg.norm(q) < 1e-9:
             raise InputError(f"quaternion (w, x, y, z) must be non-zero, got {q}")
         return cls(np.asarray(p, dtype=float), Rotation.from_quat(q[[1, 2, 3, 0]]).as_matrix())
@@ -45,7 +46,7 @@ class Pose:
     @classmethod
     def from_rpy(cls, p: object, rpy: object, degrees: bool = False) -> Pose:
         """From a position [m] and roll-pitch-yaw: ``R = Rz(yaw)·Ry(pitch)·Rx(roll)``."""
-        rpy = as_array("roll-pitch-yaw", rpy, (3,))
+        rpy = as_array("roll-pitch-yaw", rpy, (3,), limits.COORDINATE)
         return cls(
             np.asarray(p, dtype=float), Rotation.from_euler("xyz", rpy, degrees=degrees).as_matrix()
         )

@@ -7,7 +7,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from cnmpc._validate import as_array, finite_time
+from cnmpc import limits
+from cnmpc._validate import as_array, in_range
 from cnmpc.errors import InputError
 from cnmpc.tasks.pose import Pose, check_poses
 from cnmpc.tasks.spline import PoseSpline
@@ -29,7 +30,7 @@ class Trajectory:
     def from_poses(cls, times: Sequence[float], poses: Sequence[Pose]) -> Trajectory:
         """Interpolate poses at strictly increasing ``times`` [s]: C² in position, smooth in
         rotation (see :mod:`cnmpc.tasks.spline`)."""
-        t = as_array("trajectory times", times, (None,))
+        t = as_array("trajectory times", times, (None,), limits.TIME)
         poses = check_poses("trajectory poses", poses)
         if len(poses) != len(t):
             raise InputError(
@@ -45,7 +46,10 @@ class Trajectory:
         """Wrap ``fn(t) -> Pose`` defined on ``[t_start, t_end]`` [s]."""
         if not callable(fn):
             raise InputError(f"trajectory function must be callable, got {fn!r}")
-        t_end, t_start = finite_time(t_end, "t_end"), finite_time(t_start, "t_start")
+        t_end, t_start = (
+            in_range("t_end", t_end, limits.TIME),
+            in_range("t_start", t_start, limits.TIME),
+        )
         if not t_end > t_start:
             raise InputError(f"trajectory t_end must be > t_start, got {t_end} ≤ {t_start}")
         return cls(fn, float(t_start), float(t_end))

@@ -9,13 +9,14 @@ error names the file, the top-level section, the key's path inside it and what i
 from __future__ import annotations
 
 import difflib
-import math
 import re
 from collections.abc import Mapping
 from dataclasses import dataclass, field
 from typing import Any
 
+from cnmpc import limits
 from cnmpc.errors import ScenarioError
+from cnmpc.limits import Range
 
 REQUIRED = object()  # marker: the key has no default
 
@@ -108,39 +109,36 @@ def _is_number(value: object) -> bool:
 
 @dataclass(frozen=True)
 class Number(Kind):
-    """A finite number (TOML integer or float), optionally bounded below."""
+    """A finite number (TOML integer or float) in ``limit`` (:mod:`cnmpc.limits`)."""
 
-    minimum: float | None = None
-    strict: bool = False  # minimum excluded
+    limit: Range
 
     @property
     def allowed(self) -> str:  # type: ignore[override]
-        if self.minimum is None:
-            return "a finite number"
-        return f"a finite number {'>' if self.strict else '≥'} {self.minimum:g}"
+        return f"a finite number in {self.limit.text()}"
 
     def check(self, value: object, where: Where) -> float:
-        if not _is_number(value) or not math.isfinite(value):
-            raise self.fail(value, where)
-        if self.minimum is not None and (
-            value < self.minimum or (self.strict and value == self.minimum)
-        ):
+        if not _is_number(value) or not self.limit.contains(float(value)):
             raise self.fail(value, where)
         return float(value)
 
 
 @dataclass(frozen=True)
 class Integer(Kind):
-    """An integer ≥ ``minimum``."""
+    """An integer in ``limit``."""
 
-    minimum: int = 1
+    limit: Range
 
     @property
     def allowed(self) -> str:  # type: ignore[override]
-        return f"an integer ≥ {self.minimum}"
+        return f"an integer in {self.limit.text()}"
 
     def check(self, value: object, where: Where) -> int:
-        if not isinstance(value, int) or isinstance(value, bool) or value < self.minimum:
+        if (
+            not isinstance(value, int)
+            or isinstance(value, bool)
+            or not self.limit.contains(float(value))
+        ):
             raise self.fail(value, where)
         return value
 
@@ -163,25 +161,24 @@ class String(Kind):
 
 @dataclass(frozen=True)
 class Vector(Kind):
-    """An array of ``n`` finite numbers (any length ≥ 1 when ``n`` is None)."""
+    """An array of ``n`` finite numbers (any length ≥ 1 when ``n`` is None), each in ``limit``."""
 
     n: int | None = None
-    minimum: float | None = None
+    limit: Range = limits.COORDINATE
 
     @property
     def allowed(self) -> str:  # type: ignore[override]
         what = f"{self.n} numbers" if self.n else "an array of numbers"
-        return what if self.minimum is None else f"{what}, each ≥ {self.minimum:g}"
+        return f"{what}, each in {self.limit.text()}"
 
     def check(self, value: object, where: Where) -> list[float]:
         if not isinstance(value, list):
             raise self.fail(value, where)
         if (self.n is not None and len(value) != self.n) or not value:
-            raise where.error(f"expected {self.allowed}, got {len(value)}")
-        item = Number(self.minimum)
+            what = f"{self.n} numbers" if self.n else "an array of numbers"
+            raise where.error(f"expected {what}, got {len(value)}")
+        item = Number(self.limit)
         for i, v in enumerate(value):
-            if not _is_number(v) or not math.isfinite(v):
-                raise where.item(i).error(f"expected a finite number, got {describe(v)}")
             item.check(v, where.item(i))
         return [float(v) for v in value]
 
@@ -190,29 +187,28 @@ class Vector(Kind):
 class ScalarOrVector(Kind):
     """A number, or an array of numbers (its length is checked once the robot is known)."""
 
-    minimum: float | None = None
+    limit: Range
     per: str = "joint"
 
     @property
     def allowed(self) -> str:  # type: ignore[override]
-        bound = "" if self.minimum is None else f" ≥ {self.minimum:g}"
+        bound = f" in {self.limit.text()}"
         return f"a number{bound} or one number{bound} per {self.per}"
 
     def check(self, value: object, where: Where) -> float | list[float]:
         if isinstance(value, list):
-            return Vector(None, self.minimum).check(value, where)
-        if not _is_number(value) or not math.isfinite(value):
-            raise self.fail(value, where)
-        if self.minimum is not None and value < self.minimum:
+            return Vector(None, self.limit).check(value, where)
+        if not _is_number(value) or not self.limit.contains(float(value)):
             raise self.fail(value, where)
         return float(value)
 
 
 @dataclass(frozen=True)
 class Matrix(Kind):
-    """An array of rows, each of ``cols`` numbers."""
+    """An array of rows, each of ``cols`` numbers in ``limit``."""
 
     cols: int
+    limit: Range = limits.COORDINATE
 
     @property
     def allowed(self) -> str:  # type: ignore[override]
@@ -221,7 +217,9 @@ class Matrix(Kind):
     def check(self, value: object, where: Where) -> list[list[float]]:
         if not isinstance(value, list) or not value:
             raise self.fail(value, where)
-        return [Vector(self.cols).check(row, where.item(i)) for i, row in enumerate(value)]
+        return [
+            Vector(self.cols, self.limit).check(row, where.item(i)) for i, row in enumerate(value)
+        ]
 
 
 @dataclass(frozen=True)
@@ -334,14 +332,14 @@ POSE = {
         "orientation as roll, pitch, yaw about the fixed x, y, z axes: R = Rz(yaw)·Ry(pitch)·Rx(roll)",
     ),
 }
-TIMED_POSE = {"t": Key(Number(0.0), None, "s", "time stamp (trajectory only)"), **POSE}
+TIMED_POSE = {"t": Key(Number(limits.TIME), None, "s", "time stamp (trajectory only)"), **POSE}
 
 DH = {
     "rows": Key(Matrix(4), REQUIRED, "m, rad, m, rad", "standard DH rows (a, alpha, d, theta)"),
     "kinds": Key(StringList(JOINT_KINDS), None, "", "joint kind per row; default all revolute"),
     "q_min": Key(Vector(), None, "rad or m", "lower position limits; default unlimited"),
     "q_max": Key(Vector(), None, "rad or m", "upper position limits; default unlimited"),
-    "v_max": Key(ScalarOrVector(0.0), 1.0, "rad/s or m/s", "velocity limits"),
+    "v_max": Key(ScalarOrVector(limits.VELOCITY), 1.0, "rad/s or m/s", "velocity limits"),
 }
 URDF = {
     "path": Key(
@@ -353,7 +351,7 @@ URDF = {
     "tip_link": Key(String(), REQUIRED, "", "link whose frame is the end effector"),
     "base_link": Key(String(), None, "", "link whose frame is the world frame; default the root"),
     "v_max_default": Key(
-        Number(0.0, strict=True), 1.0, "rad/s or m/s", "velocity limit where the URDF gives none"
+        Number(limits.VELOCITY), 1.0, "rad/s or m/s", "velocity limit where the URDF gives none"
     ),
 }
 OMNI_BASE = {
@@ -361,8 +359,8 @@ OMNI_BASE = {
     "mount_rpy_deg": Key(
         Vector(3), [0.0, 0.0, 0.0], "deg", "arm base orientation on the platform (rpy)"
     ),
-    "v_xy": Key(Number(0.0, strict=True), 0.8, "m/s", "platform speed limit per axis"),
-    "v_yaw": Key(Number(0.0, strict=True), 1.0, "rad/s", "platform yaw rate limit"),
+    "v_xy": Key(Number(limits.VELOCITY), 0.8, "m/s", "platform speed limit per axis"),
+    "v_yaw": Key(Number(limits.VELOCITY), 1.0, "rad/s", "platform yaw rate limit"),
 }
 ROBOT = {
     "preset": Key(String(), None, "", "a preset robot (see `cnmpc.robots.PRESETS`)"),
@@ -384,7 +382,7 @@ TASK = {
     "pose": Key(Table(POSE), None, "", "the target (kind = 'pose')"),
     "poses": Key(TableArray(TIMED_POSE), None, "", "poses with 't' (trajectory) or without (path)"),
     "rotation_length": Key(
-        Number(0.0, strict=True),
+        Number(limits.TOLERANCE),
         0.1,
         "m/rad",
         "path only: arc length counted per radian where the path only turns",
@@ -392,7 +390,9 @@ TASK = {
 }
 POINT = {
     "position": Key(Vector(3), REQUIRED, "m", "position at t = 0 in the world frame"),
-    "velocity": Key(Vector(3), None, "m/s", "constant velocity; default static"),
+    "velocity": Key(
+        Vector(3, limits.VELOCITY_COMPONENT), None, "m/s", "constant velocity; default static"
+    ),
 }
 TEST_POINT = {
     "link": Key(
@@ -402,8 +402,8 @@ TEST_POINT = {
         "link frame the point is fixed in ('base', a joint's link, 'tool', 'platform')",
     ),
     "offset": Key(Vector(3), [0.0, 0.0, 0.0], "m", "position in that link frame"),
-    "d_min": Key(Number(0.0, strict=True), REQUIRED, "m", "minimum distance to any obstacle point"),
-    "c": Key(Number(0.0, strict=True), 0.1, "m²", "barrier weight of c/(d² − d_min²)"),
+    "d_min": Key(Number(limits.D_MIN), REQUIRED, "m", "minimum distance to any obstacle point"),
+    "c": Key(Number(limits.POSITIVE_WEIGHT), 0.1, "m²", "barrier weight of c/(d² − d_min²)"),
 }
 OBSTACLES = {
     "mode": Key(String(OBSTACLE_MODES), "none", "", "how obstacles enter the problem"),
@@ -411,50 +411,58 @@ OBSTACLES = {
     "test_points": Key(
         TableArray(TEST_POINT), None, "", "points on the robot; default the robot's"
     ),
-    "slots": Key(Integer(1), 6, "", "obstacle points per test point passed to the solver (K)"),
+    "slots": Key(
+        Integer(limits.SLOTS), 6, "", "obstacle points per test point passed to the solver (K)"
+    ),
     "barrier_margin": Key(
-        Number(0.0, strict=True), 0.05, "", "barrier continued below barrier_margin·d_min²"
+        Number(limits.BARRIER_MARGIN), 0.05, "", "barrier continued below barrier_margin·d_min²"
     ),
     "slack_weight": Key(
-        Number(0.0, strict=True), 1e4, "1/m²", "exact-penalty weight of the constraint slack"
+        Number(limits.POSITIVE_WEIGHT), 1e4, "1/m²", "exact-penalty weight of the constraint slack"
     ),
 }
 WEIGHTS = {
-    "Qv": Key(ScalarOrVector(0.0), 1.0, "1/(rad/s)²", "joint velocities, per joint"),
-    "Qq": Key(ScalarOrVector(0.0), 0.01, "1/rad²", "joint positions away from home, per joint"),
+    "Qv": Key(ScalarOrVector(limits.WEIGHT), 1.0, "1/(rad/s)²", "joint velocities, per joint"),
+    "Qq": Key(
+        ScalarOrVector(limits.WEIGHT), 0.01, "1/rad²", "joint positions away from home, per joint"
+    ),
     "Qe": Key(
-        ScalarOrVector(0.0, "pose axis (x, y, z, rx, ry, rz)"),
+        ScalarOrVector(limits.WEIGHT, "pose axis (x, y, z, rx, ry, rz)"),
         100.0,
         "1/m², 1/rad²",
         "pose error over the horizon",
     ),
-    "Rq": Key(ScalarOrVector(0.0), 0.0, "1/rad²", "joint positions at the horizon's end"),
+    "Rq": Key(ScalarOrVector(limits.WEIGHT), 0.0, "1/rad²", "joint positions at the horizon's end"),
     "Re": Key(
-        ScalarOrVector(0.0, "pose axis (x, y, z, rx, ry, rz)"),
+        ScalarOrVector(limits.WEIGHT, "pose axis (x, y, z, rx, ry, rz)"),
         1000.0,
         "1/m², 1/rad²",
         "pose error at the horizon's end",
     ),
-    "q_vtheta": Key(Number(0.0), 0.0, "s²/m²", "path speed v_θ² (q_vθ)"),
-    "q_theta": Key(Number(0.0), 1.0, "1/m²", "path progress (θ − θ_max)² over the horizon (q_θ)"),
-    "r_theta": Key(Number(0.0), 10.0, "1/m²", "path progress at the horizon's end (r_θ)"),
-    "r_O": Key(Number(0.0), 1.0, "", "obstacle cost at the horizon's end, times the stage cost"),
+    "q_vtheta": Key(Number(limits.WEIGHT), 0.0, "s²/m²", "path speed v_θ² (q_vθ)"),
+    "q_theta": Key(
+        Number(limits.WEIGHT), 1.0, "1/m²", "path progress (θ − θ_max)² over the horizon (q_θ)"
+    ),
+    "r_theta": Key(Number(limits.WEIGHT), 10.0, "1/m²", "path progress at the horizon's end (r_θ)"),
+    "r_O": Key(
+        Number(limits.WEIGHT), 1.0, "", "obstacle cost at the horizon's end, times the stage cost"
+    ),
 }
 CONTROLLER = {
-    "Ts": Key(Number(0.0, strict=True), 0.1, "s", "sample time"),
-    "Np": Key(Integer(1), 10, "", "prediction horizon in steps"),
+    "Ts": Key(Number(limits.SAMPLE_TIME), 0.1, "s", "sample time"),
+    "Np": Key(Integer(limits.HORIZON), 10, "", "prediction horizon in steps"),
     "solver": Key(String(), "ipopt", "", "solver backend (`cnmpc.solvers.available_backends()`)"),
     "solver_options": Key(Options(), None, "", "options passed to the backend"),
-    "v_theta_min": Key(Number(0.0), 0.0, "m/s", "path only: least path speed"),
-    "v_theta_max": Key(Number(0.0, strict=True), 0.5, "m/s", "path only: greatest path speed"),
+    "v_theta_min": Key(Number(limits.SPEED), 0.0, "m/s", "path only: least path speed"),
+    "v_theta_max": Key(Number(limits.VELOCITY), 0.5, "m/s", "path only: greatest path speed"),
 }
 RUN = {
-    "duration": Key(Number(0.0, strict=True), REQUIRED, "s", "simulated time"),
+    "duration": Key(Number(limits.DURATION), REQUIRED, "s", "simulated time"),
     "position_tol": Key(
-        Number(0.0, strict=True), 1e-3, "m", "final position error counted as reached"
+        Number(limits.TOLERANCE), 1e-3, "m", "final position error counted as reached"
     ),
     "orientation_tol": Key(
-        Number(0.0, strict=True), 1e-2, "rad", "final orientation error counted as reached"
+        Number(limits.TOLERANCE), 1e-2, "rad", "final orientation error counted as reached"
     ),
 }
 SECTIONS: dict[str, Mapping[str, Key]] = {

@@ -7,7 +7,8 @@ from dataclasses import dataclass, field
 from types import MappingProxyType
 from typing import Any
 
-from cnmpc._validate import nonneg, positive, positive_int
+from cnmpc import limits
+from cnmpc._validate import in_range, int_in_range
 from cnmpc.errors import InputError
 
 
@@ -31,12 +32,12 @@ class ControllerSettings:
     v_theta_max: float = 0.5
 
     def __post_init__(self) -> None:
-        positive("controller.Ts", self.Ts)
-        positive_int("controller.Np", self.Np)
+        in_range("controller.Ts", self.Ts, limits.SAMPLE_TIME)
+        int_in_range("controller.Np", self.Np, limits.HORIZON)
         if not isinstance(self.solver, str):
             raise InputError(f"controller.solver must be a string, got {self.solver!r}")
-        nonneg("controller.v_theta_min", self.v_theta_min)
-        positive("controller.v_theta_max", self.v_theta_max)
+        in_range("controller.v_theta_min", self.v_theta_min, limits.SPEED)
+        in_range("controller.v_theta_max", self.v_theta_max, limits.VELOCITY)
         object.__setattr__(self, "solver_options", MappingProxyType(dict(self.solver_options)))
 
 
@@ -55,6 +56,6 @@ class RunSettings:
     orientation_tol: float = 1e-2
 
     def __post_init__(self) -> None:
-        positive("run.duration", self.duration)
-        positive("run.position_tol", self.position_tol)
-        positive("run.orientation_tol", self.orientation_tol)
+        in_range("run.duration", self.duration, limits.DURATION)
+        in_range("run.position_tol", self.position_tol, limits.TOLERANCE)
+        in_range("run.orientation_tol", self.orientation_tol, limits.TOLERANCE)
