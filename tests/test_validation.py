@@ -161,7 +161,7 @@ CASES: list[tuple[str, Callable[[], object], type[Exception], str]] = [
         "tp-dmin-huge",
         lambda: cnmpc.TestPoint("tool", [0.0, 0.0, 0.0], d_min=1e308),
         InputError,
-        "TestPoint.d_min must be a finite number in (0, 100] m",
+        "TestPoint.d_min must be a finite number in [0.0001, 100] m",
     ),
     ("w-huge", lambda: cnmpc.Weights(Qe=1e300), InputError, "weights.Qe must lie in [0, 1e+12]"),
     ("traj-fn", lambda: cnmpc.Trajectory.from_callable(3, 1.0), InputError, "callable"),

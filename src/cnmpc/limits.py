@@ -45,8 +45,8 @@ class Range(NamedTuple):
 
 #: Positions, offsets, DH lengths and angles, joint positions, quaternion entries [m, rad, deg].
 COORDINATE = Range(-1e4, 1e4, "m or rad")
-#: Minimum distances of test points [m].
-D_MIN = Range(0.0, 100.0, "m", open_low=True)
+#: Minimum distances of test points [m]; the barrier divides by barrier_margin·d_min².
+D_MIN = Range(1e-4, 100.0, "m")
 #: Cost weights, barrier weights and penalty weights (≥ 0).
 WEIGHT = Range(0.0, 1e12)
 #: Weights that must be > 0 (the barrier weight c, the slack penalty).
@@ -69,5 +69,5 @@ TIME = Range(-1e10, 1e10, "s")
 TOLERANCE = Range(0.0, 1e4, "m or rad", open_low=True)
 #: Obstacle points per test point passed to the solver (K).
 SLOTS = Range(1, 1000)
-#: The barrier's continuation threshold, a fraction of d_min².
-BARRIER_MARGIN = Range(0.0, 1.0, open_low=True)
+#: The barrier's continuation threshold, a fraction of d_min² (the barrier divides by it).
+BARRIER_MARGIN = Range(1e-3, 1.0)

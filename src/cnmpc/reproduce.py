@@ -7,6 +7,7 @@ import platform
 from datetime import date
 from pathlib import Path
 
+from cnmpc.bench.machine import cpu_model
 from cnmpc.experiment import RunResult, run_scenario, write_outputs
 from cnmpc.scenarios import get_scenario, paper_scenario_names
 from cnmpc.ui import console, progress
@@ -99,7 +100,7 @@ def report(results: dict[str, RunResult]) -> str:
     lines = [
         "# cnmpc reproduce: the paper's experiments",
         "",
-        f"Measured {date.today().isoformat()} on {platform.machine()} ({platform.processor() or 'unknown CPU'}), "
+        f"Measured {date.today().isoformat()} on {platform.machine()} ({cpu_model()}), "
         f"Python {platform.python_version()}, kinematic plant, `Ts = 0.1 s`, `Np = 10`.",
         "",
         "| scenario | paper reports | we measured | where they differ, and why |",

@@ -121,7 +121,7 @@ CASES = {
     ),
     "absurd minimum distance": (
         ("Qq = 0.01", "Qq = 0.01\n[[obstacles.test_points]]\nlink = 'tool'\nd_min = 1e308"),
-        "[obstacles] key 'test_points[0].d_min' (line 31): expected a finite number in (0, 100] m, "
+        "[obstacles] key 'test_points[0].d_min' (line 31): expected a finite number in [0.0001, 100] m, "
         "got number 1e+308",
     ),
     "absurd position": (

@@ -223,7 +223,7 @@ def mobile_path_cost() -> Scenario:
         "mobile-path-cost",
         "VI-C case 2: path, obstacles in the cost",
         ObstacleMode.COST,
-        "(not in the extracted text)",
+        "Fig. 5 shows its y–z path next to cases 1 and 3; the text states no number for this case",
     )
 
 
@@ -233,5 +233,5 @@ def mobile_path_constrained() -> Scenario:
         "mobile-path-constrained",
         "VI-C case 3: path, obstacles in cost and constraints",
         ObstacleMode.BOTH,
-        "(not in the extracted text)",
+        "Fig. 5 shows its y–z path next to cases 1 and 2; the text states no number for this case",
     )

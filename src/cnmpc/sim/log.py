@@ -29,6 +29,8 @@ class RunLog:
         obstacles: obstacle points per step, padded with NaN (K, m_max, 3) [m].
         scenario: where the scenario came from, for ``cnmpc replay``: a built-in name or the
             absolute path of its TOML file; "" if unknown (logs written before it was stored).
+        q_end: measured joint positions (n,) after the last command, at ``t[-1] + Ts``, the end
+            of the run (row k holds the state *before* command k); ``None`` in older logs.
     """
 
     t: np.ndarray
@@ -48,15 +50,19 @@ class RunLog:
     clearance: np.ndarray
     obstacles: np.ndarray
     scenario: str = ""
+    q_end: np.ndarray | None = None
 
     def save(self, path: str | Path) -> None:
         """Write every array to one ``.npz`` file."""
-        np.savez_compressed(path, **asdict(self))
+        np.savez_compressed(path, **{k: v for k, v in asdict(self).items() if v is not None})
 
     @classmethod
     def load(cls, path: str | Path) -> RunLog:
         """Read a file written by :meth:`save`."""
         with np.load(path, allow_pickle=False) as data:
-            arrays = {f.name: data[f.name] for f in fields(cls) if f.name != "scenario"}
+            arrays = {
+                f.name: data[f.name] for f in fields(cls) if f.name not in ("scenario", "q_end")
+            }
             scenario = str(data["scenario"]) if "scenario" in data else ""
-        return cls(**arrays, scenario=scenario)
+            q_end = data.get("q_end")
+        return cls(**arrays, scenario=scenario, q_end=q_end)

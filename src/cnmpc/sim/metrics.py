@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from typing import Any
+from typing import Any, NamedTuple
 
 import numpy as np
 
@@ -58,8 +58,36 @@ def target_unreachable(log: RunLog, scenario: Scenario, reached: bool) -> bool:
     return at_rest and finished and not bool(near.any())
 
 
+class EndState(NamedTuple):
+    """The run's end, one sample after the log's last row: time [s], path parameter θ
+    (NaN for other tasks), position [m] and orientation [rad] error to the reference then."""
+
+    t: float
+    theta: float
+    position_error: float
+    orientation_error: float
+
+
+def end_state(log: RunLog, scenario: Scenario) -> EndState:
+    """Where the run ended: after the last command, at ``t[-1] + Ts`` (the log's rows hold the
+    state before each command). A log without ``q_end`` (older files) ends at its last row."""
+    pb = scenario.problem
+    if log.q_end is None:
+        pos = float(np.linalg.norm(log.ee_p[-1] - log.ref_p[-1]))
+        ori = float(orientation_error_angle(log.ee_R[-1], log.ref_R[-1]))
+        return EndState(float(log.t[-1]), float(log.theta[-1]), pos, ori)
+    t = float(log.t[-1] + pb.Ts)
+    theta = float(log.theta[-1] + pb.Ts * log.v_theta[-1])
+    task = pb.task
+    ref = task.pose(theta) if isinstance(task, Path) else task.reference(t)
+    T = pb.robot.fk(log.q_end)
+    pos = float(np.linalg.norm(T[:3, 3] - ref.p))
+    return EndState(t, theta, pos, float(orientation_error_angle(T[:3, :3], ref.R)))
+
+
 def compute_metrics(log: RunLog, scenario: Scenario, solver: str) -> dict[str, Any]:
-    """The metrics.json dictionary of a run."""
+    """The metrics.json dictionary of a run. ``final`` errors are at the end of the run (after
+    the last command, :func:`end_state`); ``max`` over the logged steps."""
     pb = scenario.problem
     pos_err = np.linalg.norm(log.ee_p - log.ref_p, axis=1)
     ori_err = np.array(
@@ -68,14 +96,15 @@ def compute_metrics(log: RunLog, scenario: Scenario, solver: str) -> dict[str, A
     after = log.t - log.t[0] >= 1.0 - 1e-9
     ms = log.solve_ms
     task = pb.task
-    final_pos, final_ori = _f(pos_err[-1]), _f(ori_err[-1])
+    end = end_state(log, scenario)
+    final_pos, final_ori = end.position_error, end.orientation_error
     reached_pose = final_pos <= scenario.position_tol and final_ori <= scenario.orientation_tol
     if isinstance(task, PoseTarget):
         reached = reached_pose
     elif isinstance(task, Path):
-        reached = reached_pose and log.theta[-1] >= task.theta_max * 0.999
+        reached = reached_pose and end.theta >= task.theta_max * 0.999
     else:
-        reached = reached_pose and log.t[-1] >= task.t_end
+        reached = reached_pose and end.t >= task.t_end - 1e-9  # t[-1] + Ts rounds either way
     cl = log.clearance
     has_obs = (
         scenario.obstacles is not None
@@ -93,6 +122,7 @@ def compute_metrics(log: RunLog, scenario: Scenario, solver: str) -> dict[str, A
         "solve_time_ms": {
             "median": _f(np.median(ms)),
             "p95": _f(np.percentile(ms, 95)),
+            "p99": _f(np.percentile(ms, 99)),
             "max": _f(ms.max()),
             "first": _f(ms[0]),
         },
@@ -115,7 +145,7 @@ def compute_metrics(log: RunLog, scenario: Scenario, solver: str) -> dict[str, A
     }
     if isinstance(task, Path):
         metrics["path_progress"] = _f(
-            (log.theta[-1] - task.theta_min) / (task.theta_max - task.theta_min)
+            (end.theta - task.theta_min) / (task.theta_max - task.theta_min)
         )
         dist = np.array([task.distance_to(p) for p in log.ee_p])
         metrics["path_distance_m"] = {"max": _f(dist.max()), "mean": _f(dist.mean())}

@@ -120,4 +120,5 @@ def simulate(
         clearance=np.array(rec["cl"]),
         obstacles=obs_arr,
         scenario=str(scenario),
+        q_end=plant.read(),
     )

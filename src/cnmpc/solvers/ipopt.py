@@ -12,7 +12,7 @@ from cnmpc.ocp.transcription import Transcription
 from cnmpc.solvers.base import Guess, SolveResult
 from cnmpc.solvers.nlp_pair import cold_and_warm
 
-#: IPOPT settings measured to matter on these problems (docs/solver-notes): a warm start from
+#: IPOPT settings measured to matter on these problems (docs/solvers.md): a warm start from
 #: the shifted primal-dual solution with small bound pushes and a small initial barrier.
 DEFAULT_OPTIONS: dict[str, Any] = {
     "tol": 1e-8,
