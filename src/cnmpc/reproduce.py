@@ -7,6 +7,9 @@ import platform
 from datetime import date
 from pathlib import Path
 
+from rich import box
+from rich.table import Table
+
 from cnmpc.bench.machine import cpu_model
 from cnmpc.experiment import RunResult, run_scenario, write_outputs
 from cnmpc.scenarios import get_scenario, paper_scenario_names
@@ -46,7 +49,39 @@ def reproduce(out: Path, solver: str | None = None) -> dict[str, RunResult]:
     )
     (out / "report.md").write_text(report(results))
     console.print(f"[bold green]report written to {out / 'report.md'}")
+    console.print(comparison_table(results))
     return results
+
+
+def _brief(m: dict) -> str:
+    """Our result in one short cell: reached, final error, solve time, clearance."""
+    st = m["solve_time_ms"]
+    cell = (
+        f"{'✓' if m['reached'] else '✗'} {_mm(m['position_error_m']['final'])} · "
+        f"{st['median']:.0f}/{st['max']:.0f} ms"
+    )
+    if m.get("min_clearance_m") is not None:
+        hits = m["collision_steps"]
+        cell += f" · {_mm(m['min_clearance_m'])}" + (f" ({hits} colliding)" if hits else "")
+    return cell
+
+
+def comparison_table(results: dict[str, RunResult]) -> Table:
+    """The paper against our runs, one row per scenario, to fit one screen."""
+    table = Table(
+        title="The paper's experiments: the paper against this run",
+        caption="ours: reached ✓/✗ · final position error · solve time median/max · "
+        "min clearance (obstacle runs; d − d_min)",
+        box=box.SIMPLE_HEAD,
+        row_styles=["", "dim"],
+        expand=True,
+    )
+    table.add_column("scenario", style="bold", no_wrap=True)
+    table.add_column("paper reports", ratio=3)
+    table.add_column("ours", ratio=2)
+    for name, r in results.items():
+        table.add_row(name, r.scenario.paper, _brief(r.metrics))
+    return table
 
 
 def _mm(x: float | None) -> str:
