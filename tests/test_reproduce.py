@@ -20,17 +20,18 @@ def results() -> dict[str, RunResult]:
 def test_table_has_one_row_per_scenario_with_paper_and_measurement(
     results: dict[str, RunResult],
 ) -> None:
-    console = Console(record=True, width=100)
+    console = Console(record=True, width=80)
     console.print(comparison_table(results))
-    text = " ".join(console.export_text().split())
+    # Wrapped cells interleave across columns; each number stays whole.
+    words = console.export_text().split()
     for name, r in results.items():
-        assert name in text
-        final_mm = r.metrics["position_error_m"]["final"] * 1e3
-        assert f"{final_mm:.1f} mm" in text
+        assert name in words
+        assert f"{r.metrics['position_error_m']['final'] * 1e3:.1f}" in words
         clearance = r.metrics["min_clearance_m"]
         if clearance is not None:  # the obstacle scenarios report their clearance
-            assert f"{clearance * 1e3:.1f} mm" in text
-    assert len(console.export_text().splitlines()) < 40  # one screen
+            assert f"{clearance * 1e3:.1f}" in words
+    assert len(console.export_text().splitlines()) < 30  # one screen
+    assert "error [mm]" in " ".join(words)  # the units, in the caption
 
 
 def test_report_names_the_cpu_and_what_the_paper_shows(results: dict[str, RunResult]) -> None:

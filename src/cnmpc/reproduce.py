@@ -9,6 +9,7 @@ from pathlib import Path
 
 from rich import box
 from rich.table import Table
+from rich.text import Text
 
 from cnmpc.bench.machine import cpu_model
 from cnmpc.experiment import RunResult, run_scenario, write_outputs
@@ -54,15 +55,15 @@ def reproduce(out: Path, solver: str | None = None) -> dict[str, RunResult]:
 
 
 def _brief(m: dict) -> str:
-    """Our result in one short cell: reached, final error, solve time, clearance."""
+    """Our result in one short cell: reached, final error [mm], solve time [ms], clearance [mm]."""
     st = m["solve_time_ms"]
     cell = (
-        f"{'✓' if m['reached'] else '✗'} {_mm(m['position_error_m']['final'])} · "
-        f"{st['median']:.0f}/{st['max']:.0f} ms"
+        f"{'✓' if m['reached'] else '✗'} {m['position_error_m']['final'] * 1e3:.1f} · "
+        f"{st['median']:.0f}/{st['max']:.0f}"
     )
     if m.get("min_clearance_m") is not None:
         hits = m["collision_steps"]
-        cell += f" · {_mm(m['min_clearance_m'])}" + (f" ({hits} colliding)" if hits else "")
+        cell += f" · {m['min_clearance_m'] * 1e3:.1f}" + (f" ({hits} colliding)" if hits else "")
     return cell
 
 
@@ -70,8 +71,10 @@ def comparison_table(results: dict[str, RunResult]) -> Table:
     """The paper against our runs, one row per scenario, to fit one screen."""
     table = Table(
         title="The paper's experiments: the paper against this run",
-        caption="ours: reached ✓/✗ · final position error · solve time median/max · "
-        "min clearance (obstacle runs; d − d_min)",
+        caption=Text(  # Text: "[mm]" is not rich markup
+            "ours: reached ✓/✗ · final position error [mm] · solve time median/max [ms] · "
+            "min clearance d − d_min [mm] (obstacle runs)"
+        ),
         box=box.SIMPLE_HEAD,
         row_styles=["", "dim"],
         expand=True,
