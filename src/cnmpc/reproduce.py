@@ -7,8 +7,13 @@ import platform
 from datetime import date
 from pathlib import Path
 
+from rich import box
+from rich.table import Table
+from rich.text import Text
+
+from cnmpc.bench.machine import cpu_model
 from cnmpc.experiment import RunResult, run_scenario, write_outputs
-from cnmpc.scenarios import get_scenario, scenario_names
+from cnmpc.scenarios import get_scenario, paper_scenario_names
 from cnmpc.ui import console, progress
 
 GROUPS = {
@@ -24,7 +29,7 @@ def reproduce(out: Path, solver: str | None = None) -> dict[str, RunResult]:
 
     out.mkdir(parents=True, exist_ok=True)
     results: dict[str, RunResult] = {}
-    for name in scenario_names():
+    for name in paper_scenario_names():
         sc = get_scenario(name)
         with progress(name, sc.steps) as advance:
             results[name] = run_scenario(sc, solver, on_step=lambda k, cmd: advance())
@@ -45,7 +50,41 @@ def reproduce(out: Path, solver: str | None = None) -> dict[str, RunResult]:
     )
     (out / "report.md").write_text(report(results))
     console.print(f"[bold green]report written to {out / 'report.md'}")
+    console.print(comparison_table(results))
     return results
+
+
+def _brief(m: dict) -> str:
+    """Our result in one short cell: reached, final error [mm], solve time [ms], clearance [mm]."""
+    st = m["solve_time_ms"]
+    cell = (
+        f"{'✓' if m['reached'] else '✗'} {m['position_error_m']['final'] * 1e3:.1f} · "
+        f"{st['median']:.0f}/{st['max']:.0f}"
+    )
+    if m.get("min_clearance_m") is not None:
+        hits = m["collision_steps"]
+        cell += f" · {m['min_clearance_m'] * 1e3:.1f}" + (f" ({hits} colliding)" if hits else "")
+    return cell
+
+
+def comparison_table(results: dict[str, RunResult]) -> Table:
+    """The paper against our runs, one row per scenario, to fit one screen."""
+    table = Table(
+        title="The paper's experiments: the paper against this run",
+        caption=Text(  # Text: "[mm]" is not rich markup
+            "ours: reached ✓/✗ · final position error [mm] · solve time median/max [ms] · "
+            "min clearance d − d_min [mm] (obstacle runs)"
+        ),
+        box=box.SIMPLE_HEAD,
+        row_styles=["", "dim"],
+        expand=True,
+    )
+    table.add_column("scenario", style="bold", no_wrap=True)
+    table.add_column("paper reports", ratio=3)
+    table.add_column("ours", ratio=2)
+    for name, r in results.items():
+        table.add_row(name, r.scenario.paper, _brief(r.metrics))
+    return table
 
 
 def _mm(x: float | None) -> str:
@@ -99,7 +138,7 @@ def report(results: dict[str, RunResult]) -> str:
     lines = [
         "# cnmpc reproduce: the paper's experiments",
         "",
-        f"Measured {date.today().isoformat()} on {platform.machine()} ({platform.processor() or 'unknown CPU'}), "
+        f"Measured {date.today().isoformat()} on {platform.machine()} ({cpu_model()}), "
         f"Python {platform.python_version()}, kinematic plant, `Ts = 0.1 s`, `Np = 10`.",
         "",
         "| scenario | paper reports | we measured | where they differ, and why |",

@@ -10,7 +10,7 @@ import pytest
 
 from cnmpc.collision.build import urdf_spheres
 from cnmpc.collision.cache import cache_dir
-from cnmpc.robot.urdf import read_chain
+from cnmpc.robot.urdf_read import read_chain
 
 URDF = """<robot name="probe">
   <link name="l0"><collision><geometry><mesh filename="{mesh}"/></geometry></collision></link>

@@ -5,7 +5,7 @@ from __future__ import annotations
 import os
 import warnings
 from pathlib import Path
-from typing import NamedTuple
+from typing import TYPE_CHECKING, NamedTuple
 
 from cnmpc.collision.cache import cached_spheres, spheres_key
 from cnmpc.collision.fit import MAX_SPHERES, TOLERANCE, fit_spheres
@@ -15,8 +15,10 @@ from cnmpc.collision.parts import PartSpheres
 from cnmpc.collision.sphere import CollisionModel
 from cnmpc.collision.srdf import disabled_pairs, read_srdf
 from cnmpc.robot.link_owner import urdf_link_names
-from cnmpc.robot.model import RobotModel
-from cnmpc.robot.urdf import UrdfChain
+from cnmpc.robot.urdf_read import UrdfChain
+
+if TYPE_CHECKING:  # the model builds on this package at run time
+    from cnmpc.robot.model import RobotModel
 
 
 class UrdfSpheres(NamedTuple):

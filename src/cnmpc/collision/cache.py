@@ -22,7 +22,7 @@ import numpy as np
 
 from cnmpc.collision.parts import PartSpheres
 from cnmpc.collision.sphere import CollisionSphere
-from cnmpc.robot.urdf import UrdfChain
+from cnmpc.robot.urdf_read import UrdfChain
 from cnmpc.solvers.codegen import cache_root
 
 #: Bump when the fitting method or the file layout changes.

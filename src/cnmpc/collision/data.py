@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import itertools
 from collections.abc import Mapping, Sequence
+from typing import TYPE_CHECKING
 
 import numpy as np
 
@@ -17,7 +18,9 @@ from cnmpc.collision.pairs import choose_pairs, sampled_model
 from cnmpc.collision.parts import PartSpheres
 from cnmpc.collision.sphere import CollisionModel, CollisionSphere
 from cnmpc.errors import InputError, RobotModelError
-from cnmpc.robot.model import RobotModel
+
+if TYPE_CHECKING:  # the model builds on this package at run time
+    from cnmpc.robot.model import RobotModel
 
 KEYS = ("link", "centre", "radius")
 

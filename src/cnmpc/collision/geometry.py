@@ -18,7 +18,7 @@ import pinocchio as pin
 from cnmpc.collision.shapes import surface
 from cnmpc.errors import RobotModelError
 from cnmpc.robot.link_owner import chain_joint_links, owner_link
-from cnmpc.robot.urdf import UrdfChain
+from cnmpc.robot.urdf_read import UrdfChain
 
 
 class MeshError(RobotModelError):

@@ -20,7 +20,7 @@ import pinocchio as pin
 from cnmpc.collision.geometry import collision_model
 from cnmpc.collision.srdf import disabled_pairs, read_srdf
 from cnmpc.robot.link_owner import urdf_link_names
-from cnmpc.robot.urdf import UrdfChain, read_chain
+from cnmpc.robot.urdf_read import UrdfChain, read_chain
 
 
 class LinkDistance(NamedTuple):

@@ -144,6 +144,7 @@ def simulate(
         obstacles=obs_arr,
         scenario=str(scenario),
         **_servo_fields(servo_rec, stream, robot.n_joints),
+        q_end=plant.read(),
     )
 
 
