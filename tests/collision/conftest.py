@@ -9,7 +9,7 @@ import pytest
 from cnmpc import robots
 from cnmpc.collision.geometry import LinkGeometry, link_geometry
 from cnmpc.robot.example_data import example_robot_urdf
-from cnmpc.robot.urdf import UrdfChain, read_chain
+from cnmpc.robot.urdf_read import UrdfChain, read_chain
 
 
 class Arm(NamedTuple):

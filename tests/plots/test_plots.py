@@ -63,7 +63,14 @@ def test_plot_run_fixed_with_obstacles(fixed: tuple[RunLog, Scenario], tmp_path:
     log, sc = fixed
     paths = plot_run(log, sc, tmp_path / "run")
     names = [p.name for p in paths]
-    assert names == ["position.png", "errors.png", "compute_time.png", "clearance.png", "scene.png"]
+    assert names == [
+        "position.png",
+        "errors.png",
+        "compute_time.png",
+        "clearance.png",
+        "servo.png",
+        "scene.png",
+    ]
     for p in paths:
         assert p.parent == tmp_path / "run"
         _check_png(p)
@@ -78,6 +85,7 @@ def test_plot_run_mobile_and_path(mobile: tuple[RunLog, Scenario], tmp_path: Pat
         "compute_time.png",
         "clearance.png",
         "path_velocity.png",
+        "servo.png",
         "scene.png",
     }
     for p in paths:
@@ -164,11 +172,13 @@ def test_paper_figures(
 def test_plot_run_shows_the_servo_stream_against_its_limits(tmp_path: Path) -> None:
     sc = get_scenario("fixed-pose")
     robot = sc.problem.robot
-    stream = ServoStream(robot.v_max, np.full(7, 10.0), np.full(7, 5000.0), sc.problem.Ts)
+    stream = ServoStream(robot.v_max, robot.a_max, robot.j_max, sc.problem.Ts, rate=500.0)
     c = Controller(sc.problem, solver_options={"sb": "yes"})
     log = simulate(c, sc.q0, STEPS, servo=stream)
     paths = plot_run(log, sc, tmp_path)
     assert [p.name for p in paths][-2:] == ["servo.png", "scene.png"]
     _check_png(tmp_path / "servo.png")
-    held = simulate(c, sc.q0, 3)  # commands held over each sample: no stream figure
-    assert "servo.png" not in [p.name for p in plot_run(held, sc, tmp_path / "held")]
+    # A log from before the stream: no stream figure.
+    empty = np.zeros((0, 7))
+    old = replace(log, t_servo=np.zeros(0), v_servo=empty, a_servo=empty)
+    assert "servo.png" not in [p.name for p in plot_run(old, sc, tmp_path / "old")]

@@ -17,7 +17,7 @@ one frame, so this holds across them; the tool frame counts as the last link). O
 from __future__ import annotations
 
 import itertools
-from typing import NamedTuple
+from typing import TYPE_CHECKING, NamedTuple
 
 import casadi as cs
 import numpy as np
@@ -26,7 +26,10 @@ from cnmpc._validate import positive_int
 from cnmpc.collision.parts import PartSpheres
 from cnmpc.collision.sphere import CollisionModel
 from cnmpc.errors import InputError
-from cnmpc.robot.model import TOOL_LINK, RobotModel
+from cnmpc.robot.frame_names import TOOL_LINK
+
+if TYPE_CHECKING:  # the model builds on this package at run time
+    from cnmpc.robot.model import RobotModel
 
 #: Default number of sampled configurations and the "always in collision" fraction (MoveIt's).
 SAMPLES = 10_000

@@ -7,9 +7,13 @@ from enum import StrEnum
 
 import numpy as np
 
-from cnmpc._validate import as_array, nonneg, positive, positive_int
+from cnmpc import limits
+from cnmpc._validate import as_array, in_range, int_in_range
 from cnmpc.errors import InputError
 from cnmpc.robot.test_point import TestPoint
+
+#: Extra distances kept around the robot's spheres (self_margin, scene_d_min) [m].
+CLEARANCE = limits.Range(0.0, 100.0, "m")
 
 
 class ObstacleMode(StrEnum):
@@ -85,14 +89,14 @@ class ObstacleSettings:
             raise InputError(
                 f"obstacles.self_collision must be true or false, got {self.self_collision!r}"
             )
-        nonneg("obstacles.self_margin", self.self_margin)
-        positive_int("obstacles.self_slots", self.self_slots)
-        nonneg("obstacles.scene_d_min", self.scene_d_min)
-        positive_int("obstacles.scene_slots", self.scene_slots)
-        positive("obstacles.collision_c", self.collision_c)
-        positive_int("obstacles.slots", self.slots)
-        positive("obstacles.barrier_margin", self.barrier_margin)
-        positive("obstacles.slack_weight", self.slack_weight)
+        in_range("obstacles.self_margin", self.self_margin, CLEARANCE)
+        int_in_range("obstacles.self_slots", self.self_slots, limits.SLOTS)
+        in_range("obstacles.scene_d_min", self.scene_d_min, CLEARANCE)
+        int_in_range("obstacles.scene_slots", self.scene_slots, limits.SLOTS)
+        in_range("obstacles.collision_c", self.collision_c, limits.POSITIVE_WEIGHT)
+        int_in_range("obstacles.slots", self.slots, limits.SLOTS)
+        in_range("obstacles.barrier_margin", self.barrier_margin, limits.BARRIER_MARGIN)
+        in_range("obstacles.slack_weight", self.slack_weight, limits.POSITIVE_WEIGHT)
         if self.test_points is not None:
             if not isinstance(self.test_points, list | tuple):
                 raise InputError(
@@ -133,7 +137,7 @@ class Obstacles:
         pts = np.asarray(self.points, dtype=float) if _numeric(self.points) else self.points
         if isinstance(pts, np.ndarray) and pts.size == 0:
             pts = np.zeros((0, 3))
-        pts = as_array("obstacles", pts, (None, 3))
+        pts = as_array("obstacles", pts, (None, 3), limits.COORDINATE)
         object.__setattr__(self, "points", pts)
         if self.velocities is not None:
             vel = (
@@ -143,7 +147,7 @@ class Obstacles:
             )
             if isinstance(vel, np.ndarray) and vel.size == 0:
                 vel = np.zeros((0, 3))
-            vel = as_array("obstacle velocities", vel, (None, 3))
+            vel = as_array("obstacle velocities", vel, (None, 3), limits.VELOCITY_COMPONENT)
             if len(vel) != len(pts):
                 raise InputError(
                     f"obstacle velocities must have one row per point ({len(pts)}), got {len(vel)}"

@@ -20,6 +20,7 @@ everywhere.
 
 from __future__ import annotations
 
+from itertools import chain
 from typing import TYPE_CHECKING, NamedTuple
 
 import numpy as np
@@ -100,6 +101,7 @@ class ServoStream:
         self.n = n
         self.t = np.arange(1, self.m + 1) / self.rate
         self.t[-1] = self.Ts  # the last instant is the next controller sample, exactly
+        self._times = self.t.tolist()
         self._ruckig = ruckig.Ruckig(n)
         self._traj = ruckig.Trajectory(n)
         self._inp = ruckig.InputParameter(n)
@@ -156,8 +158,9 @@ class ServoStream:
                 f"ruckig could not plan the ramp from v {self._v}, a {self._a} to {target}: "
                 f"{result}"
             )
-        at = self._traj.at_time
-        samples = np.array([at(float(t)) for t in self.t])  # (m, 3, n): position, v, a
+        # (m, 3, n): position, velocity, acceleration; fromiter is ~2× faster than np.array.
+        flat = chain.from_iterable(chain.from_iterable(map(self._traj.at_time, self._times)))
+        samples = np.fromiter(flat, float, self.m * 3 * self.n).reshape(self.m, 3, self.n)
         if not np.all(np.isfinite(samples)):
             raise ServoError(f"ruckig returned a non-finite ramp towards {target}")
         # Rounding can put a sample a few ulp past a limit that the ramp only touches.

@@ -38,6 +38,8 @@ class RunLog:
         a_max, j_max: the stream's acceleration and jerk limits (n,) [rad/s², rad/s³ or
             m/s², m/s³]. All five are empty for a run without a stream (velocities held over
             each sample) and for logs written before the stream existed.
+        q_end: measured joint positions (n,) after the last command, at ``t[-1] + Ts``, the end
+            of the run (row k holds the state *before* command k); ``None`` in older logs.
     """
 
     t: np.ndarray
@@ -69,22 +71,27 @@ class RunLog:
         """Whether the run sent its commands through a servo stream."""
         return len(self.t_servo) > 0
 
+    q_end: np.ndarray | None = None
+
     def save(self, path: str | Path) -> None:
         """Write every array to one ``.npz`` file."""
-        np.savez_compressed(path, **asdict(self))
+        np.savez_compressed(path, **{k: v for k, v in asdict(self).items() if v is not None})
 
     @classmethod
     def load(cls, path: str | Path) -> RunLog:
         """Read a file written by :meth:`save` (older files lack the later fields)."""
         with np.load(path, allow_pickle=False) as data:
             arrays = {
-                f.name: data[f.name] for f in fields(cls) if f.name != "scenario" and f.name in data
+                f.name: data[f.name]
+                for f in fields(cls)
+                if f.name not in ("scenario", "q_end") and f.name in data
             }
             if "self_clearance" not in arrays:  # logs written before it was stored
                 arrays["self_clearance"] = np.full(len(arrays["t"]), np.inf)
             scenario = str(data["scenario"]) if "scenario" in data else ""
+            q_end = data.get("q_end")
         n = arrays["q"].shape[1]
         for name in ("v_servo", "a_servo"):
             if name not in arrays or arrays[name].size == 0:
                 arrays[name] = np.zeros((0, n))
-        return cls(**arrays, scenario=scenario)
+        return cls(**arrays, scenario=scenario, q_end=q_end)

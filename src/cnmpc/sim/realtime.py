@@ -293,6 +293,7 @@ class DelayCompensatedController(Controller):
     ) -> Command:
         cmd = super().warm_up(q0, t, obstacles, v0)
         self._clear_pending()  # the warm-up's command was not sent
+        self._guess_t += self.delay * self.problem.Ts  # its plan is for when commands act
         return cmd
 
     def _clear_pending(self) -> None:
