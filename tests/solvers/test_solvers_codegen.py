@@ -13,6 +13,7 @@ import pytest
 
 import cnmpc
 from cnmpc import robots
+from cnmpc.cache_dir import CACHE_ENV
 from cnmpc.errors import BackendUnavailableError, InputError
 from cnmpc.ocp.transcription import Transcription, transcribe
 from cnmpc.scenarios.paper import FIXED_Q0
@@ -74,7 +75,7 @@ def test_compiled_functions_match_sx_and_are_reused(
 
 
 def test_compile_functions_entry_point(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
-    monkeypatch.setenv(codegen.CACHE_ENV, str(tmp_path))
+    monkeypatch.setenv(CACHE_ENV, str(tmp_path))
     x = cs.SX.sym("x", 3)
     f = cs.Function("poly", [x], [cs.sumsqr(x) * x[0] + cs.sin(x[1])])
     out = codegen.compile_functions("poly", [f])
@@ -122,9 +123,7 @@ def test_compiled_fatrop_equals_symbolic_and_loads_from_cache(
     tr.pack_params(p, home=tr.problem.robot.home, refs=[tr.problem.task.target] * tr.N)
     q0 = FIXED_Q0
     lbw, ubw = tr.bounds(q0)
-    w0 = np.zeros(tr.n_w)
-    for idx in tr.x_idx:
-        w0[idx] = q0
+    w0 = tr.hold(q0)
     a, b = sym.solve(p, lbw, ubw, Guess(w0)), comp.solve(p, lbw, ubw, Guess(w0))
     assert a.success and b.success and a.iterations == b.iterations
     np.testing.assert_allclose(b.w, a.w, atol=1e-10)
@@ -163,9 +162,7 @@ def test_compiled_ipopt_shares_one_library_and_matches(opts: CodegenOptions) -> 
     p = np.zeros(tr.params.size)
     tr.pack_params(p, home=tr.problem.robot.home, refs=[tr.problem.task.target] * tr.N)
     lbw, ubw = tr.bounds(FIXED_Q0)
-    w0 = np.zeros(tr.n_w)
-    for idx in tr.x_idx:
-        w0[idx] = FIXED_Q0
+    w0 = tr.hold(FIXED_Q0)
     a, b = sym.solve(p, lbw, ubw, Guess(w0)), comp.solve(p, lbw, ubw, Guess(w0))
     assert a.success and b.success
     np.testing.assert_allclose(b.w, a.w, atol=1e-10)

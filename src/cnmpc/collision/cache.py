@@ -20,10 +20,10 @@ from pathlib import Path
 
 import numpy as np
 
+from cnmpc.cache_dir import cache_dir as cnmpc_cache_dir
 from cnmpc.collision.parts import PartSpheres
 from cnmpc.collision.sphere import CollisionSphere
 from cnmpc.robot.urdf_read import UrdfChain
-from cnmpc.solvers.codegen import cache_root
 
 #: Bump when the fitting method or the file layout changes.
 FIT_VERSION = 3
@@ -31,7 +31,7 @@ FIT_VERSION = 3
 
 def cache_dir() -> Path:
     """Where fitted spheres are kept."""
-    return cache_root() / "collision"
+    return cnmpc_cache_dir() / "collision"
 
 
 def spheres_key(chain: UrdfChain, options: Sequence[object]) -> str:

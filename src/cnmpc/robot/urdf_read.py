@@ -69,7 +69,9 @@ class UrdfChain(NamedTuple):
 
     def visuals(self) -> tuple[Visual, ...]:
         """The links' ``<visual>`` meshes and shapes (Pinocchio loads every mesh)."""
-        return urdf_visuals(self.model, self.path, self.link_frames, self.link_names, self.dirs)
+        return urdf_visuals(
+            self.model, self.path, self.link_frames, self.link_names, list(self.dirs)
+        )
 
 
 def read_chain(

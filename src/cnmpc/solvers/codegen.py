@@ -32,10 +32,10 @@ from typing import Any, NamedTuple
 
 import casadi as cs
 
+from cnmpc.cache_dir import cache_dir
 from cnmpc.errors import BackendUnavailableError, CnmpcError, InputError
 from cnmpc.ocp.transcription import Transcription
 
-CACHE_ENV = "CNMPC_CACHE_DIR"
 #: Bump when the layout of the cache or of the generated files changes.
 FORMAT_VERSION = 1
 #: Measured on fixed-pose-obstacles (docs/solvers.md): -O1 compiles about as fast as -O0 and
@@ -122,8 +122,7 @@ def cache_root(opts: CodegenOptions | None = None) -> Path:
     """The cache directory: ``opts.cache_dir``, ``$CNMPC_CACHE_DIR`` or ``~/.cache/cnmpc``."""
     if opts is not None and opts.cache_dir is not None:
         return Path(opts.cache_dir)
-    env = os.environ.get(CACHE_ENV)
-    return Path(env) if env else Path.home() / ".cache" / "cnmpc"
+    return cache_dir()
 
 
 @functools.cache
