@@ -191,7 +191,7 @@ def test_a_guarded_command_keeps_the_joint_limits_the_clamp_kept() -> None:
         robot,
         PoseTarget(Pose.from_matrix(robot.fk(FIXED_Q0))),
         horizon=5,
-        obstacles=ObstacleSettings(mode=ObstacleMode.CONSTRAINT, slots=2),
+        obstacles=ObstacleSettings(mode=ObstacleMode.CONSTRAINT, slots=2, self_collision=False),
     )
     ctrl = Controller(pb, solver_options={"sb": "yes", "max_iter": 50})
     j, i = 5, 7  # joint 6; the flange's test point

@@ -76,13 +76,21 @@ def test_unused_slots_are_parked_and_rows_follow_the_stage_order(collision_probl
     for j in range(1, tr.N + 1):
         cols = np.nonzero(J[tr.path_rows[j]].any(axis=0))[0]
         assert set(cols) <= set(tr.x_idx[j])  # P_j depends on x_j only
-    # No scene and no obstacle points: parking only happens when slots exceed candidates.
+    # Unused slots are parked: their rows are lifted far above any real clearance.
+    g = np.asarray(cs.Function("g", [tr.w, tr.p], [tr.g])(tr.hold(pb.robot.home), p)).ravel()
+    assert np.all(g[tr.path_rows[1]] < PARK / 2)  # every pair in use: none parked
     pb2 = _problem(mode="constraint", self_slots=2)
     tr2 = transcribe(pb2)
+    # Without a prediction, the pairs nearest at the home configuration fill the slots.
     p2 = np.zeros(tr2.params.size)
-    with pytest.raises(ValueError, match="predicted centres"):
-        tr2.pack_params(p2, home=pb2.robot.home, refs=[Pose(np.zeros(3), np.eye(3))] * tr2.N)
-    assert PARK > 1e3
+    tr2.pack_params(p2, home=pb2.robot.home, refs=[Pose(np.zeros(3), np.eye(3))] * tr2.N)
+    b = tr2.collision.bodies
+    C = b.centres(pb2.robot.home)
+    nearest = np.argsort(b.self_clearances(C))[:2]
+    d2 = np.sum((C[b.pairs[nearest, 0]] - C[b.pairs[nearest, 1]]) ** 2, axis=-1)
+    want = np.sort(d2 - b.pair_R[nearest] ** 2)
+    g2 = np.asarray(cs.Function("g", [tr2.w, tr2.p], [tr2.g])(tr2.hold(pb2.robot.home), p2))
+    np.testing.assert_allclose(np.sort(g2.ravel()[tr2.path_rows[1]][:2]), want, atol=1e-12)
 
 
 def test_self_collision_off_and_mode_none_without_scene_give_no_rows(collision_problem) -> None:

@@ -99,7 +99,7 @@ def _build(robot, task, mode: ObstacleMode, m_obstacles: int, seed: int) -> Case
         Ts=TS,
         horizon=N,
         weights=_weights(robot.n_joints, robot.n_platform),
-        obstacles=ObstacleSettings(mode=mode, slots=6),
+        obstacles=ObstacleSettings(mode=mode, slots=6, self_collision=False),  # paper rows only
         v_theta_min=0.1,
         v_theta_max=0.7,
     )

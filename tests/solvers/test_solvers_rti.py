@@ -183,7 +183,9 @@ def _barrier_only() -> Scenario:
         robots.lwr4(),
         PoseTarget(fixed_target()),
         weights=Weights(),
-        obstacles=ObstacleSettings(mode="cost", test_points=robots.lwr4_test_points(c=0.03)),
+        obstacles=ObstacleSettings(
+            mode="cost", test_points=robots.lwr4_test_points(c=0.03), self_collision=False
+        ),
     )
     return Scenario("barrier-only", "", pb, FIXED_Q0, 8.0, static_obstacles(FIXED_OBSTACLES))
 

@@ -48,6 +48,7 @@ class CollisionSlots:
         self_constraint, self_barrier: pair rows as constraints; as barrier cost terms.
         scene_constraint, scene_barrier: the same for the primitives.
         barrier_c: barrier weight [m²]; barrier_margin: as ``ObstacleSettings``.
+        home: the robot's home configuration, to choose slots when no prediction is given.
     """
 
     bodies: Bodies
@@ -60,6 +61,7 @@ class CollisionSlots:
     scene_barrier: bool
     barrier_c: float
     barrier_margin: float
+    home: np.ndarray
 
     # -- layout ---------------------------------------------------------------------------------
     @property
@@ -147,9 +149,12 @@ class CollisionSlots:
 
         Args:
             predicted: sphere centres (h, m, 3) [m] over the predicted motion, stage 0 first;
-                only needed when :attr:`needs_prediction`.
+                without it (and more candidates than slots) the ones nearest at the robot's
+                home configuration are chosen (the controller always passes its prediction).
         """
         b, L = self.bodies, self.n_links
+        if predicted is None and self.needs_prediction:
+            predicted = b.centres(self.home)[None]
         if self.n_self:
             block = out[: self.n_self * self.self_width].reshape(self.n_self, self.self_width)
             block[:] = 0.0
@@ -252,4 +257,5 @@ def collision_slots(problem: Problem) -> CollisionSlots | None:
         scene_barrier=mode.cost,
         barrier_c=settings.collision_c,
         barrier_margin=settings.barrier_margin,
+        home=np.asarray(problem.robot.home, dtype=float),
     )
