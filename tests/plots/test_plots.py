@@ -97,7 +97,10 @@ def test_no_clearance_plot_without_obstacles(
 ) -> None:
     log, sc = mobile
     bare = replace(
-        log, clearance=np.full_like(log.clearance, np.inf), obstacles=np.zeros((len(log.t), 0, 3))
+        log,
+        clearance=np.full_like(log.clearance, np.inf),
+        self_clearance=np.full_like(log.clearance, np.inf),  # nor self-collision pairs
+        obstacles=np.zeros((len(log.t), 0, 3)),
     )
     names = [p.name for p in plot_run(bare, sc, tmp_path)]
     assert "clearance.png" not in names and "path_velocity.png" not in names
