@@ -14,6 +14,7 @@ from cnmpc.bench.slots_timing import kdtree_slots
 from cnmpc.experiment import run_scenario
 from cnmpc.ocp.obstacles import Obstacles, nearest_slots
 from cnmpc.scenarios import get_scenario
+from cnmpc.sim.metrics import COLLISION_TOL
 
 TOL = 1e-9  # [m] rounding of ‖a‖² + ‖b‖² − 2a·b against the direct norm
 
@@ -103,7 +104,9 @@ def test_dense_cloud_closed_loop_has_no_collision():
     arm passes within 10 cm of the minimum distance and never inside it."""
     m = _dense_run(0.04)
     assert m["collision_steps"] == 0
-    assert 0.0 < m["min_clearance_m"] < 0.1  # the cloud was close enough to matter
+    # The cloud was close enough to matter: the arm slides along an active constraint, met to
+    # the solver's tolerance (collision_steps counts below −COLLISION_TOL).
+    assert -COLLISION_TOL <= m["min_clearance_m"] < 0.1
     assert m["solver_failures"] == 0
 
 

@@ -212,12 +212,13 @@ CASES = {
     ),
     "negative acceleration limit": (
         ('preset = "lwr4"', 'preset = "lwr4"\na_max = -1.0'),
-        "[robot] key 'a_max' (line 5): expected a number ≥ 0 or one number ≥ 0 per joint, "
-        "got number -1.0",
+        "[robot] key 'a_max' (line 5): expected a number in (0, 1e+06] rad/s² or m/s² or one "
+        "number in (0, 1e+06] rad/s² or m/s² per joint, got number -1.0",
     ),
     "zero jerk limit": (
         ('preset = "lwr4"', 'preset = "lwr4"\nj_max = 0.0'),
-        "[robot] key 'j_max' (line 5): j_max must be > 0 [rad/s³ or m/s³] for every joint",
+        "[robot] key 'j_max' (line 5): expected a number in (0, 1e+09] rad/s³ or m/s³ or one "
+        "number in (0, 1e+09] rad/s³ or m/s³ per joint, got number 0.0",
     ),
     "wrong length of an acceleration limit": (
         ('preset = "lwr4"', 'preset = "lwr4"\na_max = [1.0, 2.0]'),
@@ -226,7 +227,8 @@ CASES = {
     ),
     "negative platform acceleration": (
         ('preset = "lwr4"', 'preset = "lwr4"\nomni_base = { a_xy = -1.0 }'),
-        "[robot] key 'omni_base.a_xy' (line 5): expected a finite number > 0, got number -1.0",
+        "[robot] key 'omni_base.a_xy' (line 5): expected a finite number in (0, 1e+06] rad/s² or "
+        "m/s², got number -1.0",
     ),
     "malformed TOML": (
         ("Np = 10", "Np = = 10"),

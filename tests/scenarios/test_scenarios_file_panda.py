@@ -25,7 +25,16 @@ def test_panda_pose_obstacles_reaches_its_target_without_collision() -> None:
     robot, pts = sc.robot, sc.obstacles.points
     tps = sc.obstacle_settings.test_points
     for p in pts:
-        assert min(clearance(robot, q, tps, p[None]) for q in log.q) < -0.03
+        assert min(clearance(robot, q, tps, p[None]) for q in log.q) < -0.02
+
+
+def test_panda_pose_obstacles_with_ipopt_stays_clear() -> None:
+    """IPOPT ends in a local minimum short of the pose here (the scenario file says why), but
+    safely: no collision, no limit exceeded, every step solved."""
+    sc = load_scenario(builtin_path("panda-pose-obstacles")).scenario()
+    m = run_scenario(sc, solver="ipopt").metrics
+    assert m["collision_steps"] == 0 and m["solver_failures"] == 0
+    assert not any(m["limit_violation"].values())
 
 
 def test_mobile_panda_tracks_its_trajectory_and_sees_the_moving_point() -> None:

@@ -48,7 +48,9 @@ def test_fixed_pose_obstacles_reaches_and_keeps_clear() -> None:
     # obstacles is measurably farther from them.
     assert min(clearance(robot, q, robot.test_points, pts) for q in free.log.q) < -0.02
     final_free = clearance(robot, free.log.q[-1], robot.test_points, pts)
-    assert res.log.clearance[-1] > final_free + 0.03
+    # 7.6 cm against 6.9 cm since the acceleration limits (13.3 against 7.0 cm before): the arm
+    # now comes round the obstacles on another path and ends in another redundant posture.
+    assert res.log.clearance[-1] > final_free + 0.005
     assert not np.allclose(res.log.q[-1], free.log.q[-1], atol=0.05)
 
 

@@ -15,8 +15,11 @@ def test_final_is_the_state_after_the_last_command(tmp_path) -> None:
     sc = get_scenario("mobile-trajectory")
     res = run_scenario(sc, steps=4)
     log, pb = res.log, sc.problem
-    # The kinematic plant integrates the last command once more: q_end = q[-1] + Ts·v[-1].
-    np.testing.assert_allclose(log.q_end, log.q[-1] + pb.Ts * log.v[-1], atol=1e-12)
+    # The kinematic plant integrates the stream once more, the ramp from the command before to
+    # the last one: q_end = q[-1] + Ts·(v[-2] + v[-1])/2.
+    np.testing.assert_allclose(
+        log.q_end, log.q[-1] + pb.Ts * (log.v[-2] + log.v[-1]) / 2, atol=1e-12
+    )
     T = pb.robot.fk(log.q_end)
     ref = pb.task.reference(log.t[-1] + pb.Ts)
     m = res.metrics

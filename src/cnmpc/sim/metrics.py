@@ -57,6 +57,11 @@ def stream_limits(log: RunLog) -> StreamLimits | None:
     )
 
 
+#: [rad or m] a joint that the clamp brings exactly onto its limit ends there to rounding
+#: (~1e-16); only more than this counts as beyond the limit.
+POSITION_TOL = 1e-12
+
+
 def limit_violation(log: RunLog, scenario: Scenario) -> dict[str, float | None]:
     """Largest amount beyond a position, velocity, acceleration or jerk limit over the run
     (0.0 when none; acceleration and jerk of the servo stream, None without one)."""
@@ -68,8 +73,9 @@ def limit_violation(log: RunLog, scenario: Scenario) -> dict[str, float | None]:
         )
     vel = np.abs(log.v) - robot.v_max
     stream = stream_limits(log)
+    excess = pos.max(initial=0.0)
     return {
-        "position": _f(max(pos.max(initial=0.0), 0.0)),
+        "position": _f(excess if excess > POSITION_TOL else 0.0),
         "velocity": _f(max(vel.max(initial=0.0), 0.0)),
         "acceleration": None if stream is None else stream.acceleration,
         "jerk": None if stream is None else stream.jerk,
