@@ -18,13 +18,14 @@ same model for a velocity that jumps at the sample instants.
 Acceleration limits are then bounds, ``|Δv_k| ≤ Δv_max`` with ``Δv_max`` the change a
 jerk-limited ramp completes within one sample (:func:`cnmpc.servo.max_velocity_change`),
 tightened to ``PLAN_DV_FRACTION·Δv_max`` for k ≥ 1 so that each plan leaves the next step
-room to brake (constraint tightening), and
-velocity limits are bounds on the states ``v_k`` (k ≥ 1): every constraint of the paper stays
-on one stage, and the velocity cost ``Qv`` and the acceleration cost ``Qa`` act on one block
-each (the Gauss–Newton Hessian stays block diagonal).
+room to brake (constraint tightening), and velocity limits are bounds on the states ``v_k``
+(k ≥ 1): every constraint of the paper stays on one stage, and the velocity cost ``Qv`` and
+the acceleration cost ``Qa`` act on one block each (the Gauss–Newton Hessian stays block
+diagonal).
 
-``x_0`` is pinned to the measurement and the last command by equal bounds. Constraints come in the order of the
-structure-exploiting solvers, which every backend uses as is (no permutation):
+``x_0`` is pinned to the measurement and the last command by equal bounds. Constraints come
+in the order of the structure-exploiting solvers, which every backend uses as is (no
+permutation):
 
     g = [dyn_0, dyn_1, P_1, dyn_2, P_2, …, dyn_{N−1}, P_{N−1}, P_N]
 
