@@ -19,6 +19,7 @@ from cnmpc.cli import (
     run_cmd,
     scenarios_cmd,
     soak_cmd,
+    verify_cmd,
 )
 from cnmpc.cli._parser import Parser
 from cnmpc.errors import CnmpcError
@@ -33,6 +34,7 @@ COMMANDS: tuple[ModuleType, ...] = (
     bench_cmd,
     campaign_cmd,
     soak_cmd,
+    verify_cmd,
 )
 
 
