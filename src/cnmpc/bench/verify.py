@@ -157,6 +157,13 @@ def run_cases(cases: Sequence[VerifyCase], jobs: int = 1) -> Iterator[VerifyRow]
             yield fut.result()
 
 
+def by_plant(cases: Sequence[VerifyCase]) -> list[VerifyCase]:
+    """``cases`` plant by plant in the order the plants first appear (stable otherwise): a
+    long verification that is stopped early then has every run of the first plant."""
+    rank = {p: i for i, p in enumerate(dict.fromkeys(c.plant for c in cases))}
+    return sorted(cases, key=lambda c: rank[c.plant])
+
+
 def in_case_order(rows: Sequence[VerifyRow], cases: Sequence[VerifyCase]) -> list[VerifyRow]:
     """``rows`` (in the order they finished) in the order of ``cases``."""
     rank = {c: i for i, c in enumerate(cases)}

@@ -93,7 +93,11 @@ def markdown_table(rows: Sequence[VerifyRow]) -> str:
 def meta_lines(meta: dict[str, Any]) -> list[str]:
     """Where and when the runs were made (:func:`cnmpc.bench.machine.machine_info`)."""
     versions = ", ".join(f"{k} {v}" for k, v in meta.get("versions", {}).items())
+    partial = []
+    if "runs_done" in meta:
+        partial = [f"- **partial**: {meta['runs_done']} runs done so far, the others still running"]
     return [
+        *partial,
         f"- command: `{meta.get('command', '')}`",
         f"- date: {meta.get('date', '')}",
         f"- machine: {meta.get('cpu', '')}, {meta.get('cores', '')} cores, "

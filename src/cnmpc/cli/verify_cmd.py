@@ -70,10 +70,9 @@ def run(args: argparse.Namespace) -> int:
     from rich.console import Console
 
     from cnmpc.bench.machine import load_average, machine_info
-    from cnmpc.bench.table import write_json
-    from cnmpc.bench.targets import all_hold, verdicts
-    from cnmpc.bench.verify import in_case_order, run_cases, verify_cases
-    from cnmpc.bench.verify_report import rich_table, to_json, to_markdown, verdict_lines
+    from cnmpc.bench.targets import all_hold
+    from cnmpc.bench.verify import by_plant, in_case_order, run_cases, verify_cases
+    from cnmpc.bench.verify_report import rich_table, verdict_lines
     from cnmpc.ui import console, progress
 
     if isinstance(args.jobs, bool) or args.jobs < 1:
@@ -82,14 +81,17 @@ def run(args: argparse.Namespace) -> int:
     _check_writable(args.markdown, "--markdown")
     cases = verify_cases(_names(args.scenarios), _names(args.solvers), _names(args.plants))
     meta = machine_info(command_line(args))
-    rows = []
+    rows: list = []
     with progress(f"verify: {len(cases)} runs, {args.jobs} jobs", len(cases)) as advance:
-        for row in run_cases(cases, args.jobs):
+        # Plant by plant (the kinematic runs are the quick ones), but tabled scenario-major.
+        for row in run_cases(by_plant(cases), args.jobs):
             rows.append(row)
             advance()
+            if len(rows) < len(cases):  # a long verification keeps what it has so far
+                _write(args, in_case_order(rows, cases), meta | {"runs_done": len(rows)})
     rows = in_case_order(rows, cases)
-    results = verdicts(rows)
     meta["load_end"] = load_average()
+    results = _write(args, rows, meta)
 
     out = Console()  # the table and verdicts on stdout, progress and notes on stderr
     if not out.is_terminal:
@@ -102,11 +104,22 @@ def run(args: argparse.Namespace) -> int:
     for r in rows:
         if r.error:
             out.print(f"error {r.scenario}/{r.solver}/{r.plant}: {r.error}", markup=False)
+    for path in (args.json, args.markdown):
+        if path is not None:
+            console.print(f"wrote {path}")
+    return 0 if all_hold(results) else 1
+
+
+def _write(args: argparse.Namespace, rows: list, meta: dict) -> list:
+    """The verdicts on ``rows``, written with them to ``--json`` and ``--markdown``."""
+    from cnmpc.bench.table import write_json
+    from cnmpc.bench.targets import verdicts
+    from cnmpc.bench.verify_report import to_json, to_markdown
+
+    results = verdicts(rows)
     if args.json is not None:
         write_json(args.json, to_json(rows, results, meta))
-        console.print(f"wrote {args.json}")
     if args.markdown is not None:
         args.markdown.parent.mkdir(parents=True, exist_ok=True)
         args.markdown.write_text(to_markdown(rows, results, meta))
-        console.print(f"wrote {args.markdown}")
-    return 0 if all_hold(results) else 1
+    return results
