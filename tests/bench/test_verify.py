@@ -113,6 +113,17 @@ def test_cases_default_to_every_scenario_backend_and_plant() -> None:
             verify_cases(*bad)
 
 
+def test_runs_go_plant_by_plant_and_are_tabled_scenario_major() -> None:
+    cases = verify_cases(["fixed-pose", "mobile-path"], ["ipopt", "rti"], ["kinematic", "mujoco"])
+    order = verify.by_plant(cases)
+    assert sorted(order) == sorted(cases)
+    assert [c.plant for c in order] == ["kinematic"] * 4 + ["mujoco"] * 4
+    rows = [_good(c.scenario, c.solver, c.plant) for c in reversed(order)]
+    assert [
+        VerifyCase(r.scenario, r.solver, r.plant) for r in verify.in_case_order(rows, cases)
+    ] == cases
+
+
 def test_smooth_scenario_is_mobile_trajectory_with_qa_instead_of_qv() -> None:
     a, b = get_scenario("mobile-trajectory"), get_scenario("mobile-trajectory-smooth")
     wa, wb = a.problem.weights, b.problem.weights
