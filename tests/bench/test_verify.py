@@ -70,7 +70,7 @@ def test_every_target_holds_on_good_rows() -> None:
         (1, {"collision_steps": 3, "min_clearance_m": -0.002}, "no collision", "3 steps"),
         (2, {"position_error_after_1s_m": 0.0101}, "within 1 cm", "10.100 mm"),
         (1, {"reached": False, "position_error_final_m": 0.2}, "reached", "200.000 mm"),
-        (3, {"path_progress": 0.9}, "path scenario finished", "progress 0.9"),
+        (3, {"path_progress": 0.9}, "path scenario finished", "progress 0.9000"),
         (4, {"position_error_after_1s_m": 3.1e-4}, "0.3 mm", "0.310 mm"),
         (2, {"solve_ms_max": 100.5}, "longer than Ts", "max 100 ms"),
         (0, {"error": "RuntimeError: boom"}, "completes", "RuntimeError: boom"),

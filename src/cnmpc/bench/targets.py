@@ -146,7 +146,7 @@ TARGETS: tuple[Target, ...] = (
         "every path scenario finished",
         lambda r: r.path_progress is not None,
         lambda r: _or0(r.path_progress) >= PATH_FINISHED,
-        lambda r: f"progress {_num(r.path_progress)}",
+        lambda r: f"progress {_or0(r.path_progress):.4f}",
         lambda r: -_or0(r.path_progress),
     ),
     Target(
