@@ -11,7 +11,6 @@ import pytest
 from cnmpc import Controller, robots
 from cnmpc.cli import main
 from cnmpc.errors import InputError
-from cnmpc.robot import RobotModel
 from cnmpc.scenarios import get_scenario
 from cnmpc.servo import ServoSegment, ServoStream
 from cnmpc.servo.differences import stream_derivatives
@@ -21,7 +20,7 @@ from cnmpc.sim.mujoco_plant import MujocoPlant
 from cnmpc.sim.plants import ImperfectPlant
 from cnmpc.sim.realtime import DelayCompensatedController
 
-A_MAX, J_MAX = 10.0, 5000.0  # [rad/s², rad/s³] per joint, until the robots carry their own
+A_MAX, J_MAX = 10.0, 5000.0  # [rad/s², rad/s³] per joint: a stream other than the robot's
 
 
 def _stream(robot: object, Ts: float, rate: float = 1000.0) -> ServoStream:
@@ -33,7 +32,7 @@ def _stream(robot: object, Ts: float, rate: float = 1000.0) -> ServoStream:
 def fixed_pose() -> tuple:
     sc = get_scenario("fixed-pose")
     ctrl = Controller(sc.problem, solver_options={"sb": "yes"})
-    log = simulate(ctrl, sc.q0, 15, servo=_stream(sc.problem.robot, sc.problem.Ts))
+    log = simulate(ctrl, sc.q0, 15)  # the LWR's own limits
     return sc, ctrl, log
 
 
@@ -44,12 +43,17 @@ def test_kinematic_plant_moves_by_the_integral_of_the_stream(fixed_pose: tuple) 
     np.testing.assert_allclose(log.t_servo[::m], np.r_[log.t, log.t[-1] + Ts], atol=1e-12)
     np.testing.assert_array_equal(log.v_servo[0], 0.0)  # from rest
     # q(k+1) − q(k) against the trapezoid of the 1 kHz samples (off by ≤ Ts·dt²·j/12).
-    v = log.v_servo
+    v, j_max = log.v_servo, sc.problem.robot.j_max
     trap = 0.5e-3 * (v[:-1] + v[1:])
     per_sample = trap.reshape(15, m, 7).sum(axis=1)
-    np.testing.assert_allclose(np.diff(log.q, axis=0), per_sample[:-1], atol=Ts * 1e-6 * J_MAX / 12)
-    # The stream is not the held command: it ramps, and lags the big first jumps.
-    assert np.abs(v[m::m] - log.v).max() > 0.1
+    np.testing.assert_allclose(
+        np.diff(log.q, axis=0), per_sample[:-1], atol=Ts * 1e-6 * j_max.max() / 12
+    )
+    # The OCP keeps each change within one sample's reach: the stream gets to every command
+    # at the next sample, over the symmetric one-sample ramp: Ts·(v_k−1 + v_k)/2.
+    np.testing.assert_allclose(v[m::m], log.v, atol=1e-12)
+    v_prev = np.vstack([np.zeros(7), log.v[:-2]])
+    np.testing.assert_allclose(np.diff(log.q, axis=0), Ts * (v_prev + log.v[:-1]) / 2, atol=1e-12)
 
 
 def test_metrics_check_the_stream_against_its_limits(fixed_pose: tuple) -> None:
@@ -57,7 +61,7 @@ def test_metrics_check_the_stream_against_its_limits(fixed_pose: tuple) -> None:
     m = compute_metrics(log, sc, "ipopt")
     lv = m["limit_violation"]
     assert lv["acceleration"] == 0.0 and lv["jerk"] == 0.0 and lv["velocity"] == 0.0
-    # The first commands jump by more than one sample's reach: the stream works at its limits.
+    # The first commands change by all that one sample allows: the stream is at its limits.
     assert 0.99 <= m["max_acceleration_ratio"] <= 1 + 1e-9
     assert 0.99 <= m["max_jerk_ratio"] <= 1 + 1e-9
     ms = log.solve_ms
@@ -69,7 +73,8 @@ def test_metrics_check_the_stream_against_its_limits(fixed_pose: tuple) -> None:
     excess = stream_limits(stepped)
     dv = v[500, 2] - v[499, 2]
     assert excess is not None
-    assert excess.acceleration == pytest.approx(abs(dv) / 1e-3 - A_MAX, rel=1e-9)
+    a_max = sc.problem.robot.a_max[2]
+    assert excess.acceleration == pytest.approx(abs(dv) / 1e-3 - a_max, rel=1e-9)
     assert excess.jerk > 0 and excess.jerk_ratio > 1.0
 
 
@@ -87,11 +92,7 @@ def test_finite_differences_of_a_cubic() -> None:
 
 
 def test_logs_without_a_stream_save_and_load(tmp_path: Path, fixed_pose: tuple) -> None:
-    sc, ctrl, log = fixed_pose
-    held = simulate(ctrl, sc.q0, 3)  # a robot without acceleration limits: commands held
-    assert not held.has_stream and held.v_servo.shape == (0, 7)
-    m = compute_metrics(held, sc, "ipopt")
-    assert m["limit_violation"]["acceleration"] is None and m["max_jerk_ratio"] is None
+    sc, _, log = fixed_pose
     log.save(tmp_path / "log.npz")
     back = RunLog.load(tmp_path / "log.npz")
     np.testing.assert_array_equal(back.v_servo, log.v_servo)
@@ -102,6 +103,8 @@ def test_logs_without_a_stream_save_and_load(tmp_path: Path, fixed_pose: tuple) 
     np.savez_compressed(tmp_path / "old.npz", **old)
     back = RunLog.load(tmp_path / "old.npz")
     assert not back.has_stream and back.v_servo.shape == (0, 7)
+    m = compute_metrics(back, sc, "ipopt")  # nothing to check the limits on
+    assert m["limit_violation"]["acceleration"] is None and m["max_jerk_ratio"] is None
 
 
 def test_bad_streams_are_named(fixed_pose: tuple) -> None:
@@ -159,15 +162,6 @@ def test_mujoco_tracks_the_stream_closer_than_a_held_step() -> None:
     np.testing.assert_array_equal(a.read(), b.read())
 
 
-@pytest.fixture
-def limited(monkeypatch: pytest.MonkeyPatch) -> None:
-    """Robot models with acceleration and jerk limits (RobotModel.a_max / j_max)."""
-    for name, value in (("a_max", A_MAX), ("j_max", J_MAX)):
-        limit = property(lambda self, x=value: np.full(self.n_joints, x))
-        monkeypatch.setattr(RobotModel, name, limit, raising=False)
-
-
-@pytest.mark.usefixtures("limited")
 def test_cnmpc_run_streams_with_the_robots_limits(tmp_path: Path) -> None:
     out = tmp_path / "run"
     assert (
@@ -179,11 +173,10 @@ def test_cnmpc_run_streams_with_the_robots_limits(tmp_path: Path) -> None:
     log = RunLog.load(out / "log.npz")
     assert log.t_servo.shape == (4 * 50 + 1,)
     np.testing.assert_allclose(np.diff(log.t_servo), 2e-3)
-    np.testing.assert_array_equal(log.a_max, A_MAX)
+    np.testing.assert_array_equal(log.a_max, robots.lwr4().a_max)
     assert (out / "servo.png").stat().st_size > 5000
 
 
-@pytest.mark.usefixtures("limited")
 def test_delay_compensation_predicts_with_the_stream() -> None:
     sc = get_scenario("fixed-pose")
     ctrl = DelayCompensatedController(sc.problem, solver_options={"sb": "yes"}, delay=1)
@@ -192,3 +185,12 @@ def test_delay_compensation_predicts_with_the_stream() -> None:
     np.testing.assert_allclose(log.q_pred[1:-1, 0], log.q[2:], atol=1e-7)
     held = log.q[1:-1] + sc.problem.Ts * log.v[:-2]  # what q + Ts·v would have predicted
     assert np.abs(held - log.q[2:]).max() > 1e-3
+
+
+def test_delay_compensation_warm_up_leaves_the_first_step_warm() -> None:
+    sc = get_scenario("fixed-pose")
+    ctrl = DelayCompensatedController(sc.problem, solver_options={"sb": "yes"}, delay=1)
+    first = ctrl.warm_up(sc.q0, 0.0)
+    step = ctrl.step(sc.q0, 0.0)  # the same problem (planned for t + Ts), from its solution
+    assert step.iterations <= 5 < first.iterations
+    np.testing.assert_allclose(step.v, first.v, atol=1e-8)

@@ -137,7 +137,9 @@ class Controller:
         return cmd
 
     # -- one control step ---------------------------------------------------------------------
-    def step(self, q: object, t: float = 0.0, obstacles: object = None) -> Command:
+    def step(
+        self, q: object, t: float = 0.0, obstacles: object = None, v_sent: object = None
+    ) -> Command:
         """One receding-horizon step.
 
         Args:
@@ -145,6 +147,9 @@ class Controller:
             t: current time [s], for trajectory references.
             obstacles: obstacle points now: an (m, 3) array [m], :class:`Obstacles` (with
                 velocities), or ``None``.
+            v_sent: the velocity last sent to the robot [rad/s or m/s], when it was not this
+                controller's last command (a real-time loop sent a safe one instead); the new
+                command stays within the acceleration limits of it. Default: the last command.
 
         Returns:
             the :class:`Command` to apply until the next step.
@@ -154,6 +159,8 @@ class Controller:
         q = robot.check_q(q)
         t = finite_time(t)
         obs = Obstacles.coerce(obstacles)
+        if v_sent is not None:
+            self._last_v = self._start_velocity(v_sent)
         N, n = pb.horizon, robot.n_joints
 
         guess = self._warm_guess(q, t)
@@ -188,7 +195,13 @@ class Controller:
                     np.clip(w[self._ui[0, tr.stage.v_theta]], pb.v_theta_min, pb.v_theta_max)
                 )
         else:
-            self._guess = Guess(w) if finite else None
+            # A late or failed solve still starts the next one warm (and so within the time
+            # budget, which only the warm solver has: Controller.warm_up runs the cold one).
+            duals = np.all(np.isfinite(res.lam_w)) and np.all(np.isfinite(res.lam_g))
+            if not finite:
+                self._guess = None
+            else:
+                self._guess = Guess(w, res.lam_w, res.lam_g) if duals else Guess(w)
             if self._plan is not None and len(self._plan):
                 status, v = StepStatus.FALLBACK, self._plan[0]
                 self._plan = self._plan[1:]
@@ -208,7 +221,9 @@ class Controller:
                 v,
                 pb.Ts,
                 motion=self._motion(q, last),
-                family=lambda a: rate_limit(a * v_cmd, last, self._dv_max, robot.v_max),
+                family=lambda a: clamp_velocity(
+                    a * v_cmd, q, robot.q_min, robot.q_max, robot.v_max, pb.Ts, last, self._dv_max
+                ),
             )
             if scale < 1.0:
                 status = StepStatus.GUARDED if status is StepStatus.SOLVED else status

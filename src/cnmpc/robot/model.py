@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import os
 from collections.abc import Sequence
 from dataclasses import dataclass, field, replace
 from functools import cached_property
@@ -10,16 +11,15 @@ from pathlib import Path
 import casadi as cs
 import numpy as np
 
-from cnmpc._validate import as_array, as_vector
+from cnmpc import limits
+from cnmpc._validate import as_array, as_vector, in_range
 from cnmpc.collision.sphere import CollisionModel, CollisionSphere
 from cnmpc.errors import RobotModelError
 from cnmpc.robot import transforms as tf
+from cnmpc.robot.frame_names import BASE_LINK, TOOL_LINK
 from cnmpc.robot.joint import Joint, JointKind
 from cnmpc.robot.test_point import TestPoint
 from cnmpc.robot.visual import Visual
-
-BASE_LINK = "base"
-TOOL_LINK = "tool"
 
 
 @dataclass(frozen=True, eq=False)
@@ -151,18 +151,64 @@ class RobotModel:
         *,
         a_max: Sequence[float] | float | None = None,
         j_max: Sequence[float] | float | None = None,
-        **kwargs: object,
+        name: str | None = None,
+        home: Sequence[float] | np.ndarray | None = None,
+        test_points: Sequence[TestPoint] = (),
+        v_max_default: float = 1.0,
+        package_dirs: Sequence[str | os.PathLike[str]] = (),
+        visuals: bool = True,
+        collision: bool = True,
+        collision_tolerance: float = 0.01,
+        srdf: str | os.PathLike[str] | None = None,
     ) -> RobotModel:
-        """Read the chain from ``base_link`` (default: the URDF root) to ``tip_link`` of a URDF.
+        """Read the chain from ``base_link`` (default: the URDF root) to ``tip_link`` of a URDF
+        (how it maps onto a RobotModel: :mod:`cnmpc.robot.urdf`).
 
-        A URDF carries no acceleration or jerk limits: give them as ``a_max`` [rad/s² or m/s²]
-        and ``j_max`` [rad/s³ or m/s³], a scalar or one per moving joint (a controller needs
-        both). Other keywords go to :func:`cnmpc.robot.urdf.load_urdf`.
+        Args:
+            path: the URDF file.
+            tip_link: the link whose frame is the end effector (``"tool"``).
+            base_link: the link whose frame is the robot's world frame; default the URDF root.
+            a_max, j_max: acceleration [rad/s² or m/s²] and jerk limits [rad/s³ or m/s³], a
+                scalar or one per moving joint. A URDF carries none; a controller needs both.
+            name: the robot's name; default the URDF ``<robot name>``.
+            home: home configuration [rad or m], one entry per moving joint of the chain.
+            test_points: test points on the chain's links (``"base"``, the child links,
+                ``"tool"``).
+            v_max_default: velocity limit [rad/s or m/s] for joints whose URDF gives none.
+            package_dirs: folders holding the packages of ``package://NAME/...`` mesh names,
+                searched before the URDF's folder and its ancestors.
+            visuals: read the visual geometry (Pinocchio loads every mesh, once per file).
+            collision: fit collision spheres to the ``<collision>`` geometry
+                (:mod:`cnmpc.collision`; cached on disk); none if the URDF has no such geometry.
+            collision_tolerance: the spheres' excess tolerance [m] (:mod:`cnmpc.collision.fit`).
+            srdf: an SRDF file whose ``disable_collisions`` choose the self-collision pairs;
+                without one they are sampled (:mod:`cnmpc.collision.pairs`).
+
+        Raises:
+            RobotModelError: the file is missing, unreadable or not a URDF; a link is unknown;
+                ``base_link`` is not an ancestor of ``tip_link``; the chain has an unsupported
+                joint (floating, planar, spherical, mimic, ...) or no moving joint; the SRDF is
+                invalid or names a link the URDF lacks.
         """
-        from cnmpc.robot.urdf import load_urdf
+        # Lower layers only: the reader and the collision package build on this class without
+        # importing it at run time.
+        from cnmpc.collision.build import urdf_collision_or_warn
+        from cnmpc.robot.urdf_read import read_chain
 
-        robot = load_urdf(path, tip_link=tip_link, base_link=base_link, **kwargs)
-        return robot.with_limits(a_max=a_max, j_max=j_max)
+        tolerance = in_range("collision_tolerance", collision_tolerance, limits.TOLERANCE)
+        chain = read_chain(path, tip_link, base_link, v_max_default, package_dirs)
+        robot = cls(
+            name=name or chain.model.name or Path(path).stem,
+            joints=chain.joints,
+            tool=chain.tool,
+            home=None if home is None else np.asarray(home, dtype=float),
+            test_points=tuple(test_points),
+            visuals=chain.visuals() if visuals else (),
+        ).with_limits(a_max=a_max, j_max=j_max)
+        if not collision:
+            return robot
+        model = urdf_collision_or_warn(robot, chain, tolerance=tolerance, srdf=srdf)
+        return robot if model is None else replace(robot, collision=model)
 
     def with_limits(
         self,
