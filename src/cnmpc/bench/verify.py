@@ -35,7 +35,7 @@ class VerifyRow:
 
     Attributes:
         scenario, solver, plant: the case.
-        Ts: control period [s].
+        Ts: control period [s] (NaN when the run raised).
         steps: control steps run.
         reached: the task was completed within the scenario's tolerances.
         position_error_after_1s_m, position_error_final_m: largest tool position error after
@@ -111,12 +111,12 @@ def row_from_metrics(case: VerifyCase, m: Mapping[str, Any]) -> VerifyRow:
 
 def run_case(case: VerifyCase) -> VerifyRow:
     """Run one case for its whole duration (a top-level function: picklable for workers)."""
-    scenario = get_scenario(case.scenario)
     try:
-        result = run_scenario(scenario, case.solver, plant=case.plant)
+        result = run_scenario(get_scenario(case.scenario), case.solver, plant=case.plant)
     except (CnmpcError, RuntimeError, ArithmeticError, ValueError) as exc:
-        # A run that raises is a failed row, not the end of the verification.
-        return VerifyRow(case.scenario, case.solver, case.plant, scenario.problem.Ts,
+        # A run that raises (or a scenario that does not load) is a failed row, not the end
+        # of the verification.
+        return VerifyRow(case.scenario, case.solver, case.plant, float("nan"),
                          error=f"{type(exc).__name__}: {exc}")  # fmt: skip
     return row_from_metrics(case, result.metrics)
 
