@@ -180,3 +180,14 @@ def test_cli_bad_input_exits_2(argv, message, capsys) -> None:
     assert main(["verify", *argv]) == 2
     err = capsys.readouterr().err
     assert message in err and err.count("\n") == 1
+
+
+def test_a_run_that_raises_is_a_failed_row_not_the_end() -> None:
+    row = verify.run_case(VerifyCase("nope", "ipopt", "kinematic"))
+    assert "unknown scenario 'nope'" in row.error and np.isnan(row.Ts)
+    assert not row.within_period
+    assert _verdict([row], "completes").ok is False
+    assert (
+        "nope/ipopt/kinematic: ScenarioError: unknown scenario"
+        in _verdict([row], "completes").detail
+    )
