@@ -46,8 +46,8 @@ COLUMNS: tuple[Column, ...] = (
     Column("reached", lambda r: "error" if r.error else _yes(r.reached)),
     Column("pos. err. after 1 s [mm]", _field("position_error_after_1s_m", _mm)),
     Column("final [mm]", _field("position_error_final_m", _mm)),
-    Column("collision steps", _field("collision_steps", str)),
-    Column("min clearance [mm]", _field("min_clearance_m", lambda v: f"{1e3 * v:.1f}")),
+    Column("coll. steps", _field("collision_steps", str)),
+    Column("min clear. [mm]", _field("min_clearance_m", lambda v: f"{1e3 * v:.1f}")),
     Column("path progress", _field("path_progress", lambda v: f"{v:.4f}")),
     Column("viol. pos.", _field("position_violation", _g)),
     Column("viol. vel.", _field("velocity_violation", _g)),
@@ -57,8 +57,12 @@ COLUMNS: tuple[Column, ...] = (
     Column("max j/j_max", _field("max_jerk_ratio", lambda v: f"{v:.3f}")),
     Column("max step [ms]", _field("solve_ms_max", lambda v: f"{v:.1f}")),
     Column("≤ Ts", lambda r: "–" if r.error else _yes(r.within_period)),
-    Column("solver failures", _field("solver_failures", str)),
+    Column("failed solves", _field("solver_failures", str)),
 )
+
+
+#: The first columns name the case.
+KEY_COLUMNS = 3
 
 
 def _mark(v: Verdict) -> str:
@@ -73,8 +77,9 @@ def verdict_lines(results: Sequence[Verdict]) -> list[str]:
 def rich_table(rows: Sequence[VerifyRow], title: str = "cnmpc verify") -> Table:
     """The rows as a rich table, one row per run."""
     t = Table(title=title)
-    for col in COLUMNS:
-        t.add_column(col.header, overflow="fold")
+    for i, col in enumerate(COLUMNS):
+        # The case (scenario, solver, plant) on one line; the figures' headers wrap instead.
+        t.add_column(col.header, no_wrap=i < KEY_COLUMNS, overflow="fold")
     for r in rows:
         t.add_row(*(c.cell(r) for c in COLUMNS))
     return t
