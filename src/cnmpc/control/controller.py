@@ -211,7 +211,7 @@ class Controller:
 
         last = self._last_v
         v = clamp_velocity(v, q, robot.q_min, robot.q_max, robot.v_max, pb.Ts, last, self._dv_max)
-        if pb.obstacles.mode.constraint and status is not StepStatus.STOPPING:
+        if pb.obstacles.mode.constraint:  # the braking stop too: α = 0 is the hardest braking
             v_cmd = v
             v, scale = guard_velocity(
                 self._positions,
