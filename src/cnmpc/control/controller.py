@@ -221,8 +221,8 @@ class Controller:
         last = self._last_v
         v = clamp_velocity(v, q, robot.q_min, robot.q_max, robot.v_max, pb.Ts, last, self._dv_max)
         extra = self._collision_clearances
-        guarded = pb.obstacles.mode.constraint or extra is not None
-        if guarded and status is not StepStatus.STOPPING:
+        # The braking stop too: α = 0 is the hardest braking.
+        if pb.obstacles.mode.constraint or extra is not None:
             v_cmd = v
             v, scale = guard_velocity(
                 self._positions,
