@@ -7,8 +7,21 @@ on ``(x_k, u_k)``, the terminal ones last. The transcription emits exactly that 
 ``x_{k+1} − f(x_k, u_k)``; negated, CasADi 3.8's fatrop raises in the solve), so the NLP goes
 in as is and ``structure_detection="auto"`` finds ``nx``, ``nu`` and ``ng`` itself.
 
-CasADi 3.8's fatrop takes no dual warm start (no ``warm_start_*`` options): only the primal
-guess is used.
+Two things IPOPT does that fatrop does not, done here (docs/solvers.md, measurements):
+
+* **Objective scaling.** fatrop solves the problem as given; IPOPT scales the cost so that
+  its largest gradient entry is at most 100. The exact slack penalties (1e5–1e6 per metre²)
+  and pose weights make gradients of 1e4–1e6, against which fatrop's barrier (``mu_init``)
+  and regularisation are negligible: fixed-pose-obstacles failed 98 of 100 steps. The cost
+  goes in times a scale, a parameter set per solve like IPOPT's; multipliers come back
+  unscaled.
+* **A consistent guess.** CasADi's fatrop takes no dual warm start (no ``warm_start_*``
+  options), and the shifted guess breaks the dynamics where ``x_0`` is replaced by the
+  measurement and the last command (after a guarded or fallback step by up to the whole
+  velocity range) and at the repeated last stage. From there fatrop's filter falls into its
+  restoration phase, which often fails. The guess is rolled out from ``x_0`` through the
+  (linear) dynamics within the input and velocity bounds, and each stage's obstacle slack set
+  to what its constraints need, so that the start is feasible up to the joint bounds.
 """
 
 from __future__ import annotations
@@ -17,6 +30,7 @@ import time
 from collections.abc import Mapping
 from typing import Any
 
+import casadi as cs
 import numpy as np
 
 from cnmpc.errors import InputError
@@ -24,18 +38,33 @@ from cnmpc.ocp.transcription import Transcription
 from cnmpc.solvers.base import Guess, SolveResult
 from cnmpc.solvers.nlp_pair import cold_and_warm
 
-#: fatrop's own options (``fatrop`` dict), overridable by the caller. fatrop's tolerance is
-#: unscaled: with costs of order 1e4 (pose weights 1e3–1e4) 1e-8 stalls at a dual infeasibility
-#: of ~1e-6 and ends in a failed restoration, so 1e-6 (IPOPT's scaled 1e-8 is about as tight).
-DEFAULT_OPTIONS: dict[str, Any] = {"tol": 1e-6, "max_iter": 200, "print_level": 0}
-#: For a guess shifted from the last solution: a small initial barrier (measured on
-#: fixed-pose-obstacles: 25 → ~10 iterations per step). A cold start needs fatrop's default.
+#: fatrop's own options (``fatrop`` dict), overridable by the caller. ``tol`` is on the scaled
+#: problem (:data:`MAX_GRADIENT`). Measured against IPOPT at 1e-10 (largest primal difference):
+#: 1e-6 left 4e-3 (panda-pose-obstacles, scale 1e-4), 1e-8 2e-4 and 1e-9 1e-5
+#: (mobile-path-constrained, scale 1e-2), for one or two more iterations each.
+DEFAULT_OPTIONS: dict[str, Any] = {"tol": 1e-9, "max_iter": 200, "print_level": 0}
+#: The cost is scaled so that its largest gradient entry at the guess is at most this, as
+#: IPOPT's default ``nlp_scaling_method="gradient-based"`` (``nlp_scaling_max_gradient``).
+MAX_GRADIENT = 100.0
+#: For a guess shifted from the last solution: a small initial barrier. A cold start needs
+#: fatrop's default.
 WARM_OPTIONS: dict[str, Any] = {"mu_init": 1e-4, "bound_push": 1e-6}
-_OK = {"SOLVER_RET_SUCCESS"}
+#: Obstacle slack of the rolled-out guess above what its constraints need [m²]: keeps the
+#: tightest constraint off zero, where the barrier's first step would be cut short.
+SLACK_MARGIN = 1e-4
+#: A solve fatrop did not call a success is still used when its point is this close to a KKT
+#: point of the scaled problem (dual) and feasible to this (primal) [m², rad]: fatrop's own
+#: acceptable point (``tol_acceptable`` 1e-6 for ``acceptable_iter`` 15 iterations), which
+#: CasADi reports as a failure. It stops there when regularisation stalls its dual
+#: convergence along the redundant arm's null space (cost flat to ~1e-8 relative).
+ACCEPTABLE_DUAL = 1e-6
+ACCEPTABLE_PRIMAL = 1e-6
+ACCEPTABLE = "SOLVER_RET_ACCEPTABLE"
+_OK = {"SOLVER_RET_SUCCESS", ACCEPTABLE}
 
 
 class FatropBackend:
-    """fatrop with exact Hessians and a primal warm start.
+    """fatrop with exact Hessians, a scaled cost and a rolled-out primal warm start.
 
     Options: fatrop's own (``tol``, ``max_iter``, ``mu_init``, ``print_level``, …) plus
     ``codegen``: ``True`` or a :class:`~cnmpc.solvers.codegen.CodegenOptions` to evaluate the
@@ -60,16 +89,36 @@ class FatropBackend:
             "error_on_fail": False,
             "calc_lam_p": False,
         }
-        # The NLP in fatrop's stage order as is.
-        pair = cold_and_warm(
-            "fatrop", tr.nlp(), casadi_options, options, DEFAULT_OPTIONS, WARM_OPTIONS
+        # The NLP in fatrop's stage order as is; its cost times a scale, the last parameter.
+        scale = cs.SX.sym("objective_scale")
+        cost = tr.cost()
+        nlp = {"x": tr.w, "p": cs.vertcat(tr.p, scale), "f": scale * cost, "g": tr.g}
+        self._gradient = cs.Function("grad_f", [tr.w, tr.p], [cs.gradient(cost, tr.w)])
+        self._g = cs.Function("g", [tr.w, tr.p], [tr.g])
+        lam_w, lam_g = cs.SX.sym("lam_w", tr.n_w), cs.SX.sym("lam_g", tr.n_g)
+        p_all = nlp["p"]
+        lagrangian = nlp["f"] + cs.dot(lam_g, tr.g) + cs.dot(lam_w, tr.w)
+        self._kkt = cs.Function(
+            "kkt", [tr.w, p_all, lam_w, lam_g], [cs.gradient(lagrangian, tr.w), tr.g]
         )
+        pair = cold_and_warm("fatrop", nlp, casadi_options, options, DEFAULT_OPTIONS, WARM_OPTIONS)
         self._cold, self._warm = pair.cold, pair.warm
         self.build_time_s, self.load_time_s = pair.build_time_s, pair.load_time_s
 
     def solve(self, p: np.ndarray, lbw: np.ndarray, ubw: np.ndarray, guess: Guess) -> SolveResult:
         tr = self.transcription
-        args = {"x0": guess.w, "p": p, "lbx": lbw, "ubx": ubw, "lbg": tr.lbg, "ubg": tr.ubg}
+        w0 = rolled_out(tr, guess.w, lbw, ubw)
+        if tr.has_slack:
+            w0 = with_needed_slack(tr, w0, np.asarray(self._g(w0, p)).ravel(), SLACK_MARGIN)
+        scale = objective_scale(np.asarray(self._gradient(w0, p)).ravel())
+        args = {
+            "x0": w0,
+            "p": np.append(p, scale),
+            "lbx": lbw,
+            "ubx": ubw,
+            "lbg": tr.lbg,
+            "ubg": tr.ubg,
+        }
         # A guess with multipliers was shifted from a solution (fatrop itself ignores them).
         solver = self._warm if guess.lam_g is not None else self._cold
         t0 = time.perf_counter()
@@ -83,12 +132,85 @@ class FatropBackend:
         dt = (time.perf_counter() - t0) * 1e3
         stats = solver.stats()
         status = str(stats.get("unified_return_status", stats.get("return_status", "unknown")))
+        w, lam_w, lam_g = (np.asarray(sol[k]).ravel() for k in ("x", "lam_x", "lam_g"))
+        success = bool(stats.get("success", False)) and status in _OK
+        if not success and self._acceptable(w, args["p"], lam_w, lam_g, lbw, ubw):
+            status, success = ACCEPTABLE, True
         return SolveResult(
-            w=np.asarray(sol["x"]).ravel(),
-            lam_w=np.asarray(sol["lam_x"]).ravel(),
-            lam_g=np.asarray(sol["lam_g"]).ravel(),
-            success=bool(stats.get("success", False)) and status in _OK,
+            w=w,
+            lam_w=lam_w / scale,
+            lam_g=lam_g / scale,
+            success=success,
             status=status,
             iterations=int(stats.get("iter_count", 0)),
             solve_time_ms=dt,
         )
+
+    def _acceptable(
+        self,
+        w: np.ndarray,
+        p: np.ndarray,
+        lam_w: np.ndarray,
+        lam_g: np.ndarray,
+        lbw: np.ndarray,
+        ubw: np.ndarray,
+    ) -> bool:
+        """Whether ``w`` with these (scaled) multipliers is an acceptable KKT point: the
+        Lagrangian's gradient within :data:`ACCEPTABLE_DUAL`, constraints and bounds within
+        :data:`ACCEPTABLE_PRIMAL`."""
+        if not (
+            np.all(np.isfinite(w)) and np.all(np.isfinite(lam_w)) and np.all(np.isfinite(lam_g))
+        ):
+            return False
+        tr = self.transcription
+        grad, g = (np.asarray(a).ravel() for a in self._kkt(w, p, lam_w, lam_g))
+        primal = max(
+            float(np.max(np.maximum(tr.lbg - g, g - tr.ubg), initial=0.0)),
+            float(np.max(np.maximum(lbw - w, w - ubw), initial=0.0)),
+        )
+        return float(np.max(np.abs(grad))) <= ACCEPTABLE_DUAL and primal <= ACCEPTABLE_PRIMAL
+
+
+def objective_scale(gradient: np.ndarray) -> float:
+    """The factor on the cost that brings its largest gradient entry down to
+    :data:`MAX_GRADIENT` (1.0 if it is not above)."""
+    largest = float(np.max(np.abs(gradient), initial=0.0))
+    return MAX_GRADIENT / largest if largest > MAX_GRADIENT else 1.0
+
+
+def rolled_out(tr: Transcription, w: np.ndarray, lbw: np.ndarray, ubw: np.ndarray) -> np.ndarray:
+    """``w`` within its bounds and through the dynamics from its ``x_0``: each stage's
+    velocity change clipped so that it stays within its own bounds and the next velocity
+    within the velocity limits, then ``x_{k+1} = f(x_k, u_k)``. Joints may end up outside
+    their bounds (fatrop pushes them in); everything else is feasible."""
+    w = np.clip(w, lbw, ubw)
+    st, Ts = tr.stage, tr.problem.Ts
+    for k in range(tr.N):
+        x, u, nxt = tr.x_idx[k], tr.u_idx[k], tr.x_idx[k + 1]
+        v_prev = w[x[st.v]]
+        v = np.clip(v_prev + w[u[st.dv]], lbw[nxt[st.v]], ubw[nxt[st.v]])
+        dv = np.clip(v - v_prev, lbw[u[st.dv]], ubw[u[st.dv]])
+        w[u[st.dv]] = dv
+        w[nxt[st.q]] = w[x[st.q]] + 0.5 * Ts * (2.0 * v_prev + dv)
+        w[nxt[st.v]] = v_prev + dv
+        if st.theta is not None:
+            w[nxt[st.theta]] = w[x[st.theta]] + Ts * w[u[st.v_theta]]
+        if st.slack is not None:
+            w[nxt[st.slack]] = w[u[st.slack_input]]
+    return w
+
+
+def with_needed_slack(tr: Transcription, w: np.ndarray, g: np.ndarray, margin: float) -> np.ndarray:
+    """``w`` with each stage's obstacle slack σ_j (and the input s_{j−1} that sets it) at what
+    the stage's constraints ``d² − d_min² + σ_j ≥ 0`` need plus ``margin`` [m²]; ``g`` is the
+    constraint vector at ``w``."""
+    w = w.copy()
+    st = tr.stage
+    for j in range(1, tr.N + 1):
+        rows = tr.path_rows[j]
+        if not len(rows):
+            continue
+        sigma = w[tr.x_idx[j][st.slack]]
+        need = max(0.0, -float(np.min(g[rows] - sigma))) + margin
+        w[tr.x_idx[j][st.slack]] = w[tr.u_idx[j - 1][st.slack_input]] = need
+    return w
