@@ -80,7 +80,8 @@ def test_same_optimum_as_ipopt_on_the_next_step(followed: float, first_step) -> 
     ref = ipopt.solve(p, lbw, ubw, guess)
     res = FatropBackend(tr).solve(p, lbw, ubw, guess)
     _assert_same_optimum(tr, p, ref, res)
-    assert res.iterations <= 60  # 98 of 100 closed-loop steps failed at 200 before the fix
+    # Measured 27 and 45; without the cost scaling and the roll-out 36 and a failure (200).
+    assert res.iterations <= 60
 
 
 def test_rolled_out_guess_is_feasible(first_step) -> None:
@@ -167,3 +168,18 @@ def test_unknown_fatrop_option_is_an_input_error(first_step) -> None:
     guess = Guess(w0)
     with pytest.raises(InputError, match="warm_start_init_point"):
         FatropBackend(tr, {"warm_start_init_point": "yes"}).solve(p, lbw, ubw, guess)
+
+
+def test_acceptable_point_is_checked_against_the_kkt_conditions(first_step) -> None:
+    """IPOPT's solution and multipliers (cost scale 1) pass the backend's own acceptability
+    check; the same point moved by 1e-3 rad, or with the multipliers dropped, does not."""
+    tr, p, lbw, ubw, w0 = first_step("fixed-pose")
+    ref = IpoptBackend(tr, REFERENCE).solve(p, lbw, ubw, Guess(w0))
+    backend = FatropBackend(tr)
+    p1 = np.append(p, 1.0)
+    assert backend._acceptable(ref.w, p1, ref.lam_w, ref.lam_g, lbw, ubw)
+    moved = ref.w.copy()
+    moved[tr.x_idx[3][0]] += 1e-3
+    assert not backend._acceptable(moved, p1, ref.lam_w, ref.lam_g, lbw, ubw)
+    zero_w, zero_g = np.zeros_like(ref.lam_w), np.zeros_like(ref.lam_g)
+    assert not backend._acceptable(ref.w, p1, zero_w, zero_g, lbw, ubw)
