@@ -22,6 +22,9 @@ Two things IPOPT does that fatrop does not, done here (docs/solvers.md, measurem
   restoration phase, which often fails. The guess is rolled out from ``x_0`` through the
   (linear) dynamics within the input and velocity bounds, and each stage's obstacle slack set
   to what its constraints need, so that the start is feasible up to the joint bounds.
+
+A point where fatrop stops at its own acceptable level (CasADi reports a failure) is checked
+here against the KKT conditions and returned as solved (``SOLVER_RET_ACCEPTABLE``).
 """
 
 from __future__ import annotations
@@ -95,11 +98,12 @@ class FatropBackend:
         nlp = {"x": tr.w, "p": cs.vertcat(tr.p, scale), "f": scale * cost, "g": tr.g}
         self._gradient = cs.Function("grad_f", [tr.w, tr.p], [cs.gradient(cost, tr.w)])
         self._g = cs.Function("g", [tr.w, tr.p], [tr.g])
+        # The scaled problem's Lagrangian gradient (CasADi's signs: ∇f + Jᵀλ_g + λ_w) and g,
+        # to check a point fatrop stopped at without calling it a success.
         lam_w, lam_g = cs.SX.sym("lam_w", tr.n_w), cs.SX.sym("lam_g", tr.n_g)
-        p_all = nlp["p"]
         lagrangian = nlp["f"] + cs.dot(lam_g, tr.g) + cs.dot(lam_w, tr.w)
         self._kkt = cs.Function(
-            "kkt", [tr.w, p_all, lam_w, lam_g], [cs.gradient(lagrangian, tr.w), tr.g]
+            "kkt", [tr.w, nlp["p"], lam_w, lam_g], [cs.gradient(lagrangian, tr.w), tr.g]
         )
         pair = cold_and_warm("fatrop", nlp, casadi_options, options, DEFAULT_OPTIONS, WARM_OPTIONS)
         self._cold, self._warm = pair.cold, pair.warm
