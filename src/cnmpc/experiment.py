@@ -42,6 +42,7 @@ def run_scenario(
     compensate_delay: int = 0,
     source: str | None = None,
     servo_rate: float | None = None,
+    max_solve_time: float | None = None,
 ) -> RunResult:
     """Simulate ``scenario`` in closed loop.
 
@@ -53,12 +54,16 @@ def run_scenario(
     absolute path of a scenario file); default ``scenario.name`` (a built-in).
     ``servo_rate``: rate of the jerk-limited stream that carries each command to the plant
     [Hz] (:func:`~cnmpc.sim.runner.simulate`); the scenario's by default.
+    ``max_solve_time``: time budget per step [ms] (a later solution is discarded for the
+    previous plan, as on a real robot); the scenario's by default (none unless its file sets
+    ``[controller] max_solve_time``).
     """
     name = solver or scenario.solver
     # The scenario's own options are for its own solver only.
     own = scenario.solver_options if name == scenario.solver else {}
     opts = {**QUIET.get(name, {}), **own, **(solver_options or {})}
     rate = scenario.servo_rate if servo_rate is None else servo_rate
+    budget = scenario.max_solve_time if max_solve_time is None else max_solve_time
     n_steps = scenario.steps if steps is None else positive_int("steps", steps)
     t_build = time.perf_counter()
     if compensate_delay:
@@ -68,9 +73,12 @@ def run_scenario(
             solver_options=opts,
             delay=compensate_delay,
             servo_rate=rate,
+            max_solve_time=budget,
         )
     else:
-        controller = Controller(scenario.problem, solver=name, solver_options=opts)
+        controller = Controller(
+            scenario.problem, solver=name, solver_options=opts, max_solve_time=budget
+        )
     build_time_s = time.perf_counter() - t_build
     spec = plant if isinstance(plant, PlantSpec | str) else None
     driven = make_plant(spec, scenario.problem.robot) if spec is not None else plant

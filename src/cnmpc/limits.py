@@ -71,6 +71,8 @@ TOLERANCE = Range(0.0, 1e4, "m or rad", open_low=True)
 SLOTS = Range(1, 1000)
 #: The barrier's continuation threshold, a fraction of d_min² (the barrier divides by it).
 BARRIER_MARGIN = Range(1e-3, 1.0)
+#: Time budgets of one controller step [ms] (> 0).
+SOLVE_BUDGET = Range(0.0, 1e6, "ms", open_low=True)
 #: Acceleration limits [rad/s² or m/s²] (> 0).
 ACCELERATION = Range(0.0, 1e6, "rad/s² or m/s²", open_low=True)
 #: Jerk limits [rad/s³ or m/s³] (> 0).

@@ -141,3 +141,19 @@ def test_a_dh_or_urdf_robot_is_dumped_with_its_acceleration_and_jerk_limits(
     np.testing.assert_array_equal(c.robot.j_max, np.full(7, 500.0))
     # A preset's limits stay the preset's: nothing is written.
     assert "a_max" not in tomllib.loads(dump_scenario(panda))["robot"]
+
+
+def test_a_time_budget_is_loaded_dumped_and_given_to_the_controller() -> None:
+    """``[controller] max_solve_time`` [ms] reaches the Controller through the file, the dump
+    and run_scenario (which an argument overrides); without it there is no budget."""
+    from cnmpc.experiment import run_scenario
+
+    loaded = loads_scenario(SMALL.replace("Np = 4", "Np = 4\nmax_solve_time = 25.0"))
+    assert loaded.controller.max_solve_time == 25.0
+    assert loaded.build_controller().max_solve_time == 25.0
+    again = loads_scenario(dump_scenario(loaded))
+    assert again.controller.max_solve_time == 25.0
+    sc = again.scenario()
+    assert run_scenario(sc, steps=1).controller.max_solve_time == 25.0
+    assert run_scenario(sc, steps=1, max_solve_time=40.0).controller.max_solve_time == 40.0
+    assert loads_scenario(SMALL).scenario().max_solve_time is None

@@ -5,6 +5,8 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
+from cnmpc import limits
+from cnmpc._validate import in_range
 from cnmpc.errors import CnmpcError
 
 
@@ -54,6 +56,14 @@ def register(sub: argparse._SubParsersAction) -> argparse.ArgumentParser:
         help="rate of the jerk-limited set-point stream sent to the plant [Hz] [the "
         "scenario's, 1000]",
     )
+    run.add_argument(
+        "--max-solve-time",
+        type=float,
+        default=None,
+        metavar="MS",
+        help="time budget per step [ms]: a later solution is discarded for the previous plan, "
+        "as on a robot [the scenario's, none]",
+    )
     run.add_argument("--view", action="store_true", help="show the run live in a 3-D viewer")
     run.add_argument("--view-host", default="127.0.0.1", help="address of the viewer [127.0.0.1]")
     run.add_argument(
@@ -85,6 +95,8 @@ def run(args: argparse.Namespace) -> int:
     plant = make_plant(spec, scenario.problem.robot)  # before the solver build: fail early
     servo_rate = scenario.servo_rate if args.servo_rate is None else args.servo_rate
     servo_samples(scenario.problem.Ts, servo_rate)
+    if args.max_solve_time is not None:
+        in_range("--max-solve-time", args.max_solve_time, limits.SOLVE_BUDGET)
     view = None
     if args.view:
         from cnmpc.viz.live import view_scenario
@@ -106,6 +118,7 @@ def run(args: argparse.Namespace) -> int:
             plant=plant,
             compensate_delay=args.delay if args.compensate else 0,
             servo_rate=servo_rate,
+            max_solve_time=args.max_solve_time,
             # A file's path, so that `cnmpc replay` finds the file again (not just its name).
             source=str(Path(args.name).resolve()) if args.name.endswith(".toml") else None,
         )

@@ -25,6 +25,9 @@ from cnmpc.solvers.base import SplitBackend
 from cnmpc.tasks import Path
 from cnmpc.tasks.pose import Pose
 
+#: IPOPT's own wall-time limit as a fraction of ``max_solve_time``: the rest of the step
+#: (parameters, guard, command) fits in the remainder.
+IPOPT_WALL_FRACTION = 0.9
 #: Instants per sample at which the guard checks the motion between two samples.
 GUARD_INSTANTS = 4
 #: Samples of braking to rest checked after the command's own (more are not needed: at most
@@ -70,8 +73,10 @@ class Controller:
             and self.max_solve_time is not None
             and (solver_options is None or isinstance(solver_options, Mapping))
         ):
-            # IPOPT stops at the budget itself, so a late solve costs no more than the budget.
-            solver_options = {"max_wall_time": self.max_solve_time / 1e3, **(solver_options or {})}
+            # IPOPT stops at the budget itself (less the rest of the step), so a late solve costs
+            # no more than the budget.
+            wall = IPOPT_WALL_FRACTION * self.max_solve_time / 1e3
+            solver_options = {"max_wall_time": wall, **(solver_options or {})}
         self.backend = make_backend(solver, self.transcription, solver_options)
         self._split = isinstance(self.backend, SplitBackend)  # real-time iteration: see step()
         self._p = np.zeros(self.transcription.params.size)

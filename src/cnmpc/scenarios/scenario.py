@@ -28,6 +28,7 @@ class Scenario:
         orientation_tol: final orientation error counted as reached [rad].
         solver: default backend.
         solver_options: options for that backend (merged over the runner's defaults).
+        max_solve_time: time budget per step [ms] for the controller, or None (no budget).
         servo_rate: rate of the set-point stream that carries each command to the plant [Hz].
         paper: what the paper reports for it (for ``cnmpc reproduce``).
     """
@@ -42,6 +43,7 @@ class Scenario:
     orientation_tol: float = 1e-2
     solver: str = "ipopt"
     solver_options: Mapping[str, Any] = field(default_factory=dict)
+    max_solve_time: float | None = None
     paper: str = ""
     notes: tuple[str, ...] = field(default_factory=tuple)
     servo_rate: float = SERVO_RATE

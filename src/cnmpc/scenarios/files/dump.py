@@ -86,6 +86,7 @@ def scenario_document(sc: LoadedScenario, base_dir: Path | None = None) -> dict[
             "v_theta_min": c.v_theta_min,
             "v_theta_max": c.v_theta_max,
             "solver_options": dict(c.solver_options),
+            **({} if c.max_solve_time is None else {"max_solve_time": c.max_solve_time}),
         },
         "run": {
             "duration": r.duration,

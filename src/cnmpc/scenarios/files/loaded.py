@@ -83,7 +83,12 @@ class LoadedScenario:
     def build_controller(self) -> Controller:
         """A controller for :meth:`problem` with the file's solver and options."""
         c = self.controller
-        return Controller(self.problem(), solver=c.solver, solver_options=dict(c.solver_options))
+        return Controller(
+            self.problem(),
+            solver=c.solver,
+            solver_options=dict(c.solver_options),
+            max_solve_time=c.max_solve_time,
+        )
 
     def scenario(self) -> Scenario:
         """The :class:`~cnmpc.scenarios.Scenario` that ``cnmpc run`` and ``run_scenario`` take."""
@@ -99,5 +104,6 @@ class LoadedScenario:
             servo_rate=self.run.servo_rate,
             solver=self.controller.solver,
             solver_options=dict(self.controller.solver_options),
+            max_solve_time=self.controller.max_solve_time,
             paper=self.paper,
         )

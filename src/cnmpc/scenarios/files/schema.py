@@ -479,6 +479,12 @@ CONTROLLER = {
     "solver_options": Key(Options(), None, "", "options passed to the backend"),
     "v_theta_min": Key(Number(limits.SPEED), 0.0, "m/s", "path only: least path speed"),
     "v_theta_max": Key(Number(limits.VELOCITY), 0.5, "m/s", "path only: greatest path speed"),
+    "max_solve_time": Key(
+        Number(limits.SOLVE_BUDGET),
+        None,
+        "ms",
+        "time budget per step: a later solution is discarded for the previous plan; none by default",
+    ),
 }
 RUN = {
     "duration": Key(Number(limits.DURATION), REQUIRED, "s", "simulated time"),

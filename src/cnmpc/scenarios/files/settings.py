@@ -23,6 +23,7 @@ class ControllerSettings:
         solver: backend name.
         solver_options: options passed to the backend (read-only mapping).
         v_theta_min, v_theta_max: path speed bounds [m/s] (path tasks).
+        max_solve_time: time budget per step [ms] (``Controller(max_solve_time=…)``), or None.
     """
 
     Ts: float = 0.1
@@ -31,6 +32,7 @@ class ControllerSettings:
     solver_options: Mapping[str, Any] = field(default_factory=dict)
     v_theta_min: float = 0.0
     v_theta_max: float = 0.5
+    max_solve_time: float | None = None
 
     def __post_init__(self) -> None:
         in_range("controller.Ts", self.Ts, limits.SAMPLE_TIME)
@@ -39,6 +41,8 @@ class ControllerSettings:
             raise InputError(f"controller.solver must be a string, got {self.solver!r}")
         in_range("controller.v_theta_min", self.v_theta_min, limits.SPEED)
         in_range("controller.v_theta_max", self.v_theta_max, limits.VELOCITY)
+        if self.max_solve_time is not None:
+            in_range("controller.max_solve_time", self.max_solve_time, limits.SOLVE_BUDGET)
         object.__setattr__(self, "solver_options", MappingProxyType(dict(self.solver_options)))
 
 
