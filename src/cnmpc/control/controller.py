@@ -20,6 +20,7 @@ from cnmpc.errors import InputError
 from cnmpc.ocp.obstacles import Obstacles
 from cnmpc.ocp.problem import Problem
 from cnmpc.ocp.transcription import transcribe
+from cnmpc.robot.point_map import PointMap
 from cnmpc.servo.ramp import ramp_displacement
 from cnmpc.solvers import Guess, SolveResult, make_backend
 from cnmpc.solvers.base import SplitBackend
@@ -81,9 +82,7 @@ class Controller:
         self.backend = make_backend(solver, self.transcription, solver_options)
         self._split = isinstance(self.backend, SplitBackend)  # real-time iteration: see step()
         self._p = np.zeros(self.transcription.params.size)
-        self._points_at = _points_at(problem)
-        self._points_over_horizon = self._points_at.map(problem.horizon + 1)
-        self._points_maps: dict[int, cs.Function] = {}
+        self._positions = PointMap(_points_at(problem))  # Q (m, n) -> (m, nR, 3) [m]
         self._d_min = np.array([tp.d_min for tp in problem.test_points])
         self._collision_clearances = collision_clearances(self.transcription)
         self._dv_max = self.transcription.dv_max
@@ -382,15 +381,6 @@ class Controller:
         v0 = as_array("v0", v0, (robot.n_joints,))
         return np.clip(v0, -robot.v_max, robot.v_max)
 
-    def _positions(self, Q: np.ndarray) -> np.ndarray:
-        """Test-point positions (m, nR, 3) [m] at configurations ``Q`` (m, n), in one call."""
-        m = len(Q)
-        fn = self._points_maps.get(m)
-        if fn is None:
-            fn = self._points_maps[m] = self._points_at.map(m)
-        P = np.asarray(fn(Q.T))  # 3 × m·nR, configuration-major
-        return P.reshape(3, m, -1).transpose(1, 2, 0)
-
     def _predicted_centres(self, w: np.ndarray) -> np.ndarray | None:
         """Collision-sphere centres (N+1, m, 3) [m] along the plan in ``w``, when the collision
         slots need them to choose (``ocp/collision_slots.py``); else ``None``."""
@@ -401,16 +391,11 @@ class Controller:
 
     def _predicted_points(self, w: np.ndarray) -> np.ndarray:
         """Test-point positions (N+1, nR, 3) [m] along the plan in ``w``."""
-        n, N = self.robot.n_joints, self.problem.horizon
-        Q = w[self._xi][:, :n]
-        P = np.asarray(self._points_over_horizon(Q.T))  # 3 × (N+1)·nR, stage-major
-        return P.reshape(3, N + 1, -1).transpose(1, 2, 0)
+        return self._positions(w[self._xi][:, : self.robot.n_joints])
 
 
 def _points_at(problem: Problem) -> cs.Function:
-    """``q -> P (3 × nR)``: every test point's world position [m]; mapped over the horizon it
-    gives all stages in one call (a loop of numeric forward kinematics costs ~1.5 ms per step
-    with 10 test points, the mapped call 0.05 ms)."""
+    """``q -> P (3 × nR)``: every test point's world position [m]."""
     robot, points = problem.robot, problem.test_points
     q = cs.SX.sym("q", robot.n_joints)
     frames = robot.link_frames_sym(q)

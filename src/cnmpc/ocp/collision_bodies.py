@@ -16,6 +16,7 @@ import casadi as cs
 import numpy as np
 
 from cnmpc.ocp.problem import Problem
+from cnmpc.robot.point_map import PointMap
 from cnmpc.scene import Scene, signed_distance
 
 
@@ -50,9 +51,8 @@ class Bodies:
         return len(self.links)
 
     @cached_property
-    def centres_over(self) -> dict[int, cs.Function]:
-        """Mapped :attr:`centres_fun`, by number of stages (built on first use)."""
-        return {}
+    def _centres_map(self) -> PointMap:
+        return PointMap(self.centres_fun)
 
     def centres(self, q: np.ndarray) -> np.ndarray:
         """World centres (m, 3) [m] at ``q``."""
@@ -60,12 +60,7 @@ class Bodies:
 
     def centres_along(self, Q: np.ndarray) -> np.ndarray:
         """World centres (h, m, 3) [m] along configurations ``Q`` (h, n)."""
-        h = len(Q)
-        fun = self.centres_over.get(h)
-        if fun is None:
-            fun = self.centres_over[h] = self.centres_fun.map(h)
-        P = np.asarray(fun(Q.T))  # 3 × h·m, stage-major
-        return P.reshape(3, h, -1).transpose(1, 2, 0)
+        return self._centres_map(Q)
 
     def self_clearances(self, C: np.ndarray) -> np.ndarray:
         """``‖c_a − c_b‖ − R_ab`` (..., P) [m] of every pair, for centres C (..., m, 3)."""

@@ -30,16 +30,11 @@ must use the renamed link names.
 
 from __future__ import annotations
 
-import os
-from collections.abc import Sequence
 from importlib.resources import files
 from pathlib import Path
 
-import numpy as np
-
 from cnmpc.errors import RobotModelError
 from cnmpc.robot.model import RobotModel
-from cnmpc.robot.test_point import TestPoint
 
 
 def bundled_urdf(name: str) -> Path:
@@ -50,39 +45,7 @@ def bundled_urdf(name: str) -> Path:
     return path
 
 
-def load_urdf(
-    path: str | os.PathLike[str],
-    *,
-    tip_link: str,
-    base_link: str | None = None,
-    a_max: Sequence[float] | float | None = None,
-    j_max: Sequence[float] | float | None = None,
-    name: str | None = None,
-    home: Sequence[float] | np.ndarray | None = None,
-    test_points: Sequence[TestPoint] = (),
-    v_max_default: float = 1.0,
-    package_dirs: Sequence[str | os.PathLike[str]] = (),
-    visuals: bool = True,
-    collision: bool = True,
-    collision_tolerance: float = 0.01,
-    srdf: str | os.PathLike[str] | None = None,
-) -> RobotModel:
-    """Read the serial chain from ``base_link`` to ``tip_link`` of a URDF file: the same as
-    :meth:`RobotModel.from_urdf <cnmpc.robot.model.RobotModel.from_urdf>`, whose docstring
-    lists the arguments."""
-    return RobotModel.from_urdf(
-        path,
-        tip_link,
-        base_link,
-        a_max=a_max,
-        j_max=j_max,
-        name=name,
-        home=home,
-        test_points=test_points,
-        v_max_default=v_max_default,
-        package_dirs=package_dirs,
-        visuals=visuals,
-        collision=collision,
-        collision_tolerance=collision_tolerance,
-        srdf=srdf,
-    )
+#: Read the serial chain from ``base_link`` to ``tip_link`` of a URDF file: the loader is
+#: :meth:`RobotModel.from_urdf <cnmpc.robot.model.RobotModel.from_urdf>` (its docstring lists
+#: the arguments), under the name the rest of this module's documentation uses.
+load_urdf = RobotModel.from_urdf
