@@ -17,7 +17,8 @@ from hypothesis import strategies as st
 
 import cnmpc
 from cnmpc.ocp import ObstacleMode, ObstacleSettings
-from cnmpc.servo import max_velocity_change
+from cnmpc.servo import ServoStream, max_velocity_change
+from cnmpc.servo.differences import stream_derivatives
 
 QUIET = {"sb": "yes", "max_iter": 50}
 STEPS = 6
@@ -97,9 +98,16 @@ def test_random_scenes_give_finite_commands_within_limits(
         ctrl.warm_up(q, 0.0, obs, v0=v_last)
     elif start == "reset_moving":
         ctrl.reset(v0=v_last)
+    # The 1 kHz stream that carries the commands to the robot, from the start's velocity.
+    stream = ServoStream(robot.v_max, robot.a_max, robot.j_max, pb.Ts)
+    stream.reset(v_last)
+    t_servo, v_servo = [np.zeros(1)], [v_last[None]]
     for k in range(STEPS):
         cmd = ctrl.step(q, 0.1 * k, obs)
         v = cmd.v
+        seg = stream.segment(v)
+        t_servo.append(k * pb.Ts + seg.t)
+        v_servo.append(seg.v)
         assert np.all(np.isfinite(v)), cmd.solver_status
         assert np.all(np.abs(v) <= robot.v_max + 1e-12)
         # Within the acceleration limits of the command before (or of the start's velocity).
@@ -115,3 +123,7 @@ def test_random_scenes_give_finite_commands_within_limits(
         assert np.all(q_next <= hi + 1e-9), cmd.status
         assert np.all(q_next >= lo - 1e-9), cmd.status
         q, v_last = q_next, v
+    # On the stream as sent: never beyond a_max or j_max (finite differences, rounding 1e-9).
+    d = stream_derivatives(np.concatenate(t_servo), np.concatenate(v_servo))
+    assert np.all(np.abs(d.acceleration) <= robot.a_max * (1 + 1e-9))
+    assert np.all(np.abs(d.jerk) <= robot.j_max * (1 + 1e-9))
