@@ -13,6 +13,10 @@ from cnmpc.solvers import available_backends
 #: The backend every other one is compared with, run in the same benchmark.
 REFERENCE = "ipopt"
 
+#: Built-ins measured by default after the paper's eight: those with a speed target of their
+#: own (issue 13: rti within 2 ms per step on ``panda-self-collision``).
+EXTRA_SCENARIOS = ("panda-self-collision",)
+
 
 @dataclass(frozen=True, eq=False)
 class BenchCase:
@@ -38,9 +42,10 @@ class BenchCase:
 
 
 def resolve_scenarios(names: Sequence[str] | None) -> list[str]:
-    """``names`` checked against the built-ins (all eight when ``None``), duplicates removed."""
+    """``names`` checked against the built-ins (the paper's eight and
+    :data:`EXTRA_SCENARIOS` when ``None``), duplicates removed."""
     if not names:
-        return paper_scenario_names()
+        return [*paper_scenario_names(), *EXTRA_SCENARIOS]
     out = list(dict.fromkeys(names))
     for name in out:
         get_scenario(name)  # raises ScenarioError naming the built-ins

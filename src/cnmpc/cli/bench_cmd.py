@@ -26,7 +26,8 @@ def register(sub: argparse._SubParsersAction) -> argparse.ArgumentParser:
         nargs="+",
         metavar="NAME",
         default=None,
-        help="built-in scenarios, space- or comma-separated [all eight]",
+        help="built-in scenarios, space- or comma-separated [the paper's eight and "
+        "panda-self-collision]",
     )
     p.add_argument(
         "--solvers",
