@@ -20,7 +20,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from cnmpc.campaign.scenes import SceneSpec, build_scenario, draw_scene
+from cnmpc.campaign.scenes import SceneSpec, build_scenario, draw_scene, scene_solver
 from cnmpc.control import Controller
 from cnmpc.errors import CnmpcError
 from cnmpc.sim import simulate
@@ -47,6 +47,13 @@ class SceneResult:
         solve_ms: wall time of every control step [ms].
         wall_s: wall time of the scene, free-space run included [s].
         error: the message of an exception that escaped, else ``""``.
+        self_collision_steps: steps with a sphere pair of the robot's collision model inside
+            its ``r_a + r_b + self_margin`` (0 without a model).
+        min_self_clearance_m: smallest ``‖c_a − c_b‖ − R_ab`` over the run [m] (``None``:
+            no collision model).
+        n_primitives: the scene's primitives (Panda scenes: a box or a wall).
+        near: the target was drawn near the robot's own body (Panda scenes).
+        solver: the backend that ran the scene.
     """
 
     index: int
@@ -71,19 +78,27 @@ class SceneResult:
     solve_ms: tuple[float, ...]
     wall_s: float
     error: str = ""
+    self_collision_steps: int = 0
+    min_self_clearance_m: float | None = None
+    n_primitives: int = 0
+    near: bool = False
+    solver: str = "ipopt"
 
 
 def _run(spec: SceneSpec, mode: str | None = None) -> dict:
     scenario = build_scenario(spec, mode)
-    controller = Controller(scenario.problem, solver="ipopt", solver_options=QUIET)
+    solver = scene_solver(spec)
+    options = QUIET if solver == "ipopt" else None
+    controller = Controller(scenario.problem, solver=solver, solver_options=options)
     log = simulate(controller, scenario.q0, scenario.steps, obstacles=scenario.obstacles)
-    return compute_metrics(log, scenario, "ipopt") | {"_solve_ms": log.solve_ms}
+    return compute_metrics(log, scenario, solver) | {"_solve_ms": log.solve_ms}
 
 
-def run_scene(seed: int, index: int) -> SceneResult:
-    """Draw and run scene ``index`` of campaign ``seed`` (a top-level function: picklable)."""
+def run_scene(seed: int, index: int, family: str = "lwr4") -> SceneResult:
+    """Draw and run scene ``index`` of campaign ``seed`` in ``family`` (a top-level function:
+    picklable)."""
     t0 = time.perf_counter()
-    spec = draw_scene(seed, index)
+    spec = draw_scene(seed, index, family)
     try:
         m = _run(spec)
         reason = ""
@@ -113,6 +128,11 @@ def run_scene(seed: int, index: int) -> SceneResult:
         velocity_violation=m["limit_violation"]["velocity"],
         solve_ms=tuple(float(x) for x in m["_solve_ms"]),
         wall_s=time.perf_counter() - t0,
+        self_collision_steps=int(m["self_collision_steps"] or 0),
+        min_self_clearance_m=m["min_self_clearance_m"],
+        n_primitives=len(spec.primitives),
+        near=spec.near,
+        solver=scene_solver(spec),
     )
 
 
@@ -121,15 +141,20 @@ def _failed(spec: SceneSpec, error: str, wall_s: float) -> SceneResult:
     return SceneResult(
         spec.index, spec.robot, spec.task, spec.mode, spec.far, len(spec.obstacles), 0,
         False, "error", 0, None, 0, 0, 0, 0, nan, nan, nan, nan, (), wall_s, error,
+        n_primitives=len(spec.primitives), near=spec.near, solver=scene_solver(spec),
     )  # fmt: skip
 
 
 def run_local(
-    seed: int, indices: Iterable[int], jobs: int = 1, deadline: float | None = None
+    seed: int,
+    indices: Iterable[int],
+    jobs: int = 1,
+    deadline: float | None = None,
+    family: str = "lwr4",
 ) -> Iterator[SceneResult]:
-    """Run scenes in ``jobs`` worker processes (in this process when ``jobs == 1``), yielding
-    results as they finish. After ``deadline`` (a ``time.monotonic()`` value) no new scene
-    starts; the ones running finish."""
+    """Run scenes of ``family`` in ``jobs`` worker processes (in this process when
+    ``jobs == 1``), yielding results as they finish. After ``deadline`` (a
+    ``time.monotonic()`` value) no new scene starts; the ones running finish."""
     indices = list(indices)
 
     def late() -> bool:
@@ -139,10 +164,10 @@ def run_local(
         for i in indices:
             if late():
                 return
-            yield run_scene(seed, i)
+            yield run_scene(seed, i, family)
         return
     with ProcessPoolExecutor(max_workers=jobs) as pool:
-        futures = [pool.submit(run_scene, seed, i) for i in indices]
+        futures = [pool.submit(run_scene, seed, i, family) for i in indices]
         for fut in as_completed(futures):
             if late():
                 for f in futures:
@@ -151,8 +176,10 @@ def run_local(
                 yield fut.result()
 
 
-def run_ray(seed: int, indices: Iterable[int], address: str) -> Iterator[SceneResult]:
-    """Run scenes as Ray tasks on the cluster at ``address`` (``"local"``: start a local Ray
+def run_ray(
+    seed: int, indices: Iterable[int], address: str, family: str = "lwr4"
+) -> Iterator[SceneResult]:
+    """Run scenes of ``family`` as Ray tasks on the cluster at ``address`` (``"local"``: start a local Ray
     instance on this machine), yielding results as they finish."""
     ray = _import_ray()
     if not ray.is_initialized():
@@ -162,7 +189,7 @@ def run_ray(seed: int, indices: Iterable[int], address: str) -> Iterator[SceneRe
             log_to_driver=False,
         )
     remote: Callable = ray.remote(run_scene)
-    pending = [remote.remote(seed, i) for i in indices]
+    pending = [remote.remote(seed, i, family) for i in indices]
     while pending:
         done, pending = ray.wait(pending, num_returns=1)
         yield ray.get(done[0])

@@ -1,8 +1,9 @@
 """Random scenes for the reliability campaign, drawn reproducibly from ``(seed, index)``.
 
-A scene is a robot (the fixed or the mobile LWR IV), a start inside the joint limits, a task
-(pose, trajectory or path) towards a random target, obstacle points near the tool's straight
-way to the target, and an obstacle mode: ``cost`` (the barrier, eq. 34-36) or ``constrained``
+A scene is a robot (the fixed or the mobile LWR IV; or, in the ``"panda"`` family, the Franka
+Panda: :mod:`cnmpc.campaign.panda_scenes`), a start inside the joint limits, a task (pose,
+trajectory or path) towards a random target, obstacle points near the tool's straight way to
+the target (for the Panda: a box or a wall instead), and an obstacle mode: ``cost`` (the barrier, eq. 34-36) or ``constrained``
 (the constraints (37) alone, softened by the exact-penalty slack).
 
 Choices, and why:
@@ -25,16 +26,24 @@ import numpy as np
 from scipy.spatial.transform import Rotation, Slerp
 
 from cnmpc import robots
+from cnmpc.campaign.panda_scenes import WEIGHTS as PANDA_WEIGHTS
+from cnmpc.campaign.panda_scenes import draw_panda, panda_bodies
+from cnmpc.errors import InputError
 from cnmpc.ocp import ObstacleMode, ObstacleSettings, Problem, Weights
 from cnmpc.robot import RobotModel
 from cnmpc.scenarios.paper import MOBILE_Q0, MOBILE_WEIGHTS
 from cnmpc.scenarios.scenario import Scenario, static_obstacles
+from cnmpc.scene import Scene
+from cnmpc.scene.scene import Primitive
 from cnmpc.sim.clearance import clearance
 from cnmpc.tasks import Path, Pose, PoseTarget, Trajectory
 
 TS, NP = 0.1, 10  # [s], steps: the paper's 1 s horizon
 MODES = ("cost", "constrained")
 TASKS = ("pose", "trajectory", "path")
+#: Scene families: the paper's robots (``"lwr4"``: fixed and mobile LWR IV, obstacle points),
+#: or the Panda with its own shape and primitives (``"panda"``).
+FAMILIES = ("lwr4", "panda")
 MOBILE_FRACTION = 0.3
 FAR_FRACTION = 0.1
 START_MARGIN = 0.05  # [m] obstacles at least this far outside every d_min at the start
@@ -55,7 +64,8 @@ class SceneSpec:
 
     Attributes:
         index: scene number within the campaign.
-        robot: ``"fixed"`` (7-DoF LWR IV) or ``"mobile"`` (10-DoF, omnidirectional base).
+        robot: ``"fixed"`` (7-DoF LWR IV), ``"mobile"`` (10-DoF, omnidirectional base) or
+            ``"panda"`` (7-DoF Franka Panda, self-collision and a primitive).
         task: ``"pose"``, ``"trajectory"`` or ``"path"``.
         mode: ``"cost"`` or ``"constrained"``.
         q0: start configuration [rad, m].
@@ -64,6 +74,8 @@ class SceneSpec:
         far: the target was drawn beyond the arm's reach on purpose.
         obstacles: obstacle points (m, 3) [m].
         duration: simulated time [s].
+        primitives: the scene's primitives (Panda scenes: a box or a wall).
+        near: the target was drawn near the robot's own body (Panda scenes).
     """
 
     index: int
@@ -76,6 +88,8 @@ class SceneSpec:
     far: bool
     obstacles: np.ndarray
     duration: float
+    primitives: tuple[Primitive, ...] = ()
+    near: bool = False
 
     @property
     def steps(self) -> int:
@@ -83,12 +97,31 @@ class SceneSpec:
 
 
 def make_robot(kind: str) -> RobotModel:
-    """The campaign's robots: ``"fixed"`` or ``"mobile"``."""
+    """The campaign's robots: ``"fixed"``, ``"mobile"`` or ``"panda"``."""
+    if kind == "panda":
+        return robots.panda()
     return robots.mobile_lwr4() if kind == "mobile" else robots.lwr4()
 
 
-def draw_scene(seed: int, index: int) -> SceneSpec:
-    """Scene ``index`` of the campaign with ``seed``; the same pair gives the same scene."""
+def scene_solver(spec: SceneSpec) -> str:
+    """The backend a scene runs with: ipopt, the paper's, for the LWR IV; rti for the Panda,
+    as its shipped scenarios (IPOPT's plans can hold a sphere pair at its boundary and the
+    guard's step tolerance let it creep µm inside: docs/collision.md)."""
+    return "rti" if spec.robot == "panda" else "ipopt"
+
+
+def check_family(family: str) -> str:
+    """``family`` if it is one of :data:`FAMILIES`, else an :class:`InputError`."""
+    if family not in FAMILIES:
+        raise InputError(f"scene family must be one of {', '.join(FAMILIES)}, got {family!r}")
+    return family
+
+
+def draw_scene(seed: int, index: int, family: str = "lwr4") -> SceneSpec:
+    """Scene ``index`` of the campaign with ``seed`` in ``family`` (:data:`FAMILIES`); the
+    same triple gives the same scene."""
+    if check_family(family) == "panda":
+        return _draw_panda_scene(seed, index)
     rng = np.random.default_rng([seed, index])
     kind = "mobile" if rng.random() < MOBILE_FRACTION else "fixed"
     task = TASKS[rng.integers(len(TASKS))]
@@ -105,12 +138,30 @@ def draw_scene(seed: int, index: int) -> SceneSpec:
     return SceneSpec(index, kind, task, mode, q0, start, target, far, obstacles, duration)
 
 
+def _draw_panda_scene(seed: int, index: int) -> SceneSpec:
+    """A Panda scene (:mod:`cnmpc.campaign.panda_scenes`); its own stream of draws."""
+    rng = np.random.default_rng([seed, index, 1])
+    task = TASKS[rng.integers(len(TASKS))]
+    mode = MODES[index % 2]
+    robot = make_robot("panda")
+    d = draw_panda(rng, robot, panda_bodies(robot), START_MARGIN)
+    start, target = robot.fk(d.q0), robot.fk(d.q_goal)
+    dist = float(np.linalg.norm(target[:3, 3] - start[:3, 3]))
+    duration = round(float(np.clip(dist / SPEED, 2.0, 12.0)) + 3.0, 1)
+    return SceneSpec(
+        index, "panda", task, mode, d.q0, start, target, False, np.zeros((0, 3)), duration,
+        d.primitives, d.near,
+    )  # fmt: skip
+
+
 def build_scenario(spec: SceneSpec, mode: str | None = None) -> Scenario:
     """The :class:`Scenario` of a scene; ``mode="none"`` drops the obstacles (the free-space
     reference run that tells "unreachable" from "blocked")."""
     mode = spec.mode if mode is None else mode
     robot = make_robot(spec.robot)
     obs_mode = ObstacleMode.NONE if mode == "none" else _MODE[mode]
+    if spec.robot == "panda":
+        return _panda_scenario(spec, robot, mode, obs_mode)
     weights = MOBILE_WEIGHTS if spec.robot == "mobile" else Weights()
     points = robot.test_points
     # The fixed-pose-obstacles tuning, in both modes (and the free-space reference run):
@@ -136,6 +187,35 @@ def build_scenario(spec: SceneSpec, mode: str | None = None) -> Scenario:
         q0=spec.q0,
         duration=spec.duration,
         obstacles=None if obs_mode is ObstacleMode.NONE else static_obstacles(spec.obstacles),
+        position_tol=POSITION_TOL,
+        orientation_tol=ORIENTATION_TOL,
+    )
+
+
+def _panda_scenario(
+    spec: SceneSpec, robot: RobotModel, mode: str, obs_mode: ObstacleMode
+) -> Scenario:
+    """A Panda scene: its weights, self-collision (on in every mode), its primitive unless
+    ``mode="none"``; the weak barrier and the exact penalty of ``panda-table``."""
+    weights = PANDA_WEIGHTS
+    if spec.task == "path":
+        weights = replace(weights, q_theta=PATH_PROGRESS, r_theta=10 * PATH_PROGRESS)
+    pb = Problem(
+        robot,
+        _task(spec),
+        Ts=TS,
+        horizon=NP,
+        weights=weights,
+        obstacles=ObstacleSettings(mode=obs_mode, collision_c=0.001, slack_weight=1e6),
+        scene=Scene(() if obs_mode is ObstacleMode.NONE else spec.primitives),
+    )
+    return Scenario(
+        name=f"scene-{spec.index}",
+        description=f"panda {spec.task} {mode}",
+        problem=pb,
+        q0=spec.q0,
+        duration=spec.duration,
+        obstacles=None,
         position_tol=POSITION_TOL,
         orientation_tol=ORIENTATION_TOL,
     )

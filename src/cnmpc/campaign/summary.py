@@ -34,6 +34,9 @@ def mode_summary(results: Sequence[SceneResult]) -> dict[str, Any]:
         "collision_steps": sum(r.collision_steps for r in results),
         "scenes_with_collision": sum(r.collision_steps > 0 for r in results),
         "worst_clearance_m": _worst([r.min_clearance_m for r in results]),
+        "self_collision_steps": sum(r.self_collision_steps for r in results),
+        "scenes_with_self_collision": sum(r.self_collision_steps > 0 for r in results),
+        "worst_self_clearance_m": _worst([r.min_self_clearance_m for r in results]),
         "solver_failures": sum(r.solver_failures for r in results),
         "fallback_steps": sum(r.fallback_steps for r in results),
         "stopping_steps": sum(r.stopping_steps for r in results),
@@ -67,7 +70,13 @@ def _histogram(ms: np.ndarray) -> dict[str, int]:
 
 
 def summarize(
-    results: Sequence[SceneResult], *, seed: int, jobs: int, wall_s: float, runner: str
+    results: Sequence[SceneResult],
+    *,
+    seed: int,
+    jobs: int,
+    wall_s: float,
+    runner: str,
+    family: str = "lwr4",
 ) -> dict[str, Any]:
     """The ``summary.json`` dictionary."""
     results = sorted(results, key=lambda r: r.index)
@@ -77,6 +86,7 @@ def summarize(
     rest = solve_times([_drop_first(r) for r in results])
     return {
         "seed": seed,
+        "family": family,
         "scenes": n,
         "completed": done,
         "success_rate": done / n if n else None,
@@ -94,7 +104,12 @@ def summarize(
                 "scenes": sum(r.robot == k for r in results),
                 "completed": sum(r.completed and r.robot == k for r in results),
             }
-            for k in ("fixed", "mobile")
+            for k in ("fixed", "mobile", "panda")
+            if k != "panda" or any(r.robot == k for r in results)
+        },
+        "near_targets": {
+            "scenes": sum(r.near for r in results),
+            "completed": sum(r.near and r.completed for r in results),
         },
         "far_targets": {
             "scenes": sum(r.far for r in results),
@@ -138,7 +153,9 @@ def print_table(summary: dict[str, Any]) -> None:
 
     from cnmpc.ui import console
 
-    t = Table(title=f"campaign seed {summary['seed']}: {summary['scenes']} scenes")
+    t = Table(
+        title=f"campaign seed {summary['seed']} ({summary['family']}): {summary['scenes']} scenes"
+    )
     keys = (
         "scenes",
         "completed",
@@ -147,12 +164,19 @@ def print_table(summary: dict[str, Any]) -> None:
         "errors",
         "collision_steps",
         "worst_clearance_m",
+        "self_collision_steps",
+        "worst_self_clearance_m",
         "solver_failures",
         "fallback_steps",
         "guarded_steps",
     )
     t.add_column("mode")
-    short = {"worst_clearance_m": "min clear m", "collision_steps": "collisions"}
+    short = {
+        "worst_clearance_m": "min clear m",
+        "collision_steps": "collisions",
+        "self_collision_steps": "self coll",
+        "worst_self_clearance_m": "min self m",
+    }
     for k in keys:
         t.add_column(short.get(k, k.split("_")[0]), justify="right")
     for mode, m in summary["by_mode"].items():

@@ -18,6 +18,13 @@ def register(sub: argparse._SubParsersAction) -> argparse.ArgumentParser:
     p.add_argument("--jobs", type=int, default=1, help="worker processes [1]")
     p.add_argument("--start", type=int, default=0, help="index of the first scene [0]")
     p.add_argument(
+        "--family",
+        default="lwr4",
+        metavar="NAME",
+        help="scenes: 'lwr4' (fixed and mobile LWR IV, obstacle points) or 'panda' (the Panda "
+        "with self-collision, a box or a wall, targets near its body) [lwr4]",
+    )
+    p.add_argument(
         "--ray",
         metavar="ADDRESS",
         default=None,
@@ -36,6 +43,7 @@ def register(sub: argparse._SubParsersAction) -> argparse.ArgumentParser:
 
 def run(args: argparse.Namespace) -> int:
     from cnmpc.campaign.runner import run_local, run_ray
+    from cnmpc.campaign.scenes import check_family
     from cnmpc.campaign.summary import print_table, summarize, write_outputs
     from cnmpc.ui import progress
 
@@ -49,16 +57,17 @@ def run(args: argparse.Namespace) -> int:
         raise InputError(f"--out must be a directory, got the file {str(args.out)!r}")
     if args.max_minutes is not None and not 0 < args.max_minutes < float("inf"):
         raise InputError(f"--max-minutes must be a finite number > 0, got {args.max_minutes}")
+    family = check_family(args.family)
     deadline = None if args.max_minutes is None else time.monotonic() + 60 * args.max_minutes
     indices = range(args.start, args.start + args.n)
     t0 = time.perf_counter()
     results = []
     source = (
-        run_ray(args.seed, indices, args.ray)
+        run_ray(args.seed, indices, args.ray, family)
         if args.ray
-        else run_local(args.seed, indices, args.jobs, deadline)
+        else run_local(args.seed, indices, args.jobs, deadline, family)
     )
-    with progress(f"campaign seed {args.seed}", args.n) as advance:
+    with progress(f"campaign seed {args.seed} ({family})", args.n) as advance:
         for r in source:
             results.append(r)
             advance()
@@ -68,6 +77,7 @@ def run(args: argparse.Namespace) -> int:
         jobs=args.jobs,
         wall_s=time.perf_counter() - t0,
         runner=f"ray {args.ray}" if args.ray else "processes",
+        family=family,
     )
     write_outputs(args.out, results, summary)
     print_table(summary)
