@@ -160,3 +160,11 @@ def test_bad_options_exit_2_with_one_line(argv, message, tmp_path, capsys):
     err = capsys.readouterr().err.strip()
     assert len(err.splitlines()) == 1, err
     assert err.startswith("cnmpc: error:") and message in err
+
+
+def test_default_scenarios_are_the_papers_and_the_self_collision_target():
+    from cnmpc.bench import resolve_scenarios
+    from cnmpc.scenarios import paper_scenario_names
+
+    names = resolve_scenarios(None)
+    assert names[:8] == paper_scenario_names() and names[8:] == ["panda-self-collision"]

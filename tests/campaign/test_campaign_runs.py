@@ -53,6 +53,26 @@ def test_tiny_campaign_in_two_processes(tmp_path: Path) -> None:
     assert s["run"]["runner"] == "processes" and s["run"]["jobs"] == 2
 
 
+def test_tiny_panda_campaign_counts_self_collision(tmp_path: Path) -> None:
+    argv = ["campaign", "--family", "panda", "--n", "2", "--seed", "3", "--out", str(tmp_path)]
+    assert main(argv) == 0
+    s = _check_summary(tmp_path, 2)
+    assert s["family"] == "panda" and s["by_robot"]["panda"]["scenes"] == 2
+    with (tmp_path / "scenes.csv").open() as fh:
+        rows = list(csv.DictReader(fh))
+    for mode in ("cost", "constrained"):
+        mine = [r for r in rows if r["mode"] == mode]
+        got = s["by_mode"][mode]["self_collision_steps"]
+        assert got == sum(int(r["self_collision_steps"]) for r in mine)
+    assert s["by_mode"]["constrained"]["self_collision_steps"] == 0
+    assert all(r["solver"] == "rti" and r["n_primitives"] == "1" for r in rows)
+
+
+def test_bad_family_exits_2(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    assert main(["campaign", "--family", "ur5", "--n", "1", "--out", str(tmp_path)]) == 2
+    assert "scene family must be one of lwr4, panda, got 'ur5'" in capsys.readouterr().err
+
+
 def test_campaign_on_a_local_ray_instance(tmp_path: Path) -> None:
     ray = pytest.importorskip("ray")
     try:

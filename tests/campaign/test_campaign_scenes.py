@@ -5,6 +5,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
+from cnmpc.campaign.panda_scenes import NEAR_RADIUS, is_clear, panda_bodies
 from cnmpc.campaign.scenes import (
     REACH,
     SHOULDER,
@@ -13,7 +14,9 @@ from cnmpc.campaign.scenes import (
     draw_scene,
     make_robot,
 )
+from cnmpc.errors import InputError
 from cnmpc.ocp import ObstacleMode
+from cnmpc.scene import signed_distance
 from cnmpc.sim.clearance import clearance
 
 SCENES = [draw_scene(7, i) for i in range(16)]  # seed 7: four far fixed targets among them
@@ -56,3 +59,41 @@ def test_modes_map_to_obstacle_settings() -> None:
     assert build_scenario(spec, "constrained").problem.obstacles.mode is ObstacleMode.CONSTRAINT
     free = build_scenario(spec, "none")
     assert free.problem.obstacles.mode is ObstacleMode.NONE and free.obstacles is None
+
+
+PANDA = [draw_scene(5, i, "panda") for i in range(8)]
+
+
+def test_unknown_family_is_an_error_naming_the_families() -> None:
+    with pytest.raises(InputError, match="scene family must be one of lwr4, panda, got 'ur5'"):
+        draw_scene(5, 0, "ur5")
+
+
+def test_panda_scenes_are_reproducible_and_start_clear_of_themselves_and_the_scene() -> None:
+    again = draw_scene(5, 3, "panda")
+    np.testing.assert_array_equal(again.q0, PANDA[3].q0)
+    np.testing.assert_array_equal(again.target, PANDA[3].target)
+    robot = make_robot("panda")
+    bodies = panda_bodies(robot)
+    for spec in PANDA:
+        assert np.all(spec.q0 >= robot.q_min) and np.all(spec.q0 <= robot.q_max)
+        assert len(spec.obstacles) == 0 and len(spec.primitives) == 1
+        assert is_clear(robot, bodies, spec.q0)
+        C = bodies.centres(spec.q0)[bodies.scene_bodies]
+        (prim,) = spec.primitives
+        # Exact distances (coal-checked in tests/scene): at least START_MARGIN beyond r + d.
+        d = signed_distance(prim, C) - bodies.scene_R[bodies.scene_bodies]
+        assert d.min() >= START_MARGIN
+    assert {s.mode for s in PANDA} == {"cost", "constrained"}
+
+
+def test_near_targets_are_near_the_base_column() -> None:
+    near = [s for s in PANDA if s.near]
+    assert near and all(np.hypot(*s.target[:2, 3]) < NEAR_RADIUS for s in near)
+
+
+def test_panda_scenes_without_obstacles_keep_self_collision() -> None:
+    free = build_scenario(PANDA[0], "none")
+    assert free.problem.obstacles.mode is ObstacleMode.NONE
+    assert free.problem.obstacles.self_collision and len(free.problem.scene) == 0
+    assert len(build_scenario(PANDA[0]).problem.scene) == 1
