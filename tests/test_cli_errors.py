@@ -28,6 +28,7 @@ CASES = [
     (["campaign", "--start", "-1"], "--start must be an integer ≥ 0"),
     (["campaign", "--max-minutes", "0"], "--max-minutes must be a finite number > 0"),
     (["campaign", "--n", "1", "--out", "{d}/afile"], "--out must be a directory"),
+    (["campaign", "--family", "ur5"], "scene family must be one of lwr4, panda, got 'ur5'"),
     (["campaign", "--frobnicate"], "unrecognized arguments: --frobnicate"),
     # soak
     (["soak", "--minutes", "0"], "--minutes must be a finite number > 0, got 0.0"),

@@ -196,7 +196,8 @@ def _panda_scenario(
     spec: SceneSpec, robot: RobotModel, mode: str, obs_mode: ObstacleMode
 ) -> Scenario:
     """A Panda scene: its weights, self-collision (on in every mode), its primitive unless
-    ``mode="none"``; the weak barrier and the exact penalty of ``panda-table``."""
+    ``mode="none"``; the exact penalty of ``panda-table`` (1e6) and the default barrier weight
+    (``panda-table``'s weaker 0.001 let the cost mode cut 2-3 cm into a box: measured)."""
     weights = PANDA_WEIGHTS
     if spec.task == "path":
         weights = replace(weights, q_theta=PATH_PROGRESS, r_theta=10 * PATH_PROGRESS)
@@ -206,7 +207,7 @@ def _panda_scenario(
         Ts=TS,
         horizon=NP,
         weights=weights,
-        obstacles=ObstacleSettings(mode=obs_mode, collision_c=0.001, slack_weight=1e6),
+        obstacles=ObstacleSettings(mode=obs_mode, slack_weight=1e6),
         scene=Scene(() if obs_mode is ObstacleMode.NONE else spec.primitives),
     )
     return Scenario(

@@ -105,7 +105,9 @@ def guard_velocity(
         return np.concatenate(parts, axis=1)
 
     now = clearances(np.zeros(1), q[None, :])[0]
-    clear = now >= 0.0
+    # A pair within TOLERANCE of its boundary counts as clear, so that it stays within it:
+    # counted as inside, its depth could grow by TOLERANCE every step (creep along a boundary).
+    clear = now >= -TOLERANCE
     depth_now = -now[~clear].sum()
 
     def admissible(alpha: float) -> bool:
