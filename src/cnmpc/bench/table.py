@@ -195,9 +195,10 @@ def to_markdown(
     out = [
         "# Benchmarks",
         "",
-        "Closed-loop runs of the paper's scenarios with the kinematic plant. This file is written",
-        "by `cnmpc bench --markdown docs/benchmarks.md`; re-run the command below to regenerate",
-        "it (add `--json FILE` for every figure in machine-readable form).",
+        "Closed-loop runs of the paper's scenarios (and, by default, `panda-self-collision`)",
+        "with the kinematic plant. This file is written by `cnmpc bench --markdown",
+        "docs/benchmarks.md`; re-run the command below to regenerate it (add `--json FILE`",
+        "for every figure in machine-readable form).",
         "",
         "```sh",
         meta["command"],
