@@ -209,3 +209,27 @@ def test_a_guarded_command_keeps_the_joint_limits_the_clamp_kept() -> None:
     q_next = q + TS * (v0 + cmd.v) / 2
     forced = q + TS * (2 * v0 - dv_max) / 2  # the hardest braking
     assert np.all(q_next <= np.maximum(np.maximum(robot.q_max, q), forced) + 1e-9)
+
+
+def test_a_pair_held_at_its_boundary_does_not_creep_inside() -> None:
+    """A static pair 0.5 µm inside its boundary, pushed 1 µm deeper each sample: the guard
+    keeps its depth within the 1 µm tolerance over many steps (it used to allow "now plus
+    1 µm" every step, and the Panda campaign's pairs crept to −1.7 µm)."""
+
+    def extra(Q: np.ndarray) -> np.ndarray:
+        return -0.5e-6 - np.atleast_2d(Q)[:, :1]  # clearance [m] falls as q grows
+
+    none = Obstacles(np.zeros((0, 3)))
+    q, v, Ts = np.zeros(1), np.array([1e-5]), 0.1  # 1 µm deeper per sample at α = 1
+    worst = 0.0
+    for _ in range(30):
+        cmd, _ = guard_velocity(lambda Q: np.zeros((len(Q), 0, 3)), np.zeros(0), none, q, v,
+                                Ts, extra=extra)  # fmt: skip
+        q = q + Ts * cmd
+        worst = min(worst, float(extra(q)[0, 0]))
+    assert -1e-6 <= worst < -0.5e-6  # it went in up to the tolerance, not beyond
+    # A deeper pair keeps the tolerance of slack on its total depth, as before.
+    deep = lambda Q: -5e-6 - np.atleast_2d(Q)[:, :1]  # noqa: E731
+    cmd, alpha = guard_velocity(lambda Q: np.zeros((len(Q), 0, 3)), np.zeros(0), none,
+                                np.zeros(1), v, Ts, extra=deep)  # fmt: skip
+    assert alpha == 1.0

@@ -105,10 +105,12 @@ def guard_velocity(
         return np.concatenate(parts, axis=1)
 
     now = clearances(np.zeros(1), q[None, :])[0]
-    # A pair within TOLERANCE of its boundary counts as clear, so that it stays within it:
-    # counted as inside, its depth could grow by TOLERANCE every step (creep along a boundary).
-    clear = now >= -TOLERANCE
+    clear = now >= 0.0
     depth_now = -now[~clear].sum()
+    # Pairs inside by no more than TOLERANCE in total stay within it: with "no deeper than now
+    # plus TOLERANCE" a pair held at a boundary crept 1 µm per step (Panda campaign scenes,
+    # docs/collision.md). Deeper ones keep TOLERANCE of slack on their total.
+    depth_max = depth_now + TOLERANCE if depth_now > TOLERANCE else TOLERANCE
 
     def admissible(alpha: float) -> bool:
         tau, Q = motion(family(alpha))
@@ -116,7 +118,7 @@ def guard_velocity(
         if np.any(after[:, clear] < -TOLERANCE):
             return False
         depth = np.maximum(-after[:, ~clear], 0.0).sum(axis=-1)
-        return bool(np.all(depth <= depth_now + TOLERANCE))
+        return bool(np.all(depth <= depth_max))
 
     if admissible(1.0):
         return v, 1.0
