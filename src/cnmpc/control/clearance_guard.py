@@ -107,6 +107,10 @@ def guard_velocity(
     now = clearances(np.zeros(1), q[None, :])[0]
     clear = now >= 0.0
     depth_now = -now[~clear].sum()
+    # Pairs inside by no more than TOLERANCE in total stay within it: with "no deeper than now
+    # plus TOLERANCE" a pair held at a boundary crept 1 µm per step (Panda campaign scenes,
+    # docs/collision.md). Deeper ones keep TOLERANCE of slack on their total.
+    depth_max = depth_now + TOLERANCE if depth_now > TOLERANCE else TOLERANCE
 
     def admissible(alpha: float) -> bool:
         tau, Q = motion(family(alpha))
@@ -114,7 +118,7 @@ def guard_velocity(
         if np.any(after[:, clear] < -TOLERANCE):
             return False
         depth = np.maximum(-after[:, ~clear], 0.0).sum(axis=-1)
-        return bool(np.all(depth <= depth_now + TOLERANCE))
+        return bool(np.all(depth <= depth_max))
 
     if admissible(1.0):
         return v, 1.0
