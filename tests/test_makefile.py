@@ -78,30 +78,29 @@ def test_python_override(tmp_path: Path) -> None:
     assert proc.returncode == 1 and "PYTHON=python9" in proc.stderr
 
 
-@pytest.mark.skipif(shutil.which("make") is None, reason="needs GNU make")
-def test_make_builds_the_venv_with_the_stub(tmp_path: Path) -> None:
-    stubs, venv = tmp_path / "bin", tmp_path / "venv"
-    _stub_python(stubs, "python3.13")
+def _make_venv(venv: Path, path: Path) -> subprocess.CompletedProcess[str]:
+    """``make <venv>/bin/python`` with only ``path`` on PATH."""
     make = str(shutil.which("make"))
-    proc = subprocess.run(
+    return subprocess.run(
         [make, "-C", str(ROOT), f"VENV={venv}", f"{venv}/bin/python"],
-        env={"PATH": str(stubs)},
+        env={"PATH": str(path)},
         capture_output=True,
         text=True,
         timeout=60,
     )
+
+
+@pytest.mark.skipif(shutil.which("make") is None, reason="needs GNU make")
+def test_make_builds_the_venv_with_the_stub(tmp_path: Path) -> None:
+    stubs, venv = tmp_path / "bin", tmp_path / "venv"
+    _stub_python(stubs, "python3.13")
+    proc = _make_venv(venv, stubs)
     assert proc.returncode == 0, proc.stdout + proc.stderr
     assert (stubs / "calls.log").read_text().splitlines() == [f"python3.13 -m venv {venv}"]
 
     empty = tmp_path / "empty"
     empty.mkdir()
-    proc = subprocess.run(
-        [make, "-C", str(ROOT), f"VENV={tmp_path / 'v2'}", f"{tmp_path / 'v2'}/bin/python"],
-        env={"PATH": str(empty)},
-        capture_output=True,
-        text=True,
-        timeout=60,
-    )
+    proc = _make_venv(tmp_path / "v2", empty)
     assert proc.returncode != 0
     assert "find-python: no python3.11" in proc.stderr
     assert not (tmp_path / "v2").exists()

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import base64
+import re
 import shutil
 from collections.abc import Iterator
 from pathlib import Path
@@ -95,3 +97,22 @@ def screenshot_dir() -> Path:
 def make_log() -> object:
     """:func:`synthetic_log`, as a fixture (test modules cannot import conftest)."""
     return synthetic_log
+
+
+def embedded_recording(html: str) -> dict:
+    """The viser recording embedded in a self-contained page: zstd-compressed msgpack after an
+    8-byte size."""
+    import msgspec
+    import zstandard
+
+    b64 = re.search(r'window\.__VISER_EMBED_DATA__="([^"]+)"', html).group(1)
+    raw = base64.b64decode(b64)
+    inner = zstandard.ZstdDecompressor().decompress(raw[8:], max_output_size=2**28)
+    n = int.from_bytes(inner[:8], "little")
+    return msgspec.msgpack.decode(inner[8 : 8 + n])
+
+
+@pytest.fixture(scope="session")
+def recording() -> object:
+    """:func:`embedded_recording`, as a fixture."""
+    return embedded_recording

@@ -2,9 +2,6 @@
 
 from __future__ import annotations
 
-import base64
-import re
-
 import numpy as np
 import pytest
 
@@ -12,18 +9,6 @@ from cnmpc.sim import simulate
 from cnmpc.viz.collision_draw import sphere_centres, sphere_layout
 
 pytest.importorskip("viser", reason="needs the viz extra")
-
-
-def _recording(html: str) -> dict:
-    """The viser recording embedded in the page (as in test_viz_html.py)."""
-    import msgspec
-    import zstandard
-
-    b64 = re.search(r'window\.__VISER_EMBED_DATA__="([^"]+)"', html).group(1)
-    raw = base64.b64decode(b64)
-    inner = zstandard.ZstdDecompressor().decompress(raw[8:], max_output_size=2**28)
-    n = int.from_bytes(inner[:8], "little")
-    return msgspec.msgpack.decode(inner[8 : 8 + n])
 
 
 def test_sphere_centres_follow_the_links(collision_problem) -> None:
@@ -41,7 +26,7 @@ def test_sphere_centres_follow_the_links(collision_problem) -> None:
     np.testing.assert_array_equal(radii, pb.robot.collision.radii())
 
 
-def test_replay_holds_the_spheres_and_primitives(collision_problem) -> None:
+def test_replay_holds_the_spheres_and_primitives(collision_problem, recording) -> None:
     from cnmpc import Controller
     from cnmpc.viz.html import replay_html
     from cnmpc.viz.scene import replay_from_log
@@ -49,7 +34,7 @@ def test_replay_holds_the_spheres_and_primitives(collision_problem) -> None:
     pb = collision_problem(mode="constraint")
     log = simulate(Controller(pb, solver="rti"), np.array([0.3, 1.0, 1.0]), 3)
     html = replay_html(replay_from_log(pb, log, "planar"))
-    text = repr(_recording(html))
+    text = repr(recording(html))
     n_spheres = len(pb.robot.collision.spheres)
     for i in range(n_spheres):
         assert f"/collision/{i}" in text

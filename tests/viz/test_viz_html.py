@@ -3,7 +3,6 @@ and checked (the browser tests render it), and the `cnmpc replay` command."""
 
 from __future__ import annotations
 
-import base64
 import re
 import sys
 from pathlib import Path
@@ -18,20 +17,10 @@ pytest.importorskip("viser", reason="needs the viz extra")
 STEPS = 6
 
 
-def _recording(html: str) -> dict:
-    """The viser recording embedded in the page: zstd-compressed msgpack after an 8-byte size."""
-    import msgspec
-    import zstandard
-
-    b64 = re.search(r'window\.__VISER_EMBED_DATA__="([^"]+)"', html).group(1)
-    raw = base64.b64decode(b64)
-    inner = zstandard.ZstdDecompressor().decompress(raw[8:], max_output_size=2**28)
-    n = int.from_bytes(inner[:8], "little")
-    return msgspec.msgpack.decode(inner[8 : 8 + n])
-
-
 @pytest.mark.parametrize("name", paper_scenario_names())
-def test_each_paper_scenario_exports_a_self_contained_replay(name: str, make_log: object) -> None:
+def test_each_paper_scenario_exports_a_self_contained_replay(
+    name: str, make_log: object, recording: object
+) -> None:
     from cnmpc.viz.html import replay_html
     from cnmpc.viz.scene import replay_from_log
 
@@ -40,7 +29,7 @@ def test_each_paper_scenario_exports_a_self_contained_replay(name: str, make_log
     # Nothing is loaded from elsewhere: no external scripts, styles or imports.
     assert not re.search(r"""(src|href)\s*=\s*["']?(https?:)?//""", html)
     assert not re.search(r"@import\s+url\(\s*['\"]?https?:", html)
-    rec = _recording(html)
+    rec = recording(html)
     assert rec["durationSeconds"] == pytest.approx(STEPS * sc.problem.Ts)
     names = {m[1].get("name") for m in rec["messages"] if isinstance(m[1], dict)}
     assert {"/reference", "/prediction", "/floor"} <= names
@@ -73,7 +62,7 @@ def test_cli_names_the_extra_when_viser_is_missing(
     assert not (tmp_path / "x.html").exists()
 
 
-def test_panda_export_carries_its_meshes(make_log: object) -> None:
+def test_panda_export_carries_its_meshes(make_log: object, recording: object) -> None:
     from cnmpc.viz.html import replay_html
     from cnmpc.viz.scene import Mesh, replay_from_log
 
@@ -84,7 +73,7 @@ def test_panda_export_carries_its_meshes(make_log: object) -> None:
     assert len(meshes) == len(sc.problem.robot.visuals) == 11
     sent = {
         m[1]["name"]
-        for m in _recording(html)["messages"]
+        for m in recording(html)["messages"]
         if isinstance(m[1], dict) and m[1].get("type") == "MeshMessage"
     }
     assert meshes <= sent

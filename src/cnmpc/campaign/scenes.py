@@ -160,16 +160,13 @@ def build_scenario(spec: SceneSpec, mode: str | None = None) -> Scenario:
     mode = spec.mode if mode is None else mode
     robot = make_robot(spec.robot)
     obs_mode = ObstacleMode.NONE if mode == "none" else _MODE[mode]
+    free = obs_mode is ObstacleMode.NONE
     if spec.robot == "panda":
-        return _panda_scenario(spec, robot, mode, obs_mode)
-    weights = MOBILE_WEIGHTS if spec.robot == "mobile" else Weights()
-    points = robot.test_points
-    # The fixed-pose-obstacles tuning, in both modes (and the free-space reference run):
-    # barrier weights c / 10 and pose weights × 10; with the VI-B values the barrier holds the
-    # tool 5-15 cm short. In constrained mode these pose weights outweigh the slack's exact
-    # penalty (1e4), and the clearance guard is what keeps clear (docs/reliability.md).
-    weights = replace(weights, Qe=10 * np.asarray(weights.Qe), Re=10 * np.asarray(weights.Re))
-    points = tuple(replace(tp, c=BARRIER_SCALE * tp.c) for tp in points)
+        weights, settings = _panda_setup(obs_mode)
+        scene, source = Scene(() if free else spec.primitives), None
+    else:
+        weights, settings = _lwr4_setup(spec, robot, obs_mode)
+        scene, source = Scene(), None if free else static_obstacles(spec.obstacles)
     if spec.task == "path":  # short paths: progress must weigh like the pose error
         weights = replace(weights, q_theta=PATH_PROGRESS, r_theta=10 * PATH_PROGRESS)
     pb = Problem(
@@ -178,7 +175,8 @@ def build_scenario(spec: SceneSpec, mode: str | None = None) -> Scenario:
         Ts=TS,
         horizon=NP,
         weights=weights,
-        obstacles=ObstacleSettings(mode=obs_mode, test_points=points),
+        obstacles=settings,
+        scene=scene,
     )
     return Scenario(
         name=f"scene-{spec.index}",
@@ -186,40 +184,31 @@ def build_scenario(spec: SceneSpec, mode: str | None = None) -> Scenario:
         problem=pb,
         q0=spec.q0,
         duration=spec.duration,
-        obstacles=None if obs_mode is ObstacleMode.NONE else static_obstacles(spec.obstacles),
+        obstacles=source,
         position_tol=POSITION_TOL,
         orientation_tol=ORIENTATION_TOL,
     )
 
 
-def _panda_scenario(
-    spec: SceneSpec, robot: RobotModel, mode: str, obs_mode: ObstacleMode
-) -> Scenario:
-    """A Panda scene: its weights, self-collision (on in every mode), its primitive unless
-    ``mode="none"``; the exact penalty of ``panda-table`` (1e6) and the default barrier weight
-    (``panda-table``'s weaker 0.001 let the cost mode cut 2-3 cm into a box: measured)."""
-    weights = PANDA_WEIGHTS
-    if spec.task == "path":
-        weights = replace(weights, q_theta=PATH_PROGRESS, r_theta=10 * PATH_PROGRESS)
-    pb = Problem(
-        robot,
-        _task(spec),
-        Ts=TS,
-        horizon=NP,
-        weights=weights,
-        obstacles=ObstacleSettings(mode=obs_mode, slack_weight=1e6),
-        scene=Scene(() if obs_mode is ObstacleMode.NONE else spec.primitives),
-    )
-    return Scenario(
-        name=f"scene-{spec.index}",
-        description=f"panda {spec.task} {mode}",
-        problem=pb,
-        q0=spec.q0,
-        duration=spec.duration,
-        obstacles=None,
-        position_tol=POSITION_TOL,
-        orientation_tol=ORIENTATION_TOL,
-    )
+def _lwr4_setup(
+    spec: SceneSpec, robot: RobotModel, obs_mode: ObstacleMode
+) -> tuple[Weights, ObstacleSettings]:
+    """The LWR IV scenes' weights and obstacle settings: the fixed-pose-obstacles tuning, in
+    both modes (and the free-space reference run): barrier weights c / 10 and pose weights
+    × 10; with the VI-B values the barrier holds the tool 5-15 cm short. In constrained mode
+    these pose weights outweigh the slack's exact penalty (1e4), and the clearance guard is
+    what keeps clear (docs/reliability.md)."""
+    weights = MOBILE_WEIGHTS if spec.robot == "mobile" else Weights()
+    weights = replace(weights, Qe=10 * np.asarray(weights.Qe), Re=10 * np.asarray(weights.Re))
+    points = tuple(replace(tp, c=BARRIER_SCALE * tp.c) for tp in robot.test_points)
+    return weights, ObstacleSettings(mode=obs_mode, test_points=points)
+
+
+def _panda_setup(obs_mode: ObstacleMode) -> tuple[Weights, ObstacleSettings]:
+    """The Panda scenes' weights and obstacle settings: self-collision on in every mode, the
+    exact penalty of ``panda-table`` (1e6) and the default barrier weight (``panda-table``'s
+    weaker 0.001 let the cost mode cut 2-3 cm into a box: measured)."""
+    return PANDA_WEIGHTS, ObstacleSettings(mode=obs_mode, slack_weight=1e6)
 
 
 # -- drawing ----------------------------------------------------------------------------------

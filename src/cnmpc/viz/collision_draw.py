@@ -9,8 +9,7 @@ import numpy as np
 from cnmpc.robot import RobotModel
 from cnmpc.scene import Box, HalfSpace, Primitive, SphereObstacle
 from cnmpc.viz import style
-
-_NO_SHADOW = {"cast_shadow": False, "receive_shadow": False}
+from cnmpc.viz.spheres import add_spheres
 
 
 def sphere_layout(robot: RobotModel) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -39,7 +38,7 @@ def add_primitive(api: Any, name: str, prim: Primitive) -> Any:
     """One primitive as a translucent node: a ball, a box, or a thin square slab on the solid
     side of a half-space's plane (``style.HALFSPACE_SIZE`` wide) around the point nearest the
     origin."""
-    common = {"color": style.PRIMITIVE, "opacity": style.PRIMITIVE_OPACITY, **_NO_SHADOW}
+    common = {"color": style.PRIMITIVE, "opacity": style.PRIMITIVE_OPACITY, **style.NO_SHADOW}
     if isinstance(prim, SphereObstacle):
         return api.add_icosphere(
             name, radius=float(prim.radius), position=prim.centre, subdivisions=3, **common
@@ -73,15 +72,6 @@ def add_primitive(api: Any, name: str, prim: Primitive) -> Any:
 
 def add_collision_spheres(api: Any, radii: np.ndarray, visible: bool) -> list[Any]:
     """One translucent sphere node per collision sphere, ``/collision/<i>``."""
-    return [
-        api.add_icosphere(
-            f"/collision/{i}",
-            radius=float(r),
-            color=style.COLLISION_SPHERE,
-            opacity=style.COLLISION_SPHERE_OPACITY,
-            subdivisions=2,
-            visible=visible,
-            **_NO_SHADOW,
-        )
-        for i, r in enumerate(radii)
-    ]
+    return add_spheres(
+        api, "/collision", radii, style.COLLISION_SPHERE, style.COLLISION_SPHERE_OPACITY, visible
+    )

@@ -35,3 +35,6 @@ PREDICTION_WIDTH: Final = 3.0
 TRACE_WIDTH: Final = 1.5
 HALFSPACE_SIZE: Final = 3.0  # side of the square drawn for a half-space's plane [m]
 HALFSPACE_THICKNESS: Final = 0.01  # [m], drawn on the solid side
+
+#: Shadows cost a render pass per light; software WebGL (CI, laptops) needs the frames.
+NO_SHADOW = {"cast_shadow": False, "receive_shadow": False}

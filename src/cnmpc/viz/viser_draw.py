@@ -14,11 +14,11 @@ from cnmpc.viz import style
 from cnmpc.viz.bodies import Box, Capsule, Mesh
 from cnmpc.viz.collision_draw import add_collision_spheres, add_primitive, sphere_centres
 from cnmpc.viz.scene import Frame, Scene
+from cnmpc.viz.spheres import add_spheres
 
 if TYPE_CHECKING:
     import viser
 
-_NO_SHADOW = {"cast_shadow": False, "receive_shadow": False}
 _FOV = np.deg2rad(45.0)  # vertical field of view of the initial camera
 
 
@@ -51,11 +51,11 @@ def _add_body(api: Any, body: Capsule | Box | Mesh) -> Any:
     name = f"/robot/{body.name}"
     if isinstance(body, Capsule):
         m = trimesh.creation.capsule(height=body.length, radius=body.radius, count=[12, 12])
-        return api.add_mesh_simple(name, m.vertices, m.faces, color=style.ROBOT, **_NO_SHADOW)
+        return api.add_mesh_simple(name, m.vertices, m.faces, color=style.ROBOT, **style.NO_SHADOW)
     if isinstance(body, Box):
-        return api.add_box(name, color=body.color, dimensions=body.size, **_NO_SHADOW)
+        return api.add_box(name, color=body.color, dimensions=body.size, **style.NO_SHADOW)
     return api.add_mesh_simple(
-        name, body.vertices, body.faces, color=body.color, opacity=body.opacity, **_NO_SHADOW
+        name, body.vertices, body.faces, color=body.color, opacity=body.opacity, **style.NO_SHADOW
     )
 
 
@@ -92,17 +92,9 @@ class ViserScene:
         api.configure_default_lights(cast_shadow=False)
         self._floor(scene)
         self._bodies = [(b, _add_body(api, b)) for b in scene.bodies]
-        self._spheres = [
-            api.add_icosphere(
-                f"/test_points/{i}",
-                radius=float(r),
-                color=style.TEST_POINT,
-                opacity=style.TEST_POINT_OPACITY,
-                subdivisions=2,
-                **_NO_SHADOW,
-            )
-            for i, r in enumerate(scene.radii)
-        ]
+        self._spheres = add_spheres(
+            api, "/test_points", scene.radii, style.TEST_POINT, style.TEST_POINT_OPACITY
+        )
         self._obstacles: list[Any] = []
         self._collision = (
             add_collision_spheres(api, scene.sphere_radii, visible=False)
@@ -119,7 +111,7 @@ class ViserScene:
                 radius=style.TARGET_RADIUS,
                 color=style.REFERENCE,
                 position=scene.reference[0],
-                **_NO_SHADOW,
+                **style.NO_SHADOW,
             )
         if scene.target is not None:
             api.add_frame(
@@ -197,7 +189,7 @@ class ViserScene:
                     radius=style.OBSTACLE_RADIUS,
                     color=style.OBSTACLE,
                     subdivisions=2,
-                    **_NO_SHADOW,
+                    **style.NO_SHADOW,
                 )
             )
         for i, node in enumerate(self._obstacles):
