@@ -243,7 +243,7 @@ CASES: list[tuple[str, Callable[[], object], type[Exception], str]] = [
         "ctrl-budget",
         lambda: cnmpc.Controller(_problem(horizon=1), max_solve_time=-1.0),
         InputError,
-        "max_solve_time must be a finite number > 0",
+        "max_solve_time must be a number in (0, 1e+06] ms, or inf, got -1",
     ),
     (
         "ctrl-options-type",

@@ -50,7 +50,8 @@ def as_array(
 def in_range(name: str, value: object, limit: Range) -> float:
     """A finite number in ``limit`` (:mod:`cnmpc.limits`)."""
     if not _is_number(value) or not limit.contains(float(value)):
-        raise InputError(f"{name} must be a finite number in {limit.text()}, got {_fmt(value)}")
+        kind = "a number" if limit.infinite else "a finite number"
+        raise InputError(f"{name} must be {kind} in {limit.text()}, got {_fmt(value)}")
     return float(value)
 
 

@@ -11,6 +11,7 @@ from typing import Any
 
 from cnmpc._validate import positive_int
 from cnmpc.control import Command, Controller
+from cnmpc.control.budget import as_budget
 from cnmpc.scenarios.scenario import Scenario
 from cnmpc.sim import Plant, RunLog, simulate
 from cnmpc.sim.metrics import compute_metrics
@@ -56,14 +57,16 @@ def run_scenario(
     [Hz] (:func:`~cnmpc.sim.runner.simulate`); the scenario's by default.
     ``max_solve_time``: time budget per step [ms] (a later solution is discarded for the
     previous plan, as on a real robot); the scenario's by default (none unless its file sets
-    ``[controller] max_solve_time``).
+    ``[controller] max_solve_time``); ``math.inf``: none (:mod:`cnmpc.control.budget`).
     """
     name = solver or scenario.solver
     # The scenario's own options are for its own solver only.
     own = scenario.solver_options if name == scenario.solver else {}
     opts = {**QUIET.get(name, {}), **own, **(solver_options or {})}
     rate = scenario.servo_rate if servo_rate is None else servo_rate
-    budget = scenario.max_solve_time if max_solve_time is None else max_solve_time
+    budget = as_budget(
+        "max_solve_time", scenario.max_solve_time if max_solve_time is None else max_solve_time
+    )
     n_steps = scenario.steps if steps is None else positive_int("steps", steps)
     t_build = time.perf_counter()
     if compensate_delay:

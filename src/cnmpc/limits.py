@@ -23,24 +23,28 @@ class Range(NamedTuple):
         high: greatest value.
         unit: shown in messages, e.g. ``"m"``.
         open_low: ``low`` itself is excluded.
+        infinite: ``+inf`` is allowed too (it means "none", e.g. no time budget).
     """
 
     low: float
     high: float
     unit: str = ""
     open_low: bool = False
+    infinite: bool = False
 
     def contains(self, value: float) -> bool:
-        """True if ``value`` is a finite number in the range."""
+        """True if ``value`` is a finite number in the range (or ``+inf``, if allowed)."""
+        if self.infinite and value == math.inf:
+            return True
         if not math.isfinite(value) or value > self.high:
             return False
         return value > self.low if self.open_low else value >= self.low
 
     def text(self) -> str:
-        """The range as ``(0, 100] m``."""
+        """The range as ``(0, 100] m`` (``(0, 100] ms, or inf`` when infinite)."""
         lo = "(" if self.open_low else "["
         unit = f" {self.unit}" if self.unit else ""
-        return f"{lo}{self.low:g}, {self.high:g}]{unit}"
+        return f"{lo}{self.low:g}, {self.high:g}]{unit}" + (", or inf" if self.infinite else "")
 
 
 #: Positions, offsets, DH lengths and angles, joint positions, quaternion entries [m, rad, deg].
@@ -71,8 +75,8 @@ TOLERANCE = Range(0.0, 1e4, "m or rad", open_low=True)
 SLOTS = Range(1, 1000)
 #: The barrier's continuation threshold, a fraction of d_min² (the barrier divides by it).
 BARRIER_MARGIN = Range(1e-3, 1.0)
-#: Time budgets of one controller step [ms] (> 0).
-SOLVE_BUDGET = Range(0.0, 1e6, "ms", open_low=True)
+#: Time budgets of one controller step [ms] (> 0; inf: no budget).
+SOLVE_BUDGET = Range(0.0, 1e6, "ms", open_low=True, infinite=True)
 #: Acceleration limits [rad/s² or m/s²] (> 0).
 ACCELERATION = Range(0.0, 1e6, "rad/s² or m/s²", open_low=True)
 #: Jerk limits [rad/s³ or m/s³] (> 0).

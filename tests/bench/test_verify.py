@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import dataclasses
 import json
+import math
 
 import numpy as np
 import pytest
@@ -13,7 +14,7 @@ from cnmpc.bench.targets import TARGETS, all_hold, verdicts
 from cnmpc.bench.verify import VerifyCase, VerifyRow, row_from_metrics, verify_cases
 from cnmpc.bench.verify_report import markdown_table, to_markdown
 from cnmpc.cli import main
-from cnmpc.errors import InputError
+from cnmpc.errors import CnmpcError, InputError
 from cnmpc.experiment import run_scenario
 from cnmpc.scenarios import builtin_names, get_scenario
 
@@ -161,7 +162,7 @@ def test_cli_runs_one_case_in_a_worker_and_matches_a_direct_run(tmp_path, capsys
 
 def test_cli_exits_1_when_a_target_fails(monkeypatch, capsys) -> None:
     bad = dataclasses.replace(GOOD[1], collision_steps=2, min_clearance_m=-0.003)
-    monkeypatch.setattr(verify, "run_cases", lambda cases, jobs: iter([bad]))
+    monkeypatch.setattr(verify, "run_cases", lambda cases, jobs, real_time: iter([bad]))
     argv = ["verify", "--scenarios", "fixed-pose-obstacles", "--solvers", "ipopt"]
     assert main([*argv, "--plants", "kinematic"]) == 1
     assert "FAIL     no collision" in capsys.readouterr().out
@@ -191,3 +192,21 @@ def test_a_run_that_raises_is_a_failed_row_not_the_end() -> None:
         "nope/ipopt/kinematic: ScenarioError: unknown scenario"
         in _verdict([row], "completes").detail
     )
+
+
+@pytest.mark.parametrize(("real_time", "budget"), [(True, 100.0), (False, math.inf)])
+def test_a_run_has_a_budget_of_one_sample_time_unless_told_not_to(
+    monkeypatch, real_time, budget
+) -> None:
+    """As on a robot, each step of a verification run gets the scenario's sample time
+    (fixed-pose: 0.1 s) as its budget; ``--no-budget`` runs give none."""
+    seen = {}
+
+    def fake(scenario, solver, **kwargs):
+        seen.update(kwargs)
+        raise CnmpcError("stop here")
+
+    monkeypatch.setattr(verify, "run_scenario", fake)
+    row = verify.run_case(VerifyCase("fixed-pose", "rti", "kinematic"), real_time=real_time)
+    assert row.error == "CnmpcError: stop here"
+    assert seen["max_solve_time"] == budget

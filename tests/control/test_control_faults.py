@@ -185,9 +185,10 @@ def test_solver_faults_fall_back_then_stop_and_are_counted(fault: str) -> None:
 
 
 def test_ipopt_stops_at_the_time_budget_itself() -> None:
-    # A 0.1 ms budget IPOPT cannot meet: every solve of the loop returns at the budget
-    # (max_wall_time), and the controller follows the warm-up's plan instead of waiting for a
-    # late solution. The warm-up's cold solve has no budget: it runs before the loop.
+    # A 0.1 ms budget IPOPT cannot meet: every solve of the loop returns at the budget (the
+    # iteration deadline, or max_wall_time behind it), and the controller follows the
+    # warm-up's plan instead of waiting for a late solution. The warm-up's cold solve has no
+    # budget: it runs before the loop.
     robot = robots.lwr4()
     far = cnmpc.Pose.from_rpy(robot.fk(FIXED_Q0)[:3, 3] + [0.4, 0.4, -0.2], [0.5, 0.3, 1.0])
     pb = cnmpc.Problem(robot, cnmpc.PoseTarget(far))
@@ -196,4 +197,5 @@ def test_ipopt_stops_at_the_time_budget_itself() -> None:
     for k in range(3):
         cmd = ctrl.step(FIXED_Q0, 0.1 * k)
         assert cmd.status is StepStatus.FALLBACK and _safe(cmd, robot)
-        assert cmd.solver_status == "Maximum_WallTime_Exceeded", k
+        assert cmd.solver_status in ("User_Requested_Stop", "Maximum_WallTime_Exceeded"), k
+        assert cmd.iterations <= 1, k

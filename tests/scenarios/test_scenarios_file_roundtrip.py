@@ -4,6 +4,7 @@ paper's eight build the same problems as ``cnmpc.scenarios.paper``."""
 from __future__ import annotations
 
 import dataclasses
+import math
 import tomllib
 from collections.abc import Callable
 from pathlib import Path
@@ -145,7 +146,8 @@ def test_a_dh_or_urdf_robot_is_dumped_with_its_acceleration_and_jerk_limits(
 
 def test_a_time_budget_is_loaded_dumped_and_given_to_the_controller() -> None:
     """``[controller] max_solve_time`` [ms] reaches the Controller through the file, the dump
-    and run_scenario (which an argument overrides); without it there is no budget."""
+    and run_scenario (which an argument overrides); without it, or with ``inf``, there is
+    none."""
     from cnmpc.experiment import run_scenario
 
     loaded = loads_scenario(SMALL.replace("Np = 4", "Np = 4\nmax_solve_time = 25.0"))
@@ -156,4 +158,11 @@ def test_a_time_budget_is_loaded_dumped_and_given_to_the_controller() -> None:
     sc = again.scenario()
     assert run_scenario(sc, steps=1).controller.max_solve_time == 25.0
     assert run_scenario(sc, steps=1, max_solve_time=40.0).controller.max_solve_time == 40.0
-    assert loads_scenario(SMALL).scenario().max_solve_time is None
+    plain = loads_scenario(SMALL)
+    assert plain.scenario().max_solve_time is None
+    assert plain.build_controller().max_solve_time is None
+    assert run_scenario(plain.scenario(), steps=1).controller.max_solve_time is None
+    unbudgeted = loads_scenario(SMALL.replace("Np = 4", "Np = 4\nmax_solve_time = inf"))
+    assert unbudgeted.build_controller().max_solve_time is None
+    assert loads_scenario(dump_scenario(unbudgeted)).controller.max_solve_time == math.inf
+    assert run_scenario(sc, steps=1, max_solve_time=math.inf).controller.max_solve_time is None

@@ -5,6 +5,7 @@ The rows are judged against issue 12's targets by :mod:`cnmpc.bench.targets`.
 
 from __future__ import annotations
 
+import math
 from collections.abc import Iterator, Mapping, Sequence
 from concurrent.futures import ProcessPoolExecutor, as_completed
 from dataclasses import dataclass
@@ -109,10 +110,18 @@ def row_from_metrics(case: VerifyCase, m: Mapping[str, Any]) -> VerifyRow:
     )
 
 
-def run_case(case: VerifyCase) -> VerifyRow:
-    """Run one case for its whole duration (a top-level function: picklable for workers)."""
+def run_case(case: VerifyCase, real_time: bool = True) -> VerifyRow:
+    """Run one case for its whole duration (a top-level function: picklable for workers).
+
+    Args:
+        real_time: give the controller a time budget of one sample time, as a robot's loop
+            does (its solver stops in time; ``cnmpc.control.budget``); ``False``: none, so that
+            the step times are the solvers' own.
+    """
     try:
-        result = run_scenario(get_scenario(case.scenario), case.solver, plant=case.plant)
+        scenario = get_scenario(case.scenario)
+        budget = scenario.problem.Ts * 1e3 if real_time else math.inf  # [ms]
+        result = run_scenario(scenario, case.solver, plant=case.plant, max_solve_time=budget)
     except (CnmpcError, RuntimeError, ArithmeticError, ValueError) as exc:
         # A run that raises (or a scenario that does not load) is a failed row, not the end
         # of the verification.
@@ -143,16 +152,18 @@ def verify_cases(
     return [VerifyCase(s, b, p) for s in names for b in backends for p in kinds]
 
 
-def run_cases(cases: Sequence[VerifyCase], jobs: int = 1) -> Iterator[VerifyRow]:
+def run_cases(
+    cases: Sequence[VerifyCase], jobs: int = 1, real_time: bool = True
+) -> Iterator[VerifyRow]:
     """Run ``cases`` in ``jobs`` worker processes (in this process when ``jobs == 1``),
-    yielding rows as they finish."""
+    yielding rows as they finish (``real_time``: as :func:`run_case`)."""
     if isinstance(jobs, bool) or not isinstance(jobs, int) or jobs < 1:
         raise InputError(f"jobs must be an integer ≥ 1, got {jobs!r}")
     if jobs == 1:
-        yield from map(run_case, cases)
+        yield from (run_case(c, real_time) for c in cases)
         return
     with ProcessPoolExecutor(max_workers=jobs) as pool:
-        futures = [pool.submit(run_case, c) for c in cases]
+        futures = [pool.submit(run_case, c, real_time) for c in cases]
         for fut in as_completed(futures):
             yield fut.result()
 

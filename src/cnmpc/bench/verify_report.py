@@ -110,6 +110,7 @@ def meta_lines(meta: dict[str, Any]) -> list[str]:
         f"- versions: {versions}",
         f"- load average (1 min): {meta.get('load_start')} at the start, "
         f"{meta.get('load_end')} at the end",
+        *([f"- time budget: {meta['budget']}"] if "budget" in meta else []),
     ]
 
 

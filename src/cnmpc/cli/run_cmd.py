@@ -62,7 +62,7 @@ def register(sub: argparse._SubParsersAction) -> argparse.ArgumentParser:
         default=None,
         metavar="MS",
         help="time budget per step [ms]: a later solution is discarded for the previous plan, "
-        "as on a robot [the scenario's, none]",
+        "as on a robot; inf: none [the scenario's, none]",
     )
     run.add_argument("--view", action="store_true", help="show the run live in a 3-D viewer")
     run.add_argument("--view-host", default="127.0.0.1", help="address of the viewer [127.0.0.1]")

@@ -43,6 +43,12 @@ def register(sub: argparse._SubParsersAction) -> argparse.ArgumentParser:
         default=None,
         help="plants, space- or comma-separated [kinematic,mujoco]",
     )
+    p.add_argument(
+        "--no-budget",
+        action="store_true",
+        help="run without a time budget per step, for the solvers' own step times [a budget "
+        "of one sample time, as on a robot]",
+    )
     p.add_argument("--jobs", type=int, default=1, help="worker processes [1]")
     p.add_argument("--json", type=Path, default=None, metavar="FILE", help="write the rows")
     p.add_argument(
@@ -58,6 +64,8 @@ def command_line(args: argparse.Namespace) -> str:
         names = _names(getattr(args, opt))
         if names:
             parts += [f"--{opt}", ",".join(names)]
+    if args.no_budget:
+        parts.append("--no-budget")
     if args.jobs != 1:
         parts += ["--jobs", str(args.jobs)]
     for opt in ("json", "markdown"):
@@ -81,10 +89,11 @@ def run(args: argparse.Namespace) -> int:
     _check_writable(args.markdown, "--markdown")
     cases = verify_cases(_names(args.scenarios), _names(args.solvers), _names(args.plants))
     meta = machine_info(command_line(args))
+    meta["budget"] = "none" if args.no_budget else "one sample time per step"
     rows: list = []
     with progress(f"verify: {len(cases)} runs, {args.jobs} jobs", len(cases)) as advance:
         # Plant by plant (the kinematic runs are the quick ones), but tabled scenario-major.
-        for row in run_cases(by_plant(cases), args.jobs):
+        for row in run_cases(by_plant(cases), args.jobs, real_time=not args.no_budget):
             rows.append(row)
             advance()
             if len(rows) < len(cases):  # a long verification keeps what it has so far

@@ -10,7 +10,8 @@ from typing import Any
 import casadi as cs
 import numpy as np
 
-from cnmpc._validate import as_array, finite_or_none, finite_time
+from cnmpc._validate import as_array, finite_time
+from cnmpc.control.budget import as_budget
 from cnmpc.control.clearance_guard import Motion, guard_velocity
 from cnmpc.control.collision_guard import collision_clearances
 from cnmpc.control.command import Command, StepStatus
@@ -55,7 +56,7 @@ class Controller:
         solver: backend name (``cnmpc.solvers.available_backends()``).
         solver_options: options for that backend.
         max_solve_time: time budget per step [ms]; a later solution is discarded for the
-            previous plan. ``None``: no budget.
+            previous plan. ``None`` or ``inf``: no budget (:mod:`cnmpc.control.budget`).
     """
 
     def __init__(
@@ -68,7 +69,7 @@ class Controller:
         if not isinstance(problem, Problem):
             raise InputError(f"problem must be a cnmpc.Problem, got {type(problem).__name__}")
         self.problem = problem
-        self.max_solve_time = finite_or_none("max_solve_time", max_solve_time)
+        self.max_solve_time = as_budget("max_solve_time", max_solve_time)
         self.transcription = transcribe(problem)
         if (
             solver == "ipopt"
@@ -189,7 +190,12 @@ class Controller:
         lbw, ubw = tr.bounds(q, self._theta, self._last_v)
         res = self._solve(lbw, ubw, guess)
         slotted = predicted is not None or centres is not None
-        if slotted and res.success and np.all(np.isfinite(res.w)):
+        if (
+            slotted
+            and res.success
+            and np.all(np.isfinite(res.w))
+            and self._time_for_another(t_start)
+        ):
             res = self._resolve_if_slots_change(res, obs, refs, lbw, ubw, predicted is not None)
 
         elapsed = (time.perf_counter() - t_start) * 1e3
@@ -307,6 +313,14 @@ class Controller:
             self._prepare(guess)
         again = self._solve(lbw, ubw, guess)
         return again if again.success else res
+
+    def _time_for_another(self, t_start: float) -> bool:
+        """Whether a second solve, warm from the first and so expected to take no longer, still
+        ends within ``max_solve_time`` of ``t_start`` (a ``perf_counter`` time [s])."""
+        if self.max_solve_time is None:
+            return True
+        elapsed = (time.perf_counter() - t_start) * 1e3
+        return 2.0 * elapsed <= self.max_solve_time
 
     def _solve(self, lbw: np.ndarray, ubw: np.ndarray, guess: Guess) -> SolveResult:
         """The backend's result; an error inside the solver counts as a failed solve, so that

@@ -28,7 +28,8 @@ class Scenario:
         orientation_tol: final orientation error counted as reached [rad].
         solver: default backend.
         solver_options: options for that backend (merged over the runner's defaults).
-        max_solve_time: time budget per step [ms] for the controller, or None (no budget).
+        max_solve_time: time budget per step [ms] for the controller; ``None`` or
+            ``math.inf``: none (:mod:`cnmpc.control.budget`).
         servo_rate: rate of the set-point stream that carries each command to the plant [Hz].
         paper: what the paper reports for it (for ``cnmpc reproduce``).
     """

@@ -32,6 +32,7 @@ def cold_and_warm(
     defaults: Mapping[str, Any],
     warm_defaults: Mapping[str, Any],
     warm_only: tuple[str, ...] = (),
+    warm_casadi_options: Mapping[str, Any] | None = None,
 ) -> SolverPair:
     """Build the pair.
 
@@ -45,14 +46,17 @@ def cold_and_warm(
         warm_defaults: plugin options the warm solver adds where the caller set none.
         warm_only: plugin options that only the warm solver gets (the cold solve is the
             controller's warm-up, run to convergence before the loop starts).
+        warm_casadi_options: ``nlpsol`` options that only the warm solver gets.
     """
     user = dict(options or {})
     codegen = as_codegen_options(user.pop("codegen", False))
     warm = {**defaults, **user, **{k: v for k, v in warm_defaults.items() if k not in user}}
     cold = {k: v for k, v in {**defaults, **user}.items() if k not in warm_only}
     solvers, build_s, load_s = [], 0.0, 0.0
+    own = {"cold": {}, "warm": dict(warm_casadi_options or {})}
     for kind, plugin_options in (("cold", cold), ("warm", warm)):
-        name, opts = f"{plugin}_{kind}", {**casadi_options, plugin: plugin_options}
+        name = f"{plugin}_{kind}"
+        opts = {**casadi_options, **own[kind], plugin: plugin_options}
         if codegen is None:
             solvers.append(cs.nlpsol(name, plugin, nlp, opts))
             continue

@@ -116,7 +116,8 @@ class Number(Kind):
 
     @property
     def allowed(self) -> str:  # type: ignore[override]
-        return f"a finite number in {self.limit.text()}"
+        kind = "a number" if self.limit.infinite else "a finite number"
+        return f"{kind} in {self.limit.text()}"
 
     def check(self, value: object, where: Where) -> float:
         if not _is_number(value) or not self.limit.contains(float(value)):
@@ -552,7 +553,8 @@ CONTROLLER = {
         Number(limits.SOLVE_BUDGET),
         None,
         "ms",
-        "time budget per step: a later solution is discarded for the previous plan; none by default",
+        "time budget per step: the solver stops in time, a later solution is discarded for the "
+        "previous plan; none by default (`inf`: none)",
     ),
 }
 RUN = {

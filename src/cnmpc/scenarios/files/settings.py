@@ -23,7 +23,8 @@ class ControllerSettings:
         solver: backend name.
         solver_options: options passed to the backend (read-only mapping).
         v_theta_min, v_theta_max: path speed bounds [m/s] (path tasks).
-        max_solve_time: time budget per step [ms] (``Controller(max_solve_time=…)``), or None.
+        max_solve_time: time budget per step [ms] (``Controller(max_solve_time=…)``); ``None``
+            or ``inf``: none.
     """
 
     Ts: float = 0.1
