@@ -37,13 +37,13 @@ def _run(name: str, self_collision: bool = True):
 def _safe_and_reached(m: dict) -> None:
     assert m["reached"] and m["solver_failures"] == 0
     assert m["self_collision_steps"] == 0 and m["min_self_clearance_m"] > -1e-6
-    assert m["collision_steps"] in (0, None)  # None: no obstacles, nothing to count
+    assert m["collision_steps"] == 0  # the scene: a floor, a table, a wall
 
 
 def test_panda_self_collision_passes_through_itself_only_without_the_model(panda_meshes) -> None:
     _, m, Q = _run("panda-self-collision")
     _safe_and_reached(m)
-    assert panda_meshes.min_along(Q)[0].distance > 0.01  # measured 24.8 mm
+    assert panda_meshes.min_along(Q)[0].distance > 0.01  # measured 15.6 mm
     _, m_off, Q_off = _run("panda-self-collision", self_collision=False)
     assert m_off["reached"] and m_off["self_collision_steps"] > 0
     worst, _ = panda_meshes.min_along(Q_off)
@@ -78,10 +78,26 @@ def _box_depth(robot: RobotModel, q: np.ndarray) -> float:
     return float(worst)
 
 
+def _wall_clearance(robot: RobotModel, q: np.ndarray, wall_x: float) -> float:
+    """Smallest distance [m] from the wall x ≤ ``wall_x`` to a sphere's surface (every sphere,
+    the platform's too)."""
+    frames = robot.frames(q)
+    return min(
+        float((frames[robot.link_index(s.link)] @ np.append(s.centre, 1.0))[0] - wall_x - s.radius)
+        for s in robot.collision.spheres
+    )
+
+
 def test_mobile_lwr4_platform_keeps_the_arm_out_of_its_platform() -> None:
     sc, m, Q = _run("mobile-lwr4-platform")
     _safe_and_reached(m)
     assert min(_box_depth(sc.robot, q) for q in Q) > 0.01  # measured 25.5 mm
+    # The wall behind it holds the platform back: its minimum distance (scene_d_min) is
+    # reached, not entered.
+    d_min = sc.obstacle_settings.scene_d_min
+    wall = min(_wall_clearance(sc.robot, q, -1.3) for q in Q) - d_min
+    assert -1e-6 < wall < 0.01
+    assert wall == pytest.approx(m["min_clearance_m"], abs=1e-6)
     sc, m_off, Q_off = _run("mobile-lwr4-platform", self_collision=False)
     assert m_off["reached"] and m_off["self_collision_steps"] > 0
     assert min(_box_depth(sc.robot, q) for q in Q_off) < -0.03  # measured −55.8 mm
