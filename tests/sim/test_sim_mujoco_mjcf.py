@@ -65,8 +65,9 @@ def test_masses_limits_and_gravity() -> None:
 
 
 def test_servo_step_response_has_the_bandwidth_of_a_real_velocity_loop() -> None:
+    # The PI loop alone: the feed-forward would make a step's response one MuJoCo step long.
     robot = robots.lwr4()
-    plant = MujocoPlant(robot)
+    plant = MujocoPlant(robot, servo=ServoSettings(feedforward=False))
     q0 = np.deg2rad([0.0, 30.0, 0.0, -60.0, 0.0, 60.0, 0.0])
     for j in (1, 3, 6):  # shoulder and elbow under gravity, the wrist
         plant.reset(q0)

@@ -16,6 +16,7 @@ from cnmpc.servo import ServoSegment, ServoStream
 from cnmpc.servo.differences import stream_derivatives
 from cnmpc.sim import KinematicPlant, RunLog, simulate
 from cnmpc.sim.metrics import compute_metrics, stream_limits
+from cnmpc.sim.mjcf import ServoSettings
 from cnmpc.sim.mujoco_plant import MujocoPlant
 from cnmpc.sim.plants import ImperfectPlant
 from cnmpc.sim.realtime import DelayCompensatedController
@@ -160,6 +161,32 @@ def test_mujoco_tracks_the_stream_closer_than_a_held_step() -> None:
     a.apply_stream(ServoSegment(t, np.tile(v, (100, 1)), np.zeros((100, 7)), t[:, None] * v))
     b.apply(v, 0.1)
     np.testing.assert_array_equal(a.read(), b.read())
+
+
+def test_the_drives_feed_forward_follows_a_stream_at_the_acceleration_limit() -> None:
+    """From rest to half the velocity limits and back to rest, at the acceleration and jerk
+    limits. With the drives' dynamics model fed forward, MuJoCo is ahead of the kinematic plant
+    by no more than half a servo period of motion (each 1 ms set point is the velocity at the
+    period's end) and stops where it does. The PI loop alone lags by five times that."""
+    robot = robots.lwr4()
+    q0 = np.deg2rad([0, 30, 0, -60, 0, 60, 0])
+    v = 0.5 * robot.v_max
+    segs = _segments(robot, 0.1, [v] * 6 + [np.zeros(7)] * 6)
+    kin = KinematicPlant()
+    plants = {ff: MujocoPlant(robot, servo=ServoSettings(feedforward=ff)) for ff in (True, False)}
+    for p in (kin, *plants.values()):
+        p.reset(q0)
+    err = {ff: np.zeros(7) for ff in plants}
+    for seg in segs:
+        kin.apply_stream(seg)
+        for ff, p in plants.items():
+            p.apply_stream(seg)
+            err[ff] = np.maximum(err[ff], np.abs(p.read() - kin.read()))
+    half_period = 0.5 * 1e-3 * v  # [rad]
+    assert plants[True].saturated_steps == 0
+    assert np.all(err[True] <= half_period + 2e-5)
+    np.testing.assert_allclose(plants[True].read(), kin.read(), atol=1e-5)
+    assert err[False].max() > 5 * (half_period.max() + 2e-5)
 
 
 def test_cnmpc_run_streams_with_the_robots_limits(tmp_path: Path) -> None:

@@ -8,8 +8,10 @@ origin with the joint's axis. Link frame i is the site ``post_i`` in body i, the
 reproduce :meth:`RobotModel.frames` exactly (to rounding).
 
 Every joint is driven by a velocity servo of limited bandwidth, the way a real robot's velocity
-interface works: a PI loop on the velocity error plus gravity compensation,
-``τ = clip(k_v (v_cmd − q̇) + k_p ∫(v_cmd − q̇) dt + g(q), ±τ_max)``. The P part is MuJoCo's
+interface works: a PI loop on the velocity error plus gravity compensation and, for a stream,
+the drives' dynamics model of the set points' motion,
+``τ = clip(k_v (v_cmd − q̇) + k_p ∫(v_cmd − q̇) dt + g(q) + M(q)·a_cmd + c(q, q̇) + d·v_cmd,
+±τ_max)``. The P part is MuJoCo's
 ``velocity`` actuator (integrated implicitly), the I part a ``motor`` actuator whose integral
 the plant keeps, with anti-windup (:class:`~cnmpc.sim.mujoco_plant.MujocoPlant`), and g(q) is
 MuJoCo's gravity compensation routed through the actuators (``actuatorgravcomp``); the joint's
@@ -98,6 +100,13 @@ class ServoSettings:
         armature: reflected rotor inertia added to every revolute joint [kg·m²]; the default
             is a harmonic-drive joint's (rotor ~4·10⁻⁶ kg·m², ratio 160).
         damping: viscous joint friction [N·m·s/rad or N·s/m], which the servo must overcome.
+        feedforward: add the drives' dynamics model for a stream's set points, as drives
+            with one do: ``M(q)·a + c(q, q̇) + d·v`` (inertia, Coriolis and centrifugal forces,
+            viscous friction) for set-point acceleration ``a`` and velocity ``v``. Without it
+            the 20 Hz PI loop lags a stream that starts at the acceleration limit by up to
+            19 mrad per 0.1 s sample (Panda, measured), where the plan assumes the stream is
+            followed; with it the joints run ahead of the stream by half a servo period of
+            motion (each set point is the velocity at its period's end) and stop where it does.
     """
 
     bandwidth_hz: float = 20.0
@@ -107,6 +116,7 @@ class ServoSettings:
     effort: tuple[float, ...] | None = None
     armature: float = 0.1
     damping: float = 0.5
+    feedforward: bool = True
 
     def __post_init__(self) -> None:
         positive("ServoSettings.bandwidth_hz", self.bandwidth_hz)
@@ -115,6 +125,10 @@ class ServoSettings:
         positive("ServoSettings.platform_accel_time", self.platform_accel_time)
         nonneg("ServoSettings.armature", self.armature)
         nonneg("ServoSettings.damping", self.damping)
+        if not isinstance(self.feedforward, bool):
+            raise InputError(
+                f"ServoSettings.feedforward must be True or False, got {self.feedforward!r}"
+            )
         if self.effort is not None:
             for e in self.effort:
                 positive("ServoSettings.effort", e)

@@ -55,6 +55,7 @@ class MujocoPlant:
         self._mj = import_mujoco()
         self.robot = robot
         self.built: BuiltModel = build_model(robot, body, servo, timestep)
+        self._feedforward = (servo or ServoSettings()).feedforward
         self.model = self.built.model
         self.data = self._mj.MjData(self.model)
         mj = self._mj
@@ -84,6 +85,7 @@ class MujocoPlant:
         mj.mj_resetData(self.model, self.data)
         self.data.qpos[self.built.qpos_adr] = q0
         self._integral[:] = 0.0
+        self._last_setpoint = np.zeros(self.robot.n_joints)
         mj.mj_forward(self.model, self.data)
         self.peak_effort[:] = 0.0
         self.saturated_steps = 0
@@ -103,7 +105,14 @@ class MujocoPlant:
         v = self.robot.check_q(v, "v")
         dt = positive("dt", dt)
         n_sub = self._steps_in(dt, "dt")
-        self._track(np.broadcast_to(v, (n_sub, len(v))))
+        setpoints = np.broadcast_to(v, (n_sub, len(v)))
+        accel = None
+        if self._feedforward:  # a step at the first MuJoCo step, then held
+            accel = np.zeros_like(setpoints)
+            accel[0] = (
+                np.clip(v, -self.robot.v_max, self.robot.v_max) - self._last_setpoint
+            ) / self.timestep
+        self._track(setpoints, accel)
 
     def apply_stream(self, segment: ServoSegment) -> None:
         """Servo to the stream's set points: each servo sample ``segment.v[i]`` is the set
@@ -114,7 +123,27 @@ class MujocoPlant:
         v = np.asarray(segment.v, dtype=float)
         if v.ndim != 2 or v.shape[1] != self.robot.n_joints:
             raise InputError(f"segment.v must have shape (m, {self.robot.n_joints}), got {v.shape}")
-        self._track(np.repeat(v, per, axis=0))
+        setpoints = np.repeat(v, per, axis=0)
+        accel = None
+        if self._feedforward:
+            # Each period's set point is reached at its end: its mean acceleration from the one
+            # before (the stream is jerk-limited, so this is within a_max).
+            before = np.vstack([self._last_setpoint, v[:-1]])
+            accel = np.repeat((v - before) / period, per, axis=0)
+        self._track(setpoints, accel)
+
+    def _model_effort(self, v: np.ndarray, a: np.ndarray) -> np.ndarray:
+        """``M(q)·a + c(q, q̇) + d·v`` [N·m or N]: the effort the drives' dynamics model gives
+        for set-point velocity ``v`` and acceleration ``a`` (mass matrix of MuJoCo's last step,
+        armature included; Coriolis and centrifugal forces; viscous friction ``d``; gravity is
+        compensated apart)."""
+        full = np.zeros(self.model.nv)
+        full[self.built.dof_adr] = a
+        out = np.zeros(self.model.nv)
+        self._mj.mj_mulM(self.model, self.data, out, full)
+        out += self.data.qfrc_bias - self.data.qfrc_gravcomp
+        dof = self.built.dof_adr
+        return out[dof] + self.model.dof_damping[dof] * v
 
     def _steps_in(self, dt: float, name: str) -> int:
         n_sub = round(dt / self.timestep)
@@ -125,9 +154,11 @@ class MujocoPlant:
             )
         return n_sub
 
-    def _track(self, setpoints: np.ndarray) -> None:
-        """One MuJoCo step per row of ``setpoints`` (N, n) [rad/s or m/s]."""
+    def _track(self, setpoints: np.ndarray, accel: np.ndarray | None = None) -> None:
+        """One MuJoCo step per row of ``setpoints`` (N, n) [rad/s or m/s], with the set points'
+        accelerations ``accel`` (N, n) [rad/s² or m/s²] fed forward through the mass matrix."""
         setpoints = np.clip(setpoints, -self.robot.v_max, self.robot.v_max)
+        self._last_setpoint = setpoints[-1].copy()
         n_sub = len(setpoints)
         data, dof, effort, kp = self.data, self.built.dof_adr, self.built.effort, self.built.kp
         qadr = self.built.qpos_adr
@@ -141,12 +172,18 @@ class MujocoPlant:
             grow = ~saturated | (np.sign(sp[0] - data.qvel[dof]) != np.sign(tau))
             data.ctrl[self._int_act] = kp * self._integral
             q_before = data.qpos[qadr].copy()
-            if np.all(sp == sp[0]):  # a held set point: the whole chunk in MuJoCo's C loop
+            ff = None if accel is None else accel[done : done + chunk]
+            if ff is None and np.all(sp == sp[0]):
+                # A held set point: the whole chunk in MuJoCo's C loop.
                 data.ctrl[self._vel_act] = sp[0]
                 self._mj.mj_step(self.model, data, chunk)
             else:
-                for row in sp:
+                for i, row in enumerate(sp):
                     data.ctrl[self._vel_act] = row
+                    if ff is not None:
+                        data.ctrl[self._int_act] = kp * self._integral + self._model_effort(
+                            row, ff[i]
+                        )
                     self._mj.mj_step(self.model, data)
             # ∫(v − q̇)dt over the chunk, exactly: Σ v·Δt − Δq.
             self._integral += np.where(
