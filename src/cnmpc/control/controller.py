@@ -79,6 +79,10 @@ class Controller:
             # no more than the budget.
             wall = IPOPT_WALL_FRACTION * self.max_solve_time / 1e3
             solver_options = {"max_wall_time": wall, **(solver_options or {})}
+        elif solver == "rti" and self.max_solve_time is not None and _mapping(solver_options):
+            # The SQP iterations start none that would end after the same fraction of the budget.
+            budget = IPOPT_WALL_FRACTION * self.max_solve_time
+            solver_options = {"time_budget_ms": budget, **(solver_options or {})}
         self.backend = make_backend(solver, self.transcription, solver_options)
         self._split = isinstance(self.backend, SplitBackend)  # real-time iteration: see step()
         self._p = np.zeros(self.transcription.params.size)
@@ -419,3 +423,8 @@ def _same_slots(a: np.ndarray, b: np.ndarray, n_points: int) -> bool:
     return all(
         np.array_equal(np.unique(a[i], axis=0), np.unique(b[i], axis=0)) for i in range(n_points)
     )
+
+
+def _mapping(options: object) -> bool:
+    """``solver_options`` is absent or a mapping (anything else is the backend's to reject)."""
+    return options is None or isinstance(options, Mapping)

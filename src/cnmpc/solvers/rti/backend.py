@@ -3,8 +3,9 @@
 ``prepare(p, guess)`` linearises at the (shifted) guess: residual and constraint Jacobians, the
 Gauss–Newton Hessian, the QP gradient and constraint bounds. None of it needs the measured
 state, so a real-time loop runs it before the measurement arrives. ``feedback(lbw, ubw)`` then
-only solves the QP for the bounds that pin ``x_0`` to the measurement, takes the full step and
-returns the QP's multipliers. ``solve`` is both, for the :class:`~cnmpc.solvers.base.Backend`
+solves the QP for the bounds that pin ``x_0`` to the measurement, takes the full step and,
+with ``max_iterations > 1``, iterates SQP with a line search while the budget allows
+(:mod:`.sqp`); it returns the last QP's multipliers. ``solve`` is both, for the :class:`~cnmpc.solvers.base.Backend`
 protocol. Every evaluation, the QP's included, works in place on preallocated NumPy arrays
 (:mod:`.buffers`); the QP reads the linearisation's outputs without a copy.
 """
@@ -14,6 +15,7 @@ from __future__ import annotations
 import importlib
 import time
 from collections.abc import Mapping
+from dataclasses import replace
 from typing import Any
 
 import casadi as cs
@@ -33,6 +35,7 @@ from cnmpc.solvers.rti.linearise import (
 from cnmpc.solvers.rti.options import RtiOptions
 from cnmpc.solvers.rti.qp import make_qp
 from cnmpc.solvers.rti.screening import screen
+from cnmpc.solvers.rti.sqp import Budget, Merit, SqpReport, iterate
 
 EXACT_FLOOR = 1e-6  # eigenvalue floor of the convexified exact Hessian (demonstration only)
 
@@ -83,13 +86,16 @@ class RtiBackend:
         self._rows: np.ndarray | None = None  # full QP row of each screened row
         self._ready = False
         self._prepare_ms = 0.0
+        self._prepare_t0 = 0.0  # perf_counter() when the last prepare() began [s]
+        self._merit = Merit(tr) if opts.max_iterations > 1 else None
+        self.last_sqp: SqpReport | None = None  # how the last feedback's iterations went
         self.build_time_s = compile_s  # the Backend protocol's meaning: C generation + gcc
         self.setup_time_s = time.perf_counter() - t0
 
     # -- the split ----------------------------------------------------------------------------
     def prepare(self, p: np.ndarray, guess: Guess) -> None:
         """Linearise at ``guess.w`` for parameters ``p`` (everything but the measurement)."""
-        t0 = time.perf_counter()
+        self._prepare_t0 = t0 = time.perf_counter()
         lin = self._lin
         np.copyto(lin.ins["w"], guess.w)
         np.copyto(lin.ins["p"], p)
@@ -104,7 +110,26 @@ class RtiBackend:
         self._prepare_ms = (time.perf_counter() - t0) * 1e3
 
     def feedback(self, lbw: np.ndarray, ubw: np.ndarray) -> SolveResult:
-        """Solve the prepared QP for this step's variable bounds (``x_0`` = measurement)."""
+        """Solve the prepared QP for this step's variable bounds (``x_0`` = measurement), then
+        iterate while ``max_iterations``, ``tol`` and ``time_budget_ms`` allow (:mod:`.sqp`)."""
+        first = self._qp_step(lbw, ubw)
+        if self._merit is None:
+            return first
+        started, p = self._prepare_t0, self._lin.ins["p"].copy()
+
+        def qp_step(guess: Guess) -> SolveResult:
+            self.prepare(p, guess)
+            return self._qp_step(lbw, ubw)
+
+        opts = self.options
+        budget = Budget(opts.max_iterations, opts.tol, opts.time_budget_ms)
+        res, self.last_sqp = iterate(
+            first, p, budget, self._merit, qp_step, lambda: self._lin.outs["g"], started
+        )
+        return replace(res, solve_time_ms=(time.perf_counter() - started) * 1e3)
+
+    def _qp_step(self, lbw: np.ndarray, ubw: np.ndarray) -> SolveResult:
+        """One QP at the prepared linearisation and its full step."""
         if not self._ready:
             raise RuntimeError("rti: feedback() needs a prepare() first")
         t0 = time.perf_counter()

@@ -6,7 +6,7 @@ from collections.abc import Mapping
 from dataclasses import dataclass, field, fields
 from typing import Any
 
-from cnmpc._validate import nonneg
+from cnmpc._validate import finite_or_none, nonneg, positive, positive_int
 from cnmpc.errors import InputError
 
 #: Hessian models. ``"exact"`` is the exact Lagrangian Hessian convexified by eigenvalue
@@ -15,6 +15,14 @@ from cnmpc.errors import InputError
 HESSIANS = ("gauss-newton", "exact")
 #: Obstacle rows per stage kept in the QP (:mod:`.screening`).
 DEFAULT_SCREEN = 8
+#: QPs per control step by default (:mod:`.sqp`). On mobile-trajectory-constrained at
+#: Np = 80, 2 leave 455 mm of tracking error, 3 give 121 mm, as many as 10 give 123 mm
+#: (ipopt: 123 mm; docs/solvers.md).
+DEFAULT_MAX_ITERATIONS = 3
+#: [units of w: rad, m, …] The default convergence test ``‖Δw‖∞ ≤ tol``: an early exit for
+#: the steps that need fewer QPs; 1e-3 instead tracks the same (to 0.1 mm at Np = 80) and
+#: takes more iterations.
+DEFAULT_TOL = 1e-2
 
 
 @dataclass(frozen=True)
@@ -34,6 +42,14 @@ class RtiOptions:
             the QP, those with the smallest value at the linearisation point (default 8:
             validated in closed loop on every paper scenario, docs/solvers.md); ``None`` keeps
             every row.
+        max_iterations: QPs per control step, the first (the real-time iteration) included;
+            1 is the plain RTI. Later ones are SQP iterations with a merit line search
+            (:mod:`.sqp`).
+        tol: the SQP stops when the QP step ``‖Δw‖∞ ≤ tol`` [units of w: rad, m, …].
+        time_budget_ms: no further iteration starts that would end (judged by the slowest so
+            far) more than this after the step's preparation began [ms]; ``None``: only
+            ``max_iterations`` and ``tol`` stop it. The controller sets it from its
+            ``max_solve_time`` when it is not given.
     """
 
     hessian: str = "gauss-newton"
@@ -42,6 +58,9 @@ class RtiOptions:
     qp_options: dict[str, Any] = field(default_factory=dict)
     codegen: bool = False
     max_constraints_per_stage: int | None = DEFAULT_SCREEN
+    max_iterations: int = DEFAULT_MAX_ITERATIONS
+    tol: float = DEFAULT_TOL
+    time_budget_ms: float | None = None
 
     def __post_init__(self) -> None:
         if self.hessian not in HESSIANS:
@@ -56,6 +75,9 @@ class RtiOptions:
         m = self.max_constraints_per_stage
         if m is not None and (isinstance(m, bool) or not isinstance(m, int) or m < 1):
             raise InputError(f"rti max_constraints_per_stage must be an integer ≥ 1, got {m!r}")
+        positive_int("rti max_iterations", self.max_iterations)
+        positive("rti tol", self.tol)
+        finite_or_none("rti time_budget_ms", self.time_budget_ms)
 
     @classmethod
     def from_mapping(cls, options: Mapping[str, Any] | None) -> RtiOptions:

@@ -1,0 +1,185 @@
+"""More SQP iterations after the real-time iteration's first QP, while the budget allows.
+
+The first QP of a step is the RTI's: linearised at the shifted guess, its bounds pin ``x_0``
+to the measurement, and its full step is taken (the guess violates those bounds, so there is
+nothing to compare a shorter step with). Each further iteration is a real Gauss–Newton SQP
+iteration on the same NLP: re-linearise at the new iterate (same parameters, same bounds),
+solve the QP, and take the step ``α·Δw`` that a backtracking line search accepts on the ℓ1
+merit function
+
+    φ(w) = f(w) + Σᵢ νᵢ·vᵢ(w),   vᵢ = max(lbgᵢ − gᵢ, 0) + max(gᵢ − ubgᵢ, 0),
+
+with the Armijo condition ``φ(w + αΔw) ≤ φ(w) + η·α·D``, ``D = ∇fᵀΔw − Σ νᵢ vᵢ(w)`` (φ's
+directional derivative along a step that satisfies the linearised constraints, negative for a
+positive definite Hessian). The weights follow the QP multipliers as acados'
+``merit_backtracking`` and Nocedal & Wright's (18.36) do: ``νᵢ ← max(|λᵢ|, (νᵢ + |λᵢ|)/2)``.
+Variable bounds need no term: every iterate is a convex combination of points within them.
+Gauss–Newton with full steps diverges on ``mobile-trajectory-constrained`` at Np = 40 (the
+cost grows by 10³ over a few iterations): the line search is what makes it converge.
+
+Convergence: the QP step ``‖Δw‖∞ ≤ tol``; that step is then taken in full. The Gauss–Newton
+QP's stationarity ``HΔw + ∇f + Aᵀλ + λ_w = 0`` makes a small step a small NLP stationarity
+residual (``‖HΔw‖``) at the QP's multipliers, and the QP's solution satisfies the linearised
+constraints, so the new iterate violates the NLP's by O(‖Δw‖²).
+"""
+
+from __future__ import annotations
+
+import time
+from collections.abc import Callable
+from dataclasses import dataclass, replace
+
+import casadi as cs
+import numpy as np
+
+from cnmpc.ocp.transcription import Transcription
+from cnmpc.solvers.base import Guess, SolveResult
+from cnmpc.solvers.rti.buffers import Evaluator
+
+#: Armijo's sufficient-decrease fraction η of the merit's directional derivative.
+ARMIJO = 1e-4
+#: Each rejected trial step is this fraction of the one before.
+BACKTRACK = 0.5
+#: The shortest step tried; if even that is rejected the iterations stop (the last iterate
+#: is kept: it is the previous QP's solution, feasible for the linearised problem).
+MIN_STEP = 1.0 / 64
+
+
+@dataclass(frozen=True)
+class SqpReport:
+    """How the iterations after the first QP went.
+
+    Attributes:
+        iterations: QPs solved in the step, the first included.
+        converged: the last QP step was within ``tol`` (``‖Δw‖∞``).
+        step_norm: ``‖Δw‖∞`` of the last QP solved [units of w: rad, m, …].
+        reason: why the loop stopped: ``"converged"``, ``"max_iterations"``, ``"time_budget"``,
+            ``"line_search"`` (no step accepted) or ``"qp_failed"``.
+    """
+
+    iterations: int
+    converged: bool
+    step_norm: float
+    reason: str
+
+
+class Merit:
+    """The ℓ1 merit function ``φ = f + Σ νᵢ vᵢ`` of a transcription, on preallocated arrays."""
+
+    def __init__(self, tr: Transcription) -> None:
+        g = tr.g
+        lo, hi = cs.DM(tr.lbg), cs.DM(tr.ubg)
+        viol = cs.fmax(lo - g, 0) + cs.fmax(g - hi, 0)  # infinite bounds give 0, not NaN
+        fn = cs.Function("rti_merit", [tr.w, tr.p], [tr.cost(), viol], ["w", "p"], ["f", "v"])
+        self._eval = Evaluator(fn)
+        self.weights = np.zeros(tr.n_g)
+
+    def reset(self) -> None:
+        """Forget the weights (a new control step: new multipliers)."""
+        self.weights[:] = 0.0
+
+    def update_weights(self, lam_g: np.ndarray) -> None:
+        """``νᵢ ← max(|λᵢ|, (νᵢ + |λᵢ|)/2)``: at least the multipliers, so that φ is exact."""
+        a = np.abs(lam_g)
+        np.maximum(a, 0.5 * (self.weights + a), out=self.weights)
+
+    def evaluate(self, w: np.ndarray, p: np.ndarray) -> tuple[float, np.ndarray]:
+        """``(f(w), v(w))``: the cost and each constraint's violation (a copy) for ``p``."""
+        ev = self._eval
+        np.copyto(ev.ins["w"], w)
+        np.copyto(ev.ins["p"], p)
+        if ev() != 0:
+            raise RuntimeError("rti: evaluating the merit function failed")
+        return float(ev.outs["f"][0]), ev.outs["v"].copy()
+
+    def penalty(self, v: np.ndarray) -> float:
+        """``Σ νᵢ vᵢ`` with the current weights."""
+        return float(self.weights @ v)
+
+
+@dataclass(frozen=True)
+class Budget:
+    """When to stop iterating.
+
+    Attributes:
+        max_iterations: QPs per step, the first included.
+        tol: converged when the QP step ``‖Δw‖∞ ≤ tol``.
+        time_budget_ms: no new iteration starts that would end (judged by the slowest so
+            far) after this much time since the step's preparation began [ms]; ``None``: no
+            limit but ``max_iterations``.
+    """
+
+    max_iterations: int
+    tol: float
+    time_budget_ms: float | None
+
+
+def iterate(
+    first: SolveResult,
+    p: np.ndarray,
+    budget: Budget,
+    merit: Merit,
+    qp_step: Callable[[Guess], SolveResult],
+    gradient: Callable[[], np.ndarray],
+    started: float,
+) -> tuple[SolveResult, SqpReport]:
+    """SQP iterations from the first QP's result ``first`` (module docstring).
+
+    Args:
+        first: the step's first QP, already taken in full.
+        p: the NLP parameters (as prepared).
+        budget: when to stop.
+        merit: the merit function (its weights are reset here).
+        qp_step: linearises at a guess and solves the QP for the step's bounds; returns the
+            full step's result (``w`` = guess + Δw, the QP's multipliers).
+        gradient: ``∇f`` at the point ``qp_step`` last linearised at.
+        started: ``time.perf_counter()`` when the step's preparation began [s].
+
+    Returns:
+        the last accepted iterate with the last QP's multipliers, and a report.
+    """
+    res, n, step = first, 1, np.inf
+    merit.reset()
+    if not first.success:
+        return first, SqpReport(1, False, step, "qp_failed")
+    slowest = (time.perf_counter() - started) * 1e3  # the first iteration's time [ms]
+    w = first.w
+    f, v = merit.evaluate(w, p)
+    reason = "max_iterations"
+    while n < budget.max_iterations:
+        if budget.time_budget_ms is not None:
+            elapsed = (time.perf_counter() - started) * 1e3
+            if elapsed + slowest > budget.time_budget_ms:
+                reason = "time_budget"
+                break
+        t0 = time.perf_counter()
+        trial = qp_step(Guess(w, res.lam_w, res.lam_g))
+        n += 1
+        if not trial.success:
+            reason = "qp_failed"
+            break
+        dw = trial.w - w
+        step = float(np.abs(dw).max())
+        if step <= budget.tol:  # converged: the QP's point, no line search on rounding noise
+            res, reason = trial, "converged"
+            break
+        merit.update_weights(trial.lam_g)
+        penalty = merit.penalty(v)
+        phi = f + penalty
+        slope = min(float(gradient() @ dw) - penalty, 0.0)
+        alpha, accepted = 1.0, False
+        while alpha >= MIN_STEP:
+            w_try = w + alpha * dw if alpha < 1.0 else trial.w
+            f_try, v_try = merit.evaluate(w_try, p)
+            if f_try + merit.penalty(v_try) <= phi + ARMIJO * alpha * slope:
+                accepted = True
+                break
+            alpha *= BACKTRACK
+        if not accepted:
+            reason = "line_search"
+            break
+        w, f, v = w_try, f_try, v_try
+        res = replace(trial, w=w)
+        slowest = max(slowest, (time.perf_counter() - t0) * 1e3)
+    report = SqpReport(n, reason == "converged", step, reason)
+    return replace(res, iterations=n, status=f"sqp_{reason}"), report
