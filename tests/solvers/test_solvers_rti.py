@@ -23,9 +23,11 @@ from cnmpc.solvers import Guess, make_backend
 from cnmpc.solvers.rti import RtiBackend
 from cnmpc.solvers.rti.layout import qp_layout
 from cnmpc.solvers.rti.linearise import gauss_newton_qp
+from cnmpc.solvers.rti.options import DEFAULT_MAX_ITERATIONS
 from cnmpc.tasks import Path, PoseTarget
 
 QUIET = {"ipopt": {"sb": "yes", "print_level": 0}}
+ONE_QP = {"max_iterations": 1}  # the plain real-time iteration
 
 
 def _point(sc: Scenario, tr: Transcription) -> tuple[np.ndarray, np.ndarray, np.ndarray, Guess]:
@@ -47,9 +49,9 @@ def test_qp_matches_a_second_qp_solver(name: str, screened: bool) -> None:
     sc = get_scenario(name)
     tr = transcribe(sc.problem)
     p, lbw, ubw, guess = _point(sc, tr)
-    opts = {"max_constraints_per_stage": 4 if screened else None}
+    opts = {"max_constraints_per_stage": 4 if screened else None, "max_iterations": 1}
     hp = RtiBackend(tr, opts).solve(p, lbw, ubw, guess)
-    ref = RtiBackend(tr, {"qp_solver": "daqp", "max_constraints_per_stage": None})
+    ref = RtiBackend(tr, {"qp_solver": "daqp", "max_constraints_per_stage": None, **ONE_QP})
     ref = ref.solve(p, lbw, ubw, guess)
     assert hp.success and ref.success
     step = np.abs(ref.w - guess.w).max()
@@ -105,7 +107,7 @@ def test_iterated_rti_reaches_ipopts_optimum(name: str) -> None:
     (the warm-start regime the RTI lives in) lands on IPOPT's optimum, and its multipliers
     satisfy the NLP's stationarity condition."""
     tr, p, lbw, ubw, opt = _ipopt_optimum(name)
-    rti = RtiBackend(tr)
+    rti = RtiBackend(tr, ONE_QP)
     w0 = opt.w + 0.05 * np.random.default_rng(0).standard_normal(tr.n_w)
     w0[tr.x_idx[0]] = opt.w[tr.x_idx[0]]
     guess = Guess(np.clip(w0, lbw, ubw))
@@ -173,7 +175,7 @@ def test_closed_loop_matches_ipopt(name: str) -> None:
     if m["collision_steps"] is not None:
         assert m["collision_steps"] == 0 and m["min_clearance_m"] >= 0.0
     assert _tracking(rti) <= 1.5 * _tracking(ipopt) + 1e-4
-    assert np.all(rti.log.iterations == 1)
+    assert np.all(rti.log.iterations <= DEFAULT_MAX_ITERATIONS)
 
 
 def _barrier_only() -> Scenario:
@@ -241,7 +243,7 @@ def test_controller_reports_feedback_time() -> None:
     ipopt = cnmpc.Controller(pb, solver_options=QUIET["ipopt"])
     for k in range(3):
         cmd = rti.step(FIXED_Q0, 0.1 * k)
-        assert cmd.ok and cmd.iterations == 1
+        assert cmd.ok and 1 <= cmd.iterations <= DEFAULT_MAX_ITERATIONS
         assert 0 < cmd.feedback_time_ms < cmd.solve_time_ms
     assert ipopt.step(FIXED_Q0).feedback_time_ms is None
 

@@ -31,7 +31,7 @@ def test_screening_keeps_the_nearest_collision_rows(collision_problem) -> None:
     q = np.array([0.2, 2.2, 1.9])  # folded: the last link near the base
     p, lbw, ubw, guess = _point(pb, tr, q)
     M = 4
-    rti = RtiBackend(tr, {"max_constraints_per_stage": M})
+    rti = RtiBackend(tr, {"max_constraints_per_stage": M, "max_iterations": 1})  # one QP
     rti.prepare(p, guess)
     g = np.asarray(cs.Function("g", [tr.w, tr.p], [tr.g])(guess.w, p)).ravel()
     kept = set(rti._rows[rti._screen.slots.ravel()])
@@ -41,7 +41,9 @@ def test_screening_keeps_the_nearest_collision_rows(collision_problem) -> None:
         assert nearest <= kept
     # The full QP (every row, a second QP solver) takes the same step.
     hp = rti.feedback(lbw, ubw)
-    ref = RtiBackend(tr, {"qp_solver": "daqp", "max_constraints_per_stage": None})
+    ref = RtiBackend(
+        tr, {"qp_solver": "daqp", "max_constraints_per_stage": None, "max_iterations": 1}
+    )
     ref = ref.solve(p, lbw, ubw, guess)
     assert hp.success and ref.success
     step = np.abs(ref.w - guess.w).max()

@@ -122,9 +122,10 @@ class RtiBackend:
             return self._qp_step(lbw, ubw)
 
         opts = self.options
-        budget = Budget(opts.max_iterations, opts.tol, opts.time_budget_ms)
+        budget = Budget(opts.max_iterations, opts.tol, opts.time_budget_ms, opts.max_first_step)
+        first_step = float(np.abs(first.w - self._lin.ins["w"]).max())
         res, self.last_sqp = iterate(
-            first, p, budget, self._merit, qp_step, lambda: self._lin.outs["g"], started
+            first, first_step, p, budget, self._merit, qp_step, lambda: self._lin.outs["g"], started
         )
         return replace(res, solve_time_ms=(time.perf_counter() - started) * 1e3)
 

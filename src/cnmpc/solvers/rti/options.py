@@ -23,6 +23,10 @@ DEFAULT_MAX_ITERATIONS = 3
 #: the steps that need fewer QPs; 1e-3 instead tracks the same (to 0.1 mm at Np = 80) and
 #: takes more iterations.
 DEFAULT_TOL = 1e-2
+#: [units of w] Iterate only after a first QP step ``‖Δw‖∞`` up to this (:mod:`.sqp`). Measured:
+#: fixed-pose-obstacles' first steps are 1.3–4.6 while it goes round the obstacle, the
+#: constrained trajectory's at Np = 40 are 0.01–0.06 once under way (0.84 at the cold start).
+DEFAULT_MAX_FIRST_STEP = 0.5
 
 
 @dataclass(frozen=True)
@@ -50,6 +54,9 @@ class RtiOptions:
             far) more than this after the step's preparation began [ms]; ``None``: only
             ``max_iterations`` and ``tol`` stop it. The controller sets it from its
             ``max_solve_time`` when it is not given.
+        max_first_step: no SQP iterations after a first QP step ``‖Δw‖∞`` longer than this
+            (far from a local optimum: converging would commit to the nearest one) [units
+            of w]; ``math.inf`` iterates always.
     """
 
     hessian: str = "gauss-newton"
@@ -61,6 +68,7 @@ class RtiOptions:
     max_iterations: int = DEFAULT_MAX_ITERATIONS
     tol: float = DEFAULT_TOL
     time_budget_ms: float | None = None
+    max_first_step: float = DEFAULT_MAX_FIRST_STEP
 
     def __post_init__(self) -> None:
         if self.hessian not in HESSIANS:
@@ -78,6 +86,13 @@ class RtiOptions:
         positive_int("rti max_iterations", self.max_iterations)
         positive("rti tol", self.tol)
         finite_or_none("rti time_budget_ms", self.time_budget_ms)
+        bad = isinstance(self.max_first_step, bool) or not isinstance(
+            self.max_first_step, int | float
+        )
+        if bad or not self.max_first_step > 0:
+            raise InputError(
+                f"rti max_first_step must be a number > 0, got {self.max_first_step!r}"
+            )
 
     @classmethod
     def from_mapping(cls, options: Mapping[str, Any] | None) -> RtiOptions:

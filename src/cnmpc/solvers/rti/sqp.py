@@ -17,6 +17,12 @@ Variable bounds need no term: every iterate is a convex combination of points wi
 Gauss–Newton with full steps diverges on ``mobile-trajectory-constrained`` at Np = 40 (the
 cost grows by 10³ over a few iterations): the line search is what makes it converge.
 
+Far from a local optimum (a cold start, an obstacle across the plan: the first QP step is
+longer than ``max_first_step``) the step keeps the one QP of the real-time iteration.
+Converging there commits to the nearest local optimum: on ``fixed-pose-obstacles`` the SQP
+settles in front of the obstacle (466 mm from the target after 6 s, clearance 0) where the
+real-time iteration's full steps, one per sample, take the plan round it (ipopt: 4.6 mm).
+
 Convergence: the QP step ``‖Δw‖∞ ≤ tol``; that step is then taken in full. The Gauss–Newton
 QP's stationarity ``HΔw + ∇f + Aᵀλ + λ_w = 0`` makes a small step a small NLP stationarity
 residual (``‖HΔw‖``) at the QP's multipliers, and the QP's solution satisfies the linearised
@@ -54,7 +60,8 @@ class SqpReport:
         converged: the last QP step was within ``tol`` (``‖Δw‖∞``).
         step_norm: ``‖Δw‖∞`` of the last QP solved [units of w: rad, m, …].
         reason: why the loop stopped: ``"converged"``, ``"max_iterations"``, ``"time_budget"``,
-            ``"line_search"`` (no step accepted) or ``"qp_failed"``.
+            ``"line_search"`` (no step accepted), ``"qp_failed"`` or ``"far"`` (the first
+            step was longer than ``max_first_step``: only the real-time iteration).
     """
 
     iterations: int
@@ -104,6 +111,7 @@ class Budget:
     Attributes:
         max_iterations: QPs per step, the first included.
         tol: converged when the QP step ``‖Δw‖∞ ≤ tol``.
+        max_first_step: no iterations after a first QP step ``‖Δw‖∞`` larger than this.
         time_budget_ms: no new iteration starts that would end (judged by the slowest so
             far) after this much time since the step's preparation began [ms]; ``None``: no
             limit but ``max_iterations``.
@@ -112,10 +120,12 @@ class Budget:
     max_iterations: int
     tol: float
     time_budget_ms: float | None
+    max_first_step: float
 
 
 def iterate(
     first: SolveResult,
+    first_step: float,
     p: np.ndarray,
     budget: Budget,
     merit: Merit,
@@ -127,6 +137,7 @@ def iterate(
 
     Args:
         first: the step's first QP, already taken in full.
+        first_step: its ``‖Δw‖∞``.
         p: the NLP parameters (as prepared).
         budget: when to stop.
         merit: the merit function (its weights are reset here).
@@ -142,6 +153,8 @@ def iterate(
     merit.reset()
     if not first.success:
         return first, SqpReport(1, False, step, "qp_failed")
+    if first_step > budget.max_first_step:
+        return first, SqpReport(1, False, first_step, "far")
     slowest = (time.perf_counter() - started) * 1e3  # the first iteration's time [ms]
     w = first.w
     f, v = merit.evaluate(w, p)
