@@ -23,7 +23,6 @@ from cnmpc.solvers import Guess, make_backend
 from cnmpc.solvers.rti import RtiBackend
 from cnmpc.solvers.rti.layout import qp_layout
 from cnmpc.solvers.rti.linearise import gauss_newton_qp
-from cnmpc.solvers.rti.options import DEFAULT_MAX_ITERATIONS
 from cnmpc.tasks import Path, PoseTarget
 
 QUIET = {"ipopt": {"sb": "yes", "print_level": 0}}
@@ -175,7 +174,7 @@ def test_closed_loop_matches_ipopt(name: str) -> None:
     if m["collision_steps"] is not None:
         assert m["collision_steps"] == 0 and m["min_clearance_m"] >= 0.0
     assert _tracking(rti) <= 1.5 * _tracking(ipopt) + 1e-4
-    assert np.all(rti.log.iterations <= DEFAULT_MAX_ITERATIONS)
+    assert np.all(rti.log.iterations == 1)  # Np = 10: one QP per step by default
 
 
 def _barrier_only() -> Scenario:
@@ -243,7 +242,7 @@ def test_controller_reports_feedback_time() -> None:
     ipopt = cnmpc.Controller(pb, solver_options=QUIET["ipopt"])
     for k in range(3):
         cmd = rti.step(FIXED_Q0, 0.1 * k)
-        assert cmd.ok and 1 <= cmd.iterations <= DEFAULT_MAX_ITERATIONS
+        assert cmd.ok and cmd.iterations == 1
         assert 0 < cmd.feedback_time_ms < cmd.solve_time_ms
     assert ipopt.step(FIXED_Q0).feedback_time_ms is None
 

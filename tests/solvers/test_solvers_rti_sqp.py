@@ -123,14 +123,23 @@ def test_time_budget_stops_iterating() -> None:
 
 
 def test_a_long_first_step_is_not_iterated() -> None:
-    """From the held robot the first QP step is long (far from any local optimum): the default
-    keeps the real-time iteration's one QP there."""
+    """From the held robot the first QP step is long (far from any local optimum): with
+    ``max_first_step`` the step keeps the real-time iteration's one QP there."""
     tr, p, lbw, ubw, guess = _cold("fixed-pose-obstacles")
-    rti = RtiBackend(tr, {"max_iterations": 5})
+    rti = RtiBackend(tr, {"max_iterations": 5, "max_first_step": 0.5})
     res = rti.solve(p, lbw, ubw, guess)
     assert res.iterations == 1 and rti.last_sqp.reason == "far"
     assert rti.last_sqp.step_norm == pytest.approx(np.abs(res.w - guess.w).max())
     assert rti.last_sqp.step_norm > rti.options.max_first_step
+
+
+def test_default_iterations_grow_with_the_horizon() -> None:
+    pb = get_scenario("mobile-trajectory-constrained").problem
+    short = RtiBackend(transcribe(pb))
+    assert pb.horizon == 10 and short.max_iterations == 1 and short._merit is None
+    long = RtiBackend(transcribe(dataclasses.replace(pb, horizon=40)))
+    assert long.max_iterations == 3
+    assert RtiBackend(transcribe(pb), {"max_iterations": 4}).max_iterations == 4
 
 
 def test_controller_passes_its_time_budget() -> None:

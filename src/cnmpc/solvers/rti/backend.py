@@ -87,7 +87,8 @@ class RtiBackend:
         self._ready = False
         self._prepare_ms = 0.0
         self._prepare_t0 = 0.0  # perf_counter() when the last prepare() began [s]
-        self._merit = Merit(tr) if opts.max_iterations > 1 else None
+        self.max_iterations = opts.iterations_for(tr.N)  # QPs per step
+        self._merit = Merit(tr) if self.max_iterations > 1 else None
         self.last_sqp: SqpReport | None = None  # how the last feedback's iterations went
         self.build_time_s = compile_s  # the Backend protocol's meaning: C generation + gcc
         self.setup_time_s = time.perf_counter() - t0
@@ -122,7 +123,7 @@ class RtiBackend:
             return self._qp_step(lbw, ubw)
 
         opts = self.options
-        budget = Budget(opts.max_iterations, opts.tol, opts.time_budget_ms, opts.max_first_step)
+        budget = Budget(self.max_iterations, opts.tol, opts.time_budget_ms, opts.max_first_step)
         first_step = float(np.abs(first.w - self._lin.ins["w"]).max())
         res, self.last_sqp = iterate(
             first, first_step, p, budget, self._merit, qp_step, lambda: self._lin.outs["g"], started

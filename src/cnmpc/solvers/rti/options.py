@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import math
 from collections.abc import Mapping
 from dataclasses import dataclass, field, fields
 from typing import Any
@@ -15,18 +16,22 @@ from cnmpc.errors import InputError
 HESSIANS = ("gauss-newton", "exact")
 #: Obstacle rows per stage kept in the QP (:mod:`.screening`).
 DEFAULT_SCREEN = 8
-#: QPs per control step by default (:mod:`.sqp`). On mobile-trajectory-constrained at
-#: Np = 80, 2 leave 455 mm of tracking error, 3 give 121 mm, as many as 10 give 123 mm
-#: (ipopt: 123 mm; docs/solvers.md).
-DEFAULT_MAX_ITERATIONS = 3
+#: QPs per control step by default (:mod:`.sqp`), by horizon: (longest Np, QPs). At Np = 10
+#: one QP tracks like ipopt on every paper scenario, and a converged SQP settles in front of
+#: fixed-pose-obstacles' obstacle (466 mm final error against ipopt's 4.6 mm). On
+#: mobile-trajectory-constrained at Np = 80, 2 QPs leave 455 mm of tracking error, 3 give
+#: 121 mm, up to 10 give 123 mm (ipopt: 123 mm; docs/solvers.md).
+DEFAULT_ITERATIONS_BY_HORIZON: tuple[tuple[int, int], ...] = ((20, 1),)
+#: QPs per step beyond the horizons above.
+DEFAULT_LONG_HORIZON_ITERATIONS = 3
 #: [units of w: rad, m, …] The default convergence test ``‖Δw‖∞ ≤ tol``: an early exit for
 #: the steps that need fewer QPs; 1e-3 instead tracks the same (to 0.1 mm at Np = 80) and
 #: takes more iterations.
 DEFAULT_TOL = 1e-2
-#: [units of w] Iterate only after a first QP step ``‖Δw‖∞`` up to this (:mod:`.sqp`). Measured:
-#: fixed-pose-obstacles' first steps are 1.3–4.6 while it goes round the obstacle, the
-#: constrained trajectory's at Np = 40 are 0.01–0.06 once under way (0.84 at the cold start).
-DEFAULT_MAX_FIRST_STEP = 0.5
+#: [units of w] Iterate only after a first QP step ``‖Δw‖∞`` up to this (:mod:`.sqp`); off by
+#: default. 0.5 keeps fixed-pose-obstacles round its obstacle (first steps 1.3–4.6 there) but
+#: also stops most iterations at Np = 80 (median first step 1.5, in the last stages).
+DEFAULT_MAX_FIRST_STEP = math.inf
 
 
 @dataclass(frozen=True)
@@ -47,7 +52,7 @@ class RtiOptions:
             validated in closed loop on every paper scenario, docs/solvers.md); ``None`` keeps
             every row.
         max_iterations: QPs per control step, the first (the real-time iteration) included;
-            1 is the plain RTI. Later ones are SQP iterations with a merit line search
+            1 is the plain RTI; ``None``: by horizon (:data:`DEFAULT_ITERATIONS_BY_HORIZON`). Later ones are SQP iterations with a merit line search
             (:mod:`.sqp`).
         tol: the SQP stops when the QP step ``‖Δw‖∞ ≤ tol`` [units of w: rad, m, …].
         time_budget_ms: no further iteration starts that would end (judged by the slowest so
@@ -65,7 +70,7 @@ class RtiOptions:
     qp_options: dict[str, Any] = field(default_factory=dict)
     codegen: bool = False
     max_constraints_per_stage: int | None = DEFAULT_SCREEN
-    max_iterations: int = DEFAULT_MAX_ITERATIONS
+    max_iterations: int | None = None
     tol: float = DEFAULT_TOL
     time_budget_ms: float | None = None
     max_first_step: float = DEFAULT_MAX_FIRST_STEP
@@ -83,7 +88,8 @@ class RtiOptions:
         m = self.max_constraints_per_stage
         if m is not None and (isinstance(m, bool) or not isinstance(m, int) or m < 1):
             raise InputError(f"rti max_constraints_per_stage must be an integer ≥ 1, got {m!r}")
-        positive_int("rti max_iterations", self.max_iterations)
+        if self.max_iterations is not None:
+            positive_int("rti max_iterations", self.max_iterations)
         positive("rti tol", self.tol)
         finite_or_none("rti time_budget_ms", self.time_budget_ms)
         bad = isinstance(self.max_first_step, bool) or not isinstance(
@@ -105,3 +111,12 @@ class RtiOptions:
         if "qp_options" in opts and isinstance(opts["qp_options"], Mapping):
             opts["qp_options"] = dict(opts["qp_options"])
         return cls(**opts)
+
+    def iterations_for(self, horizon: int) -> int:
+        """QPs per step at prediction horizon ``horizon``: ``max_iterations`` or the default."""
+        if self.max_iterations is not None:
+            return self.max_iterations
+        for longest, n in DEFAULT_ITERATIONS_BY_HORIZON:
+            if horizon <= longest:
+                return n
+        return DEFAULT_LONG_HORIZON_ITERATIONS
