@@ -41,9 +41,13 @@ def as_array(
     if not np.all(np.isfinite(arr)):
         raise InputError(f"{name} must be finite, got {_fmt(arr)}")
     if limit is not None:
-        bad = [float(x) for x in arr.ravel() if not limit.contains(float(x))]
-        if bad:
-            raise InputError(f"{name} must lie in {limit.text()}, got {bad[0]:g}")
+        # Vectorised Range.contains (every entry is finite here): a per-entry loop cost
+        # ~0.5 µs per entry, on every control step's obstacle points.
+        above = arr > limit.low if limit.open_low else arr >= limit.low
+        inside = above & (arr <= limit.high)
+        if not inside.all():
+            bad = arr.ravel()[~inside.ravel()]
+            raise InputError(f"{name} must lie in {limit.text()}, got {float(bad[0]):g}")
     return arr
 
 

@@ -13,7 +13,7 @@ import casadi as cs
 import numpy as np
 import pytest
 
-from cnmpc.control.warm_start import shift_guess
+from cnmpc.control.warm_start import shift_array, shift_guess
 from cnmpc.ocp.transcription import Transcription
 from cnmpc.solvers import Guess, make_backend
 
@@ -94,3 +94,32 @@ def test_shifted_guess_moves_every_multiplier_one_stage(name: str, first_step) -
         src = tr.u_idx[min(k + 1, tr.N - 1)]
         np.testing.assert_array_equal(new.w[tr.u_idx[k]], prev.w[src])
         np.testing.assert_array_equal(new.lam_w[tr.u_idx[k]], prev.lam_w[src])
+
+
+def _shift_loop(tr: Transcription, prev: Guess, q: np.ndarray, v: np.ndarray, stages: int) -> Guess:
+    """The shift as it was computed before the gather: one block shift per stage."""
+    xi, ui = np.stack(tr.x_idx), np.stack(tr.u_idx)
+    dyn, path = np.stack(tr.dyn_rows), np.stack(tr.path_rows[1:])
+    w, lam_w, lam_g = prev.w.copy(), prev.lam_w.copy(), prev.lam_g.copy()
+    for _ in range(stages):
+        w[xi], w[ui] = shift_array(w[xi]), shift_array(w[ui])
+        lam_w[xi], lam_w[ui] = shift_array(lam_w[xi]), shift_array(lam_w[ui])
+        lam_g[dyn], lam_g[path] = shift_array(lam_g[dyn]), shift_array(lam_g[path])
+    w[xi[0][tr.stage.q]] = q
+    w[xi[0][tr.stage.v]] = v
+    return Guess(w, lam_w, lam_g)
+
+
+@pytest.mark.parametrize("name", ["fixed-pose", "mobile-path-constrained"])
+@pytest.mark.parametrize("stages", [0, 1, 2, 3, 5])
+def test_shift_gather_matches_the_stage_loop(name: str, stages: int, first_step) -> None:
+    tr = first_step(name, HORIZON)[0]
+    rng = np.random.default_rng(stages)
+    prev = Guess(rng.normal(size=tr.n_w), rng.normal(size=tr.n_w), rng.normal(size=tr.n_g))
+    n = tr.problem.robot.n_joints
+    q, v = rng.normal(size=n), rng.normal(size=n)
+    new = shift_guess(tr, prev, q, v, stages)
+    ref = _shift_loop(tr, prev, q, v, stages)
+    for a, b in ((new.w, ref.w), (new.lam_w, ref.lam_w), (new.lam_g, ref.lam_g)):
+        np.testing.assert_array_equal(a, b)
+    assert not np.shares_memory(new.w, prev.w)  # the previous guess is left as it was

@@ -104,7 +104,10 @@ def guard_velocity(
             parts.append(np.asarray(extra(Q), dtype=float).reshape(len(tau), -1))
         return np.concatenate(parts, axis=1)
 
-    now = clearances(np.zeros(1), q[None, :])[0]
+    # Now and the unscaled command's motion in one evaluation (one kinematics call).
+    tau_1, Q_1 = motion(family(1.0))
+    both = clearances(np.concatenate([[0.0], tau_1]), np.concatenate([q[None, :], Q_1]))
+    now = both[0]
     clear = now >= 0.0
     depth_now = -now[~clear].sum()
     # Pairs inside by no more than TOLERANCE in total stay within it: with "no deeper than now
@@ -112,15 +115,17 @@ def guard_velocity(
     # docs/collision.md). Deeper ones keep TOLERANCE of slack on their total.
     depth_max = depth_now + TOLERANCE if depth_now > TOLERANCE else TOLERANCE
 
-    def admissible(alpha: float) -> bool:
-        tau, Q = motion(family(alpha))
-        after = clearances(tau, Q)  # (m, K)
+    def within(after: np.ndarray) -> bool:
+        """Whether clearances (m, K) [m] along a motion keep the rule."""
         if np.any(after[:, clear] < -TOLERANCE):
             return False
         depth = np.maximum(-after[:, ~clear], 0.0).sum(axis=-1)
         return bool(np.all(depth <= depth_max))
 
-    if admissible(1.0):
+    def admissible(alpha: float) -> bool:
+        return within(clearances(*motion(family(alpha))))
+
+    if within(both[1:]):
         return v, 1.0
     if not admissible(0.0):
         return v, 1.0  # cannot be kept clear within the limits: trust the prediction

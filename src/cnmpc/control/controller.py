@@ -15,14 +15,14 @@ from cnmpc.control.budget import as_budget
 from cnmpc.control.clearance_guard import Motion, guard_velocity
 from cnmpc.control.collision_guard import collision_clearances
 from cnmpc.control.command import Command, StepStatus
-from cnmpc.control.safety import clamp_velocity, decelerate, rate_limit
-from cnmpc.control.warm_start import shift_guess
+from cnmpc.control.guard_motion import brake_times, ramp_and_brake
+from cnmpc.control.safety import clamp_velocity, decelerate
+from cnmpc.control.warm_start import Shift, shift_guess, shift_index
 from cnmpc.errors import InputError
 from cnmpc.ocp.obstacles import Obstacles
 from cnmpc.ocp.problem import Problem
 from cnmpc.ocp.transcription import transcribe
 from cnmpc.robot.point_map import PointMap
-from cnmpc.servo.ramp import ramp_displacement
 from cnmpc.solvers import Guess, SolveResult, make_backend
 from cnmpc.solvers.base import SplitBackend
 from cnmpc.tasks import Path
@@ -94,6 +94,9 @@ class Controller:
         # Stage index blocks (N+1, nx) and (N, nu), stacked once: step() is sub-millisecond.
         self._xi = np.stack(self.transcription.x_idx)
         self._ui = np.stack(self.transcription.u_idx)
+        self._qi = self._xi[:, : problem.robot.n_joints]  # joints of x_0..x_N in w
+        self._shifts: dict[int, Shift] = {}  # warm-start gathers by stages shifted
+        self._guard_times = brake_times(problem.Ts, GUARD_INSTANTS, BRAKE_SAMPLES)
         self.reset()
 
     @property
@@ -205,13 +208,13 @@ class Controller:
         elapsed = (time.perf_counter() - t_start) * 1e3
         late = self.max_solve_time is not None and elapsed > self.max_solve_time
         w = res.w
-        finite = bool(np.all(np.isfinite(w)))
+        finite = bool(np.isfinite(w).all())
+        V = tr.velocities(w) if finite else np.zeros((N, n))
         v_theta = 0.0
         self._guess_t = t
         if res.success and not late and finite:
             self._guess = Guess(w, res.lam_w, res.lam_g)
-            V = tr.velocities(w)
-            self._plan = V[1:]
+            self._plan = V[1:].copy()  # v_pred (the same V) is the caller's
             status, v = StepStatus.SOLVED, V[0]
             if pb.is_path:  # IPOPT may overshoot a bound by its relaxation (1e-8)
                 v_theta = float(
@@ -260,8 +263,7 @@ class Controller:
             self._theta = float(
                 np.clip(theta_now + pb.Ts * v_theta, task.theta_min, task.theta_max)
             )
-        X = w[self._xi][:, :n] if finite else np.tile(q, (N + 1, 1))
-        V = tr.velocities(w) if finite else np.zeros((N, n))
+        X = w[self._qi] if finite else np.tile(q, (N + 1, 1))
         t_end = time.perf_counter()
         return Command(
             v=v,
@@ -367,29 +369,19 @@ class Controller:
         stages = round((t - self._guess_t) / self.problem.Ts)
         if self._guess is None or not 0 <= stages <= self.problem.horizon:
             return Guess(tr.hold(q, self._theta, self._last_v))
-        return shift_guess(tr, self._guess, q, self._last_v, stages)
+        index = self._shifts.get(stages)
+        if index is None:
+            index = self._shifts[stages] = shift_index(tr, stages)
+        return shift_guess(tr, self._guess, q, self._last_v, stages, index)
 
     def _motion(self, q: np.ndarray, v_last: np.ndarray) -> Motion:
         """What the guard checks for a command ``v``: the servo stream's ramp from ``v_last``
         to ``v`` over the sample, then the hardest braking to rest the limits allow (so that
         braking stays a safe choice at the next step), at a few instants per sample."""
-        robot, Ts, dv = self.robot, self.problem.Ts, self._dv_max
-        j = robot.j_max
-        within = Ts * np.arange(1, GUARD_INSTANTS + 1) / GUARD_INSTANTS
-
-        def motion(v: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-            taus, Qs = [within], [q + ramp_displacement(v_last, v, j, Ts, within)]
-            q_i, v_i, t_i = Qs[0][-1], v, Ts
-            for _ in range(BRAKE_SAMPLES):
-                if not np.any(v_i):
-                    break
-                v_next = rate_limit(np.zeros_like(v_i), v_i, dv, robot.v_max)  # as α = 0
-                taus.append(t_i + within)
-                Qs.append(q_i + ramp_displacement(v_i, v_next, j, Ts, within))
-                q_i, v_i, t_i = Qs[-1][-1], v_next, t_i + Ts
-            return np.concatenate(taus), np.concatenate(Qs)
-
-        return motion
+        robot = self.robot
+        return ramp_and_brake(
+            q, v_last, robot.j_max, self._dv_max, robot.v_max, self.problem.Ts, self._guard_times
+        )
 
     def _start_velocity(self, v0: object) -> np.ndarray:
         """``v0`` checked (finite, one per joint) and within the velocity limits; 0 if None."""
@@ -405,11 +397,11 @@ class Controller:
         col = self.transcription.collision
         if col is None or not col.needs_prediction:
             return None
-        return col.bodies.centres_along(w[self._xi][:, : self.robot.n_joints])
+        return col.bodies.centres_along(w[self._qi])
 
     def _predicted_points(self, w: np.ndarray) -> np.ndarray:
         """Test-point positions (N+1, nR, 3) [m] along the plan in ``w``."""
-        return self._positions(w[self._xi][:, : self.robot.n_joints])
+        return self._positions(w[self._qi])
 
 
 def _points_at(problem: Problem) -> cs.Function:

@@ -213,14 +213,24 @@ class Transcription:
         """``w`` with every state at :meth:`state` at rest and every input zero: the robot held
         where it is, the cold-start guess; ``x_0`` carries the last command ``v`` (if any)."""
         w = np.zeros(self.n_w)
-        w[np.stack(self.x_idx)] = self.state(q, theta)
+        w[self._x_stack] = self.state(q, theta)
         if v is not None:
             w[self.x_idx[0][self.stage.v]] = v
         return w
 
     def velocities(self, w: np.ndarray) -> np.ndarray:
         """The planned velocities ``v_0 … v_{N−1}`` (N, n) [rad/s or m/s] in ``w``."""
-        return w[np.stack(self.x_idx[1:])[:, self.stage.v]]
+        return w[self._v_plan]
+
+    @cached_property
+    def _x_stack(self) -> np.ndarray:
+        """Indices of x_0..x_N in w (N+1, nx)."""
+        return np.stack(self.x_idx)
+
+    @cached_property
+    def _v_plan(self) -> np.ndarray:
+        """Indices of v_0..v_{N−1} (in x_1..x_N) in w (N, n)."""
+        return self._x_stack[1:, self.stage.v]
 
     def bounds(
         self, q0: np.ndarray, theta0: float = 0.0, v0: np.ndarray | None = None
@@ -246,19 +256,30 @@ class Transcription:
         lbw[x0[st.v]] = ubw[x0[st.v]] = v0
         if st.theta is not None:
             lbw[x0[st.theta]] = ubw[x0[st.theta]] = theta0
-        half = 0.5 * robot.v_max
-        lbw[qi[1:]] = np.minimum(robot.q_min, self._return(q0, v0, half) - BRAKE_SLACK)
-        ubw[qi[1:]] = np.maximum(robot.q_max, self._return(q0, v0, -half) + BRAKE_SLACK)
+        inward, outward = self._return(q0, v0, self._half_speeds)  # towards +v_max/2, −v_max/2
+        lbw[qi[1:]] = np.minimum(robot.q_min, inward - BRAKE_SLACK)
+        ubw[qi[1:]] = np.maximum(robot.q_max, outward + BRAKE_SLACK)
         return lbw, ubw
 
     def _return(self, q0: np.ndarray, v0: np.ndarray, v_in: np.ndarray) -> np.ndarray:
-        """Joint positions (N, n) of x_1..x_N when the velocity goes from ``v0`` towards
-        ``v_in`` by ``PLAN_DV_FRACTION·dv_max`` per stage (the stream's ramps in between)."""
-        Ts, rate = self.problem.Ts, PLAN_DV_FRACTION * self.dv_max
+        """Joint positions (..., N, n) of x_1..x_N when the velocity goes from ``v0`` towards
+        ``v_in`` (..., 1, n) by ``PLAN_DV_FRACTION·dv_max`` per stage (the stream's ramps in
+        between)."""
         d = v0 - v_in
-        steps = np.arange(self.N + 1)[:, None] * rate  # 0 for v_{−1}
-        V = v_in + np.sign(d) * np.maximum(np.abs(d) - steps, 0.0)  # v_{−1} = v0, v_0 … v_{N−1}
-        return q0 + 0.5 * Ts * np.cumsum(V[:-1] + V[1:], axis=0)
+        # v_{−1} = v0, v_0 … v_{N−1}
+        V = v_in + np.sign(d) * np.maximum(np.abs(d) - self._return_steps, 0.0)
+        return q0 + 0.5 * self.problem.Ts * np.cumsum(V[..., :-1, :] + V[..., 1:, :], axis=-2)
+
+    @cached_property
+    def _return_steps(self) -> np.ndarray:
+        """``k·PLAN_DV_FRACTION·dv_max`` for k = 0..N (N+1, n) [rad/s or m/s] (0 for v_{−1})."""
+        return np.arange(self.N + 1)[:, None] * (PLAN_DV_FRACTION * self.dv_max)
+
+    @cached_property
+    def _half_speeds(self) -> np.ndarray:
+        """``±v_max/2`` (2, 1, n): the inward return speeds of the lower and upper bounds."""
+        half = 0.5 * self.problem.robot.v_max
+        return np.stack([half, -half])[:, None, :]
 
     @cached_property
     def _bounds_template(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:

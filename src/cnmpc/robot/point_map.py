@@ -6,24 +6,47 @@ import casadi as cs
 import numpy as np
 
 
+class _Mapped:
+    """``fun`` mapped over m configurations, evaluated on NumPy arrays it owns (CasADi's
+    ``Function.buffer``): no DM conversion, ~1 µs of call overhead instead of ~20 µs."""
+
+    def __init__(self, fun: cs.Function, m: int) -> None:
+        self.fn = fun.map(m)
+        self.q = np.zeros(self.fn.sparsity_in(0).nnz())  # Q (m, n) row-major = n × m by column
+        self.out = np.zeros(self.fn.sparsity_out(0).nnz())
+        if self.fn.sparsity_out(0).nnz() != self.fn.numel_out(0):
+            raise ValueError(f"{fun.name()}: the point map's output must be dense")
+        self._buf, self._eval = self.fn.buffer()
+        self._buf.set_arg(0, memoryview(self.q))
+        self._buf.set_res(0, memoryview(self.out))
+
+    def __call__(self, Q: np.ndarray) -> np.ndarray:
+        self.q[:] = Q.ravel()
+        self._eval()
+        if self._buf.ret() != 0:
+            raise RuntimeError(f"evaluating {self.fn.name()} failed")
+        return self.out
+
+
 class PointMap:
     """``Q (m, n) -> (m, k, 3)``: the world positions [m] of k link-fixed points at m
     configurations, from ``fun: q -> 3 × k``.
 
     One call of the function mapped over the m configurations (built once per m and kept):
     a Python loop of numeric forward kinematics costs ~1.5 ms per step with 10 points, the
-    mapped call ~0.05 ms.
+    mapped call ~0.05 ms, and on preallocated buffers a few µs more than the numerics.
     """
 
     def __init__(self, fun: cs.Function) -> None:
         self.fun = fun
-        self._maps: dict[int, cs.Function] = {}
+        self.k = fun.size2_out(0)
+        self._maps: dict[int, _Mapped] = {}
 
     def __call__(self, Q: np.ndarray) -> np.ndarray:
-        Q = np.atleast_2d(Q)
+        Q = np.atleast_2d(np.asarray(Q, dtype=float))
         m = len(Q)
         mapped = self._maps.get(m)
         if mapped is None:
-            mapped = self._maps[m] = self.fun.map(m)
-        P = np.asarray(mapped(Q.T))  # 3 × m·k, configuration-major
-        return P.reshape(3, m, -1).transpose(1, 2, 0)
+            mapped = self._maps[m] = _Mapped(self.fun, m)
+        P = mapped(Q)  # 3 × m·k by column: (m·k, 3) row-major
+        return P.reshape(m, self.k, 3).copy()  # a copy: the buffer is overwritten next call

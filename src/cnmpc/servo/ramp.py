@@ -41,17 +41,19 @@ def ramp_displacement(
 
     Args:
         v0, v1: start and target velocities (n,) [rad/s or m/s], ``|v1 − v0|`` within
-            ``j·Ts²/4`` (larger changes are treated as that).
+            ``j·Ts²/4`` (larger changes are treated as that); or (S, n) for S ramps at once.
         j_max: jerk limits (n,) [rad/s³ or m/s³].
         Ts: sample time [s].
         t: times from the ramp's start (m,) [s], ≥ 0.
 
     Returns:
-        the displacements (m, n) [rad or m].
+        the displacements (m, n) [rad or m]; (S, m, n) for S ramps.
     """
     v0, v1 = np.asarray(v0, dtype=float), np.asarray(v1, dtype=float)
     j = np.asarray(j_max, dtype=float)
     t = np.asarray(t, dtype=float)[:, None]
+    if v0.ndim == 2 or v1.ndim == 2:  # S ramps: (S, 1, n) against t (m, 1)
+        v0, v1 = v0[..., None, :], v1[..., None, :]
     dv = v1 - v0
     s = np.sign(dv)
     mag = np.minimum(np.abs(dv), 0.25 * j * Ts**2)

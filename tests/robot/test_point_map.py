@@ -1,0 +1,33 @@
+"""PointMap (mapped, on buffers) against the point function called at each configuration."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from cnmpc.control.controller import _points_at
+from cnmpc.ocp.collision_bodies import collision_bodies
+from cnmpc.robot.point_map import PointMap
+from cnmpc.scenarios import get_scenario
+
+
+@pytest.mark.parametrize(
+    "name", ["fixed-pose-obstacles", "mobile-trajectory-constrained", "panda-self-collision"]
+)
+@pytest.mark.parametrize("m", [1, 4, 36])
+def test_point_map_matches_one_call_per_configuration(name: str, m: int) -> None:
+    pb = get_scenario(name).problem
+    funs = [_points_at(pb), collision_bodies(pb).centres_fun]
+    rng = np.random.default_rng(m)
+    for fun in funs:
+        if fun.size2_out(0) == 0:
+            continue
+        pm = PointMap(fun)
+        for _ in range(2):  # the second call reuses the buffers
+            Q = rng.uniform(-2.0, 2.0, (m, pb.robot.n_joints))
+            got = pm(Q)
+            want = np.stack([np.asarray(fun(q)).T for q in Q])
+            np.testing.assert_allclose(got, want, rtol=0, atol=1e-12)
+        first = pm(Q)
+        pm(Q + 1.0)
+        np.testing.assert_allclose(first, want, rtol=0, atol=1e-12)  # a result is not reused
