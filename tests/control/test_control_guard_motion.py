@@ -7,7 +7,7 @@ import pytest
 
 from cnmpc.control.guard_motion import brake_times, braking_velocities, ramp_and_brake
 from cnmpc.control.safety import rate_limit
-from cnmpc.servo.ramp import max_velocity_change, ramp_displacement
+from cnmpc.servo.ramp import RampTimes, max_velocity_change, ramp_displacement
 
 INSTANTS, SAMPLES = 4, 8
 
@@ -43,7 +43,8 @@ def test_ramp_and_brake_matches_the_loop(seed: int) -> None:
         v = v * 0.0  # all at rest: no braking sample
     if seed % 7 == 0:
         v = 3.0 * v_max * np.sign(v + 1e-3)  # beyond the limits: saturating steps
-    motion = ramp_and_brake(q, v_last, j, dv, v_max, Ts, brake_times(Ts, INSTANTS, SAMPLES))
+    times = brake_times(Ts, INSTANTS, SAMPLES)
+    motion = ramp_and_brake(q, v_last, RampTimes.at(j, Ts, times[0]), dv, v_max, times)
     tau, Q = motion(v)
     tau_ref, Q_ref = _loop_motion(q, v_last, j, dv, v_max, Ts, v)
     assert tau.shape == tau_ref.shape and Q.shape == Q_ref.shape

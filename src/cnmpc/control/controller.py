@@ -23,6 +23,7 @@ from cnmpc.ocp.obstacles import Obstacles
 from cnmpc.ocp.problem import Problem
 from cnmpc.ocp.transcription import transcribe
 from cnmpc.robot.point_map import PointMap
+from cnmpc.servo.ramp import RampTimes
 from cnmpc.solvers import Guess, SolveResult, make_backend
 from cnmpc.solvers.base import SplitBackend
 from cnmpc.tasks import Path
@@ -97,6 +98,7 @@ class Controller:
         self._qi = self._xi[:, : problem.robot.n_joints]  # joints of x_0..x_N in w
         self._shifts: dict[int, Shift] = {}  # warm-start gathers by stages shifted
         self._guard_times = brake_times(problem.Ts, GUARD_INSTANTS, BRAKE_SAMPLES)
+        self._guard_ramp = RampTimes.at(problem.robot.j_max, problem.Ts, self._guard_times[0])
         self.reset()
 
     @property
@@ -378,9 +380,8 @@ class Controller:
         """What the guard checks for a command ``v``: the servo stream's ramp from ``v_last``
         to ``v`` over the sample, then the hardest braking to rest the limits allow (so that
         braking stays a safe choice at the next step), at a few instants per sample."""
-        robot = self.robot
         return ramp_and_brake(
-            q, v_last, robot.j_max, self._dv_max, robot.v_max, self.problem.Ts, self._guard_times
+            q, v_last, self._guard_ramp, self._dv_max, self.robot.v_max, self._guard_times
         )
 
     def _start_velocity(self, v0: object) -> np.ndarray:

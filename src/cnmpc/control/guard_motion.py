@@ -1,7 +1,7 @@
 """The motion the clearance guard checks for a command: the servo stream's ramp to it over the
 sample, then the hardest braking to rest the limits allow, at a few instants per sample.
 
-All ramps are evaluated in one vectorised :func:`~cnmpc.servo.ramp.ramp_displacement` call; the
+All ramps are evaluated in one vectorised :class:`~cnmpc.servo.ramp.RampTimes` call; the
 braking velocities and the ramps' start positions are the same left folds as a stage-by-stage
 loop (``np.subtract.accumulate`` and ``np.add.accumulate`` run sequentially), so the
 configurations are bit for bit those of the loop (``tests/control/test_control_guard_motion.py``).
@@ -13,7 +13,7 @@ import numpy as np
 
 from cnmpc.control.clearance_guard import Motion
 from cnmpc.control.safety import rate_limit
-from cnmpc.servo.ramp import ramp_displacement
+from cnmpc.servo.ramp import RampTimes
 
 
 def brake_times(Ts: float, instants: int, samples: int) -> np.ndarray:
@@ -54,24 +54,28 @@ def braking_velocities(
 def ramp_and_brake(
     q: np.ndarray,
     v_last: np.ndarray,
-    j_max: np.ndarray,
+    ramp: RampTimes,
     dv: np.ndarray,
     v_max: np.ndarray,
-    Ts: float,
     times: np.ndarray,
 ) -> Motion:
     """The guard's :data:`Motion` from ``q`` [rad or m] after the command ``v_last`` [rad/s or
-    m/s]: the ramp to the new command over one sample of ``Ts`` [s], then up to
-    ``len(times) − 1`` samples of braking (until at rest), each at the instants of its row of
-    ``times`` (:func:`brake_times`)."""
-    samples, within = times.shape[0] - 1, times[0]
+    m/s]: the ramp to the new command over one sample, then up to ``len(times) − 1`` samples
+    of braking at ``dv`` per sample [rad/s or m/s] (until at rest), each at the instants of
+    its row of ``times`` (:func:`brake_times`).
+
+    Args:
+        ramp: the servo stream's ramps at the instants ``times[0]`` within a sample
+            (``RampTimes.at(j_max, Ts, times[0])``, built once by the caller).
+    """
+    samples = times.shape[0] - 1
 
     def motion(v: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         V = braking_velocities(v, dv, v_max, samples)
         moving = np.any(V[:samples] != 0.0, axis=1)
         s = int(np.argmin(moving)) if not moving.all() else samples  # braking samples used
         v0 = np.concatenate([v_last[None], V[:s]])  # (s + 1, n): each ramp's start velocity
-        disp = ramp_displacement(v0, V[: s + 1], j_max, Ts, within)  # (s + 1, instants, n)
+        disp = ramp.displacement(v0, V[: s + 1])  # (s + 1, instants, n)
         ends = np.empty((s + 1, len(q)))
         ends[0] = q
         ends[1:] = disp[:-1, -1]

@@ -34,7 +34,7 @@ def clamp_velocity(
         room_hi = np.maximum(np.where(np.isfinite(q_max), q_max - q, np.inf), 0.0)
     lo = gain * room_lo / Ts - held
     hi = gain * room_hi / Ts - held
-    v = np.clip(v, np.maximum(lo, -v_max), np.minimum(hi, v_max))
+    v = _clip(v, np.maximum(lo, -v_max), np.minimum(hi, v_max))
     if v_last is None or dv_max is None:
         return v
     return rate_limit(v, v_last, dv_max, v_max)
@@ -46,7 +46,13 @@ def rate_limit(
     """``v`` within ``dv_max`` [rad/s or m/s] of ``v_last`` and within ±v_max."""
     lo = np.maximum(v_last - dv_max, -v_max)
     hi = np.minimum(v_last + dv_max, v_max)
-    return np.clip(v, np.minimum(lo, hi), np.maximum(lo, hi))
+    return _clip(v, np.minimum(lo, hi), np.maximum(lo, hi))
+
+
+def _clip(v: np.ndarray, lo: np.ndarray, hi: np.ndarray) -> np.ndarray:
+    """``np.clip(v, lo, hi)`` (which is ``min(max(v, lo), hi)``, also where lo > hi) without
+    its Python-level dispatch: a third of the cost, on every control step."""
+    return np.minimum(np.maximum(v, lo), hi)
 
 
 def decelerate(

@@ -65,14 +65,22 @@ def compose(A: Matrix, B: Matrix) -> Matrix:
     return A @ B
 
 
+_EYE3 = np.eye(3)
+_RTOL = 1e-5  # np.allclose's default relative tolerance, kept on the diagonal
+
+
 def is_rotation(R: np.ndarray, tol: float = 1e-6) -> bool:
-    """True when ``R`` is a proper rotation matrix to ``tol``."""
+    """True when ``R`` is a proper rotation matrix to ``tol``.
+
+    ``RᵀR = I`` is ``np.allclose(RᵀR, I, atol=tol)`` written out (``|a − b| ≤ atol +
+    rtol·|b|``, NaN never close): a pose is checked on every reference, and allclose's own
+    dispatch cost 4× the arithmetic.
+    """
     R = np.asarray(R, dtype=float)
-    return (
-        R.shape == (3, 3)
-        and np.allclose(R.T @ R, np.eye(3), atol=tol)
-        and abs(np.linalg.det(R) - 1) < tol
-    )
+    if R.shape != (3, 3):
+        return False
+    close = np.abs(R.T @ R - _EYE3) <= tol + _RTOL * _EYE3
+    return bool(close.all()) and abs(np.linalg.det(R) - 1) < tol
 
 
 def is_transform(T: np.ndarray, tol: float = 1e-6) -> bool:

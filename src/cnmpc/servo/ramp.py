@@ -8,6 +8,8 @@ largest change per sample that the servo stream can always follow.
 
 from __future__ import annotations
 
+from dataclasses import dataclass
+
 import numpy as np
 
 
@@ -49,23 +51,66 @@ def ramp_displacement(
     Returns:
         the displacements (m, n) [rad or m]; (S, m, n) for S ramps.
     """
-    v0, v1 = np.asarray(v0, dtype=float), np.asarray(v1, dtype=float)
-    j = np.asarray(j_max, dtype=float)
-    t = np.asarray(t, dtype=float)[:, None]
-    if v0.ndim == 2 or v1.ndim == 2:  # S ramps: (S, 1, n) against t (m, 1)
-        v0, v1 = v0[..., None, :], v1[..., None, :]
-    dv = v1 - v0
-    s = np.sign(dv)
-    mag = np.minimum(np.abs(dv), 0.25 * j * Ts**2)
-    A = 0.5 * (j * Ts - np.sqrt(np.maximum((j * Ts) ** 2 - 4.0 * j * mag, 0.0)))
-    t1 = A / j
-    x_T = Ts * (v0 + v1) / 2
-    # Phase 1 (jerk s·j), phase 2 (acceleration s·A), phase 3 (jerk −s·j, from the end), hold.
-    p1 = v0 * t + s * j * t**3 / 6
-    x1 = v0 * t1 + s * j * t1**3 / 6
-    tau = t - t1
-    p2 = x1 + (v0 + s * j * t1**2 / 2) * tau + s * A * tau**2 / 2
-    r = Ts - t
-    p3 = x_T - (v1 * r - s * j * r**3 / 6)
-    hold = x_T + v1 * (t - Ts)
-    return np.where(t >= Ts, hold, np.where(t >= Ts - t1, p3, np.where(t >= t1, p2, p1)))
+    return RampTimes.at(j_max, Ts, t).displacement(v0, v1)
+
+
+@dataclass(frozen=True, eq=False)
+class RampTimes:
+    """What :func:`ramp_displacement` needs of ``j_max``, ``Ts`` and ``t`` alone, computed once
+    for a caller that evaluates many ramps at the same instants (the clearance guard, every
+    step). Build it with :meth:`at`."""
+
+    j: np.ndarray  # (n,) [rad/s³ or m/s³]
+    Ts: float  # [s]
+    t: np.ndarray  # (m, 1) [s]
+    cap: np.ndarray  # j·Ts²/4, the largest change (n,)
+    j_Ts: np.ndarray  # j·Ts
+    j_Ts2: np.ndarray  # (j·Ts)²
+    four_j: np.ndarray  # 4·j
+    t3: np.ndarray  # t³
+    r: np.ndarray  # Ts − t
+    r3: np.ndarray  # (Ts − t)³
+    after: np.ndarray  # t − Ts
+    held: np.ndarray  # t ≥ Ts: the ramp is over
+
+    @classmethod
+    def at(cls, j_max: np.ndarray, Ts: float, t: np.ndarray) -> RampTimes:
+        j = np.asarray(j_max, dtype=float)
+        t = np.asarray(t, dtype=float)[:, None]
+        r = Ts - t
+        return cls(
+            j=j,
+            Ts=Ts,
+            t=t,
+            cap=0.25 * j * Ts**2,
+            j_Ts=j * Ts,
+            j_Ts2=(j * Ts) ** 2,
+            four_j=4.0 * j,
+            t3=t**3,
+            r=r,
+            r3=r**3,
+            after=t - Ts,
+            held=t >= Ts,
+        )
+
+    def displacement(self, v0: np.ndarray, v1: np.ndarray) -> np.ndarray:
+        """:func:`ramp_displacement` from ``v0`` to ``v1`` ((n,) or (S, n)) at these times."""
+        v0, v1 = np.asarray(v0, dtype=float), np.asarray(v1, dtype=float)
+        j, Ts, t = self.j, self.Ts, self.t
+        if v0.ndim == 2 or v1.ndim == 2:  # S ramps: (S, 1, n) against t (m, 1)
+            v0, v1 = v0[..., None, :], v1[..., None, :]
+        dv = v1 - v0
+        s = np.sign(dv)
+        mag = np.minimum(np.abs(dv), self.cap)
+        A = 0.5 * (self.j_Ts - np.sqrt(np.maximum(self.j_Ts2 - self.four_j * mag, 0.0)))
+        t1 = A / j
+        x_T = Ts * (v0 + v1) / 2
+        sj = s * j
+        # Phase 1 (jerk s·j), phase 2 (acceleration s·A), phase 3 (jerk −s·j, from the end), hold.
+        p1 = v0 * t + sj * self.t3 / 6
+        x1 = v0 * t1 + sj * t1**3 / 6
+        tau = t - t1
+        p2 = x1 + (v0 + sj * t1**2 / 2) * tau + s * A * tau**2 / 2
+        p3 = x_T - (v1 * self.r - sj * self.r3 / 6)
+        hold = x_T + v1 * self.after
+        return np.where(self.held, hold, np.where(t >= Ts - t1, p3, np.where(t >= t1, p2, p1)))

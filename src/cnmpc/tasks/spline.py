@@ -94,7 +94,7 @@ class PoseSpline:
 
     def pose(self, s: float) -> tuple[np.ndarray, np.ndarray]:
         """Position (3,) [m] and rotation matrix (3, 3) at ``s``, clamped to the knot range."""
-        s = float(np.clip(s, self.s_min, self.s_max))
+        s = min(max(float(s), self.s_min), self.s_max)  # np.clip of a scalar, 5× cheaper
         return self.position(s), quat_to_matrix(self.orientation(s))
 
     def pose_sym(self, s: cs.SX) -> tuple[cs.SX, cs.SX]:

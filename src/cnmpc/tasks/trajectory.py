@@ -56,7 +56,7 @@ class Trajectory:
 
     def reference(self, t: float) -> Pose:
         """The desired pose at time ``t`` [s]."""
-        pose = self.fn(float(np.clip(t, self.t_start, self.t_end)))
+        pose = self.fn(min(max(float(t), self.t_start), self.t_end))  # np.clip of a scalar
         if not isinstance(pose, Pose):
             raise InputError(
                 f"trajectory function must return a cnmpc.Pose, got {type(pose).__name__}"
