@@ -23,6 +23,7 @@ from cnmpc.solvers import Guess, make_backend
 from cnmpc.solvers.rti import RtiBackend
 from cnmpc.solvers.rti.layout import qp_layout
 from cnmpc.solvers.rti.linearise import gauss_newton_qp
+from cnmpc.solvers.rti.screening import screen
 from cnmpc.tasks import Path, PoseTarget
 
 QUIET = {"ipopt": {"sb": "yes", "print_level": 0}}
@@ -268,3 +269,20 @@ def test_qp_size_is_linear_in_the_horizon() -> None:
         sizes[N] = np.array([fn.n_instructions(), fn.nnz_out(0), fn.nnz_out(2)], dtype=float)
     assert np.all(sizes[40] / sizes[10] < 4.4)
     assert np.all(sizes[40] / sizes[20] < 2.2)
+
+
+def test_screen_select_and_nonzeros_match_take_along_axis(first_step) -> None:
+    """Screen.select / a_nonzeros against take_along_axis and a dense reference: the kept
+    rows of the full constraint matrix, row by row."""
+    tr = first_step("fixed-pose-obstacles")[0]
+    lay = qp_layout(tr)
+    _, sp_a = gauss_newton_qp(tr, lay, 1e-6, compiled=False)
+    sc = screen(tr, lay, sp_a, 4)
+    rng = np.random.default_rng(0)
+    a_full = rng.normal(size=sp_a.nnz())
+    lba = rng.normal(size=tr.n_g)
+    rows, keep = sc.select(lba)
+    np.testing.assert_array_equal(rows[sc.slots], np.take_along_axis(sc.con_rows, keep, axis=1))
+    dense_full = cs.DM(sp_a, a_full).full()
+    dense_red = cs.DM(sc.sparsity, sc.a_nonzeros(a_full, keep)).full()
+    np.testing.assert_array_equal(dense_red, dense_full[rows])

@@ -10,6 +10,7 @@ step chooses again). The QP then has a fixed shape: ``ng = [0, M, …, M]``.
 from __future__ import annotations
 
 from dataclasses import dataclass
+from functools import cached_property
 
 import casadi as cs
 import numpy as np
@@ -51,17 +52,21 @@ class Screen:
         M = self.slots.shape[1]
         keep = np.argpartition(value, M - 1, axis=1)[:, :M]
         rows = self.rows.copy()
-        rows[self.slots] = np.take_along_axis(self.con_rows, keep, axis=1)
+        rows[self.slots] = self.con_rows[self._stages, keep]  # take_along_axis, without its checks
         return rows, keep
 
     def a_nonzeros(self, a_full: np.ndarray, keep: np.ndarray) -> np.ndarray:
         """Nonzeros of the screened constraint matrix from those of the full one."""
         ext = np.append(a_full, 0.0)
-        out = np.empty(self.sparsity.nnz())
+        out = np.empty(len(self.gap_dst) + self.c_dst.size)
         out[self.gap_dst] = ext[self.gap_src]
-        N = keep.shape[0]
-        out[self.c_dst] = ext[self.c_src[np.arange(N)[:, None], keep]]
+        out[self.c_dst] = ext[self.c_src[self._stages, keep]]
         return out
+
+    @cached_property
+    def _stages(self) -> np.ndarray:
+        """``arange(N)[:, None]``: the stage of each row of ``keep``."""
+        return np.arange(self.con_rows.shape[0])[:, None]
 
 
 def screen(tr: Transcription, full: QpLayout, sp_a: cs.Sparsity, M: int) -> Screen | None:
