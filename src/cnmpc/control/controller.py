@@ -21,7 +21,7 @@ from cnmpc.control.warm_start import Shift, shift_guess, shift_index
 from cnmpc.errors import InputError
 from cnmpc.ocp.obstacles import Obstacles
 from cnmpc.ocp.problem import Problem
-from cnmpc.ocp.transcription import transcribe
+from cnmpc.ocp.transcription import reference_row, transcribe
 from cnmpc.robot.point_map import PointMap
 from cnmpc.servo.ramp import RampTimes
 from cnmpc.solvers import Guess, SolveResult, make_backend
@@ -98,6 +98,7 @@ class Controller:
         self._qi = self._xi[:, : problem.robot.n_joints]  # joints of x_0..x_N in w
         self._shifts: dict[int, Shift] = {}  # warm-start gathers by stages shifted
         self._guard_times = brake_times(problem.Ts, GUARD_INSTANTS, BRAKE_SAMPLES)
+        self._no_obstacles = Obstacles.coerce(None)  # what the guard checks in cost modes
         self._guard_ramp = RampTimes.at(problem.robot.j_max, problem.Ts, self._guard_times[0])
         self.reset()
 
@@ -115,7 +116,7 @@ class Controller:
         """
         self._guess: Guess | None = None
         self._guess_t = 0.0  # [s] the time of x_0 in the guess
-        self._ref_cache: dict[int, Pose] = {}
+        self._ref_cache: dict[int, np.ndarray] = {}  # [µs] -> reference_row
         self._plan: np.ndarray | None = None  # velocities still usable after a failure
         self._last_v = self._start_velocity(v0)
         task = self.problem.task
@@ -188,7 +189,7 @@ class Controller:
         tr.pack_params(
             self._p,
             home=robot.home,
-            refs=refs,
+            ref_rows=refs,
             obstacles=obs,
             predicted_points=predicted,
             predicted_centres=centres,
@@ -246,7 +247,7 @@ class Controller:
             v, scale = guard_velocity(
                 self._positions,
                 self._d_min,
-                obs if pb.obstacles.mode.constraint else Obstacles.coerce(None),
+                obs if pb.obstacles.mode.constraint else self._no_obstacles,
                 q,
                 v,
                 pb.Ts,
@@ -287,7 +288,7 @@ class Controller:
         self,
         res: SolveResult,
         obs: Obstacles,
-        refs: list[Pose] | None,
+        refs: np.ndarray | None,
         lbw: np.ndarray,
         ubw: np.ndarray,
         points_slotted: bool,
@@ -306,7 +307,7 @@ class Controller:
         tr.pack_params(
             self._p,
             home=robot.home,
-            refs=refs,
+            ref_rows=refs,
             obstacles=obs,
             predicted_points=self._predicted_points(res.w) if points_slotted else None,
             predicted_centres=centres,
@@ -341,22 +342,24 @@ class Controller:
             nan = np.full(self.transcription.n_w, np.nan)
             return SolveResult(nan, nan, np.zeros(0), False, f"backend error: {exc}", 0, 0.0)
 
-    def _references(self, t: float) -> list[Pose]:
-        """Reference poses of stages 1..N, at ``t + k·Ts``. One costs about 0.1 ms (spline and
-        rotation checks) and consecutive steps share N−1 of them, so they are cached by time."""
+    def _references(self, t: float) -> np.ndarray:
+        """Reference poses of stages 1..N, at ``t + k·Ts``, packed as the parameters want them
+        (N, 12) (:func:`~cnmpc.ocp.transcription.reference_row`). One costs about 0.1 ms
+        (spline and rotation checks) and consecutive steps share N−1 of them, so they are
+        cached by time."""
         pb, cache = self.problem, self._ref_cache
         refs = []
         for k in range(1, pb.horizon + 1):
             key = round((t + k * pb.Ts) * 1e6)  # [µs]
-            pose = cache.get(key)
-            if pose is None:
-                pose = cache[key] = pb.task.reference(t + k * pb.Ts)
-            refs.append(pose)
+            row = cache.get(key)
+            if row is None:
+                row = cache[key] = reference_row(pb.task.reference(t + k * pb.Ts))
+            refs.append(row)
         if len(cache) > 2 * pb.horizon:  # drop the past
             now = round(t * 1e6)
             for key in [key for key in cache if key <= now]:
                 del cache[key]
-        return refs
+        return np.stack(refs)
 
     def _prepare(self, guess: Guess) -> None:
         """The preparation of a split backend; an error in it leaves nothing prepared, which

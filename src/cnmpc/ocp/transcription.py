@@ -332,12 +332,15 @@ class Transcription:
         obstacles: Obstacles | None = None,
         predicted_points: np.ndarray | None = None,
         predicted_centres: np.ndarray | None = None,
+        ref_rows: np.ndarray | None = None,
     ) -> np.ndarray:
         """Write the parameter vector into ``out`` (preallocated, length ``params.size``).
 
         Args:
             home: home configuration q_h.
             refs: reference poses for stages 1..N (reference tasks).
+            ref_rows: the same, already packed by :func:`reference_row` (N, 12), instead of
+                ``refs`` (the controller keeps each pose's row from step to step).
             obstacles: obstacle points now.
             predicted_points: test-point positions (h, nR, 3) over the last plan, used to pick
                 each test point's nearest obstacle points.
@@ -346,12 +349,10 @@ class Transcription:
         """
         lay = self.params
         out[lay.home] = home
-        if refs is not None:
-            block = out[lay.refs].reshape(self.N, N_RESIDUAL)
-            for k, ref in enumerate(refs):
-                block[k, :3] = ref.p
-                block[k, 3:] = ref.R.T.ravel()  # column-major
-            out[lay.refs] = block.ravel()
+        if ref_rows is not None:
+            out[lay.refs] = np.asarray(ref_rows, dtype=float).ravel()
+        elif refs is not None:
+            out[lay.refs] = np.concatenate([reference_row(ref) for ref in refs])
         if lay.n_points:
             obs = obstacles if obstacles is not None else Obstacles(np.zeros((0, 3)))
             pos, vel, active = nearest_slots(
@@ -362,6 +363,12 @@ class Transcription:
         if self.collision is not None:
             out[lay.collision] = self.collision.pack(out[lay.collision], predicted_centres)
         return out
+
+
+def reference_row(pose: Pose) -> np.ndarray:
+    """A reference pose as its stage's parameters (12,): position [m], then the rotation
+    matrix column-major (as ``cs.reshape`` reads it in :func:`transcribe`)."""
+    return np.concatenate([pose.p, pose.R.T.ravel()])
 
 
 def transcribe(problem: Problem) -> Transcription:
