@@ -359,7 +359,7 @@ class Controller:
             now = round(t * 1e6)
             for key in [key for key in cache if key <= now]:
                 del cache[key]
-        return np.array(refs)  # (N, 12); np.stack costs 4× more for these 10 rows
+        return np.array(refs)  # (N, 12); np.stack costs 4× more (N = 10)
 
     def _prepare(self, guess: Guess) -> None:
         """The preparation of a split backend; an error in it leaves nothing prepared, which
