@@ -16,6 +16,8 @@ solution, as in the closed loop.
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 import pytest
 
@@ -26,7 +28,15 @@ from cnmpc.ocp.transcription import Transcription
 from cnmpc.scenarios import get_scenario
 from cnmpc.solvers import available_backends, make_backend
 from cnmpc.solvers.base import Guess, SolveResult
-from cnmpc.solvers.fatrop import FatropBackend, objective_scale, rolled_out, with_needed_slack
+from cnmpc.solvers.fatrop import (
+    ITERATION_TIME_MARGIN,
+    FatropBackend,
+    capped_max_iter,
+    iteration_cap,
+    objective_scale,
+    rolled_out,
+    with_needed_slack,
+)
 from cnmpc.solvers.ipopt import IpoptBackend
 
 #: IPOPT as the reference: tight, and with a monotone barrier like fatrop's, so that both
@@ -183,3 +193,68 @@ def test_acceptable_point_is_checked_against_the_kkt_conditions(first_step) -> N
     assert not backend._acceptable(moved, p1, ref.lam_w, ref.lam_g, lbw, ubw)
     zero_w, zero_g = np.zeros_like(ref.lam_w), np.zeros_like(ref.lam_g)
     assert not backend._acceptable(ref.w, p1, zero_w, zero_g, lbw, ubw)
+
+
+def _next_step(first_step):
+    """fixed-pose-obstacles, the step after IPOPT's first, its plan followed: a warm solve
+    that takes fatrop a few dozen iterations (the NLP, bounds and shifted guess)."""
+    tr, p, lbw, ubw, w0 = first_step("fixed-pose-obstacles")
+    first = IpoptBackend(tr, REFERENCE).solve(p, lbw, ubw, Guess(w0))
+    n, Ts = tr.problem.robot.n_joints, tr.problem.Ts
+    v = tr.velocities(first.w)[0]
+    q = w0[:n] + 0.5 * Ts * v
+    guess = shift_guess(tr, Guess(first.w, first.lam_w, first.lam_g), q, v)
+    lbw1, ubw1 = tr.bounds(q, 0.0, v)
+    return tr, p, (lbw, ubw, Guess(w0)), (lbw1, ubw1, guess)
+
+
+def test_max_wall_time_caps_the_warm_iterations(first_step) -> None:
+    """The limit becomes a cap on the warm solve's iterations, those that fit in it at the
+    cold solve's time per iteration (with the margin): a limit of 3.5 cold iterations stops
+    the warm solve after 2 or 3 (how many depends on the measured time), a limit below one
+    iteration returns before the first, a limit of an hour leaves it as without one."""
+    tr, p, (lbw, ubw, cold), (lbw1, ubw1, warm) = _next_step(first_step)
+    free = FatropBackend(tr).solve(p, lbw1, ubw1, warm)
+    first = FatropBackend(tr).solve(p, lbw, ubw, cold)
+    assert free.success and free.iterations > 5 and first.iterations > 5
+    per_iteration = first.solve_time_ms / 1e3 / first.iterations  # [s]
+    for limit in (3.5 * ITERATION_TIME_MARGIN * per_iteration, 1e-9, 3600.0):
+        backend = FatropBackend(tr, {"max_wall_time": limit})
+        assert backend.max_wall_time == limit and backend.iteration_cap is None
+        own = backend.solve(p, lbw, ubw, cold)  # the cold solve: never capped
+        assert own.iterations == first.iterations
+        fit = math.floor(limit / (ITERATION_TIME_MARGIN * own.solve_time_ms / 1e3 / own.iterations))
+        assert backend.iteration_cap == min(fit, 201)
+        res = backend.solve(p, lbw1, ubw1, warm)
+        if fit < free.iterations:
+            assert res.iterations == max(fit, 0) and not res.success
+        else:
+            assert res.iterations == free.iterations and res.success
+            np.testing.assert_allclose(res.w, free.w, atol=1e-12)
+
+
+def test_iteration_cap_from_the_time_per_iteration() -> None:
+    # 90 ms at 10 ms per iteration, with the margin: floor(9 / 1.25) = 7.
+    assert ITERATION_TIME_MARGIN == 1.25
+    assert iteration_cap(0.09, 0.01, 200) == 7
+    assert iteration_cap(0.09, 0.01, 5) == 6  # fatrop takes max_iter + 1 at most
+    assert iteration_cap(1e-6, 0.01, 200) == 0
+    assert iteration_cap(0.09, 0.0, 200) == 201  # no time measured
+    # fatrop's max_iter for them: it counts from 0, and 0 returns the guess.
+    assert [capped_max_iter(c) for c in (7, 1, 0)] == [6, 0, 0]
+
+
+@pytest.mark.parametrize("bad", [0.0, -1.0, float("nan"), float("inf"), "fast", True])
+def test_max_wall_time_must_be_positive_seconds(bad: object, first_step) -> None:
+    tr = first_step("fixed-pose").tr
+    with pytest.raises(InputError, match="max_wall_time"):
+        FatropBackend(tr, {"max_wall_time": bad})
+
+
+def test_controller_gives_fatrop_its_budget() -> None:
+    """max_solve_time [ms] reaches fatrop as max_wall_time [s], 0.9 of it as for IPOPT."""
+    problem = get_scenario("fixed-pose").problem
+    assert Controller(problem, solver="fatrop", max_solve_time=50.0).backend.max_wall_time == (
+        pytest.approx(0.045)
+    )
+    assert Controller(problem, solver="fatrop").backend.max_wall_time is None

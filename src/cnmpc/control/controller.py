@@ -72,12 +72,12 @@ class Controller:
         self.max_solve_time = as_budget("max_solve_time", max_solve_time)
         self.transcription = transcribe(problem)
         if (
-            solver == "ipopt"
+            solver in ("ipopt", "fatrop")
             and self.max_solve_time is not None
             and (solver_options is None or isinstance(solver_options, Mapping))
         ):
-            # IPOPT stops at the budget itself (less the rest of the step), so a late solve costs
-            # no more than the budget.
+            # The solver stops at the budget itself (less the rest of the step), so a late solve
+            # costs no more than the budget (fatrop: as an iteration cap).
             wall = IPOPT_WALL_FRACTION * self.max_solve_time / 1e3
             solver_options = {"max_wall_time": wall, **(solver_options or {})}
         elif solver == "rti" and self.max_solve_time is not None and _mapping(solver_options):

@@ -23,12 +23,18 @@ Two things IPOPT does that fatrop does not, done here (docs/solvers.md, measurem
   (linear) dynamics within the input and velocity bounds, and each stage's obstacle slack set
   to what its constraints need, so that the start is feasible up to the joint bounds.
 
+And one for the controller's budget:
+
+* **A time limit as an iteration cap.** fatrop has no wall-time option; ``max_wall_time``
+  caps the warm solver's iterations at what fits at the measured time per iteration.
+
 A point where fatrop stops at its own acceptable level (CasADi reports a failure) is checked
 here against the KKT conditions and returned as solved (``SOLVER_RET_ACCEPTABLE``).
 """
 
 from __future__ import annotations
 
+import math
 import time
 from collections.abc import Mapping
 from typing import Any
@@ -39,7 +45,7 @@ import numpy as np
 from cnmpc.errors import InputError
 from cnmpc.ocp.transcription import Transcription
 from cnmpc.solvers.base import Guess, SolveResult
-from cnmpc.solvers.nlp_pair import cold_and_warm
+from cnmpc.solvers.nlp_pair import build_solver, cold_and_warm, plugin_options
 
 #: fatrop's own options (``fatrop`` dict), overridable by the caller. ``tol`` is on the scaled
 #: problem (:data:`MAX_GRADIENT`). Measured against IPOPT at 1e-10 (largest primal difference):
@@ -55,6 +61,9 @@ WARM_OPTIONS: dict[str, Any] = {"mu_init": 1e-4, "bound_push": 1e-6}
 #: Obstacle slack of the rolled-out guess above what its constraints need [m²]: keeps the
 #: tightest constraint off zero, where the barrier's first step would be cut short.
 SLACK_MARGIN = 1e-4
+#: The iteration cap for ``max_wall_time`` assumes an iteration takes this times as long as
+#: the average one of the first cold solve: room for a busier machine.
+ITERATION_TIME_MARGIN = 1.25
 #: A solve fatrop did not call a success is still used when its point is this close to a KKT
 #: point of the scaled problem (dual) and feasible to this (primal) [m², rad]: fatrop's own
 #: acceptable point (``tol_acceptable`` 1e-6 for ``acceptable_iter`` 15 iterations), which
@@ -71,11 +80,19 @@ class FatropBackend:
 
     Options: fatrop's own (``tol``, ``max_iter``, ``mu_init``, ``print_level``, …) plus
     ``codegen``: ``True`` or a :class:`~cnmpc.solvers.codegen.CodegenOptions` to evaluate the
-    NLP's functions as compiled C (cached on disk, see ``docs/solvers.md``).
+    NLP's functions as compiled C (cached on disk, see ``docs/solvers.md``), and
+    ``max_wall_time`` [s], a time limit on the warm solves as IPOPT's. fatrop has no time
+    limit of its own, so the limit becomes an iteration cap on the warm solver: the iterations
+    that fit in ``max_wall_time`` at the time per iteration of the first cold solve (the
+    controller's warm-up) times :data:`ITERATION_TIME_MARGIN`. The warm solver is built after
+    that solve; the cap is not re-measured later.
 
     Attributes:
         build_time_s: generating and compiling C [s]; 0.0 on a cache hit or without codegen.
         load_time_s: loading the compiled library into the solver [s]; 0.0 without codegen.
+        max_wall_time: the time limit on warm solves [s], or ``None``.
+        iteration_cap: the most iterations a warm solve takes under ``max_wall_time``;
+            ``None`` before the first cold solve or without a limit.
     """
 
     name = "fatrop"
@@ -105,9 +122,19 @@ class FatropBackend:
         self._kkt = cs.Function(
             "kkt", [tr.w, nlp["p"], lam_w, lam_g], [cs.gradient(lagrangian, tr.w), tr.g]
         )
-        pair = cold_and_warm("fatrop", nlp, casadi_options, options, DEFAULT_OPTIONS, WARM_OPTIONS)
-        self._cold, self._warm = pair.cold, pair.warm
-        self.build_time_s, self.load_time_s = pair.build_time_s, pair.load_time_s
+        user = dict(options or {})
+        self.max_wall_time = wall_time_option(user.pop("max_wall_time", None))
+        self.iteration_cap: int | None = None
+        self._nlp, self._casadi_options = nlp, casadi_options
+        self._options = plugin_options(user, DEFAULT_OPTIONS, WARM_OPTIONS)
+        self._warm: cs.Function | None = None
+        if self.max_wall_time is None:
+            pair = cold_and_warm("fatrop", nlp, casadi_options, user, DEFAULT_OPTIONS, WARM_OPTIONS)
+            self._cold, self._warm = pair.cold, pair.warm
+            self.build_time_s, self.load_time_s = pair.build_time_s, pair.load_time_s
+        else:  # the warm solver waits for the first cold solve's time per iteration
+            self.build_time_s = self.load_time_s = 0.0
+            self._cold = self._build("fatrop_cold", self._options.cold)
 
     def solve(self, p: np.ndarray, lbw: np.ndarray, ubw: np.ndarray, guess: Guess) -> SolveResult:
         tr = self.transcription
@@ -124,7 +151,8 @@ class FatropBackend:
             "ubg": tr.ubg,
         }
         # A guess with multipliers was shifted from a solution (fatrop itself ignores them).
-        solver = self._warm if guess.lam_g is not None else self._cold
+        warm = guess.lam_g is not None
+        solver = self._warm_solver() if warm else self._cold
         t0 = time.perf_counter()
         try:
             sol = solver(**args)
@@ -140,15 +168,37 @@ class FatropBackend:
         success = bool(stats.get("success", False)) and status in _OK
         if not success and self._acceptable(w, args["p"], lam_w, lam_g, lbw, ubw):
             status, success = ACCEPTABLE, True
+        iterations = int(stats.get("iter_count", 0))
+        if not warm and self.max_wall_time is not None and self.iteration_cap is None:
+            # The warm solver with max_iter from the budget and this solve's time per iteration.
+            opts = self._options.warm
+            per_iteration = dt / 1e3 / max(iterations, 1)
+            cap = iteration_cap(self.max_wall_time, per_iteration, int(opts["max_iter"]))
+            self._warm = self._build("fatrop_warm", {**opts, "max_iter": capped_max_iter(cap)})
+            self.iteration_cap = cap
         return SolveResult(
             w=w,
             lam_w=lam_w / scale,
             lam_g=lam_g / scale,
             success=success,
             status=status,
-            iterations=int(stats.get("iter_count", 0)),
+            iterations=iterations,
             solve_time_ms=dt,
         )
+
+    def _warm_solver(self) -> cs.Function:
+        if self._warm is None:  # a budget, but no cold solve timed yet: uncapped
+            self._warm = self._build("fatrop_warm", self._options.warm)
+        return self._warm
+
+    def _build(self, name: str, opts: Mapping[str, Any]) -> cs.Function:
+        """One solver of the NLP with these fatrop options; its code times are added up."""
+        built = build_solver(
+            name, "fatrop", self._nlp, self._casadi_options, opts, self._options.codegen
+        )
+        self.build_time_s += built.build_time_s
+        self.load_time_s += built.load_time_s
+        return built.solver
 
     def _acceptable(
         self,
@@ -173,6 +223,34 @@ class FatropBackend:
             float(np.max(np.maximum(lbw - w, w - ubw), initial=0.0)),
         )
         return float(np.max(np.abs(grad))) <= ACCEPTABLE_DUAL and primal <= ACCEPTABLE_PRIMAL
+
+
+def wall_time_option(value: object) -> float | None:
+    """The ``max_wall_time`` option [s]: ``None`` or a finite number > 0."""
+    if value is None:
+        return None
+    if isinstance(value, bool) or not isinstance(value, int | float) or not value > 0:
+        raise InputError(f"fatrop max_wall_time must be a number of seconds > 0, got {value!r}")
+    if not math.isfinite(value):
+        raise InputError(f"fatrop max_wall_time must be finite, got {value!r}")
+    return float(value)
+
+
+def iteration_cap(max_wall_time: float, iteration_time: float, max_iter: int) -> int:
+    """The iterations that fit in ``max_wall_time`` [s] at ``iteration_time`` [s] each, times
+    :data:`ITERATION_TIME_MARGIN`: at most ``max_iter + 1`` (what fatrop takes with
+    ``max_iter``), all of them if no time was measured."""
+    if not iteration_time > 0:
+        return max_iter + 1
+    fit = math.floor(max_wall_time / (ITERATION_TIME_MARGIN * iteration_time))
+    return max(0, min(max_iter + 1, fit))
+
+
+def capped_max_iter(cap: int) -> int:
+    """fatrop's ``max_iter`` for at most ``cap`` iterations: it counts its first step as
+    iteration 0 and stops after ``max_iter + 1``, and with ``max_iter=0`` returns the guess
+    (a failure, which the controller replaces by the previous plan)."""
+    return max(0, cap - 1)
 
 
 def objective_scale(gradient: np.ndarray) -> float:
