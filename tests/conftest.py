@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import dataclasses
+import os
 from collections.abc import Callable
 from dataclasses import replace
 from typing import NamedTuple
@@ -15,6 +16,14 @@ from cnmpc.collision import CollisionModel, CollisionSphere
 from cnmpc.ocp.transcription import Transcription, transcribe
 from cnmpc.scenarios import get_scenario
 from cnmpc.scene import Box, HalfSpace, Scene, SphereObstacle
+from cnmpc.solvers.rti.compiled import CODEGEN_ENV
+
+
+def pytest_configure(config: pytest.Config) -> None:
+    """The suite runs the rti backend interpreted unless a test asks for generated code: the
+    first build takes seconds to minutes per problem (docs/solvers.md), too long for CI. The
+    tests of the compiled path (tests/solvers/test_solvers_rti_compiled.py) ask for it."""
+    os.environ.setdefault(CODEGEN_ENV, "0")
 
 
 class FirstStep(NamedTuple):

@@ -9,7 +9,9 @@ expression graphs), the CasADi version, the compiler and its version, the flags 
 overwritten, so a library path always holds the same code (``dlopen`` caches by path).
 
 Each function goes into its own C file so that the files compile in parallel; they are linked
-into one shared library per key.
+into one shared library per key. Generated code that calls a native library (CasADi's HPIPM QP
+solver) names its headers, libraries and any source fixes in :class:`NativeDeps`, which is
+part of the key.
 """
 
 from __future__ import annotations
@@ -17,6 +19,7 @@ from __future__ import annotations
 import functools
 import hashlib
 import json
+import logging
 import os
 import platform
 import re
@@ -38,6 +41,7 @@ from cnmpc.ocp.transcription import Transcription
 
 #: Bump when the layout of the cache or of the generated files changes.
 FORMAT_VERSION = 1
+_log = logging.getLogger("cnmpc")
 #: Measured on fixed-pose-obstacles (docs/solvers.md): -O1 compiles about as fast as -O0 and
 #: gives most of -O3's speed; -O2/-O3 add compile time for little gain on this straight-line code.
 DEFAULT_FLAGS: tuple[str, ...] = ("-O1", "-march=native")
@@ -67,6 +71,49 @@ class CodegenOptions:
             raise InputError(f"codegen flags must be a tuple of strings, got {self.flags!r}")
         if self.jobs is not None and (not isinstance(self.jobs, int) or self.jobs < 1):
             raise InputError(f"codegen jobs must be an integer ≥ 1 or None, got {self.jobs!r}")
+
+
+@dataclass(frozen=True)
+class NativeDeps:
+    """What generated code needs beyond libc: headers, libraries, and fixes to its text.
+
+    Attributes:
+        include_dirs: ``-I`` directories.
+        library_dirs: ``-L`` directories, also the run-time search path (``-Wl,-rpath``).
+        libraries: ``-l`` names.
+        fixes: ``(old, new)`` replacements in the generated C; each must match somewhere (a
+            fix that no longer matches means CasADi changed its code: an error, not a silent
+            build of unfixed code).
+    """
+
+    include_dirs: tuple[str, ...] = ()
+    library_dirs: tuple[str, ...] = ()
+    libraries: tuple[str, ...] = ()
+    fixes: tuple[tuple[str, str], ...] = ()
+
+    def key(self) -> str:
+        return json.dumps(
+            [self.include_dirs, self.library_dirs, self.libraries, self.fixes], sort_keys=True
+        )
+
+    def compile_flags(self) -> list[str]:
+        return [f"-I{d}" for d in self.include_dirs]
+
+    def link_flags(self) -> list[str]:
+        dirs = [f for d in self.library_dirs for f in (f"-L{d}", f"-Wl,-rpath,{d}")]
+        return dirs + [f"-l{lib}" for lib in self.libraries]
+
+    def fix(self, sources: Sequence[Path]) -> None:
+        """Apply :attr:`fixes` to ``sources`` in place."""
+        texts = {src: src.read_text() for src in sources}
+        for old, new in self.fixes:
+            hits = [src for src, text in texts.items() if old in text]
+            if not hits:
+                raise CnmpcError(f"generated code: the fix for {old[:60]!r} no longer applies")
+            for src in hits:
+                texts[src] = texts[src].replace(old, new)
+        for src, text in texts.items():
+            src.write_text(text)
 
 
 class Library(NamedTuple):
@@ -104,6 +151,7 @@ class _Build:
     name: str
     key: str
     functions: tuple[cs.Function, ...] = field(default_factory=tuple)
+    deps: NativeDeps = field(default_factory=NativeDeps)
 
 
 def as_codegen_options(value: object) -> CodegenOptions | None:
@@ -135,6 +183,29 @@ def host_cpu() -> str:
     model = re.search(r"^model name\s*:\s*(.*)$", text, re.M)
     flags = re.search(r"^(?:flags|Features)\s*:\s*(.*)$", text, re.M)
     return " ".join(m.group(1).strip() for m in (model, flags) if m) or platform.machine()
+
+
+@functools.cache
+def compiler_works(compiler: str = "gcc") -> bool:
+    """Whether ``compiler`` builds a shared library (probed once per process). When it does
+    not, one line says so on the ``cnmpc`` logger (stderr without logging configured)."""
+    exe = shutil.which(compiler)
+    ok = False
+    if exe is not None:
+        with tempfile.TemporaryDirectory(prefix="cnmpc-probe-") as tmp:
+            src = Path(tmp) / "probe.c"
+            src.write_text("int cnmpc_probe(void) { return 0; }\n")
+            cmd = [exe, "-fPIC", "-shared", str(src), "-o", str(Path(tmp) / "probe.so")]
+            try:
+                res = subprocess.run(cmd, capture_output=True, check=False, timeout=60)
+                ok = res.returncode == 0
+            except (OSError, subprocess.TimeoutExpired):
+                ok = False
+    if not ok:
+        _log.warning(
+            "cnmpc: no working C compiler %r: generated code off, interpreted fallback", compiler
+        )
+    return ok
 
 
 @functools.cache
@@ -186,23 +257,30 @@ def _compile(build: _Build, so: Path, opts: CodegenOptions) -> None:
             cg.add(f)
             cg.generate(str(work) + os.sep)
             sources.append(work / f"{f.name()}.c")
+        build.deps.fix(sources)
         cc = [opts.compiler, "-fPIC", *opts.flags]
 
         def obj(src: Path) -> Path:
             out = src.with_suffix(".o")
-            _run([*cc, "-c", str(src), "-o", str(out)])
+            _run([*cc, *build.deps.compile_flags(), "-c", str(src), "-o", str(out)])
             return out
 
         jobs = min(len(sources), opts.jobs or os.cpu_count() or 1)
         with ThreadPoolExecutor(max_workers=jobs) as pool:
             objects = list(pool.map(obj, sources))
         tmp_so = work / so.name
-        _run([*cc, "-shared", *map(str, objects), "-o", str(tmp_so), "-lm"])
+        link = [*build.deps.link_flags(), "-lm"]
+        _run([*cc, "-shared", *map(str, objects), "-o", str(tmp_so), *link])
         os.replace(tmp_so, so)  # atomic: a concurrent reader sees no half-written library
 
 
 def _run(cmd: list[str]) -> None:
-    res = subprocess.run(cmd, capture_output=True, text=True, check=False)
+    try:
+        res = subprocess.run(cmd, capture_output=True, text=True, check=False)
+    except FileNotFoundError:  # gone from PATH since compiler_version() saw it
+        raise BackendUnavailableError(
+            f"code generation needs the C compiler {cmd[0]!r}, which is not on PATH"
+        ) from None
     if res.returncode != 0:
         raise CnmpcError(f"compiling generated code failed ({' '.join(cmd[:3])} …): {res.stderr}")
 
@@ -223,7 +301,10 @@ def _ensure_built(build: _Build, opts: CodegenOptions) -> tuple[Path, float, boo
 
 
 def compile_library(
-    name: str, functions: Sequence[cs.Function], opts: CodegenOptions | None = None
+    name: str,
+    functions: Sequence[cs.Function],
+    opts: CodegenOptions | None = None,
+    deps: NativeDeps | None = None,
 ) -> Library:
     """Compile ``functions`` into one cached shared library and load each of them.
 
@@ -231,7 +312,9 @@ def compile_library(
         name: a label for the cache directory (not part of the key).
         functions: CasADi functions with distinct names.
         opts: compiler settings; ``None``: :class:`CodegenOptions` defaults.
+        deps: headers, libraries and source fixes the generated code needs (part of the key).
     """
+    deps = deps or NativeDeps()
     opts = opts or CodegenOptions()
     funcs = tuple(functions)
     if not funcs or not all(isinstance(f, cs.Function) for f in funcs):
@@ -239,7 +322,10 @@ def compile_library(
     names = [f.name() for f in funcs]
     if len(set(names)) != len(names):
         raise InputError(f"functions to compile must have distinct names, got {names}")
-    build = _Build(name, cache_key(_function_payload(funcs), opts), funcs)
+    # Without deps the key is what it was before they existed: no needless rebuilds.
+    extra = [f"deps={deps.key()}"] if deps != NativeDeps() else []
+    payload = [*extra, *_function_payload(funcs)]
+    build = _Build(name, cache_key(payload, opts), funcs, deps)
     so, build_s, cached = _ensure_built(build, opts)
     t0 = time.perf_counter()
     loaded = {n: cs.external(n, str(so)) for n in names}

@@ -6,12 +6,13 @@ state, so a real-time loop runs it before the measurement arrives. ``feedback(lb
 only solves the QP for the bounds that pin ``x_0`` to the measurement, takes the full step and
 returns the QP's multipliers. ``solve`` is both, for the :class:`~cnmpc.solvers.base.Backend`
 protocol. Every evaluation, the QP's included, works in place on preallocated NumPy arrays
-(:mod:`.buffers`); the QP reads the linearisation's outputs without a copy.
+(:mod:`.buffers`); the QP reads the linearisation's outputs without a copy. With generated code
+(``codegen``, on by default where a C compiler works) the preparation and the feedback are one
+call into compiled C each (:mod:`.compiled`); the interpreted path is the fallback.
 """
 
 from __future__ import annotations
 
-import importlib
 import time
 from collections.abc import Mapping
 from typing import Any
@@ -19,10 +20,12 @@ from typing import Any
 import casadi as cs
 import numpy as np
 
-from cnmpc.errors import BackendUnavailableError, InputError
+from cnmpc.errors import InputError
 from cnmpc.ocp.transcription import Transcription
 from cnmpc.solvers.base import Guess, SolveResult
+from cnmpc.solvers.codegen import compile_library
 from cnmpc.solvers.rti.buffers import Evaluator
+from cnmpc.solvers.rti.compiled import CompiledFeedback, codegen_choice, compile_step
 from cnmpc.solvers.rti.layout import qp_layout
 from cnmpc.solvers.rti.linearise import (
     clip_eigenvalues,
@@ -41,8 +44,10 @@ class RtiBackend:
     """Gauss–Newton SQP real-time iteration with a structured QP (HPIPM).
 
     Attributes:
-        build_time_s: generating and compiling C (``codegen=True``, cache miss), else 0.0 [s].
-        load_time_s: loading the compiled library (``codegen=True``), else 0.0 [s].
+        build_time_s: generating and compiling C (codegen on, cache miss), else 0.0 [s].
+        load_time_s: loading the compiled library (codegen on), else 0.0 [s].
+        compiled: the feedback runs as generated C (codegen on, HPIPM).
+        library_path: the compiled library (codegen on), else ``None``.
         setup_time_s: the whole constructor: CasADi Functions, QP solver, any compiling [s].
     """
 
@@ -55,14 +60,14 @@ class RtiBackend:
         self.transcription = tr = transcription
         self.options = opts = RtiOptions.from_mapping(options)
         self.layout = lay = qp_layout(tr)
-        lin, sp_a = gauss_newton_qp(tr, lay, opts.regularization, compiled=opts.codegen)
+        cg = codegen_choice(opts.codegen)
+        lin, sp_a = gauss_newton_qp(tr, lay, opts.regularization, compiled=cg is not None)
         m = opts.max_constraints_per_stage
         self._screen = screen(tr, lay, sp_a, m) if m is not None else None
         self._blocks = stage_blocks(tr)
         self._exact = exact_hessian(tr, lay) if opts.hessian == "exact" else None
         self.load_time_s = compile_s = 0.0
-        if opts.codegen:
-            lin, compile_s, self.load_time_s = _compiled(lin, tr)
+        self.library_path = None
         sp_h = lin.sparsity_out(0) if self._exact is None else _block_sparsity(self._blocks, tr)
         self._sp_h = sp_h
         qp_sp_a, qp_lay = sp_a, lay
@@ -73,6 +78,15 @@ class RtiBackend:
         except RuntimeError as exc:
             detail = str(exc).strip().splitlines()[-1][:300]
             raise InputError(f"rti: QP solver {opts.qp_solver!r} rejected: {detail}") from None
+        fb = None
+        if cg is not None and opts.qp_solver == "hpipm":
+            lin, fb, self.library_path, compile_s, self.load_time_s = compile_step(
+                _tag(tr), lin, qp, tr.n_w, cg
+            )
+        elif cg is not None:  # only the linearisation: other QP solvers stay interpreted
+            lib = compile_library(_tag(tr), [lin], cg)
+            lin, self.library_path = lib.functions[lin.name()], lib.path
+            compile_s, self.load_time_s = lib.build_time_s, lib.load_time_s
         self._lin, self._qp = Evaluator(lin), Evaluator(qp, rebind=True)
         # The QP reads the linearisation's outputs in place (no copies, no DM).
         shared = ["g"] + (["h"] if self._exact is None else [])
@@ -80,6 +94,8 @@ class RtiBackend:
             shared += ["a", "lba", "uba"]
         for name in shared:
             self._qp.share(name, self._lin.outs[name])
+        self._fast = None if fb is None else CompiledFeedback(fb, self._qp.ins, self._lin.ins["w"])
+        self.compiled = self._fast is not None
         self._rows: np.ndarray | None = None  # full QP row of each screened row
         self._ready = False
         self._prepare_ms = 0.0
@@ -109,6 +125,8 @@ class RtiBackend:
             raise RuntimeError("rti: feedback() needs a prepare() first")
         t0 = time.perf_counter()
         self._ready = False  # one feedback per linearisation
+        if self._fast is not None:
+            return self._compiled_feedback(lbw, ubw, t0)
         qp, w = self._qp, self._lin.ins["w"]
         np.subtract(lbw, w, out=qp.ins["lbx"])
         np.subtract(ubw, w, out=qp.ins["ubx"])
@@ -132,6 +150,20 @@ class RtiBackend:
         return self.feedback(lbw, ubw)
 
     # -- helpers ------------------------------------------------------------------------------
+    def _compiled_feedback(self, lbw: np.ndarray, ubw: np.ndarray, t0: float) -> SolveResult:
+        fb = self._fast(lbw, ubw)
+        if not fb.ok:
+            return self._failed(self._lin.ins["w"], "hpipm status ≠ 0 (compiled)", t0)
+        return SolveResult(
+            w=fb.w.copy(),
+            lam_w=fb.lam_x.copy(),
+            lam_g=self.layout.to_nlp(self._full_rows(fb.lam_a)),
+            success=True,
+            status="qp_solved",
+            iterations=1,
+            solve_time_ms=self._prepare_ms + (time.perf_counter() - t0) * 1e3,
+        )
+
     def _screened(self) -> None:
         """Write the QP's constraint data with only the kept rows (see :mod:`.screening`)."""
         sc, out, qp_in = self._screen, self._lin.outs, self._qp.ins
@@ -180,15 +212,6 @@ def _block_sparsity(blocks: list[np.ndarray], tr: Transcription) -> cs.Sparsity:
     return pattern.sparsity()
 
 
-def _compiled(lin: cs.Function, tr: Transcription) -> tuple[cs.Function, float, float]:
-    """``lin`` as compiled C through ``cnmpc.solvers.codegen`` (cached on disk), with the time
-    spent generating and compiling it (0.0 on a cache hit) and loading it [s]."""
-    try:
-        codegen = importlib.import_module("cnmpc.solvers.codegen")
-    except ImportError:
-        raise BackendUnavailableError(
-            "rti codegen=True needs cnmpc.solvers.codegen, which is not installed"
-        ) from None
-    tag = f"rti_{tr.problem.robot.name}_N{tr.N}_w{tr.n_w}_g{tr.n_g}".replace("-", "_")
-    lib = codegen.compile_library(tag, [lin])
-    return lib.functions[lin.name()], lib.build_time_s, lib.load_time_s
+def _tag(tr: Transcription) -> str:
+    """The cache directory's label (the key is the hash)."""
+    return f"rti_{tr.problem.robot.name}_N{tr.N}_w{tr.n_w}_g{tr.n_g}".replace("-", "_")

@@ -8,6 +8,7 @@ from typing import Any
 
 from cnmpc._validate import nonneg
 from cnmpc.errors import InputError
+from cnmpc.solvers.codegen import CodegenOptions
 
 #: Hessian models. ``"exact"`` is the exact Lagrangian Hessian convexified by eigenvalue
 #: clipping per stage block. NOT FOR USE: it exists to show (tests/solvers) that such an RTI
@@ -29,7 +30,11 @@ class RtiOptions:
         qp_solver: ``"hpipm"`` (structure-exploiting, stage sizes passed) or the name of any
             other CasADi ``conic`` plugin (``"qrqp"``, ``"osqp"``, ``"daqp"``), for checks.
         qp_options: options for that QP solver, merged over the defaults.
-        codegen: evaluate the linearisation as compiled C (``cnmpc.solvers.codegen``).
+        codegen: generated C (``cnmpc.solvers.codegen``): the linearisation and, with HPIPM,
+            the whole feedback (QP, step, multipliers) are one compiled call each
+            (:mod:`.compiled`). ``None`` (default): on where the C compiler works, else the
+            interpreted path with one log line; ``True`` or a ``CodegenOptions``: always (a
+            missing compiler is an error); ``False``: never.
         max_constraints_per_stage: keep only this many obstacle constraint rows per stage in
             the QP, those with the smallest value at the linearisation point (default 8:
             validated in closed loop on every paper scenario, docs/solvers.md); ``None`` keeps
@@ -40,7 +45,7 @@ class RtiOptions:
     regularization: float = 1e-6
     qp_solver: str = "hpipm"
     qp_options: dict[str, Any] = field(default_factory=dict)
-    codegen: bool = False
+    codegen: bool | CodegenOptions | None = None
     max_constraints_per_stage: int | None = DEFAULT_SCREEN
 
     def __post_init__(self) -> None:
@@ -51,8 +56,10 @@ class RtiOptions:
             raise InputError(f"rti qp_solver must be a CasADi conic name, got {self.qp_solver!r}")
         if not isinstance(self.qp_options, Mapping):
             raise InputError(f"rti qp_options must be a mapping, got {self.qp_options!r}")
-        if not isinstance(self.codegen, bool):
-            raise InputError(f"rti codegen must be True or False, got {self.codegen!r}")
+        if self.codegen is not None and not isinstance(self.codegen, bool | CodegenOptions):
+            raise InputError(
+                f"rti codegen must be None, True, False or a CodegenOptions, got {self.codegen!r}"
+            )
         m = self.max_constraints_per_stage
         if m is not None and (isinstance(m, bool) or not isinstance(m, int) or m < 1):
             raise InputError(f"rti max_constraints_per_stage must be an integer ≥ 1, got {m!r}")

@@ -1,0 +1,143 @@
+"""The compiled feedback: QP, step and multipliers in one call into generated C.
+
+The preparation is the linearisation Function (``linearise.gauss_newton_qp``, SX, compiled);
+the feedback is one MX Function around the same HPIPM ``conic`` the interpreted path calls::
+
+    (h, g, a, lba, uba, w, lbw, ubw) -> (w_next = w + Δw, lam_x, lam_a)
+
+with ``lbw − w ≤ Δw ≤ ubw − w``. Both go into one library through :mod:`cnmpc.solvers.codegen`
+(its key hashes the serialized Functions, so a changed problem gets a new library). The
+feedback reads the QP's data from the arrays the interpreted QP reads (shared, no copies), so
+screening (:mod:`.screening`, in NumPy during the preparation) feeds both paths alike. HPIPM's
+failure (any status but 0) is the call's nonzero return code.
+"""
+
+from __future__ import annotations
+
+import os
+from pathlib import Path
+from typing import NamedTuple
+
+import casadi as cs
+import numpy as np
+
+from cnmpc.errors import InputError
+from cnmpc.solvers.codegen import (
+    CodegenOptions,
+    as_codegen_options,
+    compile_library,
+    compiler_works,
+)
+from cnmpc.solvers.rti.buffers import Evaluator
+from cnmpc.solvers.rti.hpipm_c import hpipm_deps
+
+#: The environment switch of the default (see :func:`codegen_default_on`).
+CODEGEN_ENV = "CNMPC_CODEGEN"
+#: The QP data the feedback reads (names as ``conic`` takes them).
+QP_DATA = ("h", "g", "a", "lba", "uba")
+
+
+class Feedback(NamedTuple):
+    """One compiled feedback's result (views of the evaluator's outputs: copy to keep).
+
+    Attributes:
+        ok: HPIPM converged (status 0) and the step is finite.
+        w: the new iterate ``w + Δw``.
+        lam_x, lam_a: the QP's multipliers of the variable bounds and of its rows.
+    """
+
+    ok: bool
+    w: np.ndarray
+    lam_x: np.ndarray
+    lam_a: np.ndarray
+
+
+class CompiledLibrary(NamedTuple):
+    """The compiled preparation and feedback, their library, and the times of getting them
+    [s]."""
+
+    prepare: cs.Function
+    feedback: cs.Function
+    path: Path
+    build_time_s: float
+    load_time_s: float
+
+
+def codegen_choice(value: bool | CodegenOptions | None) -> CodegenOptions | None:
+    """The ``codegen`` option resolved: ``None`` (the default) compiles where the default C
+    compiler works (probed once per process; one log line when it does not) unless
+    ``$CNMPC_CODEGEN=0``, ``True`` or a :class:`CodegenOptions` always compiles (a missing
+    compiler is an error), ``False`` never."""
+    if value is None:
+        default = CodegenOptions()
+        return default if codegen_default_on() and compiler_works(default.compiler) else None
+    return as_codegen_options(value)
+
+
+def codegen_default_on() -> bool:
+    """``$CNMPC_CODEGEN``: ``"1"`` or unset (generated code by default), ``"0"`` (interpreted
+    by default: no first build, which takes seconds to minutes per problem)."""
+    value = os.environ.get(CODEGEN_ENV, "1")
+    if value not in ("0", "1"):
+        raise InputError(f"${CODEGEN_ENV} must be 0 or 1, got {value!r}")
+    return value == "1"
+
+
+def feedback_function(qp: cs.Function, n_w: int) -> cs.Function:
+    """``(h, g, a, lba, uba, w, lbw, ubw) -> (w_next, lam_x, lam_a)`` around ``qp``.
+
+    Args:
+        qp: a ``casadi.conic`` (HPIPM, for code generation).
+        n_w: number of NLP variables.
+    """
+    data = [cs.MX.sym(name, qp.sparsity_in(name)) for name in QP_DATA]
+    w, lbw, ubw = (cs.MX.sym(name, n_w) for name in ("w", "lbw", "ubw"))
+    sol = qp(**dict(zip(QP_DATA, data, strict=True)), lbx=lbw - w, ubx=ubw - w)
+    return cs.Function(
+        "rti_feedback",
+        [*data, w, lbw, ubw],
+        [w + sol["x"], sol["lam_x"], sol["lam_a"]],
+        [*QP_DATA, "w", "lbw", "ubw"],
+        ["w_next", "lam_x", "lam_a"],
+    )
+
+
+def compile_step(
+    tag: str, lin: cs.Function, qp: cs.Function, n_w: int, opts: CodegenOptions
+) -> CompiledLibrary:
+    """The linearisation and the feedback around ``qp``, compiled into one cached library."""
+    fb = feedback_function(qp, n_w)
+    lib = compile_library(tag, [lin, fb], opts, hpipm_deps())
+    fns = lib.functions
+    return CompiledLibrary(
+        fns[lin.name()], fns[fb.name()], lib.path, lib.build_time_s, lib.load_time_s
+    )
+
+
+class CompiledFeedback:
+    """The compiled feedback bound to the arrays it reads.
+
+    Args:
+        fn: the loaded feedback (:func:`feedback_function`'s signature).
+        qp_ins: the interpreted QP's input arrays (``h, g, a, lba, uba``), read in place.
+        w: the linearisation point, read in place.
+    """
+
+    def __init__(self, fn: cs.Function, qp_ins: dict[str, np.ndarray], w: np.ndarray) -> None:
+        # HPIPM's generated code, like the plugin, uses the array of output pointers as
+        # scratch (see buffers.Evaluator): re-point it before every call.
+        self._ev = ev = Evaluator(fn, rebind=True)
+        for name in QP_DATA:
+            ev.share(name, qp_ins[name])
+        ev.share("w", w)
+        self._lbw, self._ubw = ev.ins["lbw"], ev.ins["ubw"]
+        self._out = ev.outs
+
+    def __call__(self, lbw: np.ndarray, ubw: np.ndarray) -> Feedback:
+        """The QP for these variable bounds [NLP units], solved, and the full step taken."""
+        np.copyto(self._lbw, lbw)
+        np.copyto(self._ubw, ubw)
+        ok = self._ev() == 0
+        out = self._out
+        w = out["w_next"]
+        return Feedback(ok and bool(np.isfinite(w).all()), w, out["lam_x"], out["lam_a"])

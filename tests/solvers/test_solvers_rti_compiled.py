@@ -1,0 +1,160 @@
+"""The compiled rti step (generated C: linearisation, HPIPM QP, step) against the interpreted
+one; its cache; and the interpreted fallback without a C compiler.
+
+Horizon-2 problems keep the first builds to seconds (the full paper problems take minutes).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import logging
+from collections.abc import Iterator
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from cnmpc.errors import BackendUnavailableError, CnmpcError, InputError
+from cnmpc.ocp.transcription import Transcription, transcribe
+from cnmpc.scenarios import get_scenario
+from cnmpc.solvers.base import Guess
+from cnmpc.solvers.codegen import CodegenOptions, NativeDeps, compiler_works
+from cnmpc.solvers.rti import RtiBackend
+from cnmpc.solvers.rti.compiled import CODEGEN_ENV, codegen_default_on
+
+H = 2  # horizon of the compiled test problems
+
+
+@pytest.fixture(scope="module")
+def cg(tmp_path_factory: pytest.TempPathFactory) -> CodegenOptions:
+    """One cache for the module: each problem is compiled once."""
+    return CodegenOptions(cache_dir=tmp_path_factory.mktemp("rti-cache"))
+
+
+@pytest.fixture
+def no_compiler(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> Iterator[None]:
+    """PATH without gcc, the default left on, and the probe forgotten before and after."""
+    monkeypatch.setenv("PATH", str(tmp_path))
+    monkeypatch.delenv(CODEGEN_ENV, raising=False)
+    compiler_works.cache_clear()
+    yield
+    compiler_works.cache_clear()
+
+
+def _problem(name: str, **weights: float) -> Transcription:
+    pb = dataclasses.replace(get_scenario(name).problem, horizon=H)
+    if weights:
+        pb = dataclasses.replace(pb, weights=dataclasses.replace(pb.weights, **weights))
+    return transcribe(pb)
+
+
+def _start(name: str, tr: Transcription) -> tuple[np.ndarray, np.ndarray, np.ndarray, Guess]:
+    """Parameters, bounds and the cold guess of the scenario's first step."""
+    sc, pb = get_scenario(name), tr.problem
+    p = np.zeros(tr.params.size)
+    refs = None if pb.is_path else [pb.task.reference(k * pb.Ts) for k in range(1, tr.N + 1)]
+    obs = sc.obstacles(0.0) if sc.obstacles else None
+    tr.pack_params(p, home=pb.robot.home, refs=refs, obstacles=obs)
+    theta0 = pb.task.theta_min if pb.is_path else 0.0
+    lbw, ubw = tr.bounds(sc.q0, theta0)
+    return p, lbw, ubw, Guess(tr.hold(sc.q0, theta0))
+
+
+def _close(a: np.ndarray, b: np.ndarray, tol: float = 1e-9) -> bool:
+    return bool(np.abs(a - b).max() <= tol * max(1.0, np.abs(b).max()))
+
+
+@pytest.mark.parametrize("name", ["fixed-pose", "fixed-pose-obstacles", "mobile-trajectory"])
+def test_compiled_step_equals_the_interpreted_one(name: str, cg: CodegenOptions) -> None:
+    """Six real-time iterations, each from the last one's result: the same iterate and
+    multipliers to 1e-9 (relative to their size); the obstacle rows screened (8 of 48 per
+    stage), the others not."""
+    tr = _problem(name)
+    fast = RtiBackend(tr, {"codegen": cg})
+    slow = RtiBackend(tr, {"codegen": False})
+    assert fast.compiled and not slow.compiled
+    assert (fast._screen is not None) == (name == "fixed-pose-obstacles")
+    p, lbw, ubw, guess = _start(name, tr)
+    steps = []
+    for _ in range(6):
+        a, b = fast.solve(p, lbw, ubw, guess), slow.solve(p, lbw, ubw, guess)
+        assert a.success and b.success and a.status == b.status
+        steps.append(np.abs(b.w - guess.w).max())
+        assert _close(a.w, b.w) and _close(a.lam_w, b.lam_w) and _close(a.lam_g, b.lam_g)
+        guess = Guess(b.w, b.lam_w, b.lam_g)
+    assert steps[0] > 1e-4  # real QPs, not trivial ones
+
+
+def test_compiled_feedback_needs_prepare_and_reports_a_failed_qp(cg: CodegenOptions) -> None:
+    """Crossed bounds make HPIPM fail: the compiled feedback returns a failed result at the
+    linearisation point (the interpreted QP raises, which the controller also counts as a
+    failed solve); a second feedback needs a new prepare."""
+    tr = _problem("fixed-pose")
+    p, lbw, ubw, guess = _start("fixed-pose", tr)
+    fast = RtiBackend(tr, {"codegen": cg})
+    with pytest.raises(RuntimeError, match="prepare"):
+        fast.feedback(lbw, ubw)
+    bad_lb = lbw.copy()
+    free = np.nonzero(ubw - lbw > 1.0)[0][0]
+    bad_lb[free] = ubw[free] + 1.0
+    fast.prepare(p, guess)
+    res = fast.feedback(bad_lb, ubw)
+    assert not res.success and res.status.startswith("qp_failed")
+    np.testing.assert_array_equal(res.w, guess.w)
+    with pytest.raises(RuntimeError, match="prepare"):
+        fast.feedback(lbw, ubw)
+    with pytest.raises(RuntimeError, match="LBX"):
+        RtiBackend(tr, {"codegen": False}).solve(p, bad_lb, ubw, guess)
+
+
+def test_a_changed_problem_is_rebuilt_and_a_same_one_is_not(cg: CodegenOptions) -> None:
+    first = RtiBackend(_problem("fixed-pose"), {"codegen": cg})
+    again = RtiBackend(_problem("fixed-pose"), {"codegen": cg})
+    other = RtiBackend(_problem("fixed-pose", Re=2000.0), {"codegen": cg})
+    assert again.build_time_s == 0.0  # same problem: from the cache (first may be too)
+    assert other.build_time_s > 0.0 and first.compiled and other.compiled
+    assert first.library_path == again.library_path != other.library_path
+
+
+def test_without_a_compiler_the_default_falls_back_with_one_line(
+    no_compiler: None, caplog: pytest.LogCaptureFixture
+) -> None:
+    tr = _problem("fixed-pose")
+    p, lbw, ubw, guess = _start("fixed-pose", tr)
+    with caplog.at_level(logging.WARNING, logger="cnmpc"):
+        backends = [RtiBackend(tr), RtiBackend(tr)]
+    assert [r.levelname for r in caplog.records] == ["WARNING"]  # one line, once per process
+    assert "C compiler" in caplog.records[0].getMessage()
+    ref = RtiBackend(tr, {"codegen": False}).solve(p, lbw, ubw, guess)
+    for be in backends:
+        assert not be.compiled and be.build_time_s == 0.0
+        res = be.solve(p, lbw, ubw, guess)
+        assert res.success
+        np.testing.assert_array_equal(res.w, ref.w)
+
+
+def test_an_explicit_codegen_without_a_compiler_is_an_error(no_compiler: None) -> None:
+    with pytest.raises(BackendUnavailableError, match="gcc"):
+        RtiBackend(_problem("fixed-pose"), {"codegen": True})
+    with pytest.raises(BackendUnavailableError, match="nonexistent"):
+        RtiBackend(_problem("fixed-pose"), {"codegen": CodegenOptions(compiler="/nonexistent")})
+
+
+def test_the_default_switch_and_bad_values(monkeypatch: pytest.MonkeyPatch) -> None:
+    monkeypatch.setenv(CODEGEN_ENV, "0")
+    assert not codegen_default_on() and not RtiBackend(_problem("fixed-pose")).compiled
+    monkeypatch.setenv(CODEGEN_ENV, "yes")
+    with pytest.raises(InputError, match="yes"):
+        codegen_default_on()
+    with pytest.raises(InputError, match="codegen"):
+        RtiBackend(_problem("fixed-pose"), {"codegen": "on"})
+
+
+def test_source_fixes_apply_or_fail_loudly(tmp_path: Path) -> None:
+    src = tmp_path / "f.c"
+    src.write_text("int old(void);\n")
+    deps = NativeDeps(fixes=(("old", "fixed"),))
+    deps.fix([src])
+    assert src.read_text() == "int fixed(void);\n"
+    with pytest.raises(CnmpcError, match="no longer applies"):  # CasADi changed its code
+        deps.fix([src])
