@@ -15,6 +15,7 @@ from __future__ import annotations
 
 import time
 from collections.abc import Mapping
+from pathlib import Path
 from typing import Any
 
 import casadi as cs
@@ -67,7 +68,7 @@ class RtiBackend:
         self._blocks = stage_blocks(tr)
         self._exact = exact_hessian(tr, lay) if opts.hessian == "exact" else None
         self.load_time_s = compile_s = 0.0
-        self.library_path = None
+        self.library_path: Path | None = None
         sp_h = lin.sparsity_out(0) if self._exact is None else _block_sparsity(self._blocks, tr)
         self._sp_h = sp_h
         qp_sp_a, qp_lay = sp_a, lay
