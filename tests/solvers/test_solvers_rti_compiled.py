@@ -14,6 +14,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from cnmpc.control.controller import Controller
 from cnmpc.errors import BackendUnavailableError, CnmpcError, InputError
 from cnmpc.ocp.transcription import Transcription, transcribe
 from cnmpc.scenarios import get_scenario
@@ -83,6 +84,26 @@ def test_compiled_step_equals_the_interpreted_one(name: str, cg: CodegenOptions)
         assert _close(a.w, b.w) and _close(a.lam_w, b.lam_w) and _close(a.lam_g, b.lam_g)
         guess = Guess(b.w, b.lam_w, b.lam_g)
     assert steps[0] > 1e-4  # real QPs, not trivial ones
+
+
+def test_compiled_controller_sends_the_same_commands(cg: CodegenOptions) -> None:
+    """Closed loop on fixed-pose-obstacles (horizon 2, the robot moved as commanded): the
+    compiled controller's commands equal the interpreted one's to 1e-9 rad/s, guard included."""
+    sc = get_scenario("fixed-pose-obstacles")
+    pb = dataclasses.replace(sc.problem, horizon=H)
+    fast = Controller(pb, "rti", {"codegen": cg})
+    slow = Controller(pb, "rti", {"codegen": False})
+    assert fast.backend.compiled and not slow.backend.compiled
+    q, moved = sc.q0.copy(), 0.0
+    for k in range(15):
+        t = k * pb.Ts
+        a = fast.step(q, t, sc.obstacles(t))
+        b = slow.step(q, t, sc.obstacles(t))
+        assert a.status == b.status and a.solver_status == b.solver_status
+        np.testing.assert_allclose(a.v, b.v, rtol=0, atol=1e-9)
+        moved += float(np.abs(b.v).max())
+        q = b.q_next
+    assert moved > 0.1  # the robot did move
 
 
 def test_compiled_feedback_needs_prepare_and_reports_a_failed_qp(cg: CodegenOptions) -> None:
