@@ -86,6 +86,21 @@ def test_compiled_step_equals_the_interpreted_one(name: str, cg: CodegenOptions)
     assert steps[0] > 1e-4  # real QPs, not trivial ones
 
 
+def test_compiled_sqp_iterations_equal_the_interpreted_ones(cg: CodegenOptions) -> None:
+    """With SQP iterations after the first QP (:mod:`cnmpc.solvers.rti.sqp`) each of them runs
+    the compiled prepare and feedback: the same result as interpreted, to 1e-9."""
+    tr = _problem("fixed-pose-obstacles")
+    opts = {"max_iterations": 3, "tol": 1e-9}
+    fast = RtiBackend(tr, {**opts, "codegen": cg})
+    slow = RtiBackend(tr, {**opts, "codegen": False})
+    p, lbw, ubw, guess = _start("fixed-pose-obstacles", tr)
+    a, b = fast.solve(p, lbw, ubw, guess), slow.solve(p, lbw, ubw, guess)
+    ra, rb = fast.last_sqp, slow.last_sqp
+    assert a.success and b.success and ra is not None and rb is not None
+    assert (ra.iterations, ra.reason) == (rb.iterations, rb.reason) and ra.iterations > 1
+    assert _close(a.w, b.w) and _close(a.lam_w, b.lam_w) and _close(a.lam_g, b.lam_g)
+
+
 def test_compiled_controller_sends_the_same_commands(cg: CodegenOptions) -> None:
     """Closed loop on fixed-pose-obstacles (horizon 2, the robot moved as commanded): the
     compiled controller's commands equal the interpreted one's to 1e-9 rad/s, guard included."""
