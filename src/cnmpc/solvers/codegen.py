@@ -293,6 +293,8 @@ def _ensure_built(build: _Build, opts: CodegenOptions) -> tuple[Path, float, boo
     so = _library_path(build, opts)
     if so.exists():
         return so, 0.0, True
+    # One line, so that a first run that waits minutes for gcc says why (once per problem).
+    _log.warning("cnmpc: compiling generated C for %s, once: cached in %s", build.name, so.parent)
     t0 = time.perf_counter()
     _compile(build, so, opts)
     meta = {"name": build.name, "key": build.key, "flags": list(opts.flags)}
