@@ -194,3 +194,21 @@ def test_source_fixes_apply_or_fail_loudly(tmp_path: Path) -> None:
     assert src.read_text() == "int fixed(void);\n"
     with pytest.raises(CnmpcError, match="no longer applies"):  # CasADi changed its code
         deps.fix([src])
+
+
+def test_the_default_leaves_a_large_step_interpreted_with_one_line(
+    monkeypatch: pytest.MonkeyPatch, caplog: pytest.LogCaptureFixture
+) -> None:
+    """mobile-trajectory-constrained's linearisation (~190 k operations, minutes of gcc) is not
+    compiled by default: the backend is the interpreted one, and one line says how to compile
+    it. (Nothing is compiled here: the decision comes before any C is written.)"""
+    monkeypatch.setenv(CODEGEN_ENV, "1")
+    if not compiler_works():
+        pytest.skip("no C compiler: the default is interpreted anyway")
+    tr = transcribe(get_scenario("mobile-trajectory-constrained").problem)
+    with caplog.at_level(logging.WARNING, logger="cnmpc"):
+        backend = RtiBackend(tr)
+    assert not backend.compiled and backend.library_path is None
+    lines = [r.getMessage() for r in caplog.records]
+    assert len(lines) == 1 and "not compiled by default" in lines[0]
+    assert "'codegen': True" in lines[0]

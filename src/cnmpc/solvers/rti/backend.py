@@ -28,7 +28,12 @@ from cnmpc.ocp.transcription import Transcription
 from cnmpc.solvers.base import Guess, SolveResult
 from cnmpc.solvers.codegen import compile_library
 from cnmpc.solvers.rti.buffers import Evaluator
-from cnmpc.solvers.rti.compiled import CompiledFeedback, codegen_choice, compile_step
+from cnmpc.solvers.rti.compiled import (
+    CompiledFeedback,
+    codegen_choice,
+    compile_step,
+    small_enough_to_compile,
+)
 from cnmpc.solvers.rti.layout import qp_layout
 from cnmpc.solvers.rti.linearise import (
     clip_eigenvalues,
@@ -66,6 +71,9 @@ class RtiBackend:
         self.layout = lay = qp_layout(tr)
         cg = codegen_choice(opts.codegen)
         lin, sp_a = gauss_newton_qp(tr, lay, opts.regularization, compiled=cg is not None)
+        if cg is not None and opts.codegen is None and not small_enough_to_compile(lin):
+            cg = None
+            lin, sp_a = gauss_newton_qp(tr, lay, opts.regularization, compiled=False)
         m = opts.max_constraints_per_stage
         self._screen = screen(tr, lay, sp_a, m) if m is not None else None
         self._blocks = stage_blocks(tr)

@@ -14,6 +14,7 @@ failure (any status but 0) is the call's nonzero return code.
 
 from __future__ import annotations
 
+import logging
 import os
 from pathlib import Path
 from typing import NamedTuple
@@ -35,6 +36,10 @@ from cnmpc.solvers.rti.hpipm_c import hpipm_deps
 CODEGEN_ENV = "CNMPC_CODEGEN"
 #: The QP data the feedback reads (names as ``conic`` takes them).
 QP_DATA = ("h", "g", "a", "lba", "uba")
+#: Operations of the linearisation up to which ``codegen=None`` compiles it (fixed-pose 25 k,
+#: fixed-pose-obstacles 106 k; the mobile constrained cases and the Panda scenes 190–370 k).
+AUTO_CODEGEN_LIMIT = 120_000
+_log = logging.getLogger("cnmpc")
 
 
 class Feedback(NamedTuple):
@@ -72,6 +77,22 @@ def codegen_choice(value: bool | CodegenOptions | None) -> CodegenOptions | None
         default = CodegenOptions()
         return default if codegen_default_on() and compiler_works(default.compiler) else None
     return as_codegen_options(value)
+
+
+def small_enough_to_compile(lin: cs.Function) -> bool:
+    """Whether the default (``codegen=None``) compiles this linearisation: its first build
+    takes about a minute at ``AUTO_CODEGEN_LIMIT`` operations and grows faster than linearly
+    (measured at ``-O1`` on 2 loaded cores: 25 k operations 6.5 s, 106 k 65 s, 188 k 226 s).
+    A larger one stays interpreted, with one log line saying how to compile it anyway."""
+    n = lin.n_instructions()
+    if n <= AUTO_CODEGEN_LIMIT:
+        return True
+    _log.warning(
+        "cnmpc: rti step of %d operations not compiled by default (a first build takes minutes); "
+        "solver_options={'codegen': True} compiles it once",
+        n,
+    )
+    return False
 
 
 def codegen_default_on() -> bool:

@@ -49,9 +49,11 @@ class RtiOptions:
         qp_options: options for that QP solver, merged over the defaults.
         codegen: generated C (``cnmpc.solvers.codegen``): the linearisation and, with HPIPM,
             the whole feedback (QP, step, multipliers) are one compiled call each
-            (:mod:`.compiled`). ``None`` (default): on where the C compiler works, else the
-            interpreted path with one log line; ``True`` or a ``CodegenOptions``: always (a
-            missing compiler is an error); ``False``: never.
+            (:mod:`.compiled`). ``None`` (default): on where the C compiler works and the
+            linearisation is small enough to build in about a minute
+            (``compiled.AUTO_CODEGEN_LIMIT``), else the interpreted path with one log line;
+            ``True`` or a ``CodegenOptions``: always (a missing compiler is an error);
+            ``False``: never.
         max_constraints_per_stage: keep only this many obstacle constraint rows per stage in
             the QP, those with the smallest value at the linearisation point (default 8:
             validated in closed loop on every paper scenario, docs/solvers.md); ``None`` keeps
