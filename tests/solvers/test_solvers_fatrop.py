@@ -208,6 +208,16 @@ def _next_step(first_step):
     return tr, p, (lbw, ubw, Guess(w0)), (lbw1, ubw1, guess)
 
 
+def _feasible(tr: Transcription, w: np.ndarray, p: np.ndarray, lbw, ubw, tol: float) -> bool:
+    import casadi as cs
+
+    g = np.asarray(cs.Function("g", [tr.w, tr.p], [tr.g])(w, p)).ravel()
+    return bool(
+        np.all(g >= tr.lbg - tol) and np.all(g <= tr.ubg + tol)
+        and np.all(w >= lbw - tol) and np.all(w <= ubw + tol)
+    )  # fmt: skip
+
+
 def test_max_wall_time_caps_the_warm_iterations(first_step) -> None:
     """The limit becomes a cap on the warm solve's iterations, those that fit in it at the
     cold solve's time per iteration (with the margin): a limit of 3.5 cold iterations stops
@@ -227,7 +237,10 @@ def test_max_wall_time_caps_the_warm_iterations(first_step) -> None:
         assert backend.iteration_cap == min(fit, 201)
         res = backend.solve(p, lbw1, ubw1, warm)
         if fit < free.iterations:
-            assert res.iterations == max(fit, 0) and not res.success
+            # Stopped by the cap: its iterate counts only if it is feasible (0 iterations:
+            # the guess, never).
+            assert res.iterations == max(fit, 0)
+            assert res.success == (fit > 0 and _feasible(tr, res.w, p, lbw1, ubw1, 1e-4))
         else:
             assert res.iterations == free.iterations and res.success
             np.testing.assert_allclose(res.w, free.w, atol=1e-12)

@@ -12,7 +12,14 @@ from __future__ import annotations
 import time
 
 import casadi as cs
+import numpy as np
 
+#: A solve stopped for time returns its iterate; it is used when it satisfies every constraint
+#: and bound to this tolerance [rad, m, m²: the constraint rows' units; a warm start alone moves
+#: a solution ~2e-6 off its constraints]. The dynamics then hold, the clamp and the clearance
+#: guard check the command as always, and the next step continues from it: an unconverged,
+#: real-time iterate, as one RTI step is.
+TIMED_OUT_PRIMAL = 1e-4
 #: Weight of the newest iteration in the running estimate of an iteration's duration.
 SMOOTHING = 0.3
 #: The estimate is scaled by this before it is compared with the time left: iteration times
@@ -69,3 +76,19 @@ class IterationDeadline(cs.Callback):
         left = self.limit_s - (now - self._t0)
         self.stopped = left < SAFETY * self._estimate_s
         return [1 if self.stopped else 0]
+
+
+def primal_feasible(
+    w: np.ndarray,
+    g: np.ndarray,
+    bounds_w: tuple[np.ndarray, np.ndarray],
+    bounds_g: tuple[np.ndarray, np.ndarray],
+    tol: float = TIMED_OUT_PRIMAL,
+) -> bool:
+    """Whether ``w`` (with constraint values ``g``) is within ``bounds_w`` and ``bounds_g``
+    (lower, upper) to ``tol``, and finite."""
+    if not (np.all(np.isfinite(w)) and np.all(np.isfinite(g))):
+        return False
+    (lbw, ubw), (lbg, ubg) = bounds_w, bounds_g
+    rows = np.all(g >= lbg - tol) and np.all(g <= ubg + tol)
+    return bool(rows and np.all(w >= lbw - tol) and np.all(w <= ubw + tol))

@@ -45,6 +45,7 @@ import numpy as np
 from cnmpc.errors import InputError
 from cnmpc.ocp.transcription import Transcription
 from cnmpc.solvers.base import Guess, SolveResult
+from cnmpc.solvers.deadline import primal_feasible
 from cnmpc.solvers.nlp_pair import build_solver, cold_and_warm, plugin_options
 
 #: fatrop's own options (``fatrop`` dict), overridable by the caller. ``tol`` is on the scaled
@@ -73,6 +74,8 @@ ACCEPTABLE_DUAL = 1e-6
 ACCEPTABLE_PRIMAL = 1e-6
 ACCEPTABLE = "SOLVER_RET_ACCEPTABLE"
 _OK = {"SOLVER_RET_SUCCESS", ACCEPTABLE}
+#: fatrop's status at its ``max_iter`` (here: the time budget's iteration cap).
+CAPPED = "SOLVER_RET_UNKNOWN"
 
 
 class FatropBackend:
@@ -169,6 +172,11 @@ class FatropBackend:
         if not success and self._acceptable(w, args["p"], lam_w, lam_g, lbw, ubw):
             status, success = ACCEPTABLE, True
         iterations = int(stats.get("iter_count", 0))
+        capped = warm and self.iteration_cap is not None and iterations > 0
+        if not success and capped and status == CAPPED:
+            # Stopped by the time budget's iteration cap: its iterate, if feasible, as IPOPT's.
+            g = np.asarray(self._g(w, p)).ravel()
+            success = primal_feasible(w, g, (lbw, ubw), (tr.lbg, tr.ubg))
         if not warm and self.max_wall_time is not None and self.iteration_cap is None:
             # The warm solver with max_iter from the budget and this solve's time per iteration.
             opts = self._options.warm

@@ -11,7 +11,7 @@ import numpy as np
 
 from cnmpc.ocp.transcription import Transcription
 from cnmpc.solvers.base import Guess, SolveResult
-from cnmpc.solvers.deadline import IterationDeadline
+from cnmpc.solvers.deadline import IterationDeadline, primal_feasible
 from cnmpc.solvers.nlp_pair import cold_and_warm
 
 #: IPOPT settings measured to matter on these problems (docs/solvers.md): a warm start from
@@ -32,13 +32,9 @@ WARM_OPTIONS: dict[str, Any] = {
     "warm_start_mult_bound_push": 1e-6,
 }
 _OK = {"Solve_Succeeded", "Solved_To_Acceptable_Level"}
-#: IPOPT stopped at ``max_wall_time`` (the controller's budget). Its iterate is used when it
-#: is primal feasible to this tolerance [rad, m, m²: the constraint rows' units; a warm start
-#: alone moves a solution ~2e-6 off its constraints]: the dynamics then hold, the clamp and
-#: the clearance guard check the command as always, and the next step continues from it (an
-#: unconverged, real-time iterate, as one RTI step is).
+#: IPOPT stopped at ``max_wall_time`` (the controller's budget): its iterate is used when it is
+#: primal feasible (:data:`cnmpc.solvers.deadline.TIMED_OUT_PRIMAL`).
 TIMED_OUT = "Maximum_WallTime_Exceeded"
-TIMED_OUT_PRIMAL = 1e-4
 
 
 class IpoptBackend:
@@ -50,7 +46,7 @@ class IpoptBackend:
     only: the cold one is the controller's warm-up (:meth:`Controller.warm_up`), before the loop.
     Before the limit, an iteration that would overrun it is not started
     (:mod:`cnmpc.solvers.deadline`). A solve stopped there returns its iterate as a success when it is primal feasible
-    (``TIMED_OUT_PRIMAL``), else as a failure (the controller then falls back on its plan).
+    (``deadline.TIMED_OUT_PRIMAL``), else as a failure (the controller then falls back on its plan).
 
     Attributes:
         build_time_s: generating and compiling C [s]; 0.0 on a cache hit or without codegen.
@@ -119,6 +115,4 @@ class IpoptBackend:
         if not np.all(np.isfinite(w)):
             return False
         g = np.asarray(self._g(w, p)).ravel()
-        tol = TIMED_OUT_PRIMAL
-        rows = np.all(g >= self._lbg - tol) and np.all(g <= self._ubg + tol)
-        return bool(rows and np.all(w >= lbw - tol) and np.all(w <= ubw + tol))
+        return primal_feasible(w, g, (lbw, ubw), (self._lbg, self._ubg))
