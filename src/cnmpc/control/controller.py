@@ -29,9 +29,11 @@ from cnmpc.solvers.base import SplitBackend
 from cnmpc.tasks import Path
 from cnmpc.tasks.pose import Pose
 
-#: IPOPT's own wall-time limit as a fraction of ``max_solve_time``: the rest of the step
-#: (parameters, guard, command) fits in the remainder.
-IPOPT_WALL_FRACTION = 0.9
+#: The solver's own time limit as a fraction of ``max_solve_time`` (IPOPT's and fatrop's wall
+#: time, rti's iterations): the rest of the step (parameters, guard, command) fits in the
+#: remainder. At 0.9 two of 32 IPOPT runs of ``cnmpc verify`` stepped 0.5 ms over 100 ms on a
+#: loaded machine.
+IPOPT_WALL_FRACTION = 0.8
 #: Instants per sample at which the guard checks the motion between two samples.
 GUARD_INSTANTS = 4
 #: Samples of braking to rest checked after the command's own (more are not needed: at most
