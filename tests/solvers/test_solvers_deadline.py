@@ -72,3 +72,22 @@ def test_ipopt_without_a_limit_or_with_a_long_one_converges(first_step, limit) -
     b = ref.solve(fs.p, fs.lbw, fs.ubw, guess)
     assert a.status == "Solve_Succeeded" and a.success
     np.testing.assert_allclose(a.w, b.w, atol=1e-9)
+
+
+def test_a_timed_out_iterate_that_pays_in_slack_is_not_used(first_step) -> None:
+    """An unconverged iterate may cut into an obstacle and pay for it in slack: the
+    constraints hold, but it is refused. fixed-pose-obstacles' solution with one stage's slack
+    raised to 1 cm² (σ_2 and the input s_1 that carries it, so the dynamics hold) is used as
+    it is without the slack, and refused with it."""
+    fs = first_step("fixed-pose-obstacles", horizon=4)
+    tr = fs.tr
+    backend = IpoptBackend(tr, {"sb": "yes", "max_wall_time": 1e-9})
+    cold = backend.solve(fs.p, fs.lbw, fs.ubw, Guess(fs.w0))
+    assert cold.success
+    plain = backend.solve(fs.p, fs.lbw, fs.ubw, Guess(cold.w, cold.lam_w, cold.lam_g))
+    assert plain.success  # a solution, stopped at once: used
+    paid = cold.w.copy()
+    paid[tr.x_idx[2][tr.stage.slack]] = paid[tr.u_idx[1][tr.stage.slack_input]] = 0.01
+    res = backend.solve(fs.p, fs.lbw, fs.ubw, Guess(paid, cold.lam_w, cold.lam_g))
+    assert res.status in ("User_Requested_Stop", "Maximum_WallTime_Exceeded")
+    assert not res.success

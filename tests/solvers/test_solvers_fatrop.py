@@ -212,6 +212,11 @@ def _feasible(tr: Transcription, w: np.ndarray, p: np.ndarray, lbw, ubw, tol: fl
     import casadi as cs
 
     g = np.asarray(cs.Function("g", [tr.w, tr.p], [tr.g])(w, p)).ravel()
+    if tr.has_slack:  # the obstacle slacks at zero too
+        sig = [tr.x_idx[k][tr.stage.slack] for k in range(tr.N + 1)]
+        inp = [tr.u_idx[k][tr.stage.slack_input] for k in range(tr.N)]
+        if np.any(w[sig + inp] > tol):
+            return False
     return bool(
         np.all(g >= tr.lbg - tol) and np.all(g <= tr.ubg + tol)
         and np.all(w >= lbw - tol) and np.all(w <= ubw + tol)
@@ -265,9 +270,9 @@ def test_max_wall_time_must_be_positive_seconds(bad: object, first_step) -> None
 
 
 def test_controller_gives_fatrop_its_budget() -> None:
-    """max_solve_time [ms] reaches fatrop as max_wall_time [s], 0.9 of it as for IPOPT."""
+    """max_solve_time [ms] reaches fatrop as max_wall_time [s], 0.8 of it as for IPOPT."""
     problem = get_scenario("fixed-pose").problem
     assert Controller(problem, solver="fatrop", max_solve_time=50.0).backend.max_wall_time == (
-        pytest.approx(0.045)
+        pytest.approx(0.040)
     )
     assert Controller(problem, solver="fatrop").backend.max_wall_time is None

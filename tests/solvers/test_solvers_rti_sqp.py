@@ -145,7 +145,7 @@ def test_default_iterations_grow_with_the_horizon() -> None:
 def test_controller_passes_its_time_budget() -> None:
     pb = get_scenario("fixed-pose").problem
     ctl = cnmpc.Controller(pb, solver="rti", max_solve_time=50.0)
-    assert ctl.backend.options.time_budget_ms == pytest.approx(45.0)
+    assert ctl.backend.options.time_budget_ms == pytest.approx(40.0)  # 0.8 of the budget
     own = cnmpc.Controller(
         pb, solver="rti", solver_options={"time_budget_ms": 5.0}, max_solve_time=50.0
     )

@@ -14,6 +14,8 @@ import time
 import casadi as cs
 import numpy as np
 
+from cnmpc.ocp.transcription import Transcription
+
 #: A solve stopped for time returns its iterate; it is used when it satisfies every constraint
 #: and bound to this tolerance [rad, m, m²: the constraint rows' units; a warm start alone moves
 #: a solution ~2e-6 off its constraints]. The dynamics then hold, the clamp and the clearance
@@ -78,16 +80,31 @@ class IterationDeadline(cs.Callback):
         return [1 if self.stopped else 0]
 
 
+def slack_indices(tr: Transcription) -> np.ndarray:
+    """Indices in ``w`` of the obstacle slacks (σ_k of every stage, s_k of every input)."""
+    st = tr.stage
+    if not tr.has_slack:
+        return np.zeros(0, dtype=int)
+    sig = [tr.x_idx[k][st.slack] for k in range(tr.N + 1)]
+    inp = [tr.u_idx[k][st.slack_input] for k in range(tr.N)]
+    return np.array(sig + inp, dtype=int)
+
+
 def primal_feasible(
     w: np.ndarray,
     g: np.ndarray,
     bounds_w: tuple[np.ndarray, np.ndarray],
     bounds_g: tuple[np.ndarray, np.ndarray],
     tol: float = TIMED_OUT_PRIMAL,
+    slacks: np.ndarray | None = None,
 ) -> bool:
     """Whether ``w`` (with constraint values ``g``) is within ``bounds_w`` and ``bounds_g``
-    (lower, upper) to ``tol``, and finite."""
+    (lower, upper) to ``tol``, and finite; with ``slacks`` (indices in ``w``), also whether
+    those are at most ``tol``: the obstacle constraints hold without their slack (an
+    unconverged iterate may cut into an obstacle and pay for it in slack)."""
     if not (np.all(np.isfinite(w)) and np.all(np.isfinite(g))):
+        return False
+    if slacks is not None and len(slacks) and np.any(w[slacks] > tol):
         return False
     (lbw, ubw), (lbg, ubg) = bounds_w, bounds_g
     rows = np.all(g >= lbg - tol) and np.all(g <= ubg + tol)

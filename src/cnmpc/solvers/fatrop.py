@@ -45,7 +45,7 @@ import numpy as np
 from cnmpc.errors import InputError
 from cnmpc.ocp.transcription import Transcription
 from cnmpc.solvers.base import Guess, SolveResult
-from cnmpc.solvers.deadline import primal_feasible
+from cnmpc.solvers.deadline import primal_feasible, slack_indices
 from cnmpc.solvers.nlp_pair import build_solver, cold_and_warm, plugin_options
 
 #: fatrop's own options (``fatrop`` dict), overridable by the caller. ``tol`` is on the scaled
@@ -176,7 +176,8 @@ class FatropBackend:
         if not success and capped and status == CAPPED:
             # Stopped by the time budget's iteration cap: its iterate, if feasible, as IPOPT's.
             g = np.asarray(self._g(w, p)).ravel()
-            success = primal_feasible(w, g, (lbw, ubw), (tr.lbg, tr.ubg))
+            slacks = slack_indices(tr)
+            success = primal_feasible(w, g, (lbw, ubw), (tr.lbg, tr.ubg), slacks=slacks)
         if not warm and self.max_wall_time is not None and self.iteration_cap is None:
             # The warm solver with max_iter from the budget and this solve's time per iteration.
             opts = self._options.warm

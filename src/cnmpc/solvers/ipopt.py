@@ -11,7 +11,7 @@ import numpy as np
 
 from cnmpc.ocp.transcription import Transcription
 from cnmpc.solvers.base import Guess, SolveResult
-from cnmpc.solvers.deadline import IterationDeadline, primal_feasible
+from cnmpc.solvers.deadline import IterationDeadline, primal_feasible, slack_indices
 from cnmpc.solvers.nlp_pair import cold_and_warm
 
 #: IPOPT settings measured to matter on these problems (docs/solvers.md): a warm start from
@@ -80,6 +80,7 @@ class IpoptBackend:
         self._cold, self._warm = pair.cold, pair.warm
         self.build_time_s, self.load_time_s = pair.build_time_s, pair.load_time_s
         self._lbg, self._ubg = transcription.lbg, transcription.ubg
+        self._slacks = slack_indices(transcription)
         self._g = cs.Function("g", [tr.w, tr.p], [tr.g])
 
     def solve(self, p: np.ndarray, lbw: np.ndarray, ubw: np.ndarray, guess: Guess) -> SolveResult:
@@ -111,8 +112,9 @@ class IpoptBackend:
         )
 
     def _feasible(self, w: np.ndarray, p: np.ndarray, lbw: np.ndarray, ubw: np.ndarray) -> bool:
-        """Whether ``w`` satisfies every constraint and bound to ``TIMED_OUT_PRIMAL``."""
+        """Whether ``w`` satisfies every constraint and bound to ``TIMED_OUT_PRIMAL``, with the
+        obstacle slacks at zero."""
         if not np.all(np.isfinite(w)):
             return False
         g = np.asarray(self._g(w, p)).ravel()
-        return primal_feasible(w, g, (lbw, ubw), (self._lbg, self._ubg))
+        return primal_feasible(w, g, (lbw, ubw), (self._lbg, self._ubg), slacks=self._slacks)
