@@ -39,7 +39,12 @@ class FirstStep(NamedTuple):
 def _first_step(name: str, horizon: int | None = None) -> FirstStep:
     sc = get_scenario(name)
     pb = sc.problem if horizon is None else dataclasses.replace(sc.problem, horizon=horizon)
-    tr = transcribe(pb)
+    return _first_step_of(name, transcribe(pb))
+
+
+def _first_step_of(name: str, tr: Transcription) -> FirstStep:
+    """The first step of scenario ``name`` posed on ``tr`` (its problem, maybe changed)."""
+    sc, pb = get_scenario(name), tr.problem
     p = np.zeros(tr.params.size)
     refs = None if pb.is_path else [pb.task.reference(k * pb.Ts) for k in range(1, tr.N + 1)]
     obs = sc.obstacles(0.0) if sc.obstacles else None
@@ -53,6 +58,13 @@ def _first_step(name: str, horizon: int | None = None) -> FirstStep:
 def first_step() -> Callable[..., FirstStep]:
     """``first_step(name, horizon=None)``: the first-step NLP of built-in scenario ``name``."""
     return _first_step
+
+
+@pytest.fixture(scope="session")
+def first_step_of() -> Callable[[str, Transcription], FirstStep]:
+    """``first_step_of(name, tr)``: scenario ``name``'s first step on the transcription ``tr``
+    of its problem with some settings changed."""
+    return _first_step_of
 
 
 # -- a planar arm with collision spheres (tests of self-collision and scenes) -----------------

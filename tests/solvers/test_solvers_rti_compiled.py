@@ -49,24 +49,14 @@ def _problem(name: str, **weights: float) -> Transcription:
     return transcribe(pb)
 
 
-def _start(name: str, tr: Transcription) -> tuple[np.ndarray, np.ndarray, np.ndarray, Guess]:
-    """Parameters, bounds and the cold guess of the scenario's first step."""
-    sc, pb = get_scenario(name), tr.problem
-    p = np.zeros(tr.params.size)
-    refs = None if pb.is_path else [pb.task.reference(k * pb.Ts) for k in range(1, tr.N + 1)]
-    obs = sc.obstacles(0.0) if sc.obstacles else None
-    tr.pack_params(p, home=pb.robot.home, refs=refs, obstacles=obs)
-    theta0 = pb.task.theta_min if pb.is_path else 0.0
-    lbw, ubw = tr.bounds(sc.q0, theta0)
-    return p, lbw, ubw, Guess(tr.hold(sc.q0, theta0))
-
-
 def _close(a: np.ndarray, b: np.ndarray, tol: float = 1e-9) -> bool:
     return bool(np.abs(a - b).max() <= tol * max(1.0, np.abs(b).max()))
 
 
 @pytest.mark.parametrize("name", ["fixed-pose", "fixed-pose-obstacles", "mobile-trajectory"])
-def test_compiled_step_equals_the_interpreted_one(name: str, cg: CodegenOptions) -> None:
+def test_compiled_step_equals_the_interpreted_one(
+    first_step_of, name: str, cg: CodegenOptions
+) -> None:
     """Six real-time iterations, each from the last one's result: the same iterate and
     multipliers to 1e-9 (relative to their size); the obstacle rows screened (8 of 48 per
     stage), the others not."""
@@ -75,7 +65,8 @@ def test_compiled_step_equals_the_interpreted_one(name: str, cg: CodegenOptions)
     slow = RtiBackend(tr, {"codegen": False})
     assert fast.compiled and not slow.compiled
     assert (fast._screen is not None) == (name == "fixed-pose-obstacles")
-    p, lbw, ubw, guess = _start(name, tr)
+    fs = first_step_of(name, tr)
+    p, lbw, ubw, guess = fs.p, fs.lbw, fs.ubw, Guess(fs.w0)
     steps = []
     for _ in range(6):
         a, b = fast.solve(p, lbw, ubw, guess), slow.solve(p, lbw, ubw, guess)
@@ -86,14 +77,17 @@ def test_compiled_step_equals_the_interpreted_one(name: str, cg: CodegenOptions)
     assert steps[0] > 1e-4  # real QPs, not trivial ones
 
 
-def test_compiled_sqp_iterations_equal_the_interpreted_ones(cg: CodegenOptions) -> None:
+def test_compiled_sqp_iterations_equal_the_interpreted_ones(
+    first_step_of, cg: CodegenOptions
+) -> None:
     """With SQP iterations after the first QP (:mod:`cnmpc.solvers.rti.sqp`) each of them runs
     the compiled prepare and feedback: the same result as interpreted, to 1e-9."""
     tr = _problem("fixed-pose-obstacles")
     opts = {"max_iterations": 3, "tol": 1e-9}
     fast = RtiBackend(tr, {**opts, "codegen": cg})
     slow = RtiBackend(tr, {**opts, "codegen": False})
-    p, lbw, ubw, guess = _start("fixed-pose-obstacles", tr)
+    fs = first_step_of("fixed-pose-obstacles", tr)
+    p, lbw, ubw, guess = fs.p, fs.lbw, fs.ubw, Guess(fs.w0)
     a, b = fast.solve(p, lbw, ubw, guess), slow.solve(p, lbw, ubw, guess)
     ra, rb = fast.last_sqp, slow.last_sqp
     assert a.success and b.success and ra is not None and rb is not None
@@ -121,12 +115,15 @@ def test_compiled_controller_sends_the_same_commands(cg: CodegenOptions) -> None
     assert moved > 0.1  # the robot did move
 
 
-def test_compiled_feedback_needs_prepare_and_reports_a_failed_qp(cg: CodegenOptions) -> None:
+def test_compiled_feedback_needs_prepare_and_reports_a_failed_qp(
+    first_step_of, cg: CodegenOptions
+) -> None:
     """Crossed bounds make HPIPM fail: the compiled feedback returns a failed result at the
     linearisation point (the interpreted QP raises, which the controller also counts as a
     failed solve); a second feedback needs a new prepare."""
     tr = _problem("fixed-pose")
-    p, lbw, ubw, guess = _start("fixed-pose", tr)
+    fs = first_step_of("fixed-pose", tr)
+    p, lbw, ubw, guess = fs.p, fs.lbw, fs.ubw, Guess(fs.w0)
     fast = RtiBackend(tr, {"codegen": cg})
     with pytest.raises(RuntimeError, match="prepare"):
         fast.feedback(lbw, ubw)
@@ -153,10 +150,11 @@ def test_a_changed_problem_is_rebuilt_and_a_same_one_is_not(cg: CodegenOptions) 
 
 
 def test_without_a_compiler_the_default_falls_back_with_one_line(
-    no_compiler: None, caplog: pytest.LogCaptureFixture
+    first_step_of, no_compiler: None, caplog: pytest.LogCaptureFixture
 ) -> None:
     tr = _problem("fixed-pose")
-    p, lbw, ubw, guess = _start("fixed-pose", tr)
+    fs = first_step_of("fixed-pose", tr)
+    p, lbw, ubw, guess = fs.p, fs.lbw, fs.ubw, Guess(fs.w0)
     with caplog.at_level(logging.WARNING, logger="cnmpc"):
         backends = [RtiBackend(tr), RtiBackend(tr)]
     assert [r.levelname for r in caplog.records] == ["WARNING"]  # one line, once per process
