@@ -112,9 +112,9 @@ def test_nmpc_at_50_hz_on_a_wall_clock_robot() -> None:
     robot = robots.lwr4()
     target = Pose.from_matrix(robot.fk(Q0))
     target = Pose(target.p + np.array([0.05, 0.05, 0.0]), target.R)
-    ctrl = Controller(
-        Problem(robot, PoseTarget(target), Ts=0.02, horizon=5), solver_options={"sb": "yes"}
-    )
+    # rti (about 1 ms a step): what keeps time here is the loop, not a solver that may or may
+    # not fit in 20 ms on the machine at hand (IPOPT took 35–42 ms on a 2-core CI-like VM).
+    ctrl = Controller(Problem(robot, PoseTarget(target), Ts=0.02, horizon=5), solver="rti")
     ctrl.step(Q0)  # the first solve is the slowest; a real application warms up too
     ctrl.reset()
     fake_io = PlantIO(KinematicPlant(), Q0)
