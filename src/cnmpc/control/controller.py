@@ -33,7 +33,7 @@ from cnmpc.tasks.pose import Pose
 #: time, rti's iterations): the rest of the step (parameters, guard, command) fits in the
 #: remainder. At 0.9 two of 32 IPOPT runs of ``cnmpc verify`` stepped 0.5 ms over 100 ms on a
 #: loaded machine.
-IPOPT_WALL_FRACTION = 0.8
+SOLVER_TIME_FRACTION = 0.8
 #: Instants per sample at which the guard checks the motion between two samples.
 GUARD_INSTANTS = 4
 #: Samples of braking to rest checked after the command's own (more are not needed: at most
@@ -81,11 +81,11 @@ class Controller:
         ):
             # The solver stops at the budget itself (less the rest of the step), so a late solve
             # costs no more than the budget (fatrop: as an iteration cap).
-            wall = IPOPT_WALL_FRACTION * self.max_solve_time / 1e3
+            wall = SOLVER_TIME_FRACTION * self.max_solve_time / 1e3
             solver_options = {"max_wall_time": wall, **(solver_options or {})}
         elif solver == "rti" and self.max_solve_time is not None and _mapping(solver_options):
             # The SQP iterations start none that would end after the same fraction of the budget.
-            budget = IPOPT_WALL_FRACTION * self.max_solve_time
+            budget = SOLVER_TIME_FRACTION * self.max_solve_time
             solver_options = {"time_budget_ms": budget, **(solver_options or {})}
         self.backend = make_backend(solver, self.transcription, solver_options)
         self._split = isinstance(self.backend, SplitBackend)  # real-time iteration: see step()
