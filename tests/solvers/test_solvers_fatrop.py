@@ -29,14 +29,12 @@ from cnmpc.scenarios import get_scenario
 from cnmpc.solvers import available_backends, make_backend
 from cnmpc.solvers.base import Guess, SolveResult
 from cnmpc.solvers.fatrop import (
-    ITERATION_TIME_MARGIN,
     FatropBackend,
-    capped_max_iter,
-    iteration_cap,
     objective_scale,
     rolled_out,
     with_needed_slack,
 )
+from cnmpc.solvers.fatrop_budget import ITERATION_TIME_MARGIN, REAL_TIME_TOL
 from cnmpc.solvers.ipopt import IpoptBackend
 
 #: IPOPT as the reference: tight, and with a monotone barrier like fatrop's, so that both
@@ -227,9 +225,10 @@ def test_max_wall_time_caps_the_warm_iterations(first_step) -> None:
     """The limit becomes a cap on the warm solve's iterations, those that fit in it at the
     cold solve's time per iteration (with the margin): a limit of 3.5 cold iterations stops
     the warm solve after 2 or 3 (how many depends on the measured time), a limit below one
-    iteration returns before the first, a limit of an hour leaves it as without one."""
+    iteration returns before the first, a limit of an hour leaves it as without one (at the
+    real-time tolerance)."""
     tr, p, (lbw, ubw, cold), (lbw1, ubw1, warm) = _next_step(first_step)
-    free = FatropBackend(tr).solve(p, lbw1, ubw1, warm)
+    free = FatropBackend(tr, {"tol": REAL_TIME_TOL}).solve(p, lbw1, ubw1, warm)
     first = FatropBackend(tr).solve(p, lbw, ubw, cold)
     assert free.success and free.iterations > 5 and first.iterations > 5
     per_iteration = first.solve_time_ms / 1e3 / first.iterations  # [s]
@@ -239,8 +238,8 @@ def test_max_wall_time_caps_the_warm_iterations(first_step) -> None:
         own = backend.solve(p, lbw, ubw, cold)  # the cold solve: never capped
         assert own.iterations == first.iterations
         fit = math.floor(limit / (ITERATION_TIME_MARGIN * own.solve_time_ms / 1e3 / own.iterations))
-        assert backend.iteration_cap == min(fit, 201)
-        res = backend.solve(p, lbw1, ubw1, warm)
+        assert backend.iteration_cap == min(fit, 201) == backend.caps[0]
+        res = backend.solve(p, lbw1, ubw1, warm)  # the estimate is the cold one: the first cap
         if fit < free.iterations:
             # Stopped by the cap: its iterate counts only if it is feasible (0 iterations:
             # the guess, never).
@@ -249,17 +248,6 @@ def test_max_wall_time_caps_the_warm_iterations(first_step) -> None:
         else:
             assert res.iterations == free.iterations and res.success
             np.testing.assert_allclose(res.w, free.w, atol=1e-12)
-
-
-def test_iteration_cap_from_the_time_per_iteration() -> None:
-    # 90 ms at 10 ms per iteration, with the margin: floor(9 / 1.25) = 7.
-    assert ITERATION_TIME_MARGIN == 1.25
-    assert iteration_cap(0.09, 0.01, 200) == 7
-    assert iteration_cap(0.09, 0.01, 5) == 6  # fatrop takes max_iter + 1 at most
-    assert iteration_cap(1e-6, 0.01, 200) == 0
-    assert iteration_cap(0.09, 0.0, 200) == 201  # no time measured
-    # fatrop's max_iter for them: it counts from 0, and 0 returns the guess.
-    assert [capped_max_iter(c) for c in (7, 1, 0)] == [6, 0, 0]
 
 
 @pytest.mark.parametrize("bad", [0.0, -1.0, float("nan"), float("inf"), "fast", True])
@@ -276,3 +264,23 @@ def test_controller_gives_fatrop_its_budget() -> None:
         pytest.approx(0.040)
     )
     assert Controller(problem, solver="fatrop").backend.max_wall_time is None
+
+
+def test_a_busier_machine_gets_a_smaller_cap(first_step) -> None:
+    """The warm solvers' caps come from the cold solve's time per iteration. When the
+    estimate rises (a slower machine), the next warm solve runs the smallest cap, and its
+    own time brings the estimate back down, slowly."""
+    tr, p, (lbw, ubw, cold), (lbw1, ubw1, warm) = _next_step(first_step)
+    first = FatropBackend(tr).solve(p, lbw, ubw, cold)
+    per_iteration = first.solve_time_ms / 1e3 / first.iterations  # [s]
+    backend = FatropBackend(tr, {"max_wall_time": 20 * ITERATION_TIME_MARGIN * per_iteration})
+    backend.solve(p, lbw, ubw, cold)
+    caps = backend.caps
+    assert len(caps) == 3 and caps[0] == backend.iteration_cap and caps[0] > caps[-1] >= 1
+    free = FatropBackend(tr, {"tol": REAL_TIME_TOL}).solve(p, lbw1, ubw1, warm)
+    assert free.iterations > caps[-1]
+    busy = backend.iteration_time * 10.0  # as if the machine had become ten times slower
+    backend.iteration_time = busy
+    res = backend.solve(p, lbw1, ubw1, warm)
+    assert res.iterations == caps[-1]
+    assert per_iteration / 10 < backend.iteration_time < busy

@@ -25,8 +25,9 @@ Two things IPOPT does that fatrop does not, done here (docs/solvers.md, measurem
 
 And one for the controller's budget:
 
-* **A time limit as an iteration cap.** fatrop has no wall-time option; ``max_wall_time``
-  caps the warm solver's iterations at what fits at the measured time per iteration.
+* **A time limit as iteration caps.** fatrop has no wall-time option; ``max_wall_time``
+  caps the warm solver's iterations at what fits at the measured time per iteration, with a
+  few caps built so that a busier machine gets a smaller one (:mod:`.fatrop_budget`).
 
 A point where fatrop stops at its own acceptable level (CasADi reports a failure) is checked
 here against the KKT conditions and returned as solved (``SOLVER_RET_ACCEPTABLE``).
@@ -34,7 +35,6 @@ here against the KKT conditions and returned as solved (``SOLVER_RET_ACCEPTABLE`
 
 from __future__ import annotations
 
-import math
 import time
 from collections.abc import Mapping
 from typing import Any
@@ -46,6 +46,15 @@ from cnmpc.errors import InputError
 from cnmpc.ocp.transcription import Transcription
 from cnmpc.solvers.base import Guess, SolveResult
 from cnmpc.solvers.deadline import primal_feasible, slack_indices
+from cnmpc.solvers.fatrop_budget import (
+    REAL_TIME_TOL,
+    bank_caps,
+    capped_max_iter,
+    choose_cap,
+    iteration_cap,
+    updated_iteration_time,
+    wall_time_option,
+)
 from cnmpc.solvers.nlp_pair import build_solver, cold_and_warm, plugin_options
 
 #: fatrop's own options (``fatrop`` dict), overridable by the caller. ``tol`` is on the scaled
@@ -62,9 +71,6 @@ WARM_OPTIONS: dict[str, Any] = {"mu_init": 1e-4, "bound_push": 1e-6}
 #: Obstacle slack of the rolled-out guess above what its constraints need [m²]: keeps the
 #: tightest constraint off zero, where the barrier's first step would be cut short.
 SLACK_MARGIN = 1e-4
-#: The iteration cap for ``max_wall_time`` assumes an iteration takes this times as long as
-#: the average one of the first cold solve: room for a busier machine.
-ITERATION_TIME_MARGIN = 1.25
 #: A solve fatrop did not call a success is still used when its point is this close to a KKT
 #: point of the scaled problem (dual) and feasible to this (primal) [m², rad]: fatrop's own
 #: acceptable point (``tol_acceptable`` 1e-6 for ``acceptable_iter`` 15 iterations), which
@@ -85,17 +91,22 @@ class FatropBackend:
     ``codegen``: ``True`` or a :class:`~cnmpc.solvers.codegen.CodegenOptions` to evaluate the
     NLP's functions as compiled C (cached on disk, see ``docs/solvers.md``), and
     ``max_wall_time`` [s], a time limit on the warm solves as IPOPT's. fatrop has no time
-    limit of its own, so the limit becomes an iteration cap on the warm solver: the iterations
-    that fit in ``max_wall_time`` at the time per iteration of the first cold solve (the
-    controller's warm-up) times :data:`ITERATION_TIME_MARGIN`. The warm solver is built after
-    that solve; the cap is not re-measured later.
+    limit of its own, so the limit becomes iteration caps on the warm solvers
+    (:mod:`.fatrop_budget`): the iterations that fit in ``max_wall_time`` at the time per
+    iteration of the first cold solve (the controller's warm-up), and fractions of that. The
+    warm solvers are built after that solve; each warm solve runs the one with the largest
+    cap that fits at the running estimate of the time per iteration, which every warm solve
+    updates. Under a limit the warm solves stop at ``tol`` :data:`REAL_TIME_TOL` unless the
+    caller set ``tol``.
 
     Attributes:
         build_time_s: generating and compiling C [s]; 0.0 on a cache hit or without codegen.
         load_time_s: loading the compiled library into the solver [s]; 0.0 without codegen.
         max_wall_time: the time limit on warm solves [s], or ``None``.
-        iteration_cap: the most iterations a warm solve takes under ``max_wall_time``;
-            ``None`` before the first cold solve or without a limit.
+        iteration_cap: the most iterations a warm solve takes under ``max_wall_time`` (the
+            largest cap); ``None`` before the first cold solve or without a limit.
+        caps: the warm solvers' caps, largest first; ``()`` until then.
+        iteration_time: the running estimate of the time per iteration [s]; 0.0 until then.
     """
 
     name = "fatrop"
@@ -128,9 +139,15 @@ class FatropBackend:
         user = dict(options or {})
         self.max_wall_time = wall_time_option(user.pop("max_wall_time", None))
         self.iteration_cap: int | None = None
+        self.caps: tuple[int, ...] = ()
+        self.iteration_time = 0.0
         self._nlp, self._casadi_options = nlp, casadi_options
-        self._options = plugin_options(user, DEFAULT_OPTIONS, WARM_OPTIONS)
+        warm_defaults = dict(WARM_OPTIONS)
+        if self.max_wall_time is not None:
+            warm_defaults["tol"] = REAL_TIME_TOL
+        self._options = plugin_options(user, DEFAULT_OPTIONS, warm_defaults)
         self._warm: cs.Function | None = None
+        self._bank: tuple[cs.Function, ...] = ()  # one warm solver per cap in ``caps``
         if self.max_wall_time is None:
             pair = cold_and_warm("fatrop", nlp, casadi_options, user, DEFAULT_OPTIONS, WARM_OPTIONS)
             self._cold, self._warm = pair.cold, pair.warm
@@ -156,6 +173,7 @@ class FatropBackend:
         # A guess with multipliers was shifted from a solution (fatrop itself ignores them).
         warm = guess.lam_g is not None
         solver = self._warm_solver() if warm else self._cold
+        bank = warm and bool(self._bank)
         t0 = time.perf_counter()
         try:
             sol = solver(**args)
@@ -172,19 +190,17 @@ class FatropBackend:
         if not success and self._acceptable(w, args["p"], lam_w, lam_g, lbw, ubw):
             status, success = ACCEPTABLE, True
         iterations = int(stats.get("iter_count", 0))
-        capped = warm and self.iteration_cap is not None and iterations > 0
+        capped = bank and iterations > 0
+        if capped:
+            self.iteration_time = updated_iteration_time(self.iteration_time, dt / 1e3 / iterations)
         if not success and capped and status == CAPPED:
             # Stopped by the time budget's iteration cap: its iterate, if feasible, as IPOPT's.
             g = np.asarray(self._g(w, p)).ravel()
             slacks = slack_indices(tr)
             success = primal_feasible(w, g, (lbw, ubw), (tr.lbg, tr.ubg), slacks=slacks)
         if not warm and self.max_wall_time is not None and self.iteration_cap is None:
-            # The warm solver with max_iter from the budget and this solve's time per iteration.
-            opts = self._options.warm
-            per_iteration = dt / 1e3 / max(iterations, 1)
-            cap = iteration_cap(self.max_wall_time, per_iteration, int(opts["max_iter"]))
-            self._warm = self._build("fatrop_warm", {**opts, "max_iter": capped_max_iter(cap)})
-            self.iteration_cap = cap
+            # The warm solvers with max_iter from the budget and this solve's time per iteration.
+            self._build_bank(dt / 1e3 / max(iterations, 1))
         return SolveResult(
             w=w,
             lam_w=lam_w / scale,
@@ -196,9 +212,22 @@ class FatropBackend:
         )
 
     def _warm_solver(self) -> cs.Function:
-        if self._warm is None:  # a budget, but no cold solve timed yet: uncapped
+        if self._bank:
+            return self._bank[choose_cap(self.caps, self.max_wall_time, self.iteration_time)]
+        if self._warm is None:  # no budget, or no cold solve timed yet: uncapped
             self._warm = self._build("fatrop_warm", self._options.warm)
         return self._warm
+
+    def _build_bank(self, per_iteration: float) -> None:
+        """The warm solvers for the budget, at ``per_iteration`` [s] (the cold solve's)."""
+        opts = self._options.warm
+        cap = iteration_cap(self.max_wall_time, per_iteration, int(opts["max_iter"]))
+        self.caps = bank_caps(cap)
+        self._bank = tuple(
+            self._build(f"fatrop_warm_{c}", {**opts, "max_iter": capped_max_iter(c)})
+            for c in self.caps
+        )
+        self.iteration_cap, self.iteration_time = self.caps[0], per_iteration
 
     def _build(self, name: str, opts: Mapping[str, Any]) -> cs.Function:
         """One solver of the NLP with these fatrop options; its code times are added up."""
@@ -232,34 +261,6 @@ class FatropBackend:
             float(np.max(np.maximum(lbw - w, w - ubw), initial=0.0)),
         )
         return float(np.max(np.abs(grad))) <= ACCEPTABLE_DUAL and primal <= ACCEPTABLE_PRIMAL
-
-
-def wall_time_option(value: object) -> float | None:
-    """The ``max_wall_time`` option [s]: ``None`` or a finite number > 0."""
-    if value is None:
-        return None
-    if isinstance(value, bool) or not isinstance(value, int | float) or not value > 0:
-        raise InputError(f"fatrop max_wall_time must be a number of seconds > 0, got {value!r}")
-    if not math.isfinite(value):
-        raise InputError(f"fatrop max_wall_time must be finite, got {value!r}")
-    return float(value)
-
-
-def iteration_cap(max_wall_time: float, iteration_time: float, max_iter: int) -> int:
-    """The iterations that fit in ``max_wall_time`` [s] at ``iteration_time`` [s] each, times
-    :data:`ITERATION_TIME_MARGIN`: at most ``max_iter + 1`` (what fatrop takes with
-    ``max_iter``), all of them if no time was measured."""
-    if not iteration_time > 0:
-        return max_iter + 1
-    fit = math.floor(max_wall_time / (ITERATION_TIME_MARGIN * iteration_time))
-    return max(0, min(max_iter + 1, fit))
-
-
-def capped_max_iter(cap: int) -> int:
-    """fatrop's ``max_iter`` for at most ``cap`` iterations: it counts its first step as
-    iteration 0 and stops after ``max_iter + 1``, and with ``max_iter=0`` returns the guess
-    (a failure, which the controller replaces by the previous plan)."""
-    return max(0, cap - 1)
 
 
 def objective_scale(gradient: np.ndarray) -> float:
