@@ -90,6 +90,60 @@ def test_commands_that_keep_clear_or_leave_are_unchanged() -> None:
     )
 
 
+def _down_jacobian(robot, points, tool) -> np.ndarray:
+    """Joint velocities that move the tool along world −z at 90 % of the velocity limit."""
+    J = np.stack(
+        [
+            (robot.test_point_positions(FIXED_Q0 + 1e-6 * e, points)[-1] - tool) / 1e-6
+            for e in np.eye(robot.n_joints)
+        ],
+        axis=1,
+    )
+    v = np.linalg.pinv(J) @ np.array([0.0, 0.0, -1.0])
+    return v * 0.9 / np.max(np.abs(v) / robot.v_max)
+
+
+def test_when_no_scale_keeps_clear_the_least_bad_one_is_taken() -> None:
+    """A robot that cannot brake in time (here: its family keeps at least half the speed
+    towards a point 1 mm outside its minimum distance) enters it at every scale. The guard
+    then brakes as hard as it can rather than passing the command on: a stale fallback plan
+    into a table is stopped short. A moving point that closes in faster than the command
+    retreats is the other case: there the command does better than standing still, and it is
+    kept."""
+    robot, points, tool = _setup()
+    positions, d_min = _positions(robot, points), _d_min(points)
+    v = _down_jacobian(robot, points, tool)
+    obstacle = tool + np.array([0.0, 0.0, -(points[-1].d_min + 1e-3)])
+    obs = Obstacles(obstacle[None])
+    assert _clearances(robot, FIXED_Q0, points, obs.points).min() > 0
+
+    def family(a: float) -> np.ndarray:
+        return (0.5 + 0.5 * a) * v
+
+    def inside(v_: np.ndarray) -> float:
+        return -_clearances(robot, FIXED_Q0 + TS * v_, points, obs.points).min()
+
+    assert inside(family(0.0)) > 1e-3 and inside(v) > inside(family(0.0))
+    v_out, alpha = guard_velocity(positions, d_min, obs, FIXED_Q0, v, TS, family=family)
+    assert alpha == 0.0
+    np.testing.assert_allclose(v_out, family(0.0))
+
+    # The point rises towards the tool at 1 m/s; the command lifts the tool more slowly:
+    # both standing still and lifting end inside, lifting less deep.
+    down = np.linalg.norm(robot.test_point_positions(FIXED_Q0 + TS * v, points)[-1] - tool)
+    up = -v * 0.02 / down  # lifts the tool by about 2 cm in the sample
+    moving = Obstacles(obstacle[None], velocities=np.array([[0.0, 0.0, 1.0]]))
+
+    def inside_moving(v_: np.ndarray) -> float:
+        later = moving.points + TS * moving.velocities
+        return -_clearances(robot, FIXED_Q0 + TS * v_, points, later).min()
+
+    assert 0 < inside_moving(up) < inside_moving(0 * up)
+    v_out, alpha = guard_velocity(positions, d_min, moving, FIXED_Q0, up, TS)
+    assert alpha == 1.0
+    np.testing.assert_array_equal(v_out, up)
+
+
 def test_a_motion_through_an_obstacle_within_the_sample_is_scaled() -> None:
     """The tool sweeps past an obstacle point: clear at the start and at the end of the
     sample, inside the minimum distance half way. The end alone passes; the motion through

@@ -15,8 +15,12 @@ the jerk-limited ramp from the last command to the new one, sampled along the sa
 its end). The family ``v(α)`` is ``α·v`` kept within the acceleration limits around the last
 command, so ``α = 0`` is the hardest braking the limits allow. For static obstacles and a robot
 at rest, ``α = 0`` (standing still) is always admissible. When even ``α = 0`` is not (a moving
-obstacle closes in, or the robot cannot brake in time), the command is left to the optimiser,
-which predicts the obstacles' motion and plans within the same limits.
+obstacle closes in, the robot cannot brake in time, or a real robot's tracking error took it a
+millimetre further than planned), the guard takes, among :data:`LAST_RESORT` scales, the one
+whose motion breaks the rule least (:func:`rule_excess`), the largest on a tie. So a stale
+fallback plan that would drive on into a table is braked (measured on MuJoCo: it went 106 mm
+inside d_min when the command was left unscaled), and an evasive command that does better
+than braking is kept.
 """
 
 from __future__ import annotations
@@ -29,6 +33,8 @@ from cnmpc.ocp.obstacles import Obstacles
 
 BISECTIONS = 12  # α to within 2.4e-4 of the largest admissible scale
 TOLERANCE = 1e-6  # [m] solver tolerance: active constraints end ~1e-9 m inside d_min
+#: The scales compared when none keeps the rule (α = 0 included: the hardest braking).
+LAST_RESORT = (0.0, 0.25, 0.5, 0.75, 1.0)
 
 #: ``Q (m, n) -> (m, nR, 3)``: world positions of the test points [m] at m configurations.
 Positions = Callable[[np.ndarray], np.ndarray]
@@ -47,6 +53,15 @@ def pair_clearances(P: np.ndarray, d_min: np.ndarray, obstacle_points: np.ndarra
     points (..., m, 3) (broadcast over leading axes)."""
     d = np.linalg.norm(P[..., :, None, :] - obstacle_points[..., None, :, :], axis=-1)
     return d - d_min[:, None]
+
+
+def rule_excess(after: np.ndarray, clear: np.ndarray, depth_max: float) -> float:
+    """How far clearances ``after`` (m instants, K pairs) [m] break the guard's rule, at the
+    worst instant: the depths by which pairs ``clear`` now go beyond :data:`TOLERANCE` inside,
+    plus the growth of the others' total depth beyond ``depth_max`` [m]; 0.0 if kept."""
+    entered = np.maximum(-after[:, clear] - TOLERANCE, 0.0).sum(axis=-1)
+    depth = np.maximum(-after[:, ~clear], 0.0).sum(axis=-1)
+    return float(np.max(entered + np.maximum(depth - depth_max, 0.0), initial=0.0))
 
 
 def held_motion(q: np.ndarray, Ts: float) -> Motion:
@@ -127,8 +142,13 @@ def guard_velocity(
 
     if within(both[1:]):
         return v, 1.0
-    if not admissible(0.0):
-        return v, 1.0  # cannot be kept clear within the limits: trust the prediction
+    if not admissible(0.0):  # no scale keeps the rule: the one that breaks it least
+        excess = [
+            rule_excess(clearances(*motion(family(a))), clear, depth_max) for a in LAST_RESORT
+        ]
+        best = max(range(len(LAST_RESORT)), key=lambda i: (-excess[i], LAST_RESORT[i]))
+        alpha = LAST_RESORT[best]
+        return (v, 1.0) if alpha == 1.0 else (family(alpha), alpha)
     lo, hi = 0.0, 1.0
     for _ in range(BISECTIONS):
         mid = 0.5 * (lo + hi)
