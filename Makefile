@@ -29,10 +29,12 @@ $(CHROMIUM):
 demo: $(VENV)/.installed
 	$(BIN)/cnmpc reproduce --out $(OUT)
 
+# One pytest worker per core (pytest-xdist); one BLAS thread each, so that the workers do not
+# oversubscribe the cores (the tests' matrices are small, and some tests run wall-clock loops).
 test: $(VENV)/.installed-test $(CHROMIUM)
 	$(BIN)/ruff check src tests
 	$(BIN)/ruff format --check src tests
-	$(BIN)/python -m pytest -q
+	OMP_NUM_THREADS=1 OPENBLAS_NUM_THREADS=1 $(BIN)/python -m pytest -q -n auto
 
 clean:
 	rm -rf $(VENV) $(OUT) .pytest_cache
