@@ -16,7 +16,7 @@ from cnmpc.control.clearance_guard import Motion, guard_velocity
 from cnmpc.control.collision_guard import collision_clearances
 from cnmpc.control.command import Command, StepStatus
 from cnmpc.control.guard_motion import brake_times, ramp_and_brake
-from cnmpc.control.safety import clamp_velocity, decelerate
+from cnmpc.control.safety import brake_within_limits, clamp_velocity, decelerate
 from cnmpc.control.warm_start import Shift, shift_guess, shift_index
 from cnmpc.errors import InputError
 from cnmpc.ocp.obstacles import Obstacles
@@ -239,6 +239,10 @@ class Controller:
             else:
                 status = StepStatus.STOPPING
                 v = decelerate(self._last_v, robot.v_max, pb.Ts, self._dv_max)
+            # No solve planned this command: keep every joint able to stop before its limit.
+            v = brake_within_limits(
+                v, q, self._last_v, robot.q_min, robot.q_max, pb.Ts, self._dv_max
+            )
 
         last = self._last_v
         v = clamp_velocity(v, q, robot.q_min, robot.q_max, robot.v_max, pb.Ts, last, self._dv_max)

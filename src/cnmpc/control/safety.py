@@ -55,6 +55,46 @@ def _clip(v: np.ndarray, lo: np.ndarray, hi: np.ndarray) -> np.ndarray:
     return np.minimum(np.maximum(v, lo), hi)
 
 
+def brake_within_limits(
+    v: np.ndarray,
+    q: np.ndarray,
+    v_last: np.ndarray,
+    q_min: np.ndarray,
+    q_max: np.ndarray,
+    Ts: float,
+    dv_max: np.ndarray,
+) -> np.ndarray:
+    """``v`` no faster towards a joint limit than a robot that then brakes as hard as
+    ``dv_max`` allows can stop from before the limit.
+
+    For the commands that no solve planned (the fallback plan's next velocity, the stop):
+    a solved plan keeps its joints within their bounds over the horizon, but the plan's last
+    velocity may still head for a limit, and :func:`clamp_velocity`'s room is one sample's.
+    This sample covers ``Ts·(v_last + v)/2`` and braking from ``v`` by ``dv_max`` per sample
+    ``Ts·v²/(2·dv_max)`` plus at most ``Ts·dv_max/8`` (the last, partial sample); ``v`` is
+    the largest speed for which both fit in the room, 0 at the least (a joint at rest is
+    never pushed away from its limit), and the hardest braking (``v_last ∓ dv_max``, to rest
+    at most) where not even that fits. Non-finite limits impose nothing.
+
+    Args:
+        v, v_last: the command and the last one [rad/s or m/s].
+        q, q_min, q_max: measured configuration and joint limits [rad or m].
+        Ts: sample time [s].
+        dv_max: the largest velocity change per sample (> 0) [rad/s or m/s].
+    """
+    with np.errstate(invalid="ignore"):
+        room_hi = np.where(np.isfinite(q_max), q_max - q, np.inf)
+        room_lo = np.where(np.isfinite(q_min), q - q_min, np.inf)
+        up = dv_max * (2.0 * room_hi / Ts - v_last)  # (the discriminant) / 4
+        down = dv_max * (2.0 * room_lo / Ts + v_last)
+        fit_hi = np.maximum(np.sqrt(np.maximum(up, 0.0)) - dv_max / 2, 0.0)
+        fit_lo = np.minimum(dv_max / 2 - np.sqrt(np.maximum(down, 0.0)), 0.0)
+        # No speed fits: brake as hard as allowed, to rest at most (never reverse).
+        hi = np.where(up >= 0.0, fit_hi, np.maximum(v_last - dv_max, 0.0))
+        lo = np.where(down >= 0.0, fit_lo, np.minimum(v_last + dv_max, 0.0))
+    return _clip(v, lo, hi)
+
+
 def decelerate(
     v_last: np.ndarray, v_max: np.ndarray, Ts: float, dv_max: np.ndarray | None = None
 ) -> np.ndarray:
