@@ -20,10 +20,10 @@ from cnmpc.solvers.fatrop_budget import (
 
 
 def test_iteration_cap_from_the_time_per_iteration() -> None:
-    # 90 ms at 10 ms per iteration, with the margin: floor(9 / 1.25) = 7.
-    assert ITERATION_TIME_MARGIN == 1.25
-    assert iteration_cap(0.09, 0.01, 200) == 7
-    assert iteration_cap(0.09, 0.01, 5) == 6  # fatrop takes max_iter + 1 at most
+    # 90 ms at 10 ms per iteration, with the margin: floor(9 / 1.5) = 6.
+    assert ITERATION_TIME_MARGIN == 1.5
+    assert iteration_cap(0.09, 0.01, 200) == 6
+    assert iteration_cap(0.09, 0.01, 4) == 5  # fatrop takes max_iter + 1 at most
     assert iteration_cap(1e-6, 0.01, 200) == 0
     assert iteration_cap(0.09, 0.0, 200) == 201  # no time measured
     # fatrop's max_iter for them: it counts from 0, and 0 returns the guess.
@@ -48,16 +48,16 @@ def test_bank_caps_start_at_the_cap_and_fall(cap: int) -> None:
 
 def test_choose_cap_takes_the_largest_that_fits() -> None:
     caps = (20, 12, 7)
-    # 100 ms at 4 ms per iteration with the margin: 20 fit.
-    assert choose_cap(caps, 0.1, 0.004) == 0
-    # At 8 ms: floor(100 / 10) = 10 fit, so 7 (not 12).
-    assert choose_cap(caps, 0.1, 0.008) == 2
-    # At 6 ms: floor(100 / 7.5) = 13 fit: 12.
-    assert choose_cap(caps, 0.1, 0.006) == 1
+    # 120 ms at 4 ms per iteration with the margin: floor(120 / 6) = 20 fit.
+    assert choose_cap(caps, 0.12, 0.004) == 0
+    # At 8 ms: floor(120 / 12) = 10 fit, so 7 (not 12).
+    assert choose_cap(caps, 0.12, 0.008) == 2
+    # At 6 ms: floor(120 / 9) = 13 fit: 12.
+    assert choose_cap(caps, 0.12, 0.006) == 1
     # Nothing fits: the smallest, the least overrun.
-    assert choose_cap(caps, 0.1, 1.0) == 2
+    assert choose_cap(caps, 0.12, 1.0) == 2
     # No time measured yet: the largest.
-    assert choose_cap(caps, 0.1, 0.0) == 0
+    assert choose_cap(caps, 0.12, 0.0) == 0
 
 
 def test_the_estimate_rises_at_once_and_falls_slowly() -> None:

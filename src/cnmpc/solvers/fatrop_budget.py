@@ -17,8 +17,9 @@ import math
 from cnmpc.errors import InputError
 
 #: A cap assumes an iteration takes this times the estimated time per iteration: room for
-#: the spread between iterations (line search, restoration).
-ITERATION_TIME_MARGIN = 1.25
+#: the spread between iterations (line search, restoration). At 1.25, 3 of 32 runs of
+#: `cnmpc verify` (2026-12-17 12:51 UTC) had one step 4–7 ms over its 100 ms period.
+ITERATION_TIME_MARGIN = 1.5
 #: The warm solvers' caps as fractions of the cap at the first cold solve's time per
 #: iteration: for a machine up to about three times slower than during the warm-up.
 CAP_FRACTIONS = (1.0, 0.6, 0.35)
