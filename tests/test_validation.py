@@ -180,7 +180,7 @@ CASES: list[tuple[str, Callable[[], object], type[Exception], str]] = [
     ("w-scalar", lambda: cnmpc.Weights(r_O=-1.0), InputError, "weights.r_O"),
     ("w-len", lambda: _problem(weights=cnmpc.Weights(Qv=[1, 2])), InputError, "shape (7,)"),
     ("obs-mode", lambda: cnmpc.ObstacleSettings(mode="wall"), InputError, "obstacle mode"),
-    ("obs-slots", lambda: cnmpc.ObstacleSettings(slots=0), InputError, "slots must be"),
+    ("obs-slots", lambda: cnmpc.ObstacleSettings(slots=-1), InputError, "slots must be"),
     (
         "obs-tp",
         lambda: cnmpc.ObstacleSettings(test_points=[1]),

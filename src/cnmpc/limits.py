@@ -71,8 +71,10 @@ DURATION = Range(0.0, 1e6, "s", open_low=True)
 TIME = Range(-1e10, 1e10, "s")
 #: Tolerances and lengths that must be > 0 [m or rad].
 TOLERANCE = Range(0.0, 1e4, "m or rad", open_low=True)
-#: Obstacle points per test point passed to the solver (K).
+#: Sphere pairs, or spheres per primitive, passed to the solver per stage.
 SLOTS = Range(1, 1000)
+#: Obstacle points per test point passed to the solver (K); 0: the controller takes no points.
+POINT_SLOTS = Range(0, 1000)
 #: The barrier's continuation threshold, a fraction of d_min² (the barrier divides by it).
 BARRIER_MARGIN = Range(1e-3, 1.0)
 #: Time budgets of one controller step [ms] (> 0; inf: no budget).

@@ -11,6 +11,7 @@ import pytest
 
 from cnmpc import Controller, Pose, PoseTarget, simulate
 from cnmpc.ocp import transcribe
+from cnmpc.ocp.collision_bodies import SphereClearances
 from cnmpc.ocp.collision_slots import PARK
 from cnmpc.scene import Scene, clearance_value, signed_distance
 
@@ -31,8 +32,13 @@ def test_rows_are_the_pair_and_primitive_clearances_of_the_chosen_slots(
     Q = w[np.stack(tr.x_idx)][:, : robot.n_joints]
     C = np.array([_centres(robot, q) for q in Q])  # (N+1, m, 3)
     p = np.zeros(tr.params.size)
+    b = col.bodies
+    predicted = SphereClearances(b.self_clearances(C), b.scene_clearances(C))  # NumPy, from C
     tr.pack_params(
-        p, home=robot.home, refs=[Pose(np.zeros(3), np.eye(3))] * tr.N, predicted_centres=C
+        p,
+        home=robot.home,
+        refs=[Pose(np.zeros(3), np.eye(3))] * tr.N,
+        predicted_clearances=predicted,
     )
     g = np.asarray(cs.Function("g", [tr.w, tr.p], [tr.g])(w, p)).ravel()
     radii = model.radii()
@@ -128,3 +134,19 @@ def test_self_collision_keeps_the_folding_arm_out_of_itself(
     # Held at the boundary, the guard's depth tolerance (1e-6 m per step) lets a pair creep in
     # by a few µm per second under the acceleration limits: well below a tenth of a millimetre.
     assert _fold(collision_problem, sphere_centres, True, solver) > -1e-4
+
+
+def test_compiled_clearances_match_the_numpy_ones(collision_problem, collision_scene) -> None:
+    """``clearances_along`` (one mapped CasADi call) against the NumPy distances of the sphere
+    centres, for every pair and every moving sphere against every primitive."""
+    pb = collision_problem(mode="constraint")
+    b = transcribe(pb).collision.bodies
+    Q = RNG.uniform(-2.0, 2.0, (7, pb.robot.n_joints))
+    C = b.centres_along(Q)
+    got = b.clearances_along(Q)
+    assert got.own.shape == (7, len(b.pairs))
+    assert got.scene.shape == (7, len(collision_scene), len(b.scene_bodies))
+    np.testing.assert_allclose(got.own, b.self_clearances(C), atol=1e-12)
+    np.testing.assert_allclose(got.scene, b.scene_clearances(C), atol=1e-12)
+    one = b.clearances_along(Q[2])  # one configuration, as the guard passes it
+    np.testing.assert_allclose(one.own[0], got.own[2], atol=1e-12)

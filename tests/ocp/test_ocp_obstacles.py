@@ -201,3 +201,30 @@ def test_obstacles_empty_points_with_empty_velocities():
     obs = Obstacles([], [])
     assert len(obs) == 0
     assert obs.velocities.shape == (0, 3)
+
+
+def test_no_point_slots_give_no_point_rows_and_refuse_points() -> None:
+    """``slots = 0``: a controller for primitives or self-collision alone has no obstacle-point
+    rows (54 per stage on the Panda otherwise), and a step given points is an error, not a
+    silent ignore."""
+    from cnmpc import Controller
+
+    robot = lwr4()
+    target = PoseTarget(Pose(np.array([0.4, 0.0, 0.6]), np.eye(3)))
+
+    def problem(slots: int) -> Problem:
+        settings = ObstacleSettings(mode=ObstacleMode.CONSTRAINT, slots=slots)
+        return Problem(robot=robot, task=target, horizon=3, obstacles=settings)
+
+    with_points, without = transcribe(problem(2)), transcribe(problem(0))
+    n_r = len(problem(2).test_points)
+    assert with_points.params.n_points == n_r and without.params.n_points == 0
+    assert with_points.ng[1] - without.ng[1] == n_r * 2  # the sphere-pair rows remain
+    ctl = Controller(problem(0), solver="rti")
+    assert ctl.step(np.zeros(7), obstacles=None).ok
+    with pytest.raises(
+        InputError, match=r"takes no obstacle points \(obstacles.slots = 0\), got 1"
+    ):
+        ctl.step(np.zeros(7), obstacles=[[0.3, 0.3, 0.3]])
+    with pytest.raises(InputError, match=r"obstacles.slots.*\[0, 1000\].*-1"):
+        ObstacleSettings(slots=-1)

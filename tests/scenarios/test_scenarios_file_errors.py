@@ -78,6 +78,15 @@ CASES = {
         "[obstacles] key 'points[0].speed' (line 25): unknown key; allowed keys here: "
         "position, velocity",
     ),
+    "no slots for the points": (
+        ('mode = "cost"', 'mode = "cost"\nslots = 0'),
+        "[obstacles] key 'slots' (line 22): 0 takes no obstacle points, but the file gives 1; "
+        "set slots ≥ 1 or remove [[obstacles.points]]",
+    ),
+    "negative slots": (
+        ('mode = "cost"', 'mode = "cost"\nslots = -1'),
+        "[obstacles] key 'slots' (line 22): expected an integer in [0, 1000], got number -1",
+    ),
     "wrong type": (
         ("Ts = 0.1", 'Ts = "fast"'),
         "[controller] key 'Ts' (line 31): expected a finite number in [0.0001, 10] s, got string 'fast'",

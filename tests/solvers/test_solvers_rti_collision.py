@@ -17,8 +17,8 @@ def _point(pb, tr, q: np.ndarray):
     p = np.zeros(tr.params.size)
     refs = [pb.task.reference(k * pb.Ts) for k in range(1, tr.N + 1)]
     w = tr.hold(q)
-    C = tr.collision.bodies.centres_along(np.tile(q, (tr.N + 1, 1)))
-    tr.pack_params(p, home=robot.home, refs=refs, predicted_centres=C)
+    C = tr.collision.bodies.clearances_along(np.tile(q, (tr.N + 1, 1)))
+    tr.pack_params(p, home=robot.home, refs=refs, predicted_clearances=C)
     lbw, ubw = tr.bounds(q)
     return p, lbw, ubw, Guess(w)
 

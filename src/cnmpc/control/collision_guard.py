@@ -21,12 +21,12 @@ def collision_clearances(tr: Transcription) -> Clearances | None:
     use_scene = bool(col.scene_constraint and col.n_prims)
 
     def clearances(Q: np.ndarray) -> np.ndarray:
-        C = bodies.centres_along(np.atleast_2d(Q))  # (m, spheres, 3)
+        own, scene = bodies.clearances_along(np.atleast_2d(Q))  # one CasADi call
         parts = []
         if use_self:
-            parts.append(bodies.self_clearances(C))
+            parts.append(own)
         if use_scene:
-            parts.append(bodies.scene_clearances(C).reshape(len(C), -1))
+            parts.append(scene.reshape(len(scene), -1))
         return np.concatenate(parts, axis=1)
 
     return clearances

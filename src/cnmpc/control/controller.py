@@ -19,6 +19,7 @@ from cnmpc.control.guard_motion import brake_times, ramp_and_brake
 from cnmpc.control.safety import brake_within_limits, clamp_velocity, decelerate
 from cnmpc.control.warm_start import Shift, shift_guess, shift_index
 from cnmpc.errors import InputError
+from cnmpc.ocp.collision_bodies import SphereClearances
 from cnmpc.ocp.obstacles import Obstacles
 from cnmpc.ocp.problem import Problem
 from cnmpc.ocp.transcription import reference_row, transcribe
@@ -178,6 +179,11 @@ class Controller:
         q = robot.check_q(q)
         t = finite_time(t)
         obs = Obstacles.coerce(obstacles)
+        if len(obs) and not pb.obstacles.slots and pb.obstacles.mode.value != "none":
+            raise InputError(
+                f"this controller takes no obstacle points (obstacles.slots = 0), got {len(obs)}; "
+                "build it with obstacles.slots ≥ 1 to keep clear of points"
+            )
         if v_sent is not None:
             self._last_v = self._start_velocity(v_sent)
         N, n = pb.horizon, robot.n_joints
@@ -187,21 +193,21 @@ class Controller:
         predicted = None
         if tr.params.n_points and len(obs) > tr.params.slots:
             predicted = self._predicted_points(guess.w)
-        centres = self._predicted_centres(guess.w)
+        spheres = self._predicted_clearances(guess.w)
         tr.pack_params(
             self._p,
             home=robot.home,
             ref_rows=refs,
             obstacles=obs,
             predicted_points=predicted,
-            predicted_centres=centres,
+            predicted_clearances=spheres,
         )
         if self._split:  # linearise at the shifted guess: needs no measurement (docs/solvers.md)
             self._prepare(guess)
         t_feedback = time.perf_counter()  # from here on the step needs the measured q
         lbw, ubw = tr.bounds(q, self._theta, self._last_v)
         res = self._solve(lbw, ubw, guess)
-        slotted = predicted is not None or centres is not None
+        slotted = predicted is not None or spheres is not None
         if (
             slotted
             and res.success
@@ -306,8 +312,8 @@ class Controller:
         chosen again only when the new plan violates a pair left out of them."""
         tr, robot = self.transcription, self.robot
         before = self._p[tr.params.obstacles].copy()
-        centres = self._predicted_centres(res.w)
-        missed = centres is not None and tr.collision.missed(self._p[tr.params.collision], centres)
+        spheres = self._predicted_clearances(res.w)
+        missed = spheres is not None and tr.collision.missed(self._p[tr.params.collision], spheres)
         if not points_slotted and not missed:
             return res
         tr.pack_params(
@@ -316,7 +322,7 @@ class Controller:
             ref_rows=refs,
             obstacles=obs,
             predicted_points=self._predicted_points(res.w) if points_slotted else None,
-            predicted_centres=centres,
+            predicted_clearances=spheres,
         )
         same_obs = not points_slotted or _same_slots(
             before, self._p[tr.params.obstacles], tr.params.n_points
@@ -401,13 +407,14 @@ class Controller:
         v0 = as_array("v0", v0, (robot.n_joints,))
         return np.clip(v0, -robot.v_max, robot.v_max)
 
-    def _predicted_centres(self, w: np.ndarray) -> np.ndarray | None:
-        """Collision-sphere centres (N+1, m, 3) [m] along the plan in ``w``, when the collision
-        slots need them to choose (``ocp/collision_slots.py``); else ``None``."""
+    def _predicted_clearances(self, w: np.ndarray) -> SphereClearances | None:
+        """Every sphere pair's and sphere's clearance along the plan in ``w`` (N+1 stages),
+        when the collision slots need them to choose (``ocp/collision_slots.py``); else
+        ``None``."""
         col = self.transcription.collision
         if col is None or not col.needs_prediction:
             return None
-        return col.bodies.centres_along(w[self._qi])
+        return col.bodies.clearances_along(w[self._qi])
 
     def _predicted_points(self, w: np.ndarray) -> np.ndarray:
         """Test-point positions (N+1, nR, 3) [m] along the plan in ``w``."""

@@ -11,13 +11,26 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 from functools import cached_property
+from typing import NamedTuple
 
 import casadi as cs
 import numpy as np
 
 from cnmpc.ocp.problem import Problem
-from cnmpc.robot.point_map import PointMap
+from cnmpc.robot.point_map import ColumnMap, PointMap
 from cnmpc.scene import Scene, signed_distance
+
+
+class SphereClearances(NamedTuple):
+    """Clearances [m] along h configurations (h ≥ 1).
+
+    Attributes:
+        own: ``‖c_a − c_b‖ − R_ab`` of every pair (h, P).
+        scene: ``d(c_i, primitive_j) − R_i`` of the :attr:`Bodies.scene_bodies` (h, n_prim, ms).
+    """
+
+    own: np.ndarray
+    scene: np.ndarray
 
 
 @dataclass(frozen=True, eq=False)
@@ -45,6 +58,7 @@ class Bodies:
     scene: Scene
     n_frames: int
     centres_fun: cs.Function  # q -> 3 × m world centres [m]
+    clearances_fun: cs.Function  # q -> (P + n_prim·ms) × 1: pairs, then each primitive's [m]
 
     @property
     def n(self) -> int:
@@ -61,6 +75,19 @@ class Bodies:
     def centres_along(self, Q: np.ndarray) -> np.ndarray:
         """World centres (h, m, 3) [m] along configurations ``Q`` (h, n)."""
         return self._centres_map(Q)
+
+    def clearances_along(self, Q: np.ndarray) -> SphereClearances:
+        """Every pair's and every scene body's clearance along configurations ``Q`` (h, n), in
+        one CasADi call (the function mapped over Q): the same values as :meth:`self_clearances` and
+        :meth:`scene_clearances` of :meth:`centres_along`, without the NumPy steps between."""
+        flat = self._clearances_map(Q)
+        P, h = len(self.pairs), len(flat)
+        scene = flat[:, P:].reshape(h, len(self.scene), len(self.scene_bodies))
+        return SphereClearances(flat[:, :P], scene)
+
+    @cached_property
+    def _clearances_map(self) -> ColumnMap:
+        return ColumnMap(self.clearances_fun)
 
     def self_clearances(self, C: np.ndarray) -> np.ndarray:
         """``‖c_a − c_b‖ − R_ab`` (..., P) [m] of every pair, for centres C (..., m, 3)."""
@@ -107,14 +134,20 @@ def collision_bodies(problem: Problem) -> Bodies:
         for li, off in zip(links, offsets, strict=True)
     ]
     fun = cs.Function("sphere_centres", [q], [cs.horzcat(*cols) if cols else cs.SX(3, 0)])
+    scene_bodies = np.nonzero(np.array(links, dtype=int) != 0)[0]
+    rows = [cs.norm_2(cols[a] - cols[b]) - R for (a, b), R in zip(pairs, pair_R, strict=True)]
+    for prim in problem.scene.primitives:
+        rows += [signed_distance(prim, cols[i]) - scene_R[i] for i in scene_bodies]
+    clear = cs.Function("sphere_clearances", [q], [cs.vertcat(*rows) if rows else cs.SX(0, 1)])
     return Bodies(
         links=np.array(links, dtype=int),
         offsets=offsets,
         scene_R=np.asarray(scene_R, dtype=float),
-        scene_bodies=np.nonzero(np.array(links, dtype=int) != 0)[0],
+        scene_bodies=scene_bodies,
         pairs=pairs,
         pair_R=np.asarray(pair_R, dtype=float),
         scene=problem.scene,
         n_frames=robot.n_joints + 2,
         centres_fun=fun,
+        clearances_fun=clear,
     )

@@ -3,10 +3,12 @@
 A robot with 40 spheres has hundreds of sphere pairs, and 40 spheres per primitive; rows for all
 of them would make the NLP slow for no gain, since only a few ever come near. As with the
 obstacle points (``nearest_slots``), the NLP has a fixed number of slots per stage: ``K_s``
-sphere pairs, and ``K_p`` spheres per primitive. Each slot's parameters say which sphere (its
-link as a one-hot weight over the links that carry spheres, and its centre in that link) and the
-distance it needs, so the sphere's centre is ``c = (Σ_l w_l R_l)·o + Σ_l w_l p_l``: linear in
-the parameters, exact, and cheap. Each step, the pairs (spheres) that come nearest over the
+sphere pairs, and ``K_p`` spheres per primitive. A sphere on link l with centre o in that
+link is the slot vector ``s`` that holds ``(o, 1)`` in block l of 4 and 0 elsewhere, so that its
+centre is ``M s`` with ``M = [R_1 p_1 … R_L p_L]`` (the stage's link frames): linear in the
+parameters and exact. A pair slot holds ``s_a − s_b``, whose image ``M (s_a − s_b)`` is
+``c_a − c_b``: one product instead of two, which makes the linearisation 40 % smaller on the
+Panda (168 k → 102 k operations). Each slot also holds the distance it needs. Each step, the pairs (spheres) that come nearest over the
 predicted motion fill the slots; the soundness argument of ``nearest_slots`` carries over: any
 pair left out stays, at every stage of the predicted motion, at least as far (beyond its own
 required distance) as the farthest chosen one at its nearest.
@@ -28,7 +30,7 @@ import casadi as cs
 import numpy as np
 
 from cnmpc.ocp.barrier import barrier_residual
-from cnmpc.ocp.collision_bodies import Bodies, collision_bodies
+from cnmpc.ocp.collision_bodies import Bodies, SphereClearances, collision_bodies
 from cnmpc.ocp.problem import Problem
 from cnmpc.scene import clearance_value
 
@@ -70,11 +72,11 @@ class CollisionSlots:
 
     @property
     def self_width(self) -> int:
-        return 2 * (self.n_links + 3) + 2  # (w_a, o_a, w_b, o_b, R, active)
+        return self.sphere_width + 2  # (s_a − s_b, R, active)
 
     @property
     def scene_width(self) -> int:
-        return self.n_links + 3 + 2  # (w, o, R, active)
+        return self.sphere_width + 2  # (s, R, active)
 
     @property
     def n_prims(self) -> int:
@@ -108,22 +110,18 @@ class CollisionSlots:
             frames: the stage's link frames (4×4 SX, frames 0..n and the tool).
             p: this problem's collision parameters (``size`` × 1).
         """
-        Rs = [frames[li][:3, :3] for li in self.frame_links]
-        ps = [frames[li][:3, 3] for li in self.frame_links]
-        L = self.n_links
+        # [R_1 p_1 … R_L p_L] (3 × 4L): a sphere's centre is this times its slot vector.
+        M = cs.horzcat(*[frames[li][:3, :] for li in self.frame_links])
+        S = self.sphere_width
 
         def centre(block: cs.SX) -> cs.SX:
-            w, o = block[:L], block[L : L + 3]
-            A = sum((w[i] * Rs[i] for i in range(L)), cs.SX.zeros(3, 3))
-            b = sum((w[i] * ps[i] for i in range(L)), cs.SX.zeros(3, 1))
-            return A @ o + b
+            return M @ block
 
         cons, bars = [], []
         for k in range(self.n_self):
             s = p[k * self.self_width : (k + 1) * self.self_width]
-            ca, cb = centre(s[: L + 3]), centre(s[L + 3 : 2 * L + 6])
-            R, act = s[2 * L + 6], s[2 * L + 7]
-            val = cs.sumsqr(ca - cb) - R**2
+            R, act = s[S], s[S + 1]
+            val = cs.sumsqr(centre(s[:S])) - R**2  # c_a − c_b is linear in the slot vector
             if self.self_constraint:
                 cons.append(val + (1 - act) * PARK)
             if self.self_barrier:
@@ -133,8 +131,8 @@ class CollisionSlots:
             for k in range(self.n_scene):
                 start = base + (j * self.n_scene + k) * self.scene_width
                 s = p[start : start + self.scene_width]
-                R, act = s[L + 3], s[L + 4]
-                val = clearance_value(prim, centre(s[: L + 3]), R)
+                R, act = s[S], s[S + 1]
+                val = clearance_value(prim, centre(s[:S]), R)
                 if self.scene_constraint:
                     cons.append(val + (1 - act) * PARK)
                 if self.scene_barrier:
@@ -144,69 +142,70 @@ class CollisionSlots:
         return cons, bars
 
     # -- numeric parameters ---------------------------------------------------------------------
-    def pack(self, out: np.ndarray, predicted: np.ndarray | None) -> np.ndarray:
+    def pack(self, out: np.ndarray, predicted: SphereClearances | None) -> np.ndarray:
         """Fill the slots (``out``, length ``size``) with the nearest pairs and spheres.
 
         Args:
-            predicted: sphere centres (h, m, 3) [m] over the predicted motion, stage 0 first;
-                without it (and more candidates than slots) the ones nearest at the robot's
-                home configuration are chosen (the controller always passes its prediction).
+            predicted: every pair's and sphere's clearances over the predicted motion
+                (:meth:`Bodies.clearances_along`, h stages, stage 0 first); without it (and more
+                candidates than slots) the ones nearest at the robot's home configuration are
+                chosen (the controller always passes its prediction).
         """
-        b, L = self.bodies, self.n_links
+        b, S = self.bodies, self.sphere_width
         if predicted is None and self.needs_prediction:
-            predicted = b.centres(self.home)[None]
+            predicted = b.clearances_along(self.home[None])
         if self.n_self:
             block = out[: self.n_self * self.self_width].reshape(self.n_self, self.self_width)
             block[:] = 0.0
-            block[:, 2 * L + 6] = _PARK_R
+            block[:, S] = _PARK_R
             chosen = _nearest(
                 len(b.pairs),
                 self.n_self,
-                None if predicted is None else b.self_clearances(predicted),
+                None if predicted is None else predicted.own,
             )
             rows = self.sphere_rows
             k = len(chosen)
-            block[:k, : L + 3] = rows[b.pairs[chosen, 0]]
-            block[:k, L + 3 : 2 * L + 6] = rows[b.pairs[chosen, 1]]
-            block[:k, 2 * L + 6] = b.pair_R[chosen]
-            block[:k, 2 * L + 7] = 1.0
+            block[:k, :S] = rows[b.pairs[chosen, 0]] - rows[b.pairs[chosen, 1]]
+            block[:k, S] = b.pair_R[chosen]
+            block[:k, S + 1] = 1.0
         if self.n_prims:
             start = self.n_self * self.self_width
             block = out[start : start + self.n_prims * self.n_scene * self.scene_width]
             block = block.reshape(self.n_prims, self.n_scene, self.scene_width)
             block[:] = 0.0
-            block[..., L + 3] = _PARK_R
-            cl = None if predicted is None else b.scene_clearances(predicted)  # (h, n_prim, m)
+            block[..., S] = _PARK_R
+            cl = None if predicted is None else predicted.scene  # (h, n_prim, ms)
             for j in range(self.n_prims):
                 ms = len(b.scene_bodies)
                 chosen = b.scene_bodies[
                     _nearest(ms, self.n_scene, None if cl is None else cl[:, j])
                 ]
                 k = len(chosen)
-                block[j, :k, : L + 3] = self.sphere_rows[chosen]
-                block[j, :k, L + 3] = b.scene_R[chosen]
-                block[j, :k, L + 4] = 1.0
+                block[j, :k, :S] = self.sphere_rows[chosen]
+                block[j, :k, S] = b.scene_R[chosen]
+                block[j, :k, S + 1] = 1.0
         return out
 
-    def missed(self, packed: np.ndarray, predicted: np.ndarray, tol: float = 1e-6) -> bool:
+    def missed(self, packed: np.ndarray, predicted: SphereClearances, tol: float = 1e-6) -> bool:
         """Whether a pair or sphere left out of the slots in ``packed`` is closer than its
-        required distance (by more than ``tol`` [m]) somewhere along ``predicted`` (h, m, 3)
-        [m]: only then does a plan need solving again with the slots chosen anew."""
+        required distance (by more than ``tol`` [m]) somewhere along ``predicted`` (clearances
+        as :meth:`pack` takes them): only then does a plan need solving again with the slots
+        chosen anew."""
         b = self.bodies
         if self.n_self and len(b.pairs) > self.n_self:
             block = packed[: self.n_self * self.self_width].reshape(self.n_self, -1)
-            worst = b.self_clearances(predicted).min(axis=0)
+            worst = predicted.own.min(axis=0)
             for i in np.nonzero(worst < -tol)[0]:
                 a, c = b.pairs[i]
                 rows = self.sphere_rows
-                row = np.concatenate([rows[a], rows[c], [b.pair_R[i], 1.0]])
+                row = np.concatenate([rows[a] - rows[c], [b.pair_R[i], 1.0]])
                 if not np.any(np.all(np.isclose(block, row), axis=1)):
                     return True
         if self.n_prims and len(b.scene_bodies) > self.n_scene:
             start = self.n_self * self.self_width
             block = packed[start : start + self.n_prims * self.n_scene * self.scene_width]
             block = block.reshape(self.n_prims, self.n_scene, self.scene_width)
-            worst = b.scene_clearances(predicted).min(axis=0)  # (n_prim, m)
+            worst = predicted.scene.min(axis=0)  # (n_prim, ms)
             for j, i in zip(*np.nonzero(worst < -tol), strict=True):
                 i = b.scene_bodies[i]
                 row = np.concatenate([self.sphere_rows[i], [b.scene_R[i], 1.0]])
@@ -214,11 +213,21 @@ class CollisionSlots:
                     return True
         return False
 
+    @property
+    def sphere_width(self) -> int:
+        """Parameters of one sphere in a slot: ``(o, 1)`` in its link's block of 4."""
+        return 4 * self.n_links
+
     @cached_property
     def sphere_rows(self) -> np.ndarray:
-        """Each sphere's slot parameters (m, Lb + 3): one-hot link weight, centre offset."""
-        w = (self.bodies.links[:, None] == self.frame_links[None, :]).astype(float)
-        return np.concatenate([w, self.bodies.offsets], axis=1)
+        """Each sphere's slot parameters (m, 4·Lb): ``(o, 1)`` [m] in the block of its link,
+        0 elsewhere, so that ``[R_1 p_1 … R_L p_L] @ row`` is its centre ``R_l o + p_l``."""
+        b = self.bodies
+        rows = np.zeros((b.n, self.n_links, 4))
+        link = np.searchsorted(self.frame_links, b.links)
+        rows[np.arange(b.n), link, :3] = b.offsets
+        rows[np.arange(b.n), link, 3] = 1.0
+        return rows.reshape(b.n, -1)
 
 
 def _nearest(n: int, k: int, clearances: np.ndarray | None) -> np.ndarray:

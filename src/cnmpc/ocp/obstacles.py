@@ -53,6 +53,8 @@ class ObstacleSettings:
         slots: obstacle points per test point (K). Each step the K nearest obstacle points of
             each test point are passed to the solver, so the NLP keeps its size whatever the
             number of obstacles. With no more than K obstacles every pair is used, as in (35).
+            0: no obstacle points (a scene of primitives only, or self-collision alone): the
+            NLP has no point rows, and a step given points is an error.
         barrier_margin: below ``s0 = barrier_margin·d_min²`` the barrier ``c/s``
             (``s = d² − d_min²``) continues as its 2nd-order Taylor polynomial at s0: C², finite,
             and still pushing outward inside the minimum distance.
@@ -94,7 +96,7 @@ class ObstacleSettings:
         in_range("obstacles.scene_d_min", self.scene_d_min, CLEARANCE)
         int_in_range("obstacles.scene_slots", self.scene_slots, limits.SLOTS)
         in_range("obstacles.collision_c", self.collision_c, limits.POSITIVE_WEIGHT)
-        int_in_range("obstacles.slots", self.slots, limits.SLOTS)
+        int_in_range("obstacles.slots", self.slots, limits.POINT_SLOTS)
         in_range("obstacles.barrier_margin", self.barrier_margin, limits.BARRIER_MARGIN)
         in_range("obstacles.slack_weight", self.slack_weight, limits.POSITIVE_WEIGHT)
         if self.test_points is not None:

@@ -51,6 +51,7 @@ import casadi as cs
 import numpy as np
 
 from cnmpc.ocp.barrier import barrier_residual
+from cnmpc.ocp.collision_bodies import SphereClearances
 from cnmpc.ocp.collision_slots import CollisionSlots, collision_slots
 from cnmpc.ocp.obstacles import Obstacles, nearest_slots
 from cnmpc.ocp.problem import Problem
@@ -331,7 +332,7 @@ class Transcription:
         refs: list[Pose] | None = None,
         obstacles: Obstacles | None = None,
         predicted_points: np.ndarray | None = None,
-        predicted_centres: np.ndarray | None = None,
+        predicted_clearances: SphereClearances | None = None,
         ref_rows: np.ndarray | None = None,
     ) -> np.ndarray:
         """Write the parameter vector into ``out`` (preallocated, length ``params.size``).
@@ -344,8 +345,9 @@ class Transcription:
             obstacles: obstacle points now.
             predicted_points: test-point positions (h, nR, 3) over the last plan, used to pick
                 each test point's nearest obstacle points.
-            predicted_centres: collision-sphere centres (h, m, 3) [m] over the last plan, to
-                pick the nearest sphere pairs and spheres per primitive.
+            predicted_clearances: every sphere pair's and sphere's clearance over the last plan
+                (``Bodies.clearances_along``), to pick the nearest pairs and spheres per
+                primitive.
         """
         lay = self.params
         out[lay.home] = home
@@ -361,7 +363,7 @@ class Transcription:
             pos[active == 0] = FAR_AWAY
             out[lay.obstacles] = np.concatenate([pos, vel, active[..., None]], axis=-1).ravel()
         if self.collision is not None:
-            out[lay.collision] = self.collision.pack(out[lay.collision], predicted_centres)
+            out[lay.collision] = self.collision.pack(out[lay.collision], predicted_clearances)
         return out
 
 
@@ -377,8 +379,9 @@ def transcribe(problem: Problem) -> Transcription:
     robot = pb.robot
     n, N, Ts = robot.n_joints, pb.horizon, pb.Ts
     wts = pb.weights
-    points = pb.test_points if pb.obstacles.mode.value != "none" else ()
-    n_r, K = len(points), pb.obstacles.slots
+    K = pb.obstacles.slots
+    points = pb.test_points if pb.obstacles.mode.value != "none" and K else ()
+    n_r = len(points)
     path = pb.task if pb.is_path else None
     slots = collision_slots(pb)
     slack = pb.obstacles.mode.constraint or (slots is not None and slots.has_constraints)

@@ -1,4 +1,5 @@
-"""World positions of points fixed on links, at many configurations in one CasADi call."""
+"""Functions of the configuration (world positions of link-fixed points, clearances) at many
+configurations in one CasADi call."""
 
 from __future__ import annotations
 
@@ -50,3 +51,23 @@ class PointMap:
             mapped = self._maps[m] = _Mapped(self.fun, m)
         P = mapped(Q)  # 3 × m·k by column: (m·k, 3) row-major
         return P.reshape(m, self.k, 3).copy()  # a copy: the buffer is overwritten next call
+
+
+class ColumnMap:
+    """``Q (m, n) -> (m, k)``: a function ``q -> k × 1`` at m configurations, in one call of
+    the function mapped over them (built once per m and kept), on preallocated buffers."""
+
+    def __init__(self, fun: cs.Function) -> None:
+        if fun.size2_out(0) != 1:
+            raise ValueError(f"{fun.name()}: a column map needs a k × 1 output")
+        self.fun = fun
+        self.k = fun.size1_out(0)
+        self._maps: dict[int, _Mapped] = {}
+
+    def __call__(self, Q: np.ndarray) -> np.ndarray:
+        Q = np.atleast_2d(np.asarray(Q, dtype=float))
+        m = len(Q)
+        mapped = self._maps.get(m)
+        if mapped is None:
+            mapped = self._maps[m] = _Mapped(self.fun, m)
+        return mapped(Q).reshape(m, self.k).copy()  # k × m by column: (m, k) row-major

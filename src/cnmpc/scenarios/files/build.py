@@ -333,6 +333,11 @@ def build_obstacles(
             f"mode {doc['mode']!r} needs test points: robot {robot.name!r} has none; "
             "add [[obstacles.test_points]]"
         )
+    if doc["mode"] != "none" and points and doc["slots"] == 0:
+        raise where.key("slots").error(
+            f"0 takes no obstacle points, but the file gives {len(points)}; "
+            "set slots ≥ 1 or remove [[obstacles.points]]"
+        )
     with at(where):
         settings = ObstacleSettings(
             mode=doc["mode"],

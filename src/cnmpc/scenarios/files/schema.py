@@ -466,7 +466,10 @@ OBSTACLES = {
         TableArray(TEST_POINT), None, "", "points on the robot; default the robot's"
     ),
     "slots": Key(
-        Integer(limits.SLOTS), 6, "", "obstacle points per test point passed to the solver (K)"
+        Integer(limits.POINT_SLOTS),
+        6,
+        "",
+        "obstacle points per test point passed to the solver (K); 0: no points",
     ),
     "barrier_margin": Key(
         Number(limits.BARRIER_MARGIN), 0.05, "", "barrier continued below barrier_margin·d_min²"
