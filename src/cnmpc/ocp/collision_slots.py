@@ -7,8 +7,9 @@ sphere pairs, and ``K_p`` spheres per primitive. A sphere on link l with centre 
 link is the slot vector ``s`` that holds ``(o, 1)`` in block l of 4 and 0 elsewhere, so that its
 centre is ``M s`` with ``M = [R_1 p_1 … R_L p_L]`` (the stage's link frames): linear in the
 parameters and exact. A pair slot holds ``s_a − s_b``, whose image ``M (s_a − s_b)`` is
-``c_a − c_b``: one product instead of two, which makes the linearisation 40 % smaller on the
-Panda (168 k → 102 k operations). Each slot also holds the distance it needs. Each step, the pairs (spheres) that come nearest over the
+``c_a − c_b``: one product instead of two, which makes the rti linearisation of
+panda-self-collision a third smaller (199 k → 133 k operations). Each slot also holds the
+distance it needs. Each step, the pairs (spheres) that come nearest over the
 predicted motion fill the slots; the soundness argument of ``nearest_slots`` carries over: any
 pair left out stays, at every stage of the predicted motion, at least as far (beyond its own
 required distance) as the farthest chosen one at its nearest.
