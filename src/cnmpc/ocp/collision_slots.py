@@ -45,7 +45,7 @@ class CollisionSlots:
 
     Attributes:
         bodies: the robot's spheres, pairs and the scene.
-        frame_links: link-frame indices that carry spheres (the one-hot's entries), (Lb,).
+        frame_links: link-frame indices that carry spheres (the blocks of a slot vector), (Lb,).
         n_self: pair slots per stage (0: no self-collision rows).
         n_scene: sphere slots per primitive (0: no scene rows).
         self_constraint, self_barrier: pair rows as constraints; as barrier cost terms.
