@@ -21,6 +21,11 @@ whose motion breaks the rule least (:func:`rule_excess`), the largest on a tie. 
 fallback plan that would drive on into a table is braked (measured on MuJoCo: it went 106 mm
 inside d_min when the command was left unscaled), and an evasive command that does better
 than braking is kept.
+
+The rule holds for the stream as sent. A plant that ends nearer than the stream took it (a
+real servo, MuJoCo's arm) eats the room the rule left, so the caller passes a ``margin``: the
+shortfall it measured in the last steps (:func:`tracking_shortfall`), and every clearance is
+checked less it.
 """
 
 from __future__ import annotations
@@ -55,6 +60,37 @@ def pair_clearances(P: np.ndarray, d_min: np.ndarray, obstacle_points: np.ndarra
     return d - d_min[:, None]
 
 
+def all_clearances(
+    positions: Positions,
+    d_min: np.ndarray,
+    obstacles: Obstacles,
+    extra: Clearances | None,
+    tau: np.ndarray,
+    Q: np.ndarray,
+) -> np.ndarray:
+    """Every pair's clearance (m, K) [m] at the instants τ (m,) [s] after now and the
+    configurations Q (m, n): test points against the obstacle points (predicted to τ when they
+    move), then the ``extra`` pairs; (m, 0) when there is nothing to check."""
+    parts = [np.zeros((len(tau), 0))]
+    if len(obstacles) > 0 and len(d_min) > 0:
+        later = np.broadcast_to(obstacles.points, (len(tau), *obstacles.points.shape))
+        if obstacles.velocities is not None:
+            later = later + tau[:, None, None] * obstacles.velocities[None]
+        parts.append(pair_clearances(positions(Q), d_min, later).reshape(len(tau), -1))
+    if extra is not None:
+        parts.append(np.asarray(extra(Q), dtype=float).reshape(len(tau), -1))
+    return np.concatenate(parts, axis=1)
+
+
+def tracking_shortfall(expected: np.ndarray | None, now: np.ndarray) -> float:
+    """How much closer [m] than expected the robot (or an obstacle) came: the largest
+    ``expected − now`` over the pairs, 0.0 if none came closer or the pairs differ (another
+    number of obstacle points)."""
+    if expected is None or expected.shape != now.shape or not now.size:
+        return 0.0
+    return float(max(np.max(expected - now), 0.0))
+
+
 def rule_excess(after: np.ndarray, clear: np.ndarray, depth_max: float) -> float:
     """How far clearances ``after`` (m instants, K pairs) [m] break the guard's rule, at the
     worst instant: the depths by which pairs ``clear`` now go beyond :data:`TOLERANCE` inside,
@@ -84,6 +120,7 @@ def guard_velocity(
     motion: Motion | None = None,
     family: Family | None = None,
     extra: Clearances | None = None,
+    margin: float = 0.0,
 ) -> tuple[np.ndarray, float]:
     """The command scaled so that no test point enters (or goes deeper into) a minimum
     distance during one sample of ``Ts`` [s], and the scale α applied (1.0: unchanged).
@@ -100,6 +137,9 @@ def guard_velocity(
         extra: clearances of further static pairs at configurations (sphere pairs of the
             robot, spheres against scene primitives); the same rule holds for them, together
             with the points.
+        margin: room [m] kept for the plant's tracking: every clearance is checked less this
+            (:func:`tracking_shortfall` of the last steps; 0 for a plant that follows the
+            stream exactly). A pair nearer than it counts as inside: it may not come nearer.
     """
     use_points = len(obstacles) > 0 and len(d_min) > 0
     if not use_points and extra is None:
@@ -108,16 +148,9 @@ def guard_velocity(
     family = family or (lambda alpha: alpha * v)
 
     def clearances(tau: np.ndarray, Q: np.ndarray) -> np.ndarray:
-        """Every pair's clearance (m, K) [m] at the instants τ (m,) [s] and configurations Q."""
-        parts = []
-        if use_points:
-            later = np.broadcast_to(obstacles.points, (len(tau), *obstacles.points.shape))
-            if obstacles.velocities is not None:
-                later = later + tau[:, None, None] * obstacles.velocities[None]
-            parts.append(pair_clearances(positions(Q), d_min, later).reshape(len(tau), -1))
-        if extra is not None:
-            parts.append(np.asarray(extra(Q), dtype=float).reshape(len(tau), -1))
-        return np.concatenate(parts, axis=1)
+        """Every pair's clearance (m, K) [m] at the instants τ (m,) [s] and configurations Q,
+        less the margin."""
+        return all_clearances(positions, d_min, obstacles, extra, tau, Q) - margin
 
     # Now and the unscaled command's motion in one evaluation (one kinematics call).
     tau_1, Q_1 = motion(family(1.0))

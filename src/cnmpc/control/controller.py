@@ -12,7 +12,12 @@ import numpy as np
 
 from cnmpc._validate import as_array, finite_time
 from cnmpc.control.budget import as_budget
-from cnmpc.control.clearance_guard import Motion, guard_velocity
+from cnmpc.control.clearance_guard import (
+    Motion,
+    all_clearances,
+    guard_velocity,
+    tracking_shortfall,
+)
 from cnmpc.control.collision_guard import collision_clearances
 from cnmpc.control.command import Command, StepStatus
 from cnmpc.control.guard_motion import brake_times, ramp_and_brake
@@ -37,6 +42,10 @@ from cnmpc.tasks.pose import Pose
 SOLVER_TIME_FRACTION = 0.8
 #: Instants per sample at which the guard checks the motion between two samples.
 GUARD_INSTANTS = 4
+#: The guard's tracking margin forgets a shortfall by this factor per step (the largest of the
+#: last steps, fading): a plant that lagged 0.06 mm near a table (MuJoCo, docs/limits.md) keeps
+#: that room while it moves and drops it within about 20 steps once it tracks again.
+TRACKING_DECAY = 0.8
 #: Samples of braking to rest checked after the command's own (more are not needed: at most
 #: ``v_max/dv_max`` samples, about 5 for the presets at 10 Hz).
 BRAKE_SAMPLES = 8
@@ -122,6 +131,10 @@ class Controller:
         self._ref_cache: dict[int, np.ndarray] = {}  # [µs] -> reference_row
         self._plan: np.ndarray | None = None  # velocities still usable after a failure
         self._last_v = self._start_velocity(v0)
+        # (t, q) the last command leads to at the next step, and the guard's margin for the
+        # plant's tracking [m] (see _tracking_margin).
+        self._expected: tuple[float, np.ndarray] | None = None
+        self._track_margin = 0.0
         task = self.problem.task
         self._theta = (
             (task.theta_min if theta0 is None else float(theta0)) if isinstance(task, Path) else 0.0
@@ -151,6 +164,7 @@ class Controller:
         finally:
             self.max_solve_time = budget
         self._last_v, self._theta = last_v, theta  # nothing was sent
+        self._expected, self._track_margin = None, 0.0
         self._guess_t = finite_time(t)
         if self._guess is not None and cmd.ok:
             self._plan = cmd.v_pred.copy()  # the first step's fallback
@@ -186,6 +200,7 @@ class Controller:
             )
         if v_sent is not None:
             self._last_v = self._start_velocity(v_sent)
+            self._expected = None  # another command moved the robot
         N, n = pb.horizon, robot.n_joints
 
         guess = self._warm_guess(q, t)
@@ -256,10 +271,12 @@ class Controller:
         # The braking stop too: α = 0 is the hardest braking.
         if pb.obstacles.mode.constraint or extra is not None:
             v_cmd = v
+            checked = obs if pb.obstacles.mode.constraint else self._no_obstacles
+            self._track_margin = self._tracking_margin(q, t, checked)
             v, scale = guard_velocity(
                 self._positions,
                 self._d_min,
-                obs if pb.obstacles.mode.constraint else self._no_obstacles,
+                checked,
                 q,
                 v,
                 pb.Ts,
@@ -268,10 +285,12 @@ class Controller:
                     a * v_cmd, q, robot.q_min, robot.q_max, robot.v_max, pb.Ts, last, self._dv_max
                 ),
                 extra=extra,
+                margin=self._track_margin,
             )
             if scale < 1.0:
                 status = StepStatus.GUARDED if status is StepStatus.SOLVED else status
         self._last_v = v
+        self._expected = (t + pb.Ts, q + 0.5 * pb.Ts * (last + v))  # the ramp's end
         theta_now = self._theta
         if pb.is_path:
             task = pb.task
@@ -398,6 +417,24 @@ class Controller:
         return ramp_and_brake(
             q, v_last, self._guard_ramp, self._dv_max, self.robot.v_max, self._guard_times
         )
+
+    def _tracking_margin(self, q: np.ndarray, t: float, obstacles: Obstacles) -> float:
+        """The guard's room for the plant's tracking [m]: how much nearer than the last command
+        would have taken it (the stream's ramp, exactly) the measured ``q`` is to anything the
+        guard checks, against the same obstacles; the largest of the last steps, fading by
+        :data:`TRACKING_DECAY`. 0 for a plant that follows the stream (the kinematic one)."""
+        shortfall, expected = 0.0, self._expected
+        if expected is not None and abs(t - expected[0]) <= 0.5 * self.problem.Ts:
+            C = all_clearances(
+                self._positions,
+                self._d_min,
+                obstacles,
+                self._collision_clearances,
+                np.zeros(2),
+                np.stack([expected[1], q]),
+            )
+            shortfall = tracking_shortfall(C[0], C[1])
+        return max(shortfall, TRACKING_DECAY * self._track_margin)
 
     def _start_velocity(self, v0: object) -> np.ndarray:
         """``v0`` checked (finite, one per joint) and within the velocity limits; 0 if None."""
