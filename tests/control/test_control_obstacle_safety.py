@@ -126,7 +126,7 @@ def test_number_of_obstacle_points_may_change_every_step() -> None:
         _assert_safe_command(ctrl, q, cmd)
         assert cmd.status is StepStatus.SOLVED
         commands.append(cmd.v)
-        q = q + 0.1 * cmd.v
+        q = cmd.q_next  # where the stream's ramp takes the robot
     assert np.all(np.isfinite(commands))
 
 

@@ -132,16 +132,18 @@ def test_closed_loop_commands_match_ipopt() -> None:
     ref.warm_up(q, 0.0, sc.obstacles(0.0))
     fat.warm_up(q, 0.0, sc.obstacles(0.0))
     fat._guess, fat._plan = ref._guess, ref._plan.copy()
+    sent = None
     for k in range(20):
         obs = sc.obstacles(0.1 * k)
-        a, b = ref.step(q, 0.1 * k, obs), fat.step(q, 0.1 * k, obs)
+        # The loop sends IPOPT's command: fatrop's next step starts from it too (v_sent).
+        a, b = ref.step(q, 0.1 * k, obs), fat.step(q, 0.1 * k, obs, v_sent=sent)
         # Both solved (the clearance guard may scale both commands: the same plan, the same scale).
         assert a.status.value in ("solved", "guarded"), (k, a.status, a.solver_status)
         assert b.status is a.status, (k, a.status, b.status, b.solver_status)
         # 2e-4 at step 2, where fatrop stops at an acceptable point (its dual convergence
         # stalls along the null space; the cost agrees to 2e-8), 1e-6 or less from step 8 on.
         np.testing.assert_allclose(b.v, a.v, atol=5e-4, err_msg=f"step {k}")
-        q = q + 0.1 * a.v
+        q, sent = a.q_next, a.v
     assert np.linalg.norm(q - sc.q0) > 0.1  # the arm moved: the steps were not all trivial
 
 
