@@ -29,7 +29,24 @@ class _Mapped:
         return self.out
 
 
-class PointMap:
+class _Maps:
+    """``fun`` mapped over m configurations, built once per m and kept."""
+
+    def __init__(self, fun: cs.Function) -> None:
+        self.fun = fun
+        self._maps: dict[int, _Mapped] = {}
+
+    def _evaluate(self, Q: np.ndarray) -> tuple[int, np.ndarray]:
+        """The number of configurations m and the mapped output's nonzeros (by column)."""
+        Q = np.atleast_2d(np.asarray(Q, dtype=float))
+        m = len(Q)
+        mapped = self._maps.get(m)
+        if mapped is None:
+            mapped = self._maps[m] = _Mapped(self.fun, m)
+        return m, mapped(Q)
+
+
+class PointMap(_Maps):
     """``Q (m, n) -> (m, k, 3)``: the world positions [m] of k link-fixed points at m
     configurations, from ``fun: q -> 3 × k``.
 
@@ -39,35 +56,24 @@ class PointMap:
     """
 
     def __init__(self, fun: cs.Function) -> None:
-        self.fun = fun
+        super().__init__(fun)
         self.k = fun.size2_out(0)
-        self._maps: dict[int, _Mapped] = {}
 
     def __call__(self, Q: np.ndarray) -> np.ndarray:
-        Q = np.atleast_2d(np.asarray(Q, dtype=float))
-        m = len(Q)
-        mapped = self._maps.get(m)
-        if mapped is None:
-            mapped = self._maps[m] = _Mapped(self.fun, m)
-        P = mapped(Q)  # 3 × m·k by column: (m·k, 3) row-major
+        m, P = self._evaluate(Q)  # 3 × m·k by column: (m·k, 3) row-major
         return P.reshape(m, self.k, 3).copy()  # a copy: the buffer is overwritten next call
 
 
-class ColumnMap:
+class ColumnMap(_Maps):
     """``Q (m, n) -> (m, k)``: a function ``q -> k × 1`` at m configurations, in one call of
     the function mapped over them (built once per m and kept), on preallocated buffers."""
 
     def __init__(self, fun: cs.Function) -> None:
         if fun.size2_out(0) != 1:
             raise ValueError(f"{fun.name()}: a column map needs a k × 1 output")
-        self.fun = fun
+        super().__init__(fun)
         self.k = fun.size1_out(0)
-        self._maps: dict[int, _Mapped] = {}
 
     def __call__(self, Q: np.ndarray) -> np.ndarray:
-        Q = np.atleast_2d(np.asarray(Q, dtype=float))
-        m = len(Q)
-        mapped = self._maps.get(m)
-        if mapped is None:
-            mapped = self._maps[m] = _Mapped(self.fun, m)
-        return mapped(Q).reshape(m, self.k).copy()  # k × m by column: (m, k) row-major
+        m, C = self._evaluate(Q)  # k × m by column: (m, k) row-major
+        return C.reshape(m, self.k).copy()
