@@ -159,10 +159,15 @@ def test_html_replay_draws_the_scene_offline_and_plays(
         last = len(replay.frames) - 1
         _seek_to(page, replay, last, tip)
         end = _shot(page, screenshot_dir / "fixed-end.png")
-        # Playing from the start moves the robot away from its first pose.
+        # Playing from the start moves the robot away from its first pose. Seek back first:
+        # from the last frame the player would wrap to frame 0, where the pose is the start's.
+        _seek_to(page, replay, 0, tip)
         page.get_by_role("button").first.click()  # play
         page.wait_for_function(
-            "() => parseFloat(document.querySelector('input').value) > 0.5", timeout=TIMEOUT_MS
+            """([n, e]) => { const d = window.__viserMutable.nodePoseData[n];
+                return d && Math.hypot(...d.position.map((x, i) => x - e[i])) > 0.01; }""",
+            arg=[tip, [float(x) for x in _body_position(replay, 0, tip)]],
+            timeout=TIMEOUT_MS,
         )
         moved = _node_position(page, tip)
         assert moved is not None
