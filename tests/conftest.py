@@ -16,7 +16,7 @@ from cnmpc.collision import CollisionModel, CollisionSphere
 from cnmpc.ocp.transcription import Transcription, transcribe
 from cnmpc.scenarios import get_scenario
 from cnmpc.scene import Box, HalfSpace, Scene, SphereObstacle
-from cnmpc.solvers.rti.compiled import CODEGEN_ENV
+from cnmpc.solvers.codegen import CODEGEN_ENV
 
 
 def pytest_configure(config: pytest.Config) -> None:

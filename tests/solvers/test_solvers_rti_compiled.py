@@ -19,9 +19,14 @@ from cnmpc.errors import BackendUnavailableError, CnmpcError, InputError
 from cnmpc.ocp.transcription import Transcription, transcribe
 from cnmpc.scenarios import get_scenario
 from cnmpc.solvers.base import Guess
-from cnmpc.solvers.codegen import CodegenOptions, NativeDeps, compiler_works
+from cnmpc.solvers.codegen import (
+    CODEGEN_ENV,
+    CodegenOptions,
+    NativeDeps,
+    codegen_default_on,
+    compiler_works,
+)
 from cnmpc.solvers.rti import RtiBackend
-from cnmpc.solvers.rti.compiled import CODEGEN_ENV, codegen_default_on
 
 H = 2  # horizon of the compiled test problems
 

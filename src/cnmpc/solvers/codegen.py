@@ -39,6 +39,8 @@ from cnmpc.cache_dir import cache_dir
 from cnmpc.errors import BackendUnavailableError, CnmpcError, InputError
 from cnmpc.ocp.transcription import Transcription
 
+#: The environment switch of the default (see :func:`codegen_default_on`).
+CODEGEN_ENV = "CNMPC_CODEGEN"
 #: Bump when the layout of the cache or of the generated files changes.
 FORMAT_VERSION = 1
 _log = logging.getLogger("cnmpc")
@@ -164,6 +166,26 @@ def as_codegen_options(value: object) -> CodegenOptions | None:
     if isinstance(value, CodegenOptions):
         return value
     raise InputError(f"codegen must be True, False or a CodegenOptions, got {value!r}")
+
+
+def codegen_default_on() -> bool:
+    """``$CNMPC_CODEGEN``: ``"1"`` or unset (generated code by default), ``"0"`` (interpreted
+    by default: no first build, which takes seconds to minutes per problem)."""
+    value = os.environ.get(CODEGEN_ENV, "1")
+    if value not in ("0", "1"):
+        raise InputError(f"${CODEGEN_ENV} must be 0 or 1, got {value!r}")
+    return value == "1"
+
+
+def codegen_choice(value: bool | CodegenOptions | None) -> CodegenOptions | None:
+    """The ``codegen`` option resolved: ``None`` (the default) compiles where the default C
+    compiler works (probed once per process; one log line when it does not) unless
+    ``$CNMPC_CODEGEN=0``, ``True`` or a :class:`CodegenOptions` always compiles (a missing
+    compiler is an error), ``False`` never."""
+    if value is None:
+        default = CodegenOptions()
+        return default if codegen_default_on() and compiler_works(default.compiler) else None
+    return as_codegen_options(value)
 
 
 def cache_root(opts: CodegenOptions | None = None) -> Path:

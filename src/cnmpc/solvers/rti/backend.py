@@ -26,11 +26,10 @@ import numpy as np
 from cnmpc.errors import InputError
 from cnmpc.ocp.transcription import Transcription
 from cnmpc.solvers.base import Guess, SolveResult
-from cnmpc.solvers.codegen import compile_library
+from cnmpc.solvers.codegen import codegen_choice, compile_library
 from cnmpc.solvers.rti.buffers import Evaluator
 from cnmpc.solvers.rti.compiled import (
     CompiledFeedback,
-    codegen_choice,
     compile_step,
     small_enough_to_compile,
 )

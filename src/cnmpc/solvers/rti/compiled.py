@@ -15,25 +15,16 @@ failure (any status but 0) is the call's nonzero return code.
 from __future__ import annotations
 
 import logging
-import os
 from pathlib import Path
 from typing import NamedTuple
 
 import casadi as cs
 import numpy as np
 
-from cnmpc.errors import InputError
-from cnmpc.solvers.codegen import (
-    CodegenOptions,
-    as_codegen_options,
-    compile_library,
-    compiler_works,
-)
+from cnmpc.solvers.codegen import CodegenOptions, compile_library
 from cnmpc.solvers.rti.buffers import Evaluator
 from cnmpc.solvers.rti.hpipm_c import hpipm_deps
 
-#: The environment switch of the default (see :func:`codegen_default_on`).
-CODEGEN_ENV = "CNMPC_CODEGEN"
 #: The QP data the feedback reads (names as ``conic`` takes them).
 QP_DATA = ("h", "g", "a", "lba", "uba")
 #: Operations of the linearisation up to which ``codegen=None`` compiles it (fixed-pose 25 k,
@@ -68,17 +59,6 @@ class CompiledLibrary(NamedTuple):
     load_time_s: float
 
 
-def codegen_choice(value: bool | CodegenOptions | None) -> CodegenOptions | None:
-    """The ``codegen`` option resolved: ``None`` (the default) compiles where the default C
-    compiler works (probed once per process; one log line when it does not) unless
-    ``$CNMPC_CODEGEN=0``, ``True`` or a :class:`CodegenOptions` always compiles (a missing
-    compiler is an error), ``False`` never."""
-    if value is None:
-        default = CodegenOptions()
-        return default if codegen_default_on() and compiler_works(default.compiler) else None
-    return as_codegen_options(value)
-
-
 def small_enough_to_compile(lin: cs.Function) -> bool:
     """Whether the default (``codegen=None``) compiles this linearisation: its first build
     takes about a minute at ``AUTO_CODEGEN_LIMIT`` operations and grows faster than linearly
@@ -93,15 +73,6 @@ def small_enough_to_compile(lin: cs.Function) -> bool:
         n,
     )
     return False
-
-
-def codegen_default_on() -> bool:
-    """``$CNMPC_CODEGEN``: ``"1"`` or unset (generated code by default), ``"0"`` (interpreted
-    by default: no first build, which takes seconds to minutes per problem)."""
-    value = os.environ.get(CODEGEN_ENV, "1")
-    if value not in ("0", "1"):
-        raise InputError(f"${CODEGEN_ENV} must be 0 or 1, got {value!r}")
-    return value == "1"
 
 
 def feedback_function(qp: cs.Function, n_w: int) -> cs.Function:
