@@ -2,13 +2,18 @@
 
 from __future__ import annotations
 
-import numpy as np
+from pathlib import Path
 
+import numpy as np
+import pytest
+
+from cnmpc.control import Controller
 from cnmpc.control.clearance_guard import guard_velocity
-from cnmpc.control.collision_guard import collision_clearances
+from cnmpc.control.collision_guard import collision_clearances, sphere_clearances
 from cnmpc.ocp import transcribe
 from cnmpc.ocp.obstacles import Obstacles
 from cnmpc.scene import signed_distance
+from cnmpc.solvers.codegen import CODEGEN_ENV, CodegenOptions, compiler_works
 
 
 def _reference(pb, q: np.ndarray, centres) -> np.ndarray:
@@ -55,3 +60,73 @@ def test_guard_keeps_clear_pairs_clear_and_depth_from_growing(
         assert np.maximum(-after[~clear], 0).sum() <= -now[~clear].sum() + 1e-6
         scaled += alpha < 1.0
     assert scaled > 10  # the check is not vacuous
+
+
+def _needs_compiler() -> None:
+    if not compiler_works():
+        pytest.skip("no working C compiler: the clearances stay interpreted")
+
+
+def test_compiled_sphere_clearances_equal_the_interpreted_ones(
+    collision_problem, tmp_path: Path
+) -> None:
+    """The generated C of ``clearances_fun`` gives the interpreted values (to 1e-12 m) at 1, 2
+    and 11 configurations, through the slots' map and through the guard's clearances."""
+    _needs_compiler()
+    tr = transcribe(collision_problem(mode="constraint", self_slots=2))
+    bodies = tr.collision.bodies
+    compiled = sphere_clearances(tr, CodegenOptions(cache_dir=tmp_path))
+    assert compiled.fun.class_name() == "External"
+    assert sphere_clearances(tr, None).fun is bodies.clearances_fun
+    guard, reference = collision_clearances(tr, compiled), collision_clearances(tr)
+    rng = np.random.default_rng(5)
+    for h in (1, 2, 11):
+        Q = rng.uniform(-2.5, 2.5, (h, 3))
+        got, want = compiled(Q), bodies.clearances_along(Q)
+        np.testing.assert_allclose(got.own, want.own, rtol=0, atol=1e-12)
+        np.testing.assert_allclose(got.scene, want.scene, rtol=0, atol=1e-12)
+        np.testing.assert_allclose(guard(Q), reference(Q), rtol=0, atol=1e-12)
+
+
+def _commands(pb, steps: int = 6) -> np.ndarray:
+    """The velocities of a few closed-loop steps of the interpreted rti on ``pb``."""
+    ctl = Controller(pb, solver="rti", solver_options={"codegen": False})
+    q, out = np.array([0.3, 2.2, -2.0]), []  # folded: pairs near, the guard and slots busy
+    for k in range(steps):
+        cmd = ctl.step(q, k * pb.Ts)
+        out.append(cmd.v)
+        q = cmd.q_next
+    return np.array(out)
+
+
+def test_the_controller_compiles_its_sphere_clearances_when_codegen_is_on(
+    collision_problem, tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    """``$CNMPC_CODEGEN=0``: interpreted, nothing compiled; on (with a compiler): one library
+    of the clearances, used by the slots and the guard alike, and the same commands."""
+    pb = collision_problem(mode="constraint", self_slots=2)
+    monkeypatch.setenv("CNMPC_CACHE_DIR", str(tmp_path))
+    monkeypatch.setenv(CODEGEN_ENV, "0")
+    ctl = Controller(pb, solver="rti", solver_options={"codegen": False})
+    assert ctl._spheres.fun is ctl.transcription.collision.bodies.clearances_fun
+    assert not list(tmp_path.iterdir())
+    interpreted = _commands(pb)
+    _needs_compiler()
+    monkeypatch.setenv(CODEGEN_ENV, "1")
+    ctl = Controller(pb, solver="rti", solver_options={"codegen": False})
+    assert ctl._spheres.fun.class_name() == "External"
+    assert [d.name.split("-")[0] for d in tmp_path.iterdir()] == ["sphere_clearances"]
+    np.testing.assert_allclose(_commands(pb), interpreted, rtol=0, atol=1e-12)
+
+
+def test_without_a_compiler_the_controller_keeps_the_interpreted_clearances(
+    collision_problem, tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    monkeypatch.setenv("PATH", str(tmp_path))  # no gcc
+    monkeypatch.setenv(CODEGEN_ENV, "1")
+    compiler_works.cache_clear()
+    try:
+        ctl = Controller(collision_problem(mode="constraint"), "rti", {"codegen": False})
+    finally:
+        compiler_works.cache_clear()
+    assert ctl._spheres.fun is ctl.transcription.collision.bodies.clearances_fun

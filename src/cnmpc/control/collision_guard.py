@@ -6,22 +6,45 @@ from __future__ import annotations
 import numpy as np
 
 from cnmpc.control.clearance_guard import Clearances
+from cnmpc.ocp.collision_bodies import ClearanceMap
 from cnmpc.ocp.transcription import Transcription
+from cnmpc.solvers.codegen import CodegenOptions, compile_library
 
 
-def collision_clearances(tr: Transcription) -> Clearances | None:
+def sphere_clearances(tr: Transcription, codegen: CodegenOptions | None) -> ClearanceMap | None:
+    """The map of every sphere pair's and sphere's clearance that a control step evaluates
+    (to choose the collision slots along the plan, and in the guard): on generated C of
+    ``Bodies.clearances_fun`` when ``codegen`` is given (compiled once, cached on disk: ~0.6 s
+    the first time; then 5× faster per call on panda-self-collision, the same values), else
+    interpreted. ``None`` when the step needs no sphere clearances."""
+    col = tr.collision
+    if col is None or not (col.needs_prediction or col.has_constraints):
+        return None
+    fun = col.bodies.clearances_fun
+    if codegen is not None:
+        fun = compile_library(fun.name(), [fun], codegen).functions[fun.name()]
+    return ClearanceMap(col.bodies, fun)
+
+
+def collision_clearances(tr: Transcription, along: ClearanceMap | None = None) -> Clearances | None:
     """``Q (m, n) -> (m, k)`` clearances [m] at m configurations of every pair the OCP
     constrains (all sphere pairs, not only the slotted ones; every sphere against every
-    primitive), or ``None`` if there are none."""
+    primitive), or ``None`` if there are none.
+
+    Args:
+        tr: the transcription, with its collision slots.
+        along: the map that evaluates them (:func:`sphere_clearances`); default the bodies'
+            interpreted one.
+    """
     col = tr.collision
     if col is None or not col.has_constraints:
         return None
-    bodies = col.bodies
+    along = along or col.bodies.clearances_along
     use_self = bool(col.self_constraint and col.n_self)
     use_scene = bool(col.scene_constraint and col.n_prims)
 
     def clearances(Q: np.ndarray) -> np.ndarray:
-        own, scene = bodies.clearances_along(np.atleast_2d(Q))  # one CasADi call
+        own, scene = along(np.atleast_2d(Q))  # one CasADi call
         parts = []
         if use_self:
             parts.append(own)

@@ -18,7 +18,7 @@ from cnmpc.control.clearance_guard import (
     guard_velocity,
     tracking_shortfall,
 )
-from cnmpc.control.collision_guard import collision_clearances
+from cnmpc.control.collision_guard import collision_clearances, sphere_clearances
 from cnmpc.control.command import Command, StepStatus
 from cnmpc.control.guard_motion import brake_times, ramp_and_brake
 from cnmpc.control.safety import brake_within_limits, clamp_velocity, decelerate
@@ -32,6 +32,7 @@ from cnmpc.robot.point_map import PointMap
 from cnmpc.servo.ramp import RampTimes
 from cnmpc.solvers import Guess, SolveResult, make_backend
 from cnmpc.solvers.base import SplitBackend
+from cnmpc.solvers.codegen import codegen_choice
 from cnmpc.tasks import Path
 from cnmpc.tasks.pose import Pose
 
@@ -102,7 +103,10 @@ class Controller:
         self._p = np.zeros(self.transcription.params.size)
         self._positions = PointMap(_points_at(problem))  # Q (m, n) -> (m, nR, 3) [m]
         self._d_min = np.array([tp.d_min for tp in problem.test_points])
-        self._collision_clearances = collision_clearances(self.transcription)
+        # Sphere clearances (slot choice and guard, ~5 calls per step), compiled where generated
+        # code is on by default ($CNMPC_CODEGEN, a working compiler), else interpreted.
+        self._spheres = sphere_clearances(self.transcription, codegen_choice(None))
+        self._collision_clearances = collision_clearances(self.transcription, self._spheres)
         self._dv_max = self.transcription.dv_max
         # Stage index blocks (N+1, nx) and (N, nu), stacked once: step() is sub-millisecond.
         self._xi = np.stack(self.transcription.x_idx)
@@ -451,7 +455,7 @@ class Controller:
         col = self.transcription.collision
         if col is None or not col.needs_prediction:
             return None
-        return col.bodies.clearances_along(w[self._qi])
+        return self._spheres(w[self._qi])
 
     def _predicted_points(self, w: np.ndarray) -> np.ndarray:
         """Test-point positions (N+1, nR, 3) [m] along the plan in ``w``."""

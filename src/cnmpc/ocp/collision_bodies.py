@@ -79,15 +79,13 @@ class Bodies:
     def clearances_along(self, Q: np.ndarray) -> SphereClearances:
         """Every pair's and every scene body's clearance along configurations ``Q`` (h, n), in
         one CasADi call (the function mapped over Q): the same values as :meth:`self_clearances` and
-        :meth:`scene_clearances` of :meth:`centres_along`, without the NumPy steps between."""
-        flat = self._clearances_map(Q)
-        P, h = len(self.pairs), len(flat)
-        scene = flat[:, P:].reshape(h, len(self.scene), len(self.scene_bodies))
-        return SphereClearances(flat[:, :P], scene)
+        :meth:`scene_clearances` of :meth:`centres_along`, without the NumPy steps between.
+        Interpreted; :class:`ClearanceMap` takes a compiled ``clearances_fun``."""
+        return self._clearances_map(Q)
 
     @cached_property
-    def _clearances_map(self) -> ColumnMap:
-        return ColumnMap(self.clearances_fun)
+    def _clearances_map(self) -> ClearanceMap:
+        return ClearanceMap(self)
 
     def self_clearances(self, C: np.ndarray) -> np.ndarray:
         """``‖c_a − c_b‖ − R_ab`` (..., P) [m] of every pair, for centres C (..., m, 3)."""
@@ -107,6 +105,33 @@ class Bodies:
             for prim in self.scene.primitives
         ]
         return np.stack(rows, axis=-2) if rows else np.zeros((*lead, 0, len(idx)))
+
+
+class ClearanceMap:
+    """``Q (h, n) -> SphereClearances``: :attr:`Bodies.clearances_fun`, or a function with its
+    signature (its generated C, ``casadi.external``), mapped over the configurations.
+
+    Args:
+        bodies: the spheres whose clearances ``fun`` gives.
+        fun: ``q -> (P + n_prim·ms) × 1`` as ``bodies.clearances_fun``; default that one
+            (interpreted).
+    """
+
+    def __init__(self, bodies: Bodies, fun: cs.Function | None = None) -> None:
+        fun = bodies.clearances_fun if fun is None else fun
+        ref = bodies.clearances_fun
+        if fun.size_in(0) != ref.size_in(0) or fun.size_out(0) != ref.size_out(0):
+            raise ValueError(f"{fun.name()}: not the signature of {ref.name()}")
+        self.bodies = bodies
+        self.fun = fun
+        self._map = ColumnMap(fun)
+
+    def __call__(self, Q: np.ndarray) -> SphereClearances:
+        b = self.bodies
+        flat = self._map(Q)
+        P, h = len(b.pairs), len(flat)
+        scene = flat[:, P:].reshape(h, len(b.scene), len(b.scene_bodies))
+        return SphereClearances(flat[:, :P], scene)
 
 
 def collision_bodies(problem: Problem) -> Bodies:
