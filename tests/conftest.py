@@ -20,9 +20,11 @@ from cnmpc.solvers.codegen import CODEGEN_ENV
 
 
 def pytest_configure(config: pytest.Config) -> None:
-    """The suite runs the rti backend interpreted unless a test asks for generated code: the
-    first build takes seconds to minutes per problem (docs/solvers.md), too long for CI. The
-    tests of the compiled path (tests/solvers/test_solvers_rti_compiled.py) ask for it."""
+    """The suite runs the rti backend and the controller's sphere clearances interpreted unless
+    a test asks for generated code: the first build takes seconds to minutes per problem
+    (docs/solvers.md), too long for CI. The tests of the compiled paths
+    (tests/solvers/test_solvers_rti_compiled.py, tests/control/test_control_collision_guard.py)
+    ask for it."""
     os.environ.setdefault(CODEGEN_ENV, "0")
 
 
