@@ -99,6 +99,12 @@ def _commands(pb, steps: int = 6) -> np.ndarray:
     return np.array(out)
 
 
+def _generated(cache: Path) -> list[Path]:
+    """Libraries of generated code in ``cache`` (not the riccati QP solver's, which is built
+    once per machine whatever $CNMPC_CODEGEN says)."""
+    return [d for d in cache.iterdir() if not d.name.startswith("ocpqp-")]
+
+
 def test_the_controller_compiles_its_sphere_clearances_when_codegen_is_on(
     collision_problem, tmp_path: Path, monkeypatch: pytest.MonkeyPatch
 ) -> None:
@@ -109,13 +115,13 @@ def test_the_controller_compiles_its_sphere_clearances_when_codegen_is_on(
     monkeypatch.setenv(CODEGEN_ENV, "0")
     ctl = Controller(pb, solver="rti", solver_options={"codegen": False})
     assert ctl._spheres.fun is ctl.transcription.collision.bodies.clearances_fun
-    assert not list(tmp_path.iterdir())
+    assert not _generated(tmp_path)
     interpreted = _commands(pb)
     _needs_compiler()
     monkeypatch.setenv(CODEGEN_ENV, "1")
     ctl = Controller(pb, solver="rti", solver_options={"codegen": False})
     assert ctl._spheres.fun.class_name() == "External"
-    assert [d.name.split("-")[0] for d in tmp_path.iterdir()] == ["sphere_clearances"]
+    assert [d.name.split("-")[0] for d in _generated(tmp_path)] == ["sphere_clearances"]
     np.testing.assert_allclose(_commands(pb), interpreted, rtol=0, atol=1e-12)
 
 

@@ -20,6 +20,7 @@ from cnmpc.scenarios import get_scenario, paper_scenario_names
 from cnmpc.scenarios.paper import FIXED_OBSTACLES, FIXED_Q0, fixed_target
 from cnmpc.scenarios.scenario import Scenario, static_obstacles
 from cnmpc.solvers import Guess, make_backend
+from cnmpc.solvers.ocpqp import riccati_available
 from cnmpc.solvers.rti import RtiBackend
 from cnmpc.solvers.rti.layout import qp_layout
 from cnmpc.solvers.rti.linearise import gauss_newton_qp
@@ -43,20 +44,24 @@ def _point(sc: Scenario, tr: Transcription) -> tuple[np.ndarray, np.ndarray, np.
 
 @pytest.mark.parametrize("name", ["fixed-pose-obstacles", "mobile-trajectory-cost"])
 @pytest.mark.parametrize("screened", [False, True])
-def test_qp_matches_a_second_qp_solver(name: str, screened: bool) -> None:
-    """HPIPM on our stage layout (rows as transcribed, gaps negated, optionally screened) solves the
-    same QP as DAQP on the plain sparse one: same step, same objective."""
+@pytest.mark.parametrize("qp_solver", ["riccati", "hpipm"])
+def test_qp_matches_a_second_qp_solver(name: str, screened: bool, qp_solver: str) -> None:
+    """riccati and HPIPM on our stage layout (rows as transcribed, gaps negated, optionally
+    screened) solve the same QP as DAQP on the plain sparse one: the same step."""
+    if qp_solver == "riccati" and not riccati_available():
+        pytest.skip("the riccati QP solver needs a C compiler")
     sc = get_scenario(name)
     tr = transcribe(sc.problem)
     p, lbw, ubw, guess = _point(sc, tr)
     opts = {"max_constraints_per_stage": 4 if screened else None, "max_iterations": 1}
+    opts["qp_solver"] = qp_solver
     hp = RtiBackend(tr, opts).solve(p, lbw, ubw, guess)
     ref = RtiBackend(tr, {"qp_solver": "daqp", "max_constraints_per_stage": None, **ONE_QP})
     ref = ref.solve(p, lbw, ubw, guess)
     assert hp.success and ref.success
     step = np.abs(ref.w - guess.w).max()
     assert step > 0.1  # a real step, not a trivial QP
-    # HPIPM stops at a stationarity residual of 1e-5 on gradients of order 1e4 (qp.py): the
+    # Both stop at a stationarity residual of 1e-5 on gradients of order 1e4 (qp.py): the
     # velocity changes Δv carry no cost of their own (Qa = 0), so they agree to ~3e-4 of the step.
     assert np.abs(hp.w - ref.w).max() <= 2e-3 * step
 
@@ -223,7 +228,7 @@ def test_in_place_qp_equals_a_normal_call_step_after_step() -> None:
     wrote its solution elsewhere (the stale step looked like state carried between solves).
     Over a closed loop, every in-place solve equals a normal DM call on the same data."""
     sc = get_scenario("fixed-pose-obstacles")
-    ctl = cnmpc.Controller(sc.problem, solver="rti")
+    ctl = cnmpc.Controller(sc.problem, solver="rti", solver_options={"qp_solver": "hpipm"})
     be, q = ctl.backend, sc.q0
     fn, checked = be._qp.fn, 0
     for k in range(8):

@@ -26,6 +26,7 @@ from cnmpc.solvers.codegen import (
     codegen_default_on,
     compiler_works,
 )
+from cnmpc.solvers.ocpqp import riccati_available
 from cnmpc.solvers.rti import RtiBackend
 
 H = 2  # horizon of the compiled test problems
@@ -125,11 +126,11 @@ def test_compiled_feedback_needs_prepare_and_reports_a_failed_qp(
 ) -> None:
     """Crossed bounds make HPIPM fail: the compiled feedback returns a failed result at the
     linearisation point (the interpreted QP raises, which the controller also counts as a
-    failed solve); a second feedback needs a new prepare."""
+    failed solve; riccati reports them); a second feedback needs a new prepare."""
     tr = _problem("fixed-pose")
     fs = first_step_of("fixed-pose", tr)
     p, lbw, ubw, guess = fs.p, fs.lbw, fs.ubw, Guess(fs.w0)
-    fast = RtiBackend(tr, {"codegen": cg})
+    fast = RtiBackend(tr, {"codegen": cg, "qp_solver": "hpipm"})
     with pytest.raises(RuntimeError, match="prepare"):
         fast.feedback(lbw, ubw)
     bad_lb = lbw.copy()
@@ -142,7 +143,10 @@ def test_compiled_feedback_needs_prepare_and_reports_a_failed_qp(
     with pytest.raises(RuntimeError, match="prepare"):
         fast.feedback(lbw, ubw)
     with pytest.raises(RuntimeError, match="LBX"):
-        RtiBackend(tr, {"codegen": False}).solve(p, bad_lb, ubw, guess)
+        RtiBackend(tr, {"codegen": False, "qp_solver": "hpipm"}).solve(p, bad_lb, ubw, guess)
+    if riccati_available():
+        res = RtiBackend(tr, {"codegen": cg, "qp_solver": "riccati"}).solve(p, bad_lb, ubw, guess)
+        assert not res.success and "lower bound above its upper" in res.status
 
 
 def test_a_changed_problem_is_rebuilt_and_a_same_one_is_not(cg: CodegenOptions) -> None:

@@ -16,14 +16,19 @@ from cnmpc.experiment import run_scenario
 from cnmpc.ocp.transcription import Transcription, transcribe
 from cnmpc.scenarios import get_scenario
 from cnmpc.solvers import Guess, make_backend
+from cnmpc.solvers.ocpqp import riccati_available
 from cnmpc.solvers.rti import RtiBackend
 from cnmpc.solvers.rti.sqp import Merit
 
-#: HPIPM's complementarity tolerance (1e-5 by default) leaves steps of ~1e-3 in directions
-#: without curvature (Δv with Qa = 0); converging to 1e-6 needs a tighter QP.
 #: Iterate even after a long first step (the cold starts here).
 ALWAYS = {"max_first_step": math.inf}
-TIGHT_QP = {"qp_options": {"hpipm": {"res_m_max": 1e-8}}}
+#: The QP solvers' complementarity tolerance (1e-5 by default) leaves steps of ~1e-3 in
+#: directions without curvature (Δv with Qa = 0); converging to 1e-6 needs a tighter QP.
+TIGHT_QP = (
+    {"qp_solver": "riccati", "qp_options": {"tol_comp": 1e-8, "tol_stat": 1e-8}}
+    if riccati_available()
+    else {"qp_solver": "hpipm", "qp_options": {"hpipm": {"res_m_max": 1e-8}}}
+)
 
 
 def _cold(name: str) -> tuple[Transcription, np.ndarray, np.ndarray, np.ndarray, Guess]:

@@ -41,7 +41,7 @@ from cnmpc.solvers.rti.linearise import (
     stage_blocks,
 )
 from cnmpc.solvers.rti.options import RtiOptions
-from cnmpc.solvers.rti.qp import make_qp
+from cnmpc.solvers.rti.qp import choose_qp_solver, make_qp, qp_evaluator
 from cnmpc.solvers.rti.screening import screen
 from cnmpc.solvers.rti.sqp import Budget, Merit, SqpReport, iterate
 
@@ -49,12 +49,15 @@ EXACT_FLOOR = 1e-6  # eigenvalue floor of the convexified exact Hessian (demonst
 
 
 class RtiBackend:
-    """Gauss–Newton SQP real-time iteration with a structured QP (HPIPM).
+    """Gauss–Newton SQP real-time iteration with a structured QP (riccati or HPIPM).
 
     Attributes:
         build_time_s: generating and compiling C (codegen on, cache miss), else 0.0 [s].
         load_time_s: loading the compiled library (codegen on), else 0.0 [s].
-        compiled: the feedback runs as generated C (codegen on, HPIPM).
+        compiled: the step runs as C: the linearisation generated (codegen on) and the QP
+            the riccati solver or HPIPM's generated feedback.
+        qp_solver: the QP solver in use (``"riccati"``, ``"hpipm"``, …).
+        rescued: QPs that riccati failed and HPIPM then solved (riccati only).
         library_path: the compiled library (codegen on), else ``None``.
         setup_time_s: the whole constructor: CasADi Functions, QP solver, any compiling [s].
     """
@@ -84,29 +87,42 @@ class RtiBackend:
         qp_sp_a, qp_lay = sp_a, lay
         if self._screen is not None:
             qp_sp_a, qp_lay = self._screen.sparsity, self._screen.layout
+        self.qp_solver = qp_name = choose_qp_solver(opts.qp_solver)
         try:
-            qp = make_qp("rti_qp", sp_h, qp_sp_a, qp_lay, opts)
+            qp_eval, qp = qp_evaluator(qp_name, sp_h, qp_sp_a, qp_lay, opts)
         except RuntimeError as exc:
             detail = str(exc).strip().splitlines()[-1][:300]
-            raise InputError(f"rti: QP solver {opts.qp_solver!r} rejected: {detail}") from None
+            raise InputError(f"rti: QP solver {qp_name!r} rejected: {detail}") from None
         fb = None
-        if cg is not None and opts.qp_solver == "hpipm":
+        if cg is not None and qp is not None and qp_name == "hpipm":
             lin, fb, self.library_path, compile_s, self.load_time_s = compile_step(
                 _tag(tr), lin, qp, tr.n_w, cg
             )
-        elif cg is not None:  # only the linearisation: other QP solvers stay interpreted
+        elif cg is not None:  # only the linearisation: the QP is riccati's C or interpreted
             lib = compile_library(_tag(tr), [lin], cg)
             lin, self.library_path = lib.functions[lin.name()], lib.path
             compile_s, self.load_time_s = lib.build_time_s, lib.load_time_s
-        self._lin, self._qp = Evaluator(lin), Evaluator(qp, rebind=True)
+        self._lin, self._qp = Evaluator(lin), qp_eval
         # The QP reads the linearisation's outputs in place (no copies, no DM).
         shared = ["g"] + (["h"] if self._exact is None else [])
         if self._screen is None:
             shared += ["a", "lba", "uba"]
         for name in shared:
             self._qp.share(name, self._lin.outs[name])
+        # riccati's rare failure (its classical Riccati recursion loses positive definiteness
+        # on some degenerate, nearly solved QPs: 1 of ~5000 measured) is solved again by
+        # HPIPM, on the same arrays.
+        self._rescue: Evaluator | None = None
+        self.rescued = 0  # QPs HPIPM solved after riccati failed
+        if qp_name == "riccati":
+            hpipm = make_qp("rti_qp_rescue", sp_h, qp_sp_a, qp_lay, replace(opts, qp_options={}))
+            self._rescue = Evaluator(hpipm, rebind=True)
+            for name, array in self._qp.ins.items():
+                self._rescue.share(name, array)
         self._fast = None if fb is None else CompiledFeedback(fb, self._qp.ins, self._lin.ins["w"])
-        self.compiled = self._fast is not None
+        # The whole step in C: the generated linearisation, then HPIPM's generated feedback
+        # or the riccati solver (compiled C in every case).
+        self.compiled = self._fast is not None or (cg is not None and qp_name == "riccati")
         self._rows: np.ndarray | None = None  # full QP row of each screened row
         self._ready = False
         self._prepare_ms = 0.0
@@ -167,6 +183,11 @@ class RtiBackend:
         np.subtract(ubw, w, out=qp.ins["ubx"])
         qp()  # in place, no DM (see buffers.Evaluator's ``rebind``)
         stats = qp.stats()
+        if not stats["success"] and stats.get("retryable") and self._rescue is not None:
+            qp = self._rescue  # reads the same arrays
+            qp()
+            stats = qp.stats()
+            self.rescued += bool(stats.get("success", False))
         dw = qp.outs["x"]
         if not stats.get("success", False) or not np.all(np.isfinite(dw)):
             return self._failed(w, str(stats.get("return_status", "unknown")), t0)

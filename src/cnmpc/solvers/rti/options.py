@@ -44,9 +44,13 @@ class RtiOptions:
             (convexified exact Hessian; a demonstration of the hazard, not for use).
         regularization: added to the Hessian's diagonal, keeps it positive definite where no
             residual has curvature (slack inputs) [cost units].
-        qp_solver: ``"hpipm"`` (structure-exploiting, stage sizes passed) or the name of any
-            other CasADi ``conic`` plugin (``"qrqp"``, ``"osqp"``, ``"daqp"``), for checks.
-        qp_options: options for that QP solver, merged over the defaults.
+        qp_solver: ``"riccati"`` (cnmpc's own structure-exploiting interior-point solver in
+            compiled C, :mod:`cnmpc.solvers.ocpqp`), ``"hpipm"`` (CasADi's HPIPM, stage sizes
+            passed) or the name of any other CasADi ``conic`` plugin (``"qrqp"``, ``"osqp"``,
+            ``"daqp"``), for checks. ``None`` (default): ``"riccati"`` where the C compiler
+            works, else ``"hpipm"`` with one log line.
+        qp_options: options for that QP solver, merged over the defaults (``"riccati"``:
+            the fields of :class:`~cnmpc.solvers.ocpqp.OcpQpSettings`).
         codegen: generated C (``cnmpc.solvers.codegen``): the linearisation and, with HPIPM,
             the whole feedback (QP, step, multipliers) are one compiled call each
             (:mod:`.compiled`). ``None`` (default): on where the C compiler works and the
@@ -73,7 +77,7 @@ class RtiOptions:
 
     hessian: str = "gauss-newton"
     regularization: float = 1e-6
-    qp_solver: str = "hpipm"
+    qp_solver: str | None = None
     qp_options: dict[str, Any] = field(default_factory=dict)
     codegen: bool | CodegenOptions | None = None
     max_constraints_per_stage: int | None = DEFAULT_SCREEN
@@ -86,8 +90,11 @@ class RtiOptions:
         if self.hessian not in HESSIANS:
             raise InputError(f"rti hessian must be one of {list(HESSIANS)}, got {self.hessian!r}")
         nonneg("rti regularization", self.regularization)
-        if not isinstance(self.qp_solver, str):
-            raise InputError(f"rti qp_solver must be a CasADi conic name, got {self.qp_solver!r}")
+        if self.qp_solver is not None and not isinstance(self.qp_solver, str):
+            raise InputError(
+                f"rti qp_solver must be None, 'riccati' or a CasADi conic name, "
+                f"got {self.qp_solver!r}"
+            )
         if not isinstance(self.qp_options, Mapping):
             raise InputError(f"rti qp_options must be a mapping, got {self.qp_options!r}")
         if self.codegen is not None and not isinstance(self.codegen, bool | CodegenOptions):

@@ -1,13 +1,24 @@
-"""The QP solver of the RTI: HPIPM with the stage sizes, or any CasADi conic for checks."""
+"""The QP solver of the RTI: cnmpc's Riccati interior point in C (default), HPIPM with the
+stage sizes, or any CasADi conic for checks."""
 
 from __future__ import annotations
 
+import logging
 from typing import Any
 
 import casadi as cs
 
+from cnmpc.errors import InputError
+from cnmpc.solvers.ocpqp import OcpQp, OcpQpSettings, riccati_available
+from cnmpc.solvers.rti.buffers import Evaluator
 from cnmpc.solvers.rti.layout import QpLayout
 from cnmpc.solvers.rti.options import RtiOptions
+
+#: The default QP solver where a C compiler works: on the paper's and the Panda's QPs it
+#: takes the same or fewer iterations than HPIPM and less time per iteration, with none of
+#: the CasADi interface's fixed cost per call (docs/solvers.md).
+DEFAULT_QP_SOLVER = "riccati"
+_log = logging.getLogger("cnmpc")
 
 #: HPIPM settings. Absolute tolerances of 1e-5 suit gradients of order 10⁴ (pose weights
 #: 10³–10⁴). In closed loop the obstacle QPs take 4–11 iterations; on captured QPs "speed",
@@ -28,15 +39,49 @@ _QUIET: dict[str, dict[str, Any]] = {
 
 
 def make_qp(
-    name: str, sp_h: cs.Sparsity, sp_a: cs.Sparsity, lay: QpLayout, opts: RtiOptions
+    name: str,
+    sp_h: cs.Sparsity,
+    sp_a: cs.Sparsity,
+    lay: QpLayout,
+    opts: RtiOptions,
+    solver: str = "hpipm",
 ) -> cs.Function:
     """``casadi.conic`` for the QP. HPIPM gets the stage sizes. A failed QP does not raise
     (``error_on_fail`` would also print every input): the backend reads the status."""
     base: dict[str, Any] = {"error_on_fail": False, "print_time": False}
-    if opts.qp_solver == "hpipm":
+    if solver == "hpipm":
         user = dict(opts.qp_options)
         hp = {**HPIPM_DEFAULTS, **dict(user.pop("hpipm", {}))}
         conic_opts = {**base, **lay.hpipm_structure(), "hpipm": hp, **user}
     else:
-        conic_opts = {**base, **_QUIET.get(opts.qp_solver, {}), **opts.qp_options}
-    return cs.conic(name, opts.qp_solver, {"h": sp_h, "a": sp_a}, conic_opts)
+        conic_opts = {**base, **_QUIET.get(solver, {}), **opts.qp_options}
+    return cs.conic(name, solver, {"h": sp_h, "a": sp_a}, conic_opts)
+
+
+def choose_qp_solver(name: str | None) -> str:
+    """``name``, or for ``None`` the default: ``"riccati"`` where it builds (a working C
+    compiler), else ``"hpipm"`` with one log line."""
+    if name is not None:
+        return name
+    if riccati_available():
+        return DEFAULT_QP_SOLVER
+    _log.warning("cnmpc: rti QP solver 'hpipm' (the riccati solver needs a C compiler)")
+    return "hpipm"
+
+
+def riccati_qp(sp_h: cs.Sparsity, sp_a: cs.Sparsity, lay: QpLayout, opts: RtiOptions) -> OcpQp:
+    """The Riccati interior-point solver on this QP's stage structure."""
+    if len(set(lay.nx)) != 1 or len(set(lay.nu[:-1])) != 1 or lay.nu[-1] != 0:
+        raise InputError(f"rti: the riccati QP solver needs equal stages, got nx {lay.nx}")
+    settings = OcpQpSettings.from_mapping(dict(opts.qp_options))
+    return OcpQp(sp_h, sp_a, lay.N, lay.nx[0], lay.nu[0], lay.ng, settings)
+
+
+def qp_evaluator(
+    name: str, sp_h: cs.Sparsity, sp_a: cs.Sparsity, lay: QpLayout, opts: RtiOptions
+) -> tuple[Evaluator | OcpQp, cs.Function | None]:
+    """The QP on preallocated arrays, and its CasADi Function (``None`` for riccati)."""
+    if name == "riccati":
+        return riccati_qp(sp_h, sp_a, lay, opts), None
+    qp = make_qp("rti_qp", sp_h, sp_a, lay, opts, name)
+    return Evaluator(qp, rebind=True), qp

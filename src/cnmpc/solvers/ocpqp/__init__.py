@@ -1,0 +1,10 @@
+"""A structure-exploiting interior-point QP solver for the RTI's stage-ordered QP, in C.
+
+``ipm.c`` is the solver (Riccati recursion, Mehrotra predictor-corrector), compiled once per
+machine with ``-O3 -march=native`` into the cache (:mod:`.native`); :mod:`.solver` maps
+CasADi's ``conic`` data onto its stage blocks.
+"""
+
+from cnmpc.solvers.ocpqp.solver import OcpQp, OcpQpSettings, riccati_available
+
+__all__ = ["OcpQp", "OcpQpSettings", "riccati_available"]

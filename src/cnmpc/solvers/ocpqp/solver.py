@@ -1,0 +1,254 @@
+"""``OcpQp``: the C interior-point solver (``ipm.c``) on CasADi ``conic`` data.
+
+The QP is CasADi's: ``min ½ xᵀHx + gᵀx  s.t.  lba ≤ A x ≤ uba,  lbx ≤ x ≤ ubx``, with the
+variables and rows in HPIPM's stage order (:mod:`cnmpc.solvers.rti.layout`): ``[x_0, u_0, …,
+x_N]`` and rows ``[gap_0, lincon_0, …, lincon_N]``, gaps ``A_k x_k + B_k u_k − x_{k+1}``
+(equal bounds) and ``x_0`` pinned by equal bounds. Index maps from the nonzeros of ``H`` and
+``A`` to dense stage blocks are made once here; the C code gathers through them each call.
+
+It mirrors :class:`cnmpc.solvers.rti.buffers.Evaluator` (``ins``, ``outs``, ``share``,
+``__call__``, ``stats``), so the RTI backend calls it as it calls CasADi's HPIPM.
+"""
+
+from __future__ import annotations
+
+import ctypes
+from dataclasses import dataclass
+from typing import Any
+
+import casadi as cs
+import numpy as np
+
+from cnmpc.errors import BackendUnavailableError, InputError
+from cnmpc.solvers.ocpqp import native
+
+INPUTS = ("h", "g", "a", "lba", "uba", "lbx", "ubx")
+OUTPUTS = ("x", "lam_x", "lam_a")
+#: Statuses another QP solver may still solve (the RTI backend's rescue): not those of bad data.
+RETRYABLE = frozenset({1, 3, 5})
+STATUS = {
+    0: "solved",
+    1: "iteration limit",
+    2: "data outside the stage structure (x_0 not pinned, gap rows not equalities or x_{k+1} ≠ −I)",
+    3: "Hessian not positive definite on the inputs",
+    4: "not finite (an input is NaN, or g infinite)",
+    5: "diverged (an iterate not finite)",
+    6: "infeasible bounds (a lower bound above its upper)",
+}
+
+
+@dataclass(frozen=True)
+class OcpQpSettings:
+    """Termination of the interior-point iterations (inf-norms, as HPIPM's ``res_*_max``).
+
+    Attributes:
+        iter_max: iterations at most.
+        tol_stat: stationarity.
+        tol_eq: dynamics (gap) rows.
+        tol_ineq: inequalities.
+        tol_comp: complementarity, largest ``t·λ``.
+        mu0: initial ``t·λ`` of each inequality, relative to the largest ``|g|``.
+        t0: smallest initial slack ``t`` of an inequality satisfied at the start (in closed
+            loop the start, the linearisation point, is near the solution; a violated one
+            starts at ``max(|violation|, 1)``).
+    """
+
+    iter_max: int = 50
+    tol_stat: float = 1e-5
+    tol_eq: float = 1e-8
+    tol_ineq: float = 1e-8
+    tol_comp: float = 1e-5
+    mu0: float = 0.1
+    t0: float = 1e-3
+
+    @classmethod
+    def from_mapping(cls, opts: dict[str, Any]) -> OcpQpSettings:
+        known = set(cls.__dataclass_fields__)
+        unknown = sorted(set(opts) - known)
+        if unknown:
+            raise InputError(f"riccati QP options: unknown {unknown}; allowed {sorted(known)}")
+        s = cls(**opts)
+        if not isinstance(s.iter_max, int) or s.iter_max < 1:
+            raise InputError(f"riccati iter_max must be an integer ≥ 1, got {s.iter_max!r}")
+        for name in ("tol_stat", "tol_eq", "tol_ineq", "tol_comp", "mu0", "t0"):
+            value = getattr(s, name)
+            if not isinstance(value, (int, float)) or not np.isfinite(value) or value <= 0:
+                raise InputError(f"riccati {name} must be a positive number, got {value!r}")
+        return s
+
+
+def riccati_available() -> bool:
+    """Whether the solver can be built here (a working C compiler)."""
+    try:
+        native.load()
+    except BackendUnavailableError:
+        return False
+    return True
+
+
+@dataclass(frozen=True)
+class _Maps:
+    """Index maps of one QP shape (int32 arrays the C code keeps a copy of)."""
+
+    hsrc: np.ndarray
+    absrc: np.ndarray
+    csrc: np.ndarray
+    negi: np.ndarray
+    gap_row: np.ndarray
+    con_row: np.ndarray
+
+
+def stage_maps(
+    sp_h: cs.Sparsity, sp_a: cs.Sparsity, N: int, nx: int, nu: int, ng: list[int]
+) -> _Maps:
+    """Dense stage positions of the nonzeros of ``H`` and ``A``; an :class:`InputError` names
+    the first nonzero outside the stage structure."""
+    nz = [nx + (nu if k < N else 0) for k in range(N + 1)]
+    zoff = np.concatenate([[0], np.cumsum(nz)])
+    n_w = int(zoff[-1])
+    if sp_h.size() != (n_w, n_w) or sp_a.size2() != n_w:
+        raise InputError(f"QP of {sp_h.size()} / {sp_a.size()} does not match stages {nz}")
+    stage = np.repeat(np.arange(N + 1), nz)
+    local = np.arange(n_w) - zoff[stage]
+    hoff = np.concatenate([[0], np.cumsum(np.square(nz))])
+    hsrc = -np.ones(int(hoff[-1]), dtype=np.int32)
+    rows, cols = sp_h.get_triplet()
+    for e, (i, j) in enumerate(zip(rows, cols, strict=True)):
+        k = stage[i]
+        if stage[j] != k:
+            raise InputError(f"H couples stages {stage[i]} and {stage[j]} (entry {i}, {j})")
+        hsrc[hoff[k] + local[i] * nz[k] + local[j]] = e
+    for e, (i, j) in enumerate(zip(rows, cols, strict=True)):  # a triangle given: mirror it
+        pos = hoff[stage[i]] + local[j] * nz[stage[i]] + local[i]
+        if hsrc[pos] < 0:
+            hsrc[pos] = e
+    # Rows: [gap_0, lincon_0, gap_1, lincon_1, …, lincon_N].
+    gap_row, con_row, r = [], [], 0
+    for k in range(N + 1):
+        if k < N:
+            gap_row.append(r)
+            r += nx
+        con_row.append(r)
+        r += ng[k]
+    if sp_a.size1() != r:
+        raise InputError(f"A has {sp_a.size1()} rows, the stages {r}")
+    nzx = nx + nu
+    coff = np.concatenate([[0], np.cumsum([ng[k] * nz[k] for k in range(N + 1)])])
+    absrc = -np.ones(N * nx * nzx, dtype=np.int32)
+    csrc = -np.ones(int(coff[-1]), dtype=np.int32)
+    negi = -np.ones(N * nx, dtype=np.int32)
+    row_stage, row_gap, row_local = np.empty(r, int), np.zeros(r, bool), np.empty(r, int)
+    for k in range(N + 1):
+        if k < N:
+            sl = slice(gap_row[k], gap_row[k] + nx)
+            row_stage[sl], row_gap[sl], row_local[sl] = k, True, np.arange(nx)
+        sl = slice(con_row[k], con_row[k] + ng[k])
+        row_stage[sl], row_local[sl] = k, np.arange(ng[k])
+    rows, cols = sp_a.get_triplet()
+    for e, (i, j) in enumerate(zip(rows, cols, strict=True)):
+        k, kv, lv, li = row_stage[i], stage[j], local[j], row_local[i]
+        if row_gap[i] and kv == k:
+            absrc[(k * nx + li) * nzx + lv] = e
+        elif row_gap[i] and kv == k + 1 and lv == li:
+            negi[k * nx + li] = e
+        elif not row_gap[i] and kv == k:
+            csrc[coff[k] + li * nz[k] + lv] = e
+        else:
+            raise InputError(f"A's entry ({i}, {j}) is outside the stage structure")
+    if np.any(negi < 0):
+        raise InputError("a gap row has no −x_{k+1} entry")
+    i32 = np.int32
+    return _Maps(hsrc, absrc, csrc, negi, np.array(gap_row, i32), np.array(con_row, i32))
+
+
+class OcpQp:
+    """The QP on preallocated arrays: ``ins`` (as ``conic``'s inputs: nonzeros of H and A,
+    g, bounds), ``outs`` (``x``, ``lam_x``, ``lam_a``), ``__call__`` returns the status (0:
+    solved; :data:`STATUS`) and ``stats()`` reports it as CasADi does.
+
+    Args:
+        sp_h, sp_a: sparsity of ``H`` (stage blocks) and ``A`` (stage rows).
+        N, nx, nu, ng: stage sizes (``ng`` per stage, N+1 of them; ``ng[0]`` usually 0).
+        settings: termination (:class:`OcpQpSettings`).
+    """
+
+    def __init__(
+        self,
+        sp_h: cs.Sparsity,
+        sp_a: cs.Sparsity,
+        N: int,
+        nx: int,
+        nu: int,
+        ng: list[int],
+        settings: OcpQpSettings | None = None,
+    ) -> None:
+        self._lib = native.load()
+        maps = stage_maps(sp_h, sp_a, N, nx, nu, ng)
+        self.settings = s = settings or OcpQpSettings()
+        n_w, n_a = sp_h.size1(), sp_a.size1()
+        sizes = {"h": sp_h.nnz(), "g": n_w, "a": sp_a.nnz(), "lba": n_a, "uba": n_a}
+        sizes |= {"lbx": n_w, "ubx": n_w}
+        self.ins = {name: np.zeros(sizes[name]) for name in INPUTS}
+        self.outs = {"x": np.zeros(n_w), "lam_x": np.zeros(n_w), "lam_a": np.zeros(n_a)}
+        ng32 = np.asarray(ng, dtype=np.int32)
+        ptr = _ptr
+        handle = self._lib.cnmpc_ocpqp_new(
+            N, nx, nu, ptr(ng32), n_w, n_a, ptr(maps.hsrc), ptr(maps.absrc), ptr(maps.csrc),
+            ptr(maps.negi), ptr(maps.gap_row), ptr(maps.con_row),
+        )  # fmt: skip
+        if not handle:
+            raise MemoryError("riccati QP: workspace allocation failed")
+        self._handle = ctypes.c_void_p(handle)
+        self._lib.cnmpc_ocpqp_set(
+            self._handle, s.iter_max, s.tol_stat, s.tol_eq, s.tol_ineq, s.tol_comp, s.mu0, s.t0
+        )
+        self._solve = self._lib.cnmpc_ocpqp_solve
+        self._args: tuple[int, ...] = ()
+        self._bind()
+        self.status = -1
+
+    def _bind(self) -> None:
+        self._args = tuple(_ptr(self.ins[n]) for n in INPUTS) + tuple(
+            _ptr(self.outs[n]) for n in OUTPUTS
+        )
+
+    def share(self, name: str, array: np.ndarray) -> None:
+        """Read input ``name`` from ``array`` (owned by the caller) instead of our copy."""
+        if array.shape != self.ins[name].shape or array.dtype != np.float64:
+            raise ValueError(f"input {name}: expected {self.ins[name].shape} float64")
+        if not array.flags.c_contiguous:
+            raise ValueError(f"input {name}: array must be contiguous")
+        self.ins[name] = array
+        self._bind()
+
+    def __call__(self) -> int:
+        self.status = int(self._solve(self._handle, *self._args))
+        return self.status
+
+    @property
+    def iterations(self) -> int:
+        return int(self._lib.cnmpc_ocpqp_iterations(self._handle))
+
+    def residuals(self) -> np.ndarray:
+        """Inf-norms of stationarity, dynamics, inequalities and complementarity."""
+        out = np.zeros(4)
+        self._lib.cnmpc_ocpqp_residuals(self._handle, _ptr(out))
+        return out
+
+    def stats(self) -> dict[str, Any]:
+        return {
+            "success": self.status == 0,
+            "retryable": self.status in RETRYABLE,
+            "return_status": STATUS.get(self.status, f"status {self.status}"),
+            "iter_count": self.iterations,
+        }
+
+    def __del__(self) -> None:
+        handle = getattr(self, "_handle", None)
+        if handle is not None and handle.value:
+            self._lib.cnmpc_ocpqp_free(handle)
+            self._handle = None
+
+
+def _ptr(a: np.ndarray) -> int:
+    return a.ctypes.data

@@ -1,0 +1,214 @@
+"""The riccati QP solver (``cnmpc.solvers.ocpqp``, C) against CasADi's qpOASES on random
+stage-structured QPs, its KKT conditions, its statuses, and its errors."""
+
+from __future__ import annotations
+
+import casadi as cs
+import numpy as np
+import pytest
+
+from cnmpc.errors import InputError
+from cnmpc.solvers.ocpqp import OcpQp, OcpQpSettings, riccati_available
+from cnmpc.solvers.ocpqp.solver import RETRYABLE, stage_maps
+
+pytestmark = pytest.mark.skipif(not riccati_available(), reason="needs a C compiler")
+INF = np.inf
+
+
+class RandomQp:
+    """A feasible OCP QP in CasADi's conic form, rows ``[gap_0, lincon_0, …, lincon_N]``:
+    stage Hessians positive definite, dense dynamics, boxes with some infinite sides, general
+    rows feasible at a known trajectory, ``x_0`` pinned."""
+
+    def __init__(self, seed: int, N: int = 5, nx: int = 4, nu: int = 2, ng: int = 3) -> None:
+        rng = np.random.default_rng(seed)
+        self.N, self.nx, self.nu = N, nx, nu
+        self.ng = [0] + [ng] * N
+        nz = [nx + nu] * N + [nx]
+        off = np.concatenate([[0], np.cumsum(nz)])
+        n = int(off[-1])
+        H = np.zeros((n, n))
+        for k in range(N + 1):
+            M = rng.normal(size=(nz[k], nz[k]))
+            H[off[k] : off[k + 1], off[k] : off[k + 1]] = M @ M.T + 0.1 * np.eye(nz[k])
+        # A feasible trajectory z: the constraints are built around it.
+        z = rng.normal(size=n)
+        rows, lb_a, ub_a = [], [], []
+        for k in range(N + 1):
+            if k < N:
+                AB = rng.normal(scale=0.5, size=(nx, nx + nu)) + np.hstack(
+                    [np.eye(nx), np.zeros((nx, nu))]
+                )
+                R = np.zeros((nx, n))
+                R[:, off[k] : off[k + 1]] = AB
+                R[:, off[k + 1] : off[k + 1] + nx] = -np.eye(nx)
+                val = R @ z
+                rows.append(R)
+                lb_a += list(val)
+                ub_a += list(val)
+            if self.ng[k]:
+                C = np.zeros((self.ng[k], n))
+                C[:, off[k] : off[k + 1]] = rng.normal(size=(self.ng[k], nz[k]))
+                val = C @ z
+                lo = val - rng.uniform(0.0, 0.5, self.ng[k])
+                hi = val + rng.uniform(0.0, 0.5, self.ng[k])
+                lo[0], hi[-1] = -INF, INF  # one-sided rows too
+                rows.append(C)
+                lb_a += list(lo)
+                ub_a += list(hi)
+        A = np.vstack(rows)
+        lbx = z - rng.uniform(0.0, 1.0, n)
+        ubx = z + rng.uniform(0.0, 1.0, n)
+        lbx[rng.random(n) < 0.3] = -INF
+        ubx[rng.random(n) < 0.3] = INF
+        lbx[:nx] = ubx[:nx] = z[:nx]  # x_0 pinned
+        g = rng.normal(scale=5.0, size=n)
+        self.H, self.A, self.g = H, A, g
+        self.lba, self.uba, self.lbx, self.ubx = np.array(lb_a), np.array(ub_a), lbx, ubx
+        self.sp_h = _sparsity(H)
+        self.sp_a = _sparsity(A)
+
+    def solver(self, settings: OcpQpSettings | None = None) -> OcpQp:
+        qp = OcpQp(self.sp_h, self.sp_a, self.N, self.nx, self.nu, self.ng, settings)
+        qp.ins["h"][:] = cs.DM(self.H)[self.sp_h].nonzeros()
+        qp.ins["a"][:] = cs.DM(self.A)[self.sp_a].nonzeros()
+        for name in ("g", "lba", "uba", "lbx", "ubx"):
+            qp.ins[name][:] = getattr(self, name)
+        return qp
+
+    def reference(self) -> dict[str, np.ndarray]:
+        """qpOASES (dense active set) on the same QP."""
+        ref = cs.conic("ref", "qpoases", {"h": self.sp_h, "a": self.sp_a}, {"printLevel": "none"})
+        sol = ref(
+            h=self.H, g=self.g, a=self.A, lba=self.lba, uba=self.uba, lbx=self.lbx, ubx=self.ubx
+        )
+        return {k: np.asarray(v).ravel() for k, v in sol.items()}
+
+
+def _sparsity(M: np.ndarray) -> cs.Sparsity:
+    return cs.sparsify(cs.DM(M)).sparsity()
+
+
+TIGHT = OcpQpSettings(tol_stat=1e-10, tol_eq=1e-10, tol_ineq=1e-10, tol_comp=1e-10)
+
+
+SIZES = ({}, {"N": 8, "nx": 6, "nu": 3, "ng": 4})
+SEEDS = range(12)
+
+
+@pytest.fixture(scope="module")
+def solved() -> list[tuple[RandomQp, OcpQp]]:
+    """24 random QPs, each solved at tight tolerances, with its status."""
+    out = []
+    for size in SIZES:
+        for seed in SEEDS:
+            p = RandomQp(seed, **size)
+            qp = p.solver(TIGHT)
+            qp()
+            out.append((p, qp))
+    return out
+
+
+def test_most_random_qps_are_solved(solved: list) -> None:
+    """The start (the linearisation point) suits the closed loop, where it is near the
+    solution; from these random starts, at tolerances of 1e-10, 18 of 24 converge and the others
+    report a failure, which the RTI backend hands to HPIPM."""
+    statuses = [qp.status for _, qp in solved]
+    assert sum(s == 0 for s in statuses) >= 16, statuses
+    assert set(statuses) <= {0} | RETRYABLE
+
+
+def test_every_solved_qp_matches_an_active_set_solver(solved: list) -> None:
+    """No wrong answer is reported as solved: each status-0 solution and its multipliers are
+    qpOASES's."""
+    for p, qp in solved:
+        if qp.status != 0:
+            continue
+        ref = p.reference()
+        np.testing.assert_allclose(qp.outs["x"], ref["x"], atol=1e-7)
+        np.testing.assert_allclose(qp.outs["lam_a"], ref["lam_a"], atol=1e-6)
+        np.testing.assert_allclose(qp.outs["lam_x"], ref["lam_x"], atol=1e-6)
+
+
+def test_solved_qps_satisfy_the_kkt_conditions(solved: list) -> None:
+    """CasADi's sign convention: ``H x + g + Aᵀλ_a + λ_x = 0``, λ > 0 on upper bounds."""
+    for p, qp in solved:
+        if qp.status != 0:
+            continue
+        x, la, lx = qp.outs["x"], qp.outs["lam_a"], qp.outs["lam_x"]
+        np.testing.assert_allclose(p.H @ x + p.g + p.A.T @ la + lx, 0.0, atol=1e-7)
+        ax = p.A @ x
+        assert np.all(ax >= p.lba - 1e-8) and np.all(ax <= p.uba + 1e-8)
+        assert np.all(x >= p.lbx - 1e-8) and np.all(x <= p.ubx + 1e-8)
+        ineq = p.lba < p.uba
+        assert np.all(la[ineq][ax[ineq] > p.lba[ineq] + 1e-6] >= -1e-6)  # none pulls off a bound
+        assert np.all(la[ineq][ax[ineq] < p.uba[ineq] - 1e-6] <= 1e-6)
+        free = (x > p.lbx + 1e-6) & (x < p.ubx - 1e-6)
+        np.testing.assert_allclose(lx[free], 0.0, atol=1e-6)
+        assert qp.residuals()[0] <= 1e-10
+
+
+def test_a_second_solve_reuses_the_workspace() -> None:
+    p = RandomQp(0)
+    qp = p.solver(TIGHT)
+    qp()
+    first = qp.outs["x"].copy()
+    qp.ins["g"][:] *= 2.0
+    qp()
+    qp.ins["g"][:] /= 2.0
+    qp()
+    np.testing.assert_allclose(qp.outs["x"], first, atol=1e-12)
+
+
+def test_statuses() -> None:
+    p = RandomQp(5)
+    qp = p.solver(OcpQpSettings(iter_max=1))
+    assert qp() == 1 and qp.stats()["return_status"] == "iteration limit"
+    assert not qp.stats()["success"] and qp.iterations == 1
+    qp = p.solver()
+    qp.ins["ubx"][0] += 1.0  # x_0 not pinned
+    assert qp() == 2
+    qp = p.solver()
+    qp.ins["g"][3] = np.nan
+    assert qp() == 4 and qp.stats()["return_status"].startswith("not finite")
+    assert not qp.stats()["retryable"]
+    qp = p.solver()
+    qp.ins["lbx"][p.nx + 1] = qp.ins["ubx"][p.nx + 1] + 1.0
+    assert qp() == 6 and "lower bound above its upper" in qp.stats()["return_status"]
+
+
+def test_shared_inputs_are_read_in_place() -> None:
+    p = RandomQp(0)
+    qp = p.solver(TIGHT)
+    g = p.g.copy()
+    qp.share("g", g)
+    qp()
+    ref = qp.outs["x"].copy()
+    g *= 0.0
+    qp()
+    assert np.abs(qp.outs["x"] - ref).max() > 1e-3
+    with pytest.raises(ValueError, match="expected"):
+        qp.share("g", np.zeros(3))
+
+
+def test_structure_errors_name_the_entry() -> None:
+    p = RandomQp(7, N=3)
+    H = p.H.copy()
+    H[0, -1] = H[-1, 0] = 1.0  # couples stage 0 with stage N
+    with pytest.raises(InputError, match="couples stages 3 and 0"):
+        stage_maps(_sparsity(H), p.sp_a, p.N, p.nx, p.nu, p.ng)
+    A = p.A.copy()
+    A[0, -1] = 1.0  # a gap row of stage 0 on x_N
+    with pytest.raises(InputError, match="outside the stage structure"):
+        stage_maps(p.sp_h, _sparsity(A), p.N, p.nx, p.nu, p.ng)
+    with pytest.raises(InputError, match="rows"):
+        stage_maps(p.sp_h, p.sp_a, p.N, p.nx, p.nu, [0, 1, 1, 1])
+
+
+def test_settings_are_validated() -> None:
+    with pytest.raises(InputError, match=r"unknown \['tol'\]"):
+        OcpQpSettings.from_mapping({"tol": 1e-6})
+    with pytest.raises(InputError, match="tol_stat must be a positive number, got -1"):
+        OcpQpSettings.from_mapping({"tol_stat": -1.0})
+    with pytest.raises(InputError, match="iter_max must be an integer ≥ 1, got 0"):
+        OcpQpSettings.from_mapping({"iter_max": 0})
