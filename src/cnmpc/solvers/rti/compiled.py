@@ -28,8 +28,9 @@ from cnmpc.solvers.rti.hpipm_c import hpipm_deps
 #: The QP data the feedback reads (names as ``conic`` takes them).
 QP_DATA = ("h", "g", "a", "lba", "uba")
 #: Operations of the linearisation up to which ``codegen=None`` compiles it (fixed-pose 25 k,
-#: fixed-pose-obstacles 106 k; the mobile constrained cases and the Panda scenes 190–370 k).
-AUTO_CODEGEN_LIMIT = 120_000
+#: fixed-pose-obstacles 106 k, panda-self-collision 133 k; mobile-lwr4-platform 149 k, the
+#: mobile constrained cases and the other Panda scenes 188–207 k).
+AUTO_CODEGEN_LIMIT = 140_000
 _log = logging.getLogger("cnmpc")
 
 
