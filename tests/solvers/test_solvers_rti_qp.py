@@ -77,11 +77,13 @@ def test_a_failed_riccati_qp_is_solved_again_by_hpipm() -> None:
 def test_without_a_compiler_rti_uses_hpipm(
     monkeypatch: pytest.MonkeyPatch, caplog: pytest.LogCaptureFixture
 ) -> None:
-    monkeypatch.setattr(rti_qp, "riccati_available", lambda: False)
+    monkeypatch.setattr(rti_qp, "riccati_unavailable", lambda: "no working 'gcc'")
     with caplog.at_level(logging.WARNING, logger="cnmpc"):
         be = RtiBackend(transcribe(get_scenario("fixed-pose").problem), {"codegen": False})
     assert be.qp_solver == "hpipm" and not be.compiled
-    assert "the riccati solver needs a C compiler" in caplog.text
+    assert "rti uses CasADi's HPIPM: the riccati QP solver is unavailable (no working 'gcc')" in (
+        caplog.text
+    )
 
 
 @needs_compiler

@@ -5,6 +5,11 @@ machine with ``-O3 -march=native`` into the cache (:mod:`.native`); :mod:`.solve
 CasADi's ``conic`` data onto its stage blocks.
 """
 
-from cnmpc.solvers.ocpqp.solver import OcpQp, OcpQpSettings, riccati_available
+from cnmpc.solvers.ocpqp.solver import (
+    OcpQp,
+    OcpQpSettings,
+    riccati_available,
+    riccati_unavailable,
+)
 
-__all__ = ["OcpQp", "OcpQpSettings", "riccati_available"]
+__all__ = ["OcpQp", "OcpQpSettings", "riccati_available", "riccati_unavailable"]

@@ -19,7 +19,7 @@ from typing import Any
 import casadi as cs
 import numpy as np
 
-from cnmpc.errors import BackendUnavailableError, InputError
+from cnmpc.errors import BackendUnavailableError, CnmpcError, InputError
 from cnmpc.solvers.ocpqp import native
 
 INPUTS = ("h", "g", "a", "lba", "uba", "lbx", "ubx")
@@ -77,13 +77,19 @@ class OcpQpSettings:
         return s
 
 
-def riccati_available() -> bool:
-    """Whether the solver can be built here (a working C compiler)."""
+def riccati_unavailable() -> str | None:
+    """Why the solver does not build or load here (no working C compiler, no writable
+    cache), or ``None`` when it does."""
     try:
         native.load()
-    except BackendUnavailableError:
-        return False
-    return True
+    except (BackendUnavailableError, CnmpcError, OSError) as exc:
+        return str(exc)
+    return None
+
+
+def riccati_available() -> bool:
+    """Whether the solver builds and loads here."""
+    return riccati_unavailable() is None
 
 
 @dataclass(frozen=True)

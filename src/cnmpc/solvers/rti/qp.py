@@ -9,7 +9,7 @@ from typing import Any
 import casadi as cs
 
 from cnmpc.errors import InputError
-from cnmpc.solvers.ocpqp import OcpQp, OcpQpSettings, riccati_available
+from cnmpc.solvers.ocpqp import OcpQp, OcpQpSettings, riccati_unavailable
 from cnmpc.solvers.rti.buffers import Evaluator
 from cnmpc.solvers.rti.layout import QpLayout
 from cnmpc.solvers.rti.options import RtiOptions
@@ -59,13 +59,14 @@ def make_qp(
 
 
 def choose_qp_solver(name: str | None) -> str:
-    """``name``, or for ``None`` the default: ``"riccati"`` where it builds (a working C
-    compiler), else ``"hpipm"`` with one log line."""
+    """``name``, or for ``None`` the default: ``"riccati"`` where it builds and loads (a
+    working C compiler, a writable cache), else ``"hpipm"`` with one log line saying why."""
     if name is not None:
         return name
-    if riccati_available():
+    why = riccati_unavailable()
+    if why is None:
         return DEFAULT_QP_SOLVER
-    _log.warning("cnmpc: rti QP solver 'hpipm' (the riccati solver needs a C compiler)")
+    _log.warning("cnmpc: rti uses CasADi's HPIPM: the riccati QP solver is unavailable (%s)", why)
     return "hpipm"
 
 
