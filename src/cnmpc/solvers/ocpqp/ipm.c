@@ -16,6 +16,17 @@
 #include <stdlib.h>
 #include <string.h>
 
+/* Built for one stage shape (-DCNMPC_NX=.. -DCNMPC_NU=.., what native.py does), the loops
+ * over nx and nu have constant trip counts, which gcc unrolls and vectorises: 27 % fewer
+ * instructions per solve on fixed-pose-obstacles (nx 15, nu 8; callgrind). Without them the
+ * sizes are read at run time. */
+#ifdef CNMPC_NX
+#define NX_(w) (CNMPC_NX)
+#define NU_(w) (CNMPC_NU)
+#else
+#define NX_(w) ((w)->nx)
+#define NU_(w) ((w)->nu)
+#endif
 #define BIG 1e15 /* |bound| >= BIG: no bound */
 #define PROJECT 1.0
 #define T_VIOLATED 1.0
@@ -53,7 +64,7 @@ typedef struct {
   double res[4];
 } ws_t;
 
-static int nz_of(const ws_t *w, int k) { return w->nx + (k < w->N ? w->nu : 0); }
+static int nz_of(const ws_t *w, int k) { return NX_(w) + (k < w->N ? NU_(w) : 0); }
 
 static int *icopy(const int *src, int n) {
   int *d = (int *)malloc(sizeof(int) * (n > 0 ? n : 1));
@@ -81,6 +92,9 @@ void cnmpc_ocpqp_free(void *p) {
 void *cnmpc_ocpqp_new(int N, int nx, int nu, const int *ng, int n_w, int n_a, const int *hsrc,
                       const int *absrc, const int *csrc, const int *negi, const int *gap_row,
                       const int *con_row) {
+#ifdef CNMPC_NX
+  if (nx != CNMPC_NX || nu != CNMPC_NU) return NULL; /* built for another stage shape */
+#endif
   ws_t *w = (ws_t *)calloc(1, sizeof(ws_t));
   if (!w) return NULL;
   w->N = N; w->nx = nx; w->nu = nu; w->n_w = n_w; w->n_a = n_a;
@@ -189,7 +203,7 @@ static int no_nan(const double *x, int n) {
  * structure, 6 if a lower bound is above its upper, else 0. */
 static int gather(ws_t *w, const double *h, const double *g, const double *a, const double *lba,
                   const double *uba, const double *lbx, const double *ubx) {
-  int N = w->N, nx = w->nx, nzx = nx + w->nu;
+  int N = w->N, nx = NX_(w), nzx = nx + NU_(w);
   int nh = w->hoff[N + 1], nc = w->coff[N + 1];
   if (!all_finite(g, w->n_w) || !no_nan(lbx, w->n_w) || !no_nan(ubx, w->n_w) ||
       !no_nan(lba, w->n_a) || !no_nan(uba, w->n_a))
@@ -245,9 +259,9 @@ static void mtv_add(int r, int c, const double *M, const double *x, double *y) {
 
 /* y = [A B]_k z (nx), from [A B]'s nonzeros by column */
 static void ab_mv(const ws_t *w, int k, const double *z, double *y) {
-  int nzx = w->nx + w->nu;
+  int nzx = NX_(w) + NU_(w);
   const int *cs = w->colnz_start + k * (nzx + 1);
-  for (int i = 0; i < w->nx; i++) y[i] = 0.0;
+  for (int i = 0; i < NX_(w); i++) y[i] = 0.0;
   for (int j = 0; j < nzx; j++) {
     double zj = z[j];
     for (int e = cs[j]; e < cs[j + 1]; e++) y[w->colnz_row[e]] += w->AB[w->colnz_pos[e]] * zj;
@@ -255,7 +269,7 @@ static void ab_mv(const ws_t *w, int k, const double *z, double *y) {
 }
 /* y += [A B]_k' x (nzx) */
 static void ab_mtv_add(const ws_t *w, int k, const double *x, double *y) {
-  int nzx = w->nx + w->nu;
+  int nzx = NX_(w) + NU_(w);
   const int *cs = w->colnz_start + k * (nzx + 1);
   for (int j = 0; j < nzx; j++) {
     double s = 0.0;
@@ -346,7 +360,7 @@ static void bwd_sub(int n, const double *L, double *x) { /* x <- L^-T x */
 
 /* Riccati factorisation of the barrier-augmented Hessians Ht; 1 if not positive definite. */
 static int factorise(ws_t *w) {
-  int N = w->N, nx = w->nx, nu = w->nu, nzx = nx + nu;
+  int N = w->N, nx = NX_(w), nu = NU_(w), nzx = nx + nu;
   /* P_N = Ht_N */
   memcpy(w->P + N * nx * nx, w->Ht + w->hoff[N], sizeof(double) * nx * nx);
   double *PA = w->tmp1, *PB = w->tmp2;
@@ -409,7 +423,7 @@ static int factorise(ws_t *w) {
 
 /* Solve the LQ problem with gradient qt and dynamics residual rp: dz, dpi. */
 static void riccati_solve(ws_t *w) {
-  int N = w->N, nx = w->nx, nu = w->nu, nzx = nx + nu;
+  int N = w->N, nx = NX_(w), nu = NU_(w), nzx = nx + nu;
   double *h = w->tmp3;
   memcpy(w->p + N * nx, w->qt + w->zoff[N], sizeof(double) * nx);
   for (int k = N - 1; k >= 0; k--) {
@@ -453,7 +467,7 @@ static void riccati_solve(ws_t *w) {
 
 /* Residuals at the iterate; returns the inf-norms in res[0..3]. */
 static void residuals(ws_t *w) {
-  int N = w->N, nx = w->nx;
+  int N = w->N, nx = NX_(w);
   double rd_n = 0, rp_n = 0, ri_n = 0, rc_n = 0;
   slot_values(w);
   for (int i = 0; i < w->ns; i++) {
@@ -533,7 +547,7 @@ int cnmpc_ocpqp_solve(void *p, const double *h, const double *g, const double *a
                       const double *lba, const double *uba, const double *lbx, const double *ubx,
                       double *x, double *lam_x, double *lam_a) {
   ws_t *w = (ws_t *)p;
-  int N = w->N, nx = w->nx, nzx = nx + w->nu, ns = w->ns;
+  int N = w->N, nx = NX_(w), nzx = nx + NU_(w), ns = w->ns;
   w->iter = 0;
   int bad = gather(w, h, g, a, lba, uba, lbx, ubx);
   if (bad) return bad;

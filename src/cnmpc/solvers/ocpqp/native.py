@@ -1,8 +1,9 @@
-"""Compile ``ipm.c`` once per machine and load it with ctypes.
+"""Compile ``ipm.c`` once per machine and stage shape, and load it with ctypes.
 
 The library is kept under the cache directory (``$CNMPC_CACHE_DIR`` or ``~/.cache/cnmpc``),
-keyed by the source, the compiler's version, the flags and the host CPU (``-march=native``),
-so a changed source or another machine gets its own build (~1 s with gcc).
+keyed by the source, the compiler's version, the flags, the host CPU (``-march=native``) and
+the stage shape (``nx``, ``nu``, compile-time constants of the build), so a changed source,
+another machine or another robot gets its own build (~1 s with gcc).
 """
 
 from __future__ import annotations
@@ -37,32 +38,36 @@ _SIGNATURES: dict[str, tuple[object, list[object]]] = {
 }
 
 
-def library_path(compiler: str = "gcc") -> Path:
-    """Where the build for this source, compiler and CPU lives."""
+def library_path(compiler: str = "gcc", shape: tuple[int, int] | None = None) -> Path:
+    """Where the build for this source, compiler, CPU and stage shape lives."""
+    flags = _flags(shape)
     h = hashlib.sha256()
-    for part in (
-        SOURCE.read_bytes(),
-        compiler_version(compiler).encode(),
-        " ".join(FLAGS).encode(),
-        host_cpu().encode(),
-    ):
+    for part in (SOURCE.read_bytes(), compiler_version(compiler).encode(), " ".join(flags).encode(),
+                 host_cpu().encode()):  # fmt: skip
         h.update(part)
         h.update(b"\0")
-    return cache_root() / f"ocpqp-{h.hexdigest()[:20]}" / "libocpqp.so"
+    tag = "any" if shape is None else f"nx{shape[0]}_nu{shape[1]}"
+    return cache_root() / f"ocpqp-{tag}-{h.hexdigest()[:20]}" / "libocpqp.so"
+
+
+def _flags(shape: tuple[int, int] | None) -> list[str]:
+    dims = [] if shape is None else [f"-DCNMPC_NX={shape[0]}", f"-DCNMPC_NU={shape[1]}"]
+    return [*FLAGS, *dims]
 
 
 @functools.cache
-def load(compiler: str = "gcc") -> ctypes.CDLL:
-    """The compiled solver (built on first use); raises :class:`BackendUnavailableError`
+def load(compiler: str = "gcc", shape: tuple[int, int] | None = None) -> ctypes.CDLL:
+    """The compiled solver (built on first use), for stage shape ``(nx, nu)`` or, with
+    ``None``, for any (sizes read at run time); raises :class:`BackendUnavailableError`
     without a working C compiler."""
     if not compiler_works(compiler):
         raise BackendUnavailableError(
             f"the riccati QP solver is compiled C and needs a working {compiler!r} "
             "(install gcc, or use qp_solver='hpipm')"
         )
-    so = library_path(compiler)
+    so = library_path(compiler, shape)
     if not so.exists():
-        _build(compiler, so)
+        _build(compiler, so, _flags(shape))
     lib = ctypes.CDLL(str(so))
     for name, (res, args) in _SIGNATURES.items():
         fn = getattr(lib, name)
@@ -70,11 +75,11 @@ def load(compiler: str = "gcc") -> ctypes.CDLL:
     return lib
 
 
-def _build(compiler: str, so: Path) -> None:
+def _build(compiler: str, so: Path, flags: list[str]) -> None:
     so.parent.mkdir(parents=True, exist_ok=True)
     with tempfile.TemporaryDirectory(dir=so.parent, prefix=".build-") as tmp:
         out = Path(tmp) / so.name
-        cmd = [compiler, *FLAGS, str(SOURCE), "-o", str(out), "-lm"]
+        cmd = [compiler, *flags, str(SOURCE), "-o", str(out), "-lm"]
         res = subprocess.run(cmd, capture_output=True, text=True, check=False)
         if res.returncode != 0:
             raise CnmpcError(f"compiling the riccati QP solver failed: {res.stderr.strip()}")

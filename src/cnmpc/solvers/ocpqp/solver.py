@@ -188,7 +188,7 @@ class OcpQp:
         ng: list[int],
         settings: OcpQpSettings | None = None,
     ) -> None:
-        self._lib = native.load()
+        self._lib = native.load(shape=(nx, nu))
         maps = stage_maps(sp_h, sp_a, N, nx, nu, ng)
         self.settings = s = settings or OcpQpSettings()
         n_w, n_a = sp_h.size1(), sp_a.size1()
@@ -203,7 +203,9 @@ class OcpQp:
             ptr(maps.negi), ptr(maps.gap_row), ptr(maps.con_row),
         )  # fmt: skip
         if not handle:
-            raise MemoryError("riccati QP: workspace allocation failed")
+            raise MemoryError(
+                "riccati QP: workspace allocation failed (or a build for another shape)"
+            )
         self._handle = ctypes.c_void_p(handle)
         self._lib.cnmpc_ocpqp_set(
             self._handle, s.iter_max, s.tol_stat, s.tol_eq, s.tol_ineq, s.tol_comp, s.mu0, s.t0
