@@ -62,8 +62,9 @@ class CompiledLibrary(NamedTuple):
 
 def small_enough_to_compile(lin: cs.Function) -> bool:
     """Whether the default (``codegen=None``) compiles this linearisation: its first build
-    takes about a minute at ``AUTO_CODEGEN_LIMIT`` operations and grows faster than linearly
-    (measured at ``-O1`` on 2 loaded cores: 25 k operations 6.5 s, 106 k 65 s, 188 k 226 s).
+    takes up to about a minute at ``AUTO_CODEGEN_LIMIT`` operations and grows faster than
+    linearly (measured at ``-O1`` on 2 loaded cores: 25 k operations 6.5 s, 106 k 65 s, 188 k
+    226 s; on one quieter core 133 k took about 38 s).
     A larger one stays interpreted, with one log line saying how to compile it anyway."""
     n = lin.n_instructions()
     if n <= AUTO_CODEGEN_LIMIT:

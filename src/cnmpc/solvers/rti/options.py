@@ -20,11 +20,13 @@ DEFAULT_SCREEN = 8
 #: QPs per control step by default (:mod:`.sqp`), by horizon: (longest Np, QPs). At Np = 10
 #: one QP tracks like ipopt on every paper scenario, and a converged SQP settles in front of
 #: fixed-pose-obstacles' obstacle (466 mm final error against ipopt's 4.6 mm). On
-#: mobile-trajectory-constrained at Np = 80, 2 QPs leave 455 mm of tracking error, 3 give
-#: 121 mm, up to 10 give 123 mm (ipopt: 123 mm; docs/solvers.md).
+#: mobile-trajectory-constrained at Np = 80 (ipopt: 123 mm), with HPIPM 2 QPs leave 455 mm of
+#: tracking error and 3 give 121 mm; with the riccati QP solver 3 give 273 mm, 4 give 122 mm
+#: and 5 or 10 give 123 mm (docs/solvers.md): the default is 5, so that the early exit
+#: (``tol``) and not the cap ends most steps.
 DEFAULT_ITERATIONS_BY_HORIZON: tuple[tuple[int, int], ...] = ((20, 1),)
 #: QPs per step beyond the horizons above.
-DEFAULT_LONG_HORIZON_ITERATIONS = 3
+DEFAULT_LONG_HORIZON_ITERATIONS = 5
 #: [units of w: rad, m, …] The default convergence test ``‖Δw‖∞ ≤ tol``: an early exit for
 #: the steps that need fewer QPs; 1e-3 instead tracks the same (to 0.1 mm at Np = 80) and
 #: takes more iterations.
