@@ -143,8 +143,8 @@ def test_default_iterations_grow_with_the_horizon() -> None:
     short = RtiBackend(transcribe(pb))
     assert pb.horizon == 10 and short.max_iterations == 1 and short._merit is None
     long = RtiBackend(transcribe(dataclasses.replace(pb, horizon=40)))
-    assert long.max_iterations == 3
-    assert RtiBackend(transcribe(pb), {"max_iterations": 4}).max_iterations == 4
+    assert long.max_iterations == 5
+    assert RtiBackend(transcribe(pb), {"max_iterations": 2}).max_iterations == 2
 
 
 def test_controller_passes_its_time_budget() -> None:

@@ -21,6 +21,7 @@ import numpy as np
 
 from cnmpc.errors import BackendUnavailableError, CnmpcError, InputError
 from cnmpc.solvers.ocpqp import native
+from cnmpc.solvers.shared_arrays import check_shareable
 
 INPUTS = ("h", "g", "a", "lba", "uba", "lbx", "ubx")
 OUTPUTS = ("x", "lam_x", "lam_a")
@@ -222,10 +223,7 @@ class OcpQp:
 
     def share(self, name: str, array: np.ndarray) -> None:
         """Read input ``name`` from ``array`` (owned by the caller) instead of our copy."""
-        if array.shape != self.ins[name].shape or array.dtype != np.float64:
-            raise ValueError(f"input {name}: expected {self.ins[name].shape} float64")
-        if not array.flags.c_contiguous:
-            raise ValueError(f"input {name}: array must be contiguous")
+        check_shareable(name, array, self.ins[name])
         self.ins[name] = array
         self._bind()
 

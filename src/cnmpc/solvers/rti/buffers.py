@@ -10,6 +10,8 @@ from __future__ import annotations
 import casadi as cs
 import numpy as np
 
+from cnmpc.solvers.shared_arrays import check_shareable
+
 
 class Evaluator:
     """A Function bound to NumPy arrays: ``ins[name]`` and ``outs[name]`` are the nonzeros of
@@ -51,9 +53,6 @@ class Evaluator:
 
     def share(self, name: str, array: np.ndarray) -> None:
         """Read input ``name`` from ``array`` (owned by the caller) instead of our copy."""
-        if array.shape != self.ins[name].shape or array.dtype != np.float64:
-            raise ValueError(f"input {name}: expected {self.ins[name].shape} float64")
-        if not array.flags.c_contiguous:
-            raise ValueError(f"input {name}: array must be contiguous")
+        check_shareable(name, array, self.ins[name])
         self.ins[name] = array
         self._buf.set_arg(self.fn.index_in(name), memoryview(array))
