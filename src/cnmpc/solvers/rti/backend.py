@@ -110,8 +110,8 @@ class RtiBackend:
         for name in shared:
             self._qp.share(name, self._lin.outs[name])
         # riccati's rare failure (its classical Riccati recursion loses positive definiteness
-        # on some degenerate, nearly solved QPs: 1 of ~5000 measured) is solved again by
-        # HPIPM, on the same arrays.
+        # on some degenerate, nearly solved QPs: once in the ~2800 QPs of the twelve built-in
+        # scenarios' closed loops) is solved again by HPIPM, on the same arrays.
         self._rescue: Evaluator | None = None
         self.rescued = 0  # QPs HPIPM solved after riccati failed
         if qp_name == "riccati":
@@ -183,7 +183,7 @@ class RtiBackend:
         np.subtract(ubw, w, out=qp.ins["ubx"])
         qp()  # in place, no DM (see buffers.Evaluator's ``rebind``)
         stats = qp.stats()
-        if not stats["success"] and stats.get("retryable") and self._rescue is not None:
+        if not stats.get("success", False) and stats.get("retryable") and self._rescue is not None:
             qp = self._rescue  # reads the same arrays
             qp()
             stats = qp.stats()
