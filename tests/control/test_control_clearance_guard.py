@@ -42,6 +42,27 @@ def _clearances(robot, q, points, obstacle_points) -> np.ndarray:
     return pair_clearances(robot.test_point_positions(q, points), _d_min(points), obstacle_points)
 
 
+@pytest.mark.parametrize("moving", [False, True])
+def test_pair_clearances_match_the_differenced_distances(moving: bool) -> None:
+    """The matrix-product form against ‖p − o‖ computed directly, for points on one metre
+    scale, with a pair 1 µm apart and one coincident (rounding there is at most ~3e-8 m)."""
+    rng = np.random.default_rng(7)
+    P = rng.uniform(-1.5, 1.5, size=(9, 10, 3))
+    cloud = rng.uniform(-1.5, 1.5, size=(9, 400, 3) if moving else (400, 3))
+    if moving:
+        cloud[2, 17], cloud[5, 3] = P[2, 4] + 1e-6, P[5, 0]
+    else:  # the same points at every configuration
+        cloud[17], cloud[3] = P[2, 4] + 1e-6, P[5, 0]
+    per_config = cloud if moving else np.broadcast_to(cloud, (9, 400, 3))
+    d_min = rng.uniform(0.05, 0.3, size=10)
+    ref = np.linalg.norm(P[:, :, None, :] - per_config[:, None, :, :], axis=-1) - d_min[:, None]
+    got = pair_clearances(P, d_min, cloud)
+    assert got.shape == ref.shape
+    far = ref > -0.04  # every pair but those within 1 cm of contact
+    assert np.abs(got - ref)[far].max() < 1e-12
+    assert np.abs(got - ref).max() < 1e-7
+
+
 def test_command_towards_an_obstacle_is_scaled_to_stop_at_its_minimum_distance() -> None:
     robot, points, tool = _setup()
     obstacle = tool + np.array([0.0, 0.0, -0.25])  # 5 cm outside the tool's 0.2 m

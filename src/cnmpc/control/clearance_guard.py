@@ -55,9 +55,28 @@ Clearances = Callable[[np.ndarray], np.ndarray]
 
 def pair_clearances(P: np.ndarray, d_min: np.ndarray, obstacle_points: np.ndarray) -> np.ndarray:
     """``d_ij − d_min,i`` (..., nR, m) [m] for test points at ``P`` (..., nR, 3) and obstacle
-    points (..., m, 3) (broadcast over leading axes)."""
-    d = np.linalg.norm(P[..., :, None, :] - obstacle_points[..., None, :, :], axis=-1)
-    return d - d_min[:, None]
+    points (..., m, 3) (broadcast over leading axes).
+
+    ``‖p − o‖² = ‖p‖² + ‖o‖² − 2p·o`` as one matrix product, about the test points' centre:
+    with a 1000-point cloud it is 10× faster than differencing. Its rounding (~1e-15 m² at
+    metre scale) moves a distance by ~1e-14 m at the minimum distances (d ≥ 0.05 m) and by
+    at most ~3e-8 m at d → 0, where a pair is centimetres inside anyway; both are far below
+    the guard's :data:`TOLERANCE`.
+    """
+    centre = P.reshape(-1, 3).mean(axis=0) if P.size else np.zeros(3)
+    p, o = P - centre, obstacle_points - centre
+    if o.ndim == 2:  # the same points for every configuration: one 2-D product (BLAS)
+        d = (p.reshape(-1, 3) @ o.T).reshape(*p.shape[:-1], len(o))
+    else:  # stacked products with an inner size of 3 are 5× slower than that
+        d = p @ np.swapaxes(o, -1, -2)
+    # In place from here: each pass over (…, nR, m) costs as much as the product.
+    d *= -2.0
+    d += np.einsum("...i,...i->...", p, p)[..., :, None]
+    d += np.einsum("...i,...i->...", o, o)[..., None, :]
+    np.maximum(d, 0.0, out=d)
+    np.sqrt(d, out=d)
+    d -= d_min[:, None]
+    return d
 
 
 def all_clearances(
@@ -73,9 +92,9 @@ def all_clearances(
     move), then the ``extra`` pairs; (m, 0) when there is nothing to check."""
     parts = [np.zeros((len(tau), 0))]
     if len(obstacles) > 0 and len(d_min) > 0:
-        later = np.broadcast_to(obstacles.points, (len(tau), *obstacles.points.shape))
+        later = obstacles.points  # (m, 3): the same at every instant
         if obstacles.velocities is not None:
-            later = later + tau[:, None, None] * obstacles.velocities[None]
+            later = later[None] + tau[:, None, None] * obstacles.velocities[None]
         parts.append(pair_clearances(positions(Q), d_min, later).reshape(len(tau), -1))
     if extra is not None:
         parts.append(np.asarray(extra(Q), dtype=float).reshape(len(tau), -1))
