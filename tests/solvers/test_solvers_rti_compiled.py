@@ -26,7 +26,7 @@ from cnmpc.solvers.codegen import (
     codegen_default_on,
     compiler_works,
 )
-from cnmpc.solvers.ocpqp import riccati_available
+from cnmpc.solvers.ocpqp import native, riccati_available
 from cnmpc.solvers.rti import RtiBackend
 
 H = 2  # horizon of the compiled test problems
@@ -40,12 +40,15 @@ def cg(tmp_path_factory: pytest.TempPathFactory) -> CodegenOptions:
 
 @pytest.fixture
 def no_compiler(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> Iterator[None]:
-    """PATH without gcc, the default left on, and the probe forgotten before and after."""
+    """PATH without gcc, the default left on, and the compiler probe and the riccati solver
+    (loaded once per process) forgotten before and after: the same with any test order."""
     monkeypatch.setenv("PATH", str(tmp_path))
     monkeypatch.delenv(CODEGEN_ENV, raising=False)
-    compiler_works.cache_clear()
+    for cache in (compiler_works, native.load):
+        cache.cache_clear()
     yield
-    compiler_works.cache_clear()
+    for cache in (compiler_works, native.load):
+        cache.cache_clear()
 
 
 def _problem(name: str, **weights: float) -> Transcription:
@@ -206,15 +209,16 @@ def test_source_fixes_apply_or_fail_loudly(tmp_path: Path) -> None:
 def test_the_default_leaves_a_large_step_interpreted_with_one_line(
     monkeypatch: pytest.MonkeyPatch, caplog: pytest.LogCaptureFixture
 ) -> None:
-    """mobile-trajectory-constrained's linearisation (~190 k operations, minutes of gcc) is not
-    compiled by default: the backend is the interpreted one, and one line says how to compile
-    it. (Nothing is compiled here: the decision comes before any C is written.)"""
+    """mobile-trajectory-constrained at Np = 40: its linearisation cut by stage (~750 k
+    operations, over a minute of gcc) is not compiled by default: the backend is the
+    interpreted one, and one line says how to compile it. (Nothing is compiled here: the
+    decision comes before any C is written.)"""
     monkeypatch.setenv(CODEGEN_ENV, "1")
     if not compiler_works():
         pytest.skip("no C compiler: the default is interpreted anyway")
-    tr = transcribe(get_scenario("mobile-trajectory-constrained").problem)
+    pb = dataclasses.replace(get_scenario("mobile-trajectory-constrained").problem, horizon=40)
     with caplog.at_level(logging.WARNING, logger="cnmpc"):
-        backend = RtiBackend(tr)
+        backend = RtiBackend(transcribe(pb))
     assert not backend.compiled and backend.library_path is None
     lines = [r.getMessage() for r in caplog.records]
     assert len(lines) == 1 and "not compiled by default" in lines[0]

@@ -78,6 +78,7 @@ def test_without_a_compiler_rti_uses_hpipm(
     monkeypatch: pytest.MonkeyPatch, caplog: pytest.LogCaptureFixture
 ) -> None:
     monkeypatch.setattr(rti_qp, "riccati_unavailable", lambda: "no working 'gcc'")
+    rti_qp._say_once.cache_clear()  # once per process: not if another test said it
     with caplog.at_level(logging.WARNING, logger="cnmpc"):
         be = RtiBackend(transcribe(get_scenario("fixed-pose").problem), {"codegen": False})
     assert be.qp_solver == "hpipm" and not be.compiled

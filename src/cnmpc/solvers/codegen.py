@@ -225,7 +225,9 @@ def compiler_works(compiler: str = "gcc") -> bool:
                 ok = False
     if not ok:
         _log.warning(
-            "cnmpc: no working C compiler %r: generated code off, interpreted fallback", compiler
+            "cnmpc: no working C compiler %r: generated code off, interpreted fallback "
+            "(and rti's QP is CasADi's HPIPM)",
+            compiler,
         )
     return ok
 

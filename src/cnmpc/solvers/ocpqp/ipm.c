@@ -27,6 +27,11 @@
 #define NX_(w) ((w)->nx)
 #define NU_(w) ((w)->nu)
 #endif
+/* Sums of products vectorise only if their order may change: gcc keeps the written order
+ * of floating-point additions unless told otherwise (-fopenmp-simd, what native.py passes,
+ * honours this pragma and nothing else of OpenMP). */
+#define PRAGMA_(x) _Pragma(#x)
+#define SIMD_SUM(var) PRAGMA_(omp simd reduction(+ : var))
 #define BIG 1e15 /* |bound| >= BIG: no bound */
 #define PROJECT 1.0
 #define T_VIOLATED 1.0
@@ -244,6 +249,7 @@ static void mv(int r, int c, const double *M, const double *x, double *y) {
   for (int i = 0; i < r; i++) {
     double s = 0.0;
     const double *row = M + i * c;
+    SIMD_SUM(s)
     for (int j = 0; j < c; j++) s += row[j] * x[j];
     y[i] = s;
   }
@@ -328,6 +334,7 @@ static void slots_T_add(ws_t *w, int k, const double *y, double *out) {
 static int cholesky(int n, double *A) {
   for (int j = 0; j < n; j++) {
     double d0 = A[j * n + j], s = d0;
+    SIMD_SUM(s)
     for (int k = 0; k < j; k++) s -= A[j * n + k] * A[j * n + k];
     double floor_ = PIVOT_FLOOR * fabs(d0) + 1e-300;
     if (!isfinite(s)) return 1;
@@ -336,6 +343,7 @@ static int cholesky(int n, double *A) {
     A[j * n + j] = s;
     for (int i = j + 1; i < n; i++) {
       double v = A[i * n + j];
+      SIMD_SUM(v)
       for (int k = 0; k < j; k++) v -= A[i * n + k] * A[j * n + k];
       A[i * n + j] = v / s;
     }
@@ -346,6 +354,7 @@ static int cholesky(int n, double *A) {
 static void fwd_sub(int n, const double *L, double *x) { /* x <- L^-1 x */
   for (int i = 0; i < n; i++) {
     double s = x[i];
+    SIMD_SUM(s)
     for (int k = 0; k < i; k++) s -= L[i * n + k] * x[k];
     x[i] = s / L[i * n + i];
   }
@@ -379,15 +388,21 @@ static int factorise(ws_t *w) {
         for (int i = 0; i < nx; i++) y[i] += a * pl[i];
       }
     }
-    /* G = Ht_k + [A B]' P [A B] (nzx x nzx, lower triangle, mirrored), into PB */
-    for (int i = 0; i < nzx; i++)
-      for (int j = 0; j <= i; j++) {
-        double s = Hk[i * nzx + j];
-        const double *y = YT + j * nx;
-        for (int e = cs[i]; e < cs[i + 1]; e++) s += w->AB[w->colnz_pos[e]] * y[w->colnz_row[e]];
-        PB[i * nzx + j] = s;
-        PB[j * nzx + i] = s;
+    /* G = Ht_k + [A B]' P [A B] (nzx x nzx) into PB: row i adds a_li times row l of
+     * Y = P [A B] = YT' for each nonzero a_li of column i (whole rows: vectorised) */
+    double *Y = w->tmp3;
+    for (int j = 0; j < nzx; j++)
+      for (int l = 0; l < nx; l++) Y[l * nzx + j] = YT[j * nx + l];
+    for (int i = 0; i < nzx; i++) {
+      double *gi = PB + i * nzx;
+      const double *hi = Hk + i * nzx;
+      for (int j = 0; j < nzx; j++) gi[j] = hi[j];
+      for (int e = cs[i]; e < cs[i + 1]; e++) {
+        double a = w->AB[w->colnz_pos[e]];
+        const double *yl = Y + w->colnz_row[e] * nzx;
+        for (int j = 0; j < nzx; j++) gi[j] += a * yl[j];
       }
+    }
     /* Ru = G_uu, Su = G_ux */
     double *L = w->L + k * nu * nu, *M = w->M + k * nu * nx;
     for (int i = 0; i < nu; i++) {
@@ -395,24 +410,30 @@ static int factorise(ws_t *w) {
       for (int j = 0; j < nx; j++) M[i * nx + j] = PB[(nx + i) * nzx + j];
     }
     if (cholesky(nu, L)) return 1;
-    /* M = L^-1 Su (column by column of Su: rows of M are over u) */
-    for (int j = 0; j < nx; j++) {
-      for (int i = 0; i < nu; i++) {
-        double s = M[i * nx + j];
-        for (int l = 0; l < i; l++) s -= L[i * nu + l] * M[l * nx + j];
-        M[i * nx + j] = s / L[i * nu + i];
+    /* M = L^-1 Su, a row of M at a time: the inner loops run along rows (vectorised) */
+    for (int i = 0; i < nu; i++) {
+      double *mi = M + i * nx;
+      for (int l = 0; l < i; l++) {
+        double a = L[i * nu + l];
+        const double *ml = M + l * nx;
+        for (int j = 0; j < nx; j++) mi[j] -= a * ml[j];
       }
+      double inv = 1.0 / L[i * nu + i];
+      for (int j = 0; j < nx; j++) mi[j] *= inv;
     }
     if (k == 0) break;
     double *Pk = w->P + k * nx * nx;
     for (int i = 0; i < nx; i++)
       for (int j = 0; j < nx; j++) Pk[i * nx + j] = PB[i * nzx + j];
+    /* P_k = G_xx - M'M: whole rows (twice the products of the lower triangle, but of a
+     * constant length, which vectorises), then the lower triangle mirrored, so that P_k is
+     * exactly symmetric */
     for (int l = 0; l < nu; l++) {
       const double *ml = M + l * nx;
       for (int i = 0; i < nx; i++) {
         double a = ml[i];
-        if (a == 0.0) continue;
-        for (int j = 0; j <= i; j++) Pk[i * nx + j] -= a * ml[j];
+        double *pi = Pk + i * nx;
+        for (int j = 0; j < nx; j++) pi[j] -= a * ml[j];
       }
     }
     for (int i = 0; i < nx; i++)
@@ -604,6 +625,7 @@ int cnmpc_ocpqp_solve(void *p, const double *h, const double *g, const double *a
     memcpy(w->qt, g, sizeof(double) * nzs); /* residuals() reads g from qt */
     residuals(w);
     double mu = 0.0;
+    SIMD_SUM(mu)
     for (int i = 0; i < ns; i++) mu += w->mask[i] * w->t[i] * w->lam[i];
     mu = n_act > 0 ? mu / n_act : 0.0;
     if (!(isfinite(w->res[0]) && isfinite(w->res[1]) && isfinite(w->res[2]) && isfinite(mu))) {

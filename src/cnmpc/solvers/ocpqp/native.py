@@ -21,8 +21,11 @@ from cnmpc.errors import BackendUnavailableError, CnmpcError
 from cnmpc.solvers.codegen import cache_root, compiler_version, compiler_works, host_cpu
 
 SOURCE = Path(__file__).with_name("ipm.c")
-#: -O3 lets gcc vectorise the dense stage loops for this CPU (AVX2/FMA here).
-FLAGS: tuple[str, ...] = ("-O3", "-march=native", "-fPIC", "-shared")
+#: -O3 lets gcc vectorise the dense stage loops for this CPU (AVX2/FMA here);
+#: -fopenmp-simd lets it reorder the sums marked ``omp simd reduction`` (and nothing else,
+#: no OpenMP runtime): with the row-wise loops, 20 % less time per QP on
+#: mobile-trajectory-constrained, 0–15 % on the smaller shapes.
+FLAGS: tuple[str, ...] = ("-O3", "-march=native", "-fopenmp-simd", "-fPIC", "-shared")
 _log = logging.getLogger("cnmpc")
 
 _P = ctypes.c_void_p

@@ -44,6 +44,7 @@ from cnmpc.solvers.rti.options import RtiOptions
 from cnmpc.solvers.rti.qp import choose_qp_solver, make_qp, qp_evaluator
 from cnmpc.solvers.rti.screening import screen
 from cnmpc.solvers.rti.sqp import Budget, Merit, SqpReport, iterate
+from cnmpc.solvers.rti.stage_split import split_by_stage
 
 EXACT_FLOOR = 1e-6  # eigenvalue floor of the convexified exact Hessian (demonstration only)
 
@@ -71,10 +72,13 @@ class RtiBackend:
         self.transcription = tr = transcription
         self.options = opts = RtiOptions.from_mapping(options)
         self.layout = lay = qp_layout(tr)
+        self.qp_solver = qp_name = choose_qp_solver(opts.qp_solver)
         cg = codegen_choice(opts.codegen)
         lin, sp_a = gauss_newton_qp(tr, lay, opts.regularization, compiled=cg is not None)
-        if cg is not None and opts.codegen is None and not small_enough_to_compile(lin):
-            cg = None
+        # Cut by stage unless HPIPM's generated feedback goes into the same library.
+        split = split_by_stage(lin, tr) if cg is not None and qp_name != "hpipm" else None
+        if cg is not None and opts.codegen is None and not small_enough_to_compile(lin, split):
+            cg, split = None, None
             lin, sp_a = gauss_newton_qp(tr, lay, opts.regularization, compiled=False)
         m = opts.max_constraints_per_stage
         self._screen = screen(tr, lay, sp_a, m) if m is not None else None
@@ -87,7 +91,6 @@ class RtiBackend:
         qp_sp_a, qp_lay = sp_a, lay
         if self._screen is not None:
             qp_sp_a, qp_lay = self._screen.sparsity, self._screen.layout
-        self.qp_solver = qp_name = choose_qp_solver(opts.qp_solver)
         try:
             qp_eval, qp = qp_evaluator(qp_name, sp_h, qp_sp_a, qp_lay, opts)
         except RuntimeError as exc:
@@ -99,8 +102,10 @@ class RtiBackend:
                 _tag(tr), lin, qp, tr.n_w, cg
             )
         elif cg is not None:  # only the linearisation: the QP is riccati's C or interpreted
-            lib = compile_library(_tag(tr), [lin], cg)
-            lin, self.library_path = lib.functions[lin.name()], lib.path
+            stages = split.stages if split is not None else (lin,)
+            lib = compile_library(_tag(tr), stages, cg)
+            lin = split.assemble(lib.functions) if split is not None else lib.functions[lin.name()]
+            self.library_path = lib.path
             compile_s, self.load_time_s = lib.build_time_s, lib.load_time_s
         self._lin, self._qp = Evaluator(lin), qp_eval
         # The QP reads the linearisation's outputs in place (no copies, no DM).

@@ -24,6 +24,7 @@ import numpy as np
 from cnmpc.solvers.codegen import CodegenOptions, compile_library
 from cnmpc.solvers.rti.buffers import Evaluator
 from cnmpc.solvers.rti.hpipm_c import hpipm_deps
+from cnmpc.solvers.rti.stage_split import StageSplit
 
 #: The QP data the feedback reads (names as ``conic`` takes them).
 QP_DATA = ("h", "g", "a", "lba", "uba")
@@ -31,6 +32,10 @@ QP_DATA = ("h", "g", "a", "lba", "uba")
 #: fixed-pose-obstacles 106 k, panda-self-collision 133 k; mobile-lwr4-platform 149 k, the
 #: mobile constrained cases and the other Panda scenes 188–207 k).
 AUTO_CODEGEN_LIMIT = 140_000
+#: Operations in all up to which ``codegen=None`` compiles a linearisation cut by stage (the
+#: riccati QP's): mobile-trajectory-constrained's 193 k built in 18 s on 2 loaded cores;
+#: Np = 40 (753 k) would take over a minute.
+AUTO_CODEGEN_SPLIT_LIMIT = 400_000
 _log = logging.getLogger("cnmpc")
 
 
@@ -60,14 +65,22 @@ class CompiledLibrary(NamedTuple):
     load_time_s: float
 
 
-def small_enough_to_compile(lin: cs.Function) -> bool:
-    """Whether the default (``codegen=None``) compiles this linearisation: its first build
-    takes up to about a minute at ``AUTO_CODEGEN_LIMIT`` operations and grows faster than
-    linearly (measured at ``-O1`` on 2 loaded cores: 25 k operations 6.5 s, 106 k 65 s, 188 k
-    226 s; on one quieter core 133 k took about 38 s).
-    A larger one stays interpreted, with one log line saying how to compile it anyway."""
-    n = lin.n_instructions()
-    if n <= AUTO_CODEGEN_LIMIT:
+def small_enough_to_compile(lin: cs.Function, split: StageSplit | None = None) -> bool:
+    """Whether the default (``codegen=None``) compiles this linearisation.
+
+    In one C function (HPIPM's compiled feedback) the first build takes up to about a minute
+    at :data:`AUTO_CODEGEN_LIMIT` operations and grows faster than linearly (measured at
+    ``-O1`` on 2 loaded cores: 25 k operations 6.5 s, 106 k 65 s, 188 k 226 s; on one quieter
+    core 133 k took about 38 s). Cut by stage (``split``, :mod:`.stage_split`) it grows about
+    linearly, 2–4 s per stage of 19–25 k operations compiled two at a time, up to
+    :data:`AUTO_CODEGEN_SPLIT_LIMIT` in all. A larger one stays interpreted, with one log line
+    saying how to compile it anyway."""
+    if split is None:
+        n, fits = lin.n_instructions(), lin.n_instructions() <= AUTO_CODEGEN_LIMIT
+    else:
+        n = sum(split.operations)
+        fits = n <= AUTO_CODEGEN_SPLIT_LIMIT and max(split.operations) <= AUTO_CODEGEN_LIMIT
+    if fits:
         return True
     _log.warning(
         "cnmpc: rti step of %d operations not compiled by default (a first build takes minutes); "

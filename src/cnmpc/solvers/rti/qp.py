@@ -3,12 +3,14 @@ stage sizes, or any CasADi conic for checks."""
 
 from __future__ import annotations
 
+import functools
 import logging
 from typing import Any
 
 import casadi as cs
 
 from cnmpc.errors import InputError
+from cnmpc.solvers.codegen import compiler_works
 from cnmpc.solvers.ocpqp import OcpQp, OcpQpSettings, riccati_unavailable
 from cnmpc.solvers.rti.buffers import Evaluator
 from cnmpc.solvers.rti.layout import QpLayout
@@ -66,8 +68,15 @@ def choose_qp_solver(name: str | None) -> str:
     why = riccati_unavailable()
     if why is None:
         return DEFAULT_QP_SOLVER
-    _log.warning("cnmpc: rti uses CasADi's HPIPM: the riccati QP solver is unavailable (%s)", why)
+    if compiler_works("gcc"):  # riccati's compiler; else the probe's one line has said it
+        _say_once(f"cnmpc: rti uses CasADi's HPIPM: the riccati QP solver is unavailable ({why})")
     return "hpipm"
+
+
+@functools.cache
+def _say_once(line: str) -> None:
+    """One log line per process for each reason (a loop builds many backends)."""
+    _log.warning(line)
 
 
 def riccati_qp(sp_h: cs.Sparsity, sp_a: cs.Sparsity, lay: QpLayout, opts: RtiOptions) -> OcpQp:
