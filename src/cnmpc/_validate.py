@@ -38,7 +38,7 @@ def as_array(
         s is not None and s != a for s, a in zip(shape, arr.shape, strict=True)
     ):
         raise InputError(f"{name} must have shape {_shape(shape)}, got shape {arr.shape}")
-    if not np.all(np.isfinite(arr)):
+    if not np.isfinite(arr).all():  # the method: np.all's dispatch costs 3 µs a call
         raise InputError(f"{name} must be finite, got {_fmt(arr)}")
     if limit is not None:
         # Vectorised Range.contains (every entry is finite here): a per-entry loop cost

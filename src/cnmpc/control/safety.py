@@ -24,14 +24,14 @@ def clamp_velocity(
     cross it; outside them a joint may only move back in. Without ``v_last`` the velocity is
     held over the sample (``q + Ts·v``); with it the sample covers ``Ts·(v_last + v)/2`` (the
     servo stream's ramp). The acceleration limits come last and win: a command is never a
-    step, and the OCP's position bounds plan the braking in time.
+    step, and the OCP's position bounds plan the braking in time. ``q`` must be finite.
     """
     v = np.where(np.isfinite(v), v, 0.0)
     held = np.zeros_like(v) if v_last is None else v_last
     gain = 1.0 if v_last is None else 2.0  # displacement = Ts·(held + v)/gain
-    with np.errstate(invalid="ignore"):
-        room_lo = np.minimum(np.where(np.isfinite(q_min), q_min - q, -np.inf), 0.0)
-        room_hi = np.maximum(np.where(np.isfinite(q_max), q_max - q, np.inf), 0.0)
+    # q is finite (Robot.check_q), so an infinite limit gives an infinite room.
+    room_lo = np.minimum(q_min - q, 0.0)
+    room_hi = np.maximum(q_max - q, 0.0)
     lo = gain * room_lo / Ts - held
     hi = gain * room_hi / Ts - held
     v = _clip(v, np.maximum(lo, -v_max), np.minimum(hi, v_max))

@@ -266,9 +266,9 @@ class Transcription:
         """Joint positions (..., N, n) of x_1..x_N when the velocity goes from ``v0`` towards
         ``v_in`` (..., 1, n) by ``PLAN_DV_FRACTION·dv_max`` per stage (the stream's ramps in
         between)."""
-        d = v0 - v_in
-        # v_{−1} = v0, v_0 … v_{N−1}
-        V = v_in + np.sign(d) * np.maximum(np.abs(d) - self._return_steps, 0.0)
+        # v_{−1} = v0, v_0 … v_{N−1}: v0 − clip(v0 − v_in, −a_k, a_k), a_k the change by stage k
+        a = self._return_steps
+        V = v0 - np.minimum(np.maximum(v0 - v_in, -a), a)
         return q0 + 0.5 * self.problem.Ts * np.cumsum(V[..., :-1, :] + V[..., 1:, :], axis=-2)
 
     @cached_property

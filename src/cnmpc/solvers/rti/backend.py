@@ -194,7 +194,7 @@ class RtiBackend:
             stats = qp.stats()
             self.rescued += bool(stats.get("success", False))
         dw = qp.outs["x"]
-        if not stats.get("success", False) or not np.all(np.isfinite(dw)):
+        if not stats.get("success", False) or not np.isfinite(dw).all():
             return self._failed(w, str(stats.get("return_status", "unknown")), t0)
         return SolveResult(
             w=w + dw,
