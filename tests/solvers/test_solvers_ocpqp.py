@@ -3,6 +3,8 @@ stage-structured QPs, its KKT conditions, its statuses, and its errors."""
 
 from __future__ import annotations
 
+import dataclasses
+
 import casadi as cs
 import numpy as np
 import pytest
@@ -89,7 +91,14 @@ def _sparsity(M: np.ndarray) -> cs.Sparsity:
     return cs.sparsify(cs.DM(M)).sparsity()
 
 
-TIGHT = OcpQpSettings(tol_stat=1e-10, tol_eq=1e-10, tol_ineq=1e-10, tol_comp=1e-10)
+TIGHT = OcpQpSettings(
+    tol_stat=1e-10,
+    tol_eq=1e-10,
+    tol_ineq=1e-10,
+    tol_comp=1e-10,
+    acceptable_stat=1e-10,
+    acceptable_comp=1e-10,
+)
 
 
 SIZES = ({}, {"N": 8, "nx": 6, "nu": 3, "ng": 4})
@@ -175,6 +184,27 @@ def test_statuses() -> None:
     qp = p.solver()
     qp.ins["lbx"][p.nx + 1] = qp.ins["ubx"][p.nx + 1] + 1.0
     assert qp() == 6 and "lower bound above its upper" in qp.stats()["return_status"]
+
+
+def test_a_stopped_solve_keeps_an_iterate_within_the_acceptable_tolerances() -> None:
+    """Stopped by the iteration limit, a solve whose iterate meets ``acceptable_*`` returns
+    it as solved (status 7); with the acceptable tolerances at the final ones it fails."""
+    p = RandomQp(1)
+    exact = p.solver(TIGHT)
+    assert exact() == 0
+    loose = dataclasses.replace(TIGHT, acceptable_stat=1e-3, acceptable_comp=1e-3)
+    for limit in range(1, TIGHT.iter_max):
+        qp = p.solver(dataclasses.replace(loose, iter_max=limit))
+        if qp() == 7:
+            break
+    else:
+        pytest.fail("no iteration limit stopped at an acceptable iterate")
+    assert qp.stats()["success"] and "acceptable" in qp.stats()["return_status"]
+    res = qp.residuals()
+    assert res[0] <= 1e-3 and res[3] <= 1e-3 and max(res[0], res[3]) > 1e-10
+    assert np.abs(qp.outs["x"] - exact.outs["x"]).max() < 0.1 * np.abs(exact.outs["x"]).max()
+    strict = p.solver(dataclasses.replace(TIGHT, iter_max=limit))
+    assert strict() == 1 and not strict.stats()["success"]
 
 
 def test_shared_inputs_are_read_in_place() -> None:

@@ -48,6 +48,7 @@ typedef struct {
   /* settings */
   int iter_max;
   double tol_stat, tol_eq, tol_ineq, tol_comp, mu0, t0;
+  double acc_stat, acc_comp; /* acceptable: what a stalled solve may stop at */
   /* stage data (dense) */
   double *H, *AB, *b, *C, *lg, *ug, *lb, *ub;
   /* iterates */
@@ -162,6 +163,7 @@ void *cnmpc_ocpqp_new(int N, int nx, int nu, const int *ng, int n_w, int n_a, co
   w->con_row = icopy(con_row, N + 1);
   w->iter_max = 50; w->tol_stat = 1e-5; w->tol_eq = 1e-8; w->tol_ineq = 1e-8;
   w->tol_comp = 1e-5; w->mu0 = 0.1; w->t0 = 1e-3;
+  w->acc_stat = 1e-5; w->acc_comp = 1e-5;
   w->H = dalloc(nh); w->Ht = dalloc(nh);
   w->AB = dalloc(N * nx * nzx); w->b = dalloc(N * nx);
   w->C = dalloc(nc); w->lg = dalloc(ngt); w->ug = dalloc(ngt);
@@ -180,10 +182,17 @@ void *cnmpc_ocpqp_new(int N, int nx, int nu, const int *ng, int n_w, int n_a, co
 }
 
 void cnmpc_ocpqp_set(void *p, int iter_max, double tol_stat, double tol_eq, double tol_ineq,
-                     double tol_comp, double mu0, double t0) {
+                     double tol_comp, double mu0, double t0, double acc_stat, double acc_comp) {
   ws_t *w = (ws_t *)p;
   w->iter_max = iter_max; w->tol_stat = tol_stat; w->tol_eq = tol_eq;
   w->tol_ineq = tol_ineq; w->tol_comp = tol_comp; w->mu0 = mu0; w->t0 = t0;
+  w->acc_stat = acc_stat; w->acc_comp = acc_comp;
+}
+
+/* The iterate meets the acceptable tolerances (res[] of the current iterate) */
+static int acceptable(const ws_t *w) {
+  return w->res[0] <= w->acc_stat && w->res[1] <= w->tol_eq && w->res[2] <= w->tol_ineq &&
+         w->res[3] <= w->acc_comp;
 }
 
 int cnmpc_ocpqp_iterations(const void *p) { return ((const ws_t *)p)->iter; }
@@ -563,7 +572,8 @@ static double directions(ws_t *w, const double *rc) {
 }
 
 /* Returns 0 solved, 1 iteration limit, 2 structure/data error, 3 not positive definite,
- * 4 an input not finite, 5 an iterate not finite (diverged), 6 crossed bounds. */
+ * 4 an input not finite, 5 an iterate not finite (diverged), 6 crossed bounds, 7 stopped
+ * (iteration limit or not positive definite) at an iterate within the acceptable tolerances. */
 int cnmpc_ocpqp_solve(void *p, const double *h, const double *g, const double *a,
                       const double *lba, const double *uba, const double *lbx, const double *ubx,
                       double *x, double *lam_x, double *lam_a) {
@@ -637,7 +647,7 @@ int cnmpc_ocpqp_solve(void *p, const double *h, const double *g, const double *a
       status = 0;
       break;
     }
-    if (it == w->iter_max) break;
+    if (it == w->iter_max) { status = acceptable(w) ? 7 : 1; break; }
     w->iter = it + 1;
     /* Ht = H + G' W G */
     memcpy(w->Ht, w->H, sizeof(double) * w->hoff[N + 1]);
@@ -660,7 +670,9 @@ int cnmpc_ocpqp_solve(void *p, const double *h, const double *g, const double *a
         }
       }
     }
-    if (factorise(w)) { status = 3; break; }
+    /* Near the solution, barrier weights of 1e12 and more make the classical Riccati's
+     * P = G_xx - M'M lose positive definiteness: an acceptable iterate is kept */
+    if (factorise(w)) { status = acceptable(w) ? 7 : 3; break; }
     /* predictor */
     for (int i = 0; i < ns; i++) rcv[i] = w->mask[i] * w->t[i] * w->lam[i];
     reduced_gradient(w, rcv, w->qt);

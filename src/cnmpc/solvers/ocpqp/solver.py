@@ -35,7 +35,10 @@ STATUS = {
     4: "not finite (an input is NaN, or g infinite)",
     5: "diverged (an iterate not finite)",
     6: "infeasible bounds (a lower bound above its upper)",
+    7: "solved to the acceptable tolerances (stopped by the iteration limit or a lost pivot)",
 }
+#: Statuses whose solution is returned as solved.
+SOLVED = frozenset({0, 7})
 
 
 @dataclass(frozen=True)
@@ -52,6 +55,11 @@ class OcpQpSettings:
         t0: smallest initial slack ``t`` of an inequality satisfied at the start (in closed
             loop the start, the linearisation point, is near the solution; a violated one
             starts at ``max(|violation|, 1)``).
+        acceptable_stat, acceptable_comp: stationarity and complementarity at which a solve
+            that cannot go on (the iteration limit, or the Riccati recursion losing positive
+            definiteness next to the solution) still returns its iterate as solved (status
+            7), as IPOPT's ``acceptable_tol``; at the defaults, equal to ``tol_stat`` and
+            ``tol_comp``, they never apply.
     """
 
     iter_max: int = 50
@@ -61,6 +69,8 @@ class OcpQpSettings:
     tol_comp: float = 1e-5
     mu0: float = 0.1
     t0: float = 1e-3
+    acceptable_stat: float = 1e-5
+    acceptable_comp: float = 1e-5
 
     @classmethod
     def from_mapping(cls, opts: dict[str, Any]) -> OcpQpSettings:
@@ -71,7 +81,8 @@ class OcpQpSettings:
         s = cls(**opts)
         if not isinstance(s.iter_max, int) or s.iter_max < 1:
             raise InputError(f"riccati iter_max must be an integer ≥ 1, got {s.iter_max!r}")
-        for name in ("tol_stat", "tol_eq", "tol_ineq", "tol_comp", "mu0", "t0"):
+        for name in ("tol_stat", "tol_eq", "tol_ineq", "tol_comp", "mu0", "t0",
+                     "acceptable_stat", "acceptable_comp"):  # fmt: skip
             value = getattr(s, name)
             if not isinstance(value, (int, float)) or not np.isfinite(value) or value <= 0:
                 raise InputError(f"riccati {name} must be a positive number, got {value!r}")
@@ -209,8 +220,9 @@ class OcpQp:
             )
         self._handle = ctypes.c_void_p(handle)
         self._lib.cnmpc_ocpqp_set(
-            self._handle, s.iter_max, s.tol_stat, s.tol_eq, s.tol_ineq, s.tol_comp, s.mu0, s.t0
-        )
+            self._handle, s.iter_max, s.tol_stat, s.tol_eq, s.tol_ineq, s.tol_comp, s.mu0, s.t0,
+            s.acceptable_stat, s.acceptable_comp,
+        )  # fmt: skip
         self._solve = self._lib.cnmpc_ocpqp_solve
         self._args: tuple[int, ...] = ()
         self._bind()
@@ -243,7 +255,7 @@ class OcpQp:
 
     def stats(self) -> dict[str, Any]:
         return {
-            "success": self.status == 0,
+            "success": self.status in SOLVED,
             "retryable": self.status in RETRYABLE,
             "return_status": STATUS.get(self.status, f"status {self.status}"),
             "iter_count": self.iterations,
