@@ -69,23 +69,22 @@ class StageSplit:
 
 def stage_of_variables(tr: Transcription) -> np.ndarray:
     """The stage of each variable of ``w`` (n_w,)."""
-    stage = np.empty(tr.n_w, dtype=int)
-    for k, idx in enumerate(tr.x_idx):
-        stage[idx] = k
-    for k, idx in enumerate(tr.u_idx):
-        stage[idx] = k
-    return stage
+    return _label(tr.n_w, tr.x_idx, tr.u_idx)
 
 
 def stage_of_rows(tr: Transcription) -> np.ndarray:
     """The stage of each constraint row (n_g,): k for the dynamics of stage k and for the path
     constraints on x_k."""
-    stage = np.empty(tr.n_g, dtype=int)
-    for k, rows in enumerate(tr.dyn_rows):
-        stage[rows] = k
-    for k, rows in enumerate(tr.path_rows):
-        stage[rows] = k
-    return stage
+    return _label(tr.n_g, tr.dyn_rows, tr.path_rows)
+
+
+def _label(n: int, *groups: tuple[np.ndarray, ...]) -> np.ndarray:
+    """``out[i] = k`` for every index i in ``group[k]`` of each group."""
+    out = np.empty(n, dtype=int)
+    for group in groups:
+        for k, idx in enumerate(group):
+            out[idx] = k
+    return out
 
 
 def split_by_stage(fn: cs.Function, tr: Transcription) -> StageSplit:
