@@ -64,8 +64,8 @@ def make_qp(
 #: default 1e-5 the steps of mobile-trajectory-constrained at Np = 80 (5 QPs a step) took
 #: another way round an obstacle after a change of rounding in the solver: 423 mm of
 #: tracking error against ipopt's 123 mm (1e-6: 343 mm); at 1e-7, 122 mm with either
-#: rounding, for ~8 % more time per step. One QP per step keeps 1e-5: there 1e-7 costs
-#: 5–25 % more iterations and the error does not change.
+#: rounding, and no difference in time this VM resolves (73–89 ms a step either way). One
+#: QP per step keeps 1e-5: there 1e-7 costs 4–24 % more interior-point iterations.
 SQP_QP_TOL = 1e-7
 
 
