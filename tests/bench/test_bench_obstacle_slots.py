@@ -126,3 +126,30 @@ def test_kdtree_reference_agrees_with_nearest_slots():
     idx = kdtree_slots(robot, pts, 4)
     for i in range(5):
         assert {tuple(p) for p in pos[i]} == {tuple(pts[j]) for j in idx[i]}
+
+
+def test_a_second_solve_only_when_a_new_slot_is_in_the_plans_way(monkeypatch):
+    """With a dense cloud the nearest few points of a cluster change nearly every step. The
+    controller solves again only when the new slots hold a point the solved plan does not keep
+    clear of (the cold start's sweep), and otherwise keeps the first solve."""
+    from cnmpc.control.controller import Controller
+
+    solves, verdicts = [], []
+    solve, clear = Controller._solve, Controller._plan_clear_of_slots
+
+    def counted_solve(self, *args):
+        solves.append(len(verdicts))
+        return solve(self, *args)
+
+    def recorded(self, plan_points):
+        verdicts.append(clear(self, plan_points))
+        return verdicts[-1]
+
+    monkeypatch.setattr(Controller, "_solve", counted_solve)
+    monkeypatch.setattr(Controller, "_plan_clear_of_slots", recorded)
+    scenario = with_cloud(get_scenario("mobile-trajectory-constrained"), 400)
+    m = run_scenario(scenario, "rti", steps=240).metrics
+    assert m["collision_steps"] == 0
+    assert verdicts.count(True) >= 10 and verdicts.count(False) >= 10  # both, often
+    # One solve per step (and the warm-up), plus one per slot change in the plan's way.
+    assert len(solves) == 241 + verdicts.count(False)

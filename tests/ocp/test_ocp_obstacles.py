@@ -7,7 +7,7 @@ import pytest
 
 from cnmpc import ObstacleMode, Obstacles, ObstacleSettings, PoseTarget, Problem
 from cnmpc.errors import InputError
-from cnmpc.ocp.obstacles import nearest_slots
+from cnmpc.ocp.obstacles import nearest_slots, slot_clearances
 from cnmpc.ocp.transcription import FAR_AWAY, transcribe
 from cnmpc.robots import lwr4
 from cnmpc.tasks import Pose
@@ -228,3 +228,40 @@ def test_no_point_slots_give_no_point_rows_and_refuse_points() -> None:
         ctl.step(np.zeros(7), obstacles=[[0.3, 0.3, 0.3]])
     with pytest.raises(InputError, match=r"obstacles.slots.*\[0, 1000\].*-1"):
         ObstacleSettings(slots=-1)
+
+
+# -- slot_clearances -----------------------------------------------------------------------------
+def test_slot_clearances_are_the_ocps_point_rows() -> None:
+    """Along a random plan, ``slot_clearances`` gives the distances that the OCP's rows (37),
+    ``‖p − o‖² − d_min² ≥ 0`` with the slack at 0, hold at stages 1..N, moving points
+    included."""
+    import casadi as cs
+
+    robot = lwr4()
+    settings = ObstacleSettings(mode=ObstacleMode.CONSTRAINT, slots=3, self_collision=False)
+    target = PoseTarget(Pose(np.array([0.4, 0.0, 0.6]), np.eye(3)))
+    pb = Problem(robot=robot, task=target, horizon=4, obstacles=settings)
+    tr = transcribe(pb)
+    rng = np.random.default_rng(4)
+    w = rng.normal(size=tr.n_w) * 0.5
+    w[[tr.x_idx[k][tr.stage.slack] for k in range(tr.N + 1)]] = 0.0
+    Q = np.stack([w[tr.x_idx[k][tr.stage.q]] for k in range(tr.N + 1)])
+    plan = np.stack([robot.test_point_positions(q, pb.test_points) for q in Q])
+    obs = Obstacles(rng.normal(size=(12, 3)), rng.normal(size=(12, 3)) * 0.3)
+    p = tr.pack_params(
+        np.zeros(tr.params.size),
+        home=robot.home,
+        refs=[pb.task.reference(0.0)] * tr.N,
+        obstacles=obs,
+        predicted_points=plan,
+    )
+    slots = p[tr.params.obstacles].reshape(tr.params.n_points, tr.params.slots, 7)
+    d_min = np.array([tp.d_min for tp in pb.test_points])
+    got = slot_clearances(plan, slots, d_min, pb.Ts)
+    assert got.shape == (tr.N + 1, len(d_min), 3)
+    g = np.asarray(cs.Function("g", [tr.w, tr.p], [tr.g])(w, p)).ravel()
+    for k in range(1, tr.N + 1):
+        rows = g[tr.path_rows[k]].reshape(len(d_min), 3)  # (i, slot), as transcribed
+        np.testing.assert_allclose(
+            got[k], np.sqrt(rows + d_min[:, None] ** 2) - d_min[:, None], rtol=0, atol=1e-12
+        )

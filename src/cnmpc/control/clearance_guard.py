@@ -34,6 +34,7 @@ from collections.abc import Callable
 
 import numpy as np
 
+from cnmpc.control import point_screen
 from cnmpc.ocp.obstacles import Obstacles
 
 BISECTIONS = 12  # α to within 2.4e-4 of the largest admissible scale
@@ -65,14 +66,19 @@ def pair_clearances(P: np.ndarray, d_min: np.ndarray, obstacle_points: np.ndarra
     """
     centre = P.reshape(-1, 3).mean(axis=0) if P.size else np.zeros(3)
     p, o = P - centre, obstacle_points - centre
+    p2 = np.einsum("...i,...i->...", p, p)[..., None]  # (..., nR, 1)
     if o.ndim == 2:  # the same points for every configuration: one 2-D product (BLAS)
-        d = (p.reshape(-1, 3) @ o.T).reshape(*p.shape[:-1], len(o))
+        # Of the augmented rows [−2p, ‖p‖², 1]·[o, 1, ‖o‖²]: the product is the squared
+        # distance, and each pass over (…, nR, m) saved costs as much as the product.
+        left = np.concatenate([-2.0 * p, p2, np.ones_like(p2)], axis=-1)
+        right = np.concatenate([o, np.ones((len(o), 1)), np.einsum("ij,ij->i", o, o)[:, None]], 1)
+        d = (left.reshape(-1, 5) @ right.T).reshape(*p.shape[:-1], len(o))
     else:  # stacked products with an inner size of 3 are 5× slower than that
         d = p @ np.swapaxes(o, -1, -2)
-    # In place from here: each pass over (…, nR, m) costs as much as the product.
-    d *= -2.0
-    d += np.einsum("...i,...i->...", p, p)[..., :, None]
-    d += np.einsum("...i,...i->...", o, o)[..., None, :]
+        # In place from here: each pass over (…, nR, m) costs as much as the product.
+        d *= -2.0
+        d += p2
+        d += np.einsum("...i,...i->...", o, o)[..., None, :]
     np.maximum(d, 0.0, out=d)
     np.sqrt(d, out=d)
     d -= d_min[:, None]
@@ -166,38 +172,32 @@ def guard_velocity(
     motion = motion or held_motion(q, Ts)
     family = family or (lambda alpha: alpha * v)
 
-    def clearances(tau: np.ndarray, Q: np.ndarray) -> np.ndarray:
-        """Every pair's clearance (m, K) [m] at the instants τ (m,) [s] and configurations Q,
-        less the margin."""
-        return all_clearances(positions, d_min, obstacles, extra, tau, Q) - margin
-
-    # Now and the unscaled command's motion in one evaluation (one kinematics call).
+    # Now and the unscaled command's motion in one kinematics call; the points' clearances now
+    # set which of them the checks need (control/point_screen.py).
     tau_1, Q_1 = motion(family(1.0))
-    both = clearances(np.concatenate([[0.0], tau_1]), np.concatenate([q[None, :], Q_1]))
-    now = both[0]
-    clear = now >= 0.0
+    checks = _Checks(positions, d_min, obstacles, extra, margin, q, tau_1, Q_1)
+    now, clear = checks.now, checks.now >= 0.0
     depth_now = -now[~clear].sum()
     # Pairs inside by no more than TOLERANCE in total stay within it: with "no deeper than now
     # plus TOLERANCE" a pair held at a boundary crept 1 µm per step (Panda campaign scenes,
     # docs/collision.md). Deeper ones keep TOLERANCE of slack on their total.
     depth_max = depth_now + TOLERANCE if depth_now > TOLERANCE else TOLERANCE
 
-    def within(after: np.ndarray) -> bool:
-        """Whether clearances (m, K) [m] along a motion keep the rule."""
+    def within(after: np.ndarray, clear: np.ndarray) -> bool:
+        """Whether clearances (m, K) [m] along a motion keep the rule (``clear``: the pairs
+        clear now, (K,))."""
         if np.any(after[:, clear] < -TOLERANCE):
             return False
         depth = np.maximum(-after[:, ~clear], 0.0).sum(axis=-1)
         return bool(np.all(depth <= depth_max))
 
     def admissible(alpha: float) -> bool:
-        return within(clearances(*motion(family(alpha))))
+        return within(*checks.along(*motion(family(alpha))))
 
-    if within(both[1:]):
+    if within(*checks.first):
         return v, 1.0
     if not admissible(0.0):  # no scale keeps the rule: the one that breaks it least
-        excess = [
-            rule_excess(clearances(*motion(family(a))), clear, depth_max) for a in LAST_RESORT
-        ]
+        excess = [rule_excess(*checks.along(*motion(family(a))), depth_max) for a in LAST_RESORT]
         best = max(range(len(LAST_RESORT)), key=lambda i: (-excess[i], LAST_RESORT[i]))
         alpha = LAST_RESORT[best]
         return (v, 1.0) if alpha == 1.0 else (family(alpha), alpha)
@@ -206,3 +206,87 @@ def guard_velocity(
         mid = 0.5 * (lo + hi)
         lo, hi = (mid, hi) if admissible(mid) else (lo, mid)
     return family(lo), lo
+
+
+#: A screen's reach is the travel it was built for times this (plus REACH_PAD): the scaled
+#: commands of the bisection then mostly fit in the first one built for them.
+REACH_GROWTH = 1.5
+REACH_PAD = 1e-3  # [m]
+
+
+class _Checks:
+    """The guard's clearances (less the margin) along motions, of the pairs that can matter:
+    obstacle points outside the current :class:`~cnmpc.control.point_screen.Screen` are
+    clear and stay clear, so leaving them out changes no check. A motion that travels further
+    than the screen holds for gets a new, wider one."""
+
+    def __init__(
+        self,
+        positions: Positions,
+        d_min: np.ndarray,
+        obstacles: Obstacles,
+        extra: Clearances | None,
+        margin: float,
+        q: np.ndarray,
+        tau_1: np.ndarray,
+        Q_1: np.ndarray,
+    ) -> None:
+        self._positions, self._d_min, self._obstacles = positions, d_min, obstacles
+        self._extra, self._margin = extra, margin
+        self._points = len(obstacles) > 0 and len(d_min) > 0
+        Q = np.concatenate([q[None, :], Q_1])
+        P = positions(Q) if self._points else None
+        E = self._extra_at(Q)
+        if self._points:
+            self._p0 = P[0]
+            self._pairs_now = pair_clearances(P[0], d_min, obstacles.points) - margin  # (nR, m)
+            vel = obstacles.velocities
+            self._speed = np.zeros(len(obstacles)) if vel is None else np.linalg.norm(vel, axis=1)
+            pairs_now = self._pairs_now.reshape(-1)
+        else:
+            pairs_now = np.zeros(0)
+        self.now = np.concatenate([pairs_now, E[0]])
+        self._clear_extra = E[0] >= 0.0
+        self._screen: point_screen.Screen | None = None
+        self._clear = self.now >= 0.0
+        #: (clearances, pairs clear now) along the unscaled command's motion.
+        self.first = self._along(tau_1, None if P is None else P[1:], E[1:])
+
+    def along(self, tau: np.ndarray, Q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Clearances (m, K') [m] at the instants τ (m,) [s] and configurations Q (m, n) of
+        the pairs that can matter, and which of them are clear now (K',)."""
+        P = self._positions(Q) if self._points else None
+        return self._along(tau, P, self._extra_at(Q))
+
+    def _along(
+        self, tau: np.ndarray, P: np.ndarray | None, E: np.ndarray
+    ) -> tuple[np.ndarray, np.ndarray]:
+        """:meth:`along` from the test points' positions P (m, nR, 3) [m] (``None``: no
+        points to check) and the extra pairs' clearances E (m, k) [m]."""
+        if P is None:
+            return E, self._clear
+        obs = self._obstacles
+        reach = point_screen.travel(P, self._p0)
+        drift = float(tau.max(initial=0.0)) * self._speed
+        s = self._screen
+        if s is None or not point_screen.holds(s, reach, drift):
+            if s is not None:  # wider than both motions
+                reach, drift = np.maximum(reach, s.reach), np.maximum(drift, s.drift)
+            s = self._screen = point_screen.screen(
+                self._pairs_now, REACH_GROWTH * reach + REACH_PAD, REACH_GROWTH * drift
+            )
+            clear_points = self._pairs_now[:, s.keep] >= 0.0
+            self._clear = np.concatenate([clear_points.reshape(-1), self._clear_extra])
+        keep = s.keep
+        later = obs.points[keep]  # (k, 3): the same at every instant
+        if obs.velocities is not None:
+            later = later[None] + tau[:, None, None] * obs.velocities[keep][None]
+        pairs = pair_clearances(P, self._d_min, later).reshape(len(tau), -1)
+        pairs -= self._margin
+        return np.concatenate([pairs, E], axis=1), self._clear
+
+    def _extra_at(self, Q: np.ndarray) -> np.ndarray:
+        """The extra pairs' clearances (m, k) [m] less the margin; (m, 0) without them."""
+        if self._extra is None:
+            return np.zeros((len(Q), 0))
+        return np.asarray(self._extra(Q), dtype=float).reshape(len(Q), -1) - self._margin

@@ -13,6 +13,7 @@ import numpy as np
 from cnmpc._validate import as_array, finite_time
 from cnmpc.control.budget import as_budget
 from cnmpc.control.clearance_guard import (
+    TOLERANCE,
     Motion,
     all_clearances,
     guard_velocity,
@@ -25,7 +26,7 @@ from cnmpc.control.safety import brake_within_limits, clamp_velocity, decelerate
 from cnmpc.control.warm_start import Shift, shift_guess, shift_index
 from cnmpc.errors import InputError
 from cnmpc.ocp.collision_bodies import SphereClearances
-from cnmpc.ocp.obstacles import Obstacles
+from cnmpc.ocp.obstacles import Obstacles, slot_clearances
 from cnmpc.ocp.problem import Problem
 from cnmpc.ocp.transcription import reference_row, transcribe
 from cnmpc.robot.point_map import PointMap
@@ -47,6 +48,12 @@ GUARD_INSTANTS = 4
 #: last steps, fading): a plant that lagged 0.06 mm near a table (MuJoCo, docs/limits.md) keeps
 #: that room while it moves and drops it within about 20 steps once it tracks again.
 TRACKING_DECAY = 0.8
+#: In the cost modes a new obstacle slot needs no second solve when the plan keeps this many
+#: minimum distances clear of it (d ≥ 2·d_min): there the barrier's gradient is about 1 % of
+#: its gradient at 1.1·d_min. With 1000 points on mobile-trajectory-constrained, 0 (the
+#: constraint mode's rule) changed the largest tracking error from 289 to 367 mm (ipopt: 309),
+#: and 1.0 kept 289 mm with 1.23 instead of 1.58 solves per step (docs/benchmarks.md).
+SLOT_BARRIER_CLEARANCE = 1.0
 #: Samples of braking to rest checked after the command's own (more are not needed: at most
 #: ``v_max/dv_max`` samples, about 5 for the presets at 10 Hz).
 BRAKE_SAMPLES = 8
@@ -339,24 +346,44 @@ class Controller:
         missed = spheres is not None and tr.collision.missed(self._p[tr.params.collision], spheres)
         if not points_slotted and not missed:
             return res
+        plan_points = self._predicted_points(res.w) if points_slotted else None
         tr.pack_params(
             self._p,
             home=robot.home,
             ref_rows=refs,
             obstacles=obs,
-            predicted_points=self._predicted_points(res.w) if points_slotted else None,
+            predicted_points=plan_points,
             predicted_clearances=spheres,
         )
         same_obs = not points_slotted or _same_slots(
             before, self._p[tr.params.obstacles], tr.params.n_points
         )
-        if same_obs and not missed:
+        if not missed and (same_obs or self._plan_clear_of_slots(plan_points)):
             return res
         guess = Guess(res.w, res.lam_w, res.lam_g)
         if self._split:
             self._prepare(guess)
         again = self._solve(lbw, ubw, guess)
         return again if again.success else res
+
+    def _plan_clear_of_slots(self, plan_points: np.ndarray) -> bool:
+        """Whether a plan whose test points pass ``plan_points`` (N+1, nR, 3) [m] keeps every
+        point of the new obstacle slots far enough away that solving again with them would
+        change little.
+
+        In the constraint mode that is outside the minimum distance: the plan meets the new
+        rows (37), and any point it dropped was farther than the new ones, so its row was
+        inactive too (to the solver's tolerance). In the cost modes every slot's barrier
+        pulls on the optimum, so a new point must be :data:`SLOT_BARRIER_CLEARANCE` minimum
+        distances clear. With a dense cloud the nearest few points of a cluster change nearly
+        every step: this keeps the second solve for the steps where a new point is in the
+        plan's way (a cold start's sweep into a cluster no slot saw)."""
+        tr, mode = self.transcription, self.problem.obstacles.mode
+        slots = self._p[tr.params.obstacles].reshape(tr.params.n_points, -1, 7)
+        clear = slot_clearances(plan_points, slots, self._d_min, self.problem.Ts)
+        if mode.cost:
+            clear -= SLOT_BARRIER_CLEARANCE * self._d_min[None, :, None]
+        return bool(clear.min(initial=np.inf) >= -TOLERANCE)
 
     def _time_for_another(self, t_start: float) -> bool:
         """Whether a second solve, warm from the first and so expected to take no longer, still

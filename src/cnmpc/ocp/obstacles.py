@@ -228,33 +228,58 @@ def nearest_slots(
     return pos, vel, active
 
 
+def slot_clearances(
+    robot_points: np.ndarray, slots: np.ndarray, d_min: np.ndarray, dt: float
+) -> np.ndarray:
+    """Each test point's clearance ``‖p_i(s) − o(s)‖ − d_min,i`` (h, nR, K) [m] from each of
+    its obstacle slots over the stages s = 0..h−1 of a plan, the points moved by ``s·dt``
+    times their velocities, as the OCP's rows (37) see them.
+
+    Args:
+        robot_points: test-point positions (h, nR, 3) [m] along the plan, stage 0 first.
+        slots: the packed slot block (nR, K, 7): position [m], velocity [m/s], activity.
+        d_min: the test points' minimum distances (nR,) [m].
+        dt: time between stages [s].
+    """
+    s = dt * np.arange(len(robot_points))[:, None, None, None]
+    o = slots[None, :, :, 0:3] + s * slots[None, :, :, 3:6]  # (h, nR, K, 3)
+    return np.linalg.norm(robot_points[:, :, None, :] - o, axis=-1) - d_min[None, :, None]
+
+
 _CHUNK = 1 << 21  # distance-matrix entries per chunk of stages (16 MB of float64)
 
 
 def _min_squared_distances(robot_points: np.ndarray, obstacles: Obstacles, dt: float) -> np.ndarray:
     """``min_s ‖p_i(s) − o_j(s)‖²`` (nR, m) [m²] over the stages of ``robot_points`` (h, nR, 3).
 
-    Uses ``‖a − b‖² = ‖a‖² + ‖b‖² − 2a·b`` (a matrix product), about the robot points' centre to
-    keep the rounding error far below any distance that matters (~1e-15 m² at metre scale).
+    Uses ``‖a − b‖² = ‖a‖² + ‖b‖² − 2a·b`` about the robot points' centre, to keep the rounding
+    error far below any distance that matters (~1e-15 m² at metre scale). At 1000 points each
+    pass over the (stages, nR, m) block costs as much as the product, so static points take
+    one 2-D product of augmented rows, ``[−2a, ‖a‖², 1]·[b, 1, ‖b‖²]``, and moving ones (a
+    stacked product per stage, which is slow with a short inner size) keep it at 3.
     """
     h, n_r, _ = robot_points.shape
     centre = robot_points.reshape(-1, 3).mean(axis=0)
     P = robot_points - centre
+    p2 = np.einsum("sij,sij->si", P, P)[..., None]  # (h, nR, 1)
     o = obstacles.points - centre
     moving = obstacles.velocities is not None and dt != 0.0
-    best = np.full((n_r, len(o)), np.inf)
+    if not moving:
+        left = np.concatenate([-2.0 * P, p2, np.ones_like(p2)], axis=-1).reshape(-1, 5)
+        right = np.concatenate([o, np.ones((len(o), 1)), np.einsum("ij,ij->i", o, o)[:, None]], 1)
+    best = None
     step = max(1, _CHUNK // max(1, n_r * len(o)))
     for s0 in range(0, h, step):
-        Pc = P[s0 : s0 + step]  # (c, nR, 3)
+        c = min(step, h - s0)
         if moving:
-            shift = dt * np.arange(s0, s0 + len(Pc))[:, None, None]
+            shift = dt * np.arange(s0, s0 + c)[:, None, None]
             oc = o[None] + shift * obstacles.velocities[None]  # (c, m, 3)
-            d2 = (
-                (Pc**2).sum(-1)[:, :, None]
-                + (oc**2).sum(-1)[:, None, :]
-                - 2.0 * Pc @ oc.transpose(0, 2, 1)
-            )
+            d2 = P[s0 : s0 + c] @ oc.transpose(0, 2, 1)
+            d2 *= -2.0
+            d2 += np.einsum("cmj,cmj->cm", oc, oc)[:, None, :]
+            d2 += p2[s0 : s0 + c]
         else:
-            d2 = (Pc**2).sum(-1)[:, :, None] + (o**2).sum(-1)[None, None, :] - 2.0 * Pc @ o.T
-        np.minimum(best, d2.min(axis=0), out=best)
+            d2 = (left[s0 * n_r : (s0 + c) * n_r] @ right.T).reshape(c, n_r, len(o))
+        chunk_min = d2.min(axis=0)
+        best = chunk_min if best is None else np.minimum(best, chunk_min, out=best)
     return best
