@@ -11,6 +11,7 @@ import pytest
 
 from cnmpc import Controller, ObstacleMode, ObstacleSettings, Pose, PoseTarget, Problem, robots
 from cnmpc.control import StepStatus
+from cnmpc.control import clearance_guard
 from cnmpc.control.clearance_guard import guard_velocity, pair_clearances
 from cnmpc.experiment import run_scenario
 from cnmpc.ocp.obstacles import Obstacles
@@ -61,6 +62,23 @@ def test_pair_clearances_match_the_differenced_distances(moving: bool) -> None:
     far = ref > -0.04  # every pair but those within 1 cm of contact
     assert np.abs(got - ref)[far].max() < 1e-12
     assert np.abs(got - ref).max() < 1e-7
+
+
+@pytest.mark.parametrize("moving", [False, True])
+def test_few_pairs_are_differenced_as_many_are_multiplied(moving: bool) -> None:
+    """The two paths of pair_clearances (differences for few pairs, products for many) agree
+    on the same pairs to the products' rounding."""
+    rng = np.random.default_rng(8)
+    P = rng.uniform(-1.5, 1.5, size=(3, 8, 3))
+    cloud = rng.uniform(-1.5, 1.5, size=(3, 5, 3) if moving else (5, 3))
+    d_min = rng.uniform(0.05, 0.3, size=8)
+    few = pair_clearances(P, d_min, cloud)
+    assert 3 * 8 * 5 <= clearance_guard.DIFFERENCE_PAIRS
+    with pytest.MonkeyPatch.context() as m:
+        m.setattr(clearance_guard, "DIFFERENCE_PAIRS", 0)
+        many = pair_clearances(P, d_min, cloud)
+    assert few.shape == many.shape == (3, 8, 5)
+    np.testing.assert_allclose(few, many, rtol=0, atol=1e-12)
 
 
 def test_command_towards_an_obstacle_is_scaled_to_stop_at_its_minimum_distance() -> None:

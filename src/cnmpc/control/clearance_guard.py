@@ -39,6 +39,10 @@ from cnmpc.ocp.obstacles import Obstacles
 
 BISECTIONS = 12  # α to within 2.4e-4 of the largest admissible scale
 TOLERANCE = 1e-6  # [m] solver tolerance: active constraints end ~1e-9 m inside d_min
+#: Up to this many pairs (configurations × test points × obstacle points) the distances are
+#: differenced directly: 4 NumPy calls against the products' 15, which cost more than the
+#: arithmetic below it (68 → 20 µs for 8 test points and 2 obstacle points).
+DIFFERENCE_PAIRS = 2048
 #: The scales compared when none keeps the rule (α = 0 included: the hardest braking).
 LAST_RESORT = (0.0, 0.25, 0.5, 0.75, 1.0)
 
@@ -58,13 +62,20 @@ def pair_clearances(P: np.ndarray, d_min: np.ndarray, obstacle_points: np.ndarra
     """``d_ij − d_min,i`` (..., nR, m) [m] for test points at ``P`` (..., nR, 3) and obstacle
     points (..., m, 3) (broadcast over leading axes).
 
-    ``‖p − o‖² = ‖p‖² + ‖o‖² − 2p·o`` as one matrix product, about the test points' centre:
-    with a 1000-point cloud it is 10× faster than differencing. Its rounding (~1e-15 m² at
+    Up to :data:`DIFFERENCE_PAIRS` pairs, differenced. Beyond, ``‖p − o‖² = ‖p‖² + ‖o‖² −
+    2p·o`` as one matrix product, about the test points' centre: with a 1000-point cloud it
+    is 10× faster than differencing. Its rounding (~1e-15 m² at
     metre scale) moves a distance by ~1e-14 m at the minimum distances (d ≥ 0.05 m) and by
     at most ~3e-8 m at d → 0, where a pair is centimetres inside anyway; both are far below
     the guard's :data:`TOLERANCE`.
     """
-    centre = P.reshape(-1, 3).mean(axis=0) if P.size else np.zeros(3)
+    pairs = P.size // 3 * obstacle_points.shape[-2]
+    if pairs <= DIFFERENCE_PAIRS:  # few pairs: the products' dozen NumPy calls cost more
+        diff = P[..., :, None, :] - obstacle_points[..., None, :, :]
+        d = np.sqrt(np.einsum("...k,...k->...", diff, diff))
+        d -= d_min[:, None]
+        return d
+    centre = P.reshape(-1, 3).mean(axis=0)
     p, o = P - centre, obstacle_points - centre
     p2 = np.einsum("...i,...i->...", p, p)[..., None]  # (..., nR, 1)
     if o.ndim == 2:  # the same points for every configuration: one 2-D product (BLAS)
@@ -266,6 +277,17 @@ class _Checks:
         if P is None:
             return E, self._clear
         obs = self._obstacles
+        # Few points: all of them (the screen would cost more than it leaves out).
+        keep = slice(None) if len(obs) < point_screen.SCREEN_FROM else self._widened(tau, P).keep
+        later = obs.points[keep]  # (k, 3): the same at every instant
+        if obs.velocities is not None:
+            later = later[None] + tau[:, None, None] * obs.velocities[keep][None]
+        pairs = pair_clearances(P, self._d_min, later).reshape(len(tau), -1)
+        pairs -= self._margin
+        return np.concatenate([pairs, E], axis=1), self._clear
+
+    def _widened(self, tau: np.ndarray, P: np.ndarray) -> point_screen.Screen:
+        """The screen, widened if the motion at τ with test points at P goes beyond it."""
         reach = point_screen.travel(P, self._p0)
         drift = float(tau.max(initial=0.0)) * self._speed
         s = self._screen
@@ -277,13 +299,7 @@ class _Checks:
             )
             clear_points = self._pairs_now[:, s.keep] >= 0.0
             self._clear = np.concatenate([clear_points.reshape(-1), self._clear_extra])
-        keep = s.keep
-        later = obs.points[keep]  # (k, 3): the same at every instant
-        if obs.velocities is not None:
-            later = later[None] + tau[:, None, None] * obs.velocities[keep][None]
-        pairs = pair_clearances(P, self._d_min, later).reshape(len(tau), -1)
-        pairs -= self._margin
-        return np.concatenate([pairs, E], axis=1), self._clear
+        return s
 
     def _extra_at(self, Q: np.ndarray) -> np.ndarray:
         """The extra pairs' clearances (m, k) [m] less the margin; (m, 0) without them."""

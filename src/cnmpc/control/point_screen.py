@@ -15,6 +15,9 @@ from typing import NamedTuple
 
 import numpy as np
 
+#: Below this many obstacle points the guard checks them all: the screen's own NumPy calls
+#: would cost more than the pairs it leaves out.
+SCREEN_FROM = 64
 #: [m] slack on the screen's bound, for the rounding of the clearances (~3e-8 m at contact,
 #: ``clearance_guard.pair_clearances``): a pair within it of the bound is kept.
 SLACK = 1e-6
