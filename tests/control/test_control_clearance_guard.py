@@ -10,8 +10,7 @@ import numpy as np
 import pytest
 
 from cnmpc import Controller, ObstacleMode, ObstacleSettings, Pose, PoseTarget, Problem, robots
-from cnmpc.control import StepStatus
-from cnmpc.control import clearance_guard
+from cnmpc.control import StepStatus, clearance_guard
 from cnmpc.control.clearance_guard import guard_velocity, pair_clearances
 from cnmpc.experiment import run_scenario
 from cnmpc.ocp.obstacles import Obstacles
@@ -73,7 +72,7 @@ def test_few_pairs_are_differenced_as_many_are_multiplied(moving: bool) -> None:
     cloud = rng.uniform(-1.5, 1.5, size=(3, 5, 3) if moving else (5, 3))
     d_min = rng.uniform(0.05, 0.3, size=8)
     few = pair_clearances(P, d_min, cloud)
-    assert 3 * 8 * 5 <= clearance_guard.DIFFERENCE_PAIRS
+    assert clearance_guard.DIFFERENCE_PAIRS >= 3 * 8 * 5
     with pytest.MonkeyPatch.context() as m:
         m.setattr(clearance_guard, "DIFFERENCE_PAIRS", 0)
         many = pair_clearances(P, d_min, cloud)

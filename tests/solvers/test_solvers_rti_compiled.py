@@ -14,6 +14,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from cnmpc.control import kernels
 from cnmpc.control.controller import Controller
 from cnmpc.errors import BackendUnavailableError, CnmpcError, InputError
 from cnmpc.ocp.transcription import Transcription, transcribe
@@ -40,14 +41,15 @@ def cg(tmp_path_factory: pytest.TempPathFactory) -> CodegenOptions:
 
 @pytest.fixture
 def no_compiler(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> Iterator[None]:
-    """PATH without gcc, the default left on, and the compiler probe and the riccati solver
-    (loaded once per process) forgotten before and after: the same with any test order."""
+    """PATH without gcc, the default left on, and the compiler probe, the riccati solver and
+    the controller's kernels (loaded once per process) forgotten before and after: the same
+    with any test order."""
     monkeypatch.setenv("PATH", str(tmp_path))
     monkeypatch.delenv(CODEGEN_ENV, raising=False)
-    for cache in (compiler_works, native.load):
+    for cache in (compiler_works, native.load, kernels.library):
         cache.cache_clear()
     yield
-    for cache in (compiler_works, native.load):
+    for cache in (compiler_works, native.load, kernels.library):
         cache.cache_clear()
 
 

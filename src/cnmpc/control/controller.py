@@ -11,6 +11,7 @@ import casadi as cs
 import numpy as np
 
 from cnmpc._validate import as_array, finite_time
+from cnmpc.control import kernels
 from cnmpc.control.budget import as_budget
 from cnmpc.control.clearance_guard import (
     TOLERANCE,
@@ -21,8 +22,8 @@ from cnmpc.control.clearance_guard import (
 )
 from cnmpc.control.collision_guard import collision_clearances, sphere_clearances
 from cnmpc.control.command import Command, StepStatus
-from cnmpc.control.guard_motion import brake_times, ramp_and_brake
-from cnmpc.control.safety import brake_within_limits, clamp_velocity, decelerate
+from cnmpc.control.guard_motion import brake_times
+from cnmpc.control.safety import brake_within_limits, decelerate
 from cnmpc.control.warm_start import Shift, shift_guess, shift_index
 from cnmpc.errors import InputError
 from cnmpc.ocp.collision_bodies import SphereClearances
@@ -122,7 +123,15 @@ class Controller:
         self._shifts: dict[int, Shift] = {}  # warm-start gathers by stages shifted
         self._guard_times = brake_times(problem.Ts, GUARD_INSTANTS, BRAKE_SAMPLES)
         self._no_obstacles = Obstacles.coerce(None)  # what the guard checks in cost modes
-        self._guard_ramp = RampTimes.at(problem.robot.j_max, problem.Ts, self._guard_times[0])
+        guard_ramp = RampTimes.at(problem.robot.j_max, problem.Ts, self._guard_times[0])
+        # The guard's motion and the clamp, compiled (NumPy without a compiler: the same bits).
+        lib, robot = kernels.library(), problem.robot
+        self._ramp_brake = kernels.RampBrake(
+            guard_ramp, self._dv_max, robot.v_max, self._guard_times, lib
+        )
+        self._clamp = kernels.Clamp(
+            robot.q_min, robot.q_max, robot.v_max, problem.Ts, self._dv_max, lib
+        )
         self.reset()
 
     @property
@@ -277,7 +286,7 @@ class Controller:
             )
 
         last = self._last_v
-        v = clamp_velocity(v, q, robot.q_min, robot.q_max, robot.v_max, pb.Ts, last, self._dv_max)
+        v = self._clamp(v, q, last)
         extra = self._collision_clearances
         # The braking stop too: α = 0 is the hardest braking.
         if pb.obstacles.mode.constraint or extra is not None:
@@ -292,9 +301,7 @@ class Controller:
                 v,
                 pb.Ts,
                 motion=self._motion(q, last),
-                family=lambda a: clamp_velocity(
-                    a * v_cmd, q, robot.q_min, robot.q_max, robot.v_max, pb.Ts, last, self._dv_max
-                ),
+                family=lambda a: self._clamp(a * v_cmd, q, last),
                 extra=extra,
                 margin=self._track_margin,
             )
@@ -445,9 +452,7 @@ class Controller:
         """What the guard checks for a command ``v``: the servo stream's ramp from ``v_last``
         to ``v`` over the sample, then the hardest braking to rest the limits allow (so that
         braking stays a safe choice at the next step), at a few instants per sample."""
-        return ramp_and_brake(
-            q, v_last, self._guard_ramp, self._dv_max, self.robot.v_max, self._guard_times
-        )
+        return self._ramp_brake.motion(q, v_last)
 
     def _tracking_margin(self, q: np.ndarray, t: float, obstacles: Obstacles) -> float:
         """The guard's room for the plant's tracking [m]: how much nearer than the last command

@@ -1,24 +1,19 @@
 """Compile ``ipm.c`` once per machine and stage shape, and load it with ctypes.
 
-The library is kept under the cache directory (``$CNMPC_CACHE_DIR`` or ``~/.cache/cnmpc``),
-keyed by the source, the compiler's version, the flags, the host CPU (``-march=native``) and
-the stage shape (``nx``, ``nu``, compile-time constants of the build), so a changed source,
-another machine or another robot gets its own build (~1 s with gcc).
+The library is kept under the cache directory (:mod:`cnmpc.native_build`), keyed also by the
+stage shape (``nx``, ``nu``, compile-time constants of the build), so another robot gets its
+own build (~1 s with gcc).
 """
 
 from __future__ import annotations
 
 import ctypes
 import functools
-import hashlib
-import logging
-import os
-import subprocess
-import tempfile
 from pathlib import Path
 
-from cnmpc.errors import BackendUnavailableError, CnmpcError
-from cnmpc.solvers.codegen import cache_root, compiler_version, compiler_works, host_cpu
+from cnmpc import native_build
+from cnmpc.errors import BackendUnavailableError
+from cnmpc.solvers.codegen import compiler_works
 
 SOURCE = Path(__file__).with_name("ipm.c")
 #: -O3 lets gcc vectorise the dense stage loops for this CPU (AVX2/FMA here);
@@ -26,7 +21,6 @@ SOURCE = Path(__file__).with_name("ipm.c")
 #: no OpenMP runtime): with the row-wise loops, 20 % less time per QP on
 #: mobile-trajectory-constrained, 0–15 % on the smaller shapes.
 FLAGS: tuple[str, ...] = ("-O3", "-march=native", "-fopenmp-simd", "-fPIC", "-shared")
-_log = logging.getLogger("cnmpc")
 
 _P = ctypes.c_void_p
 _I = ctypes.c_int
@@ -43,14 +37,11 @@ _SIGNATURES: dict[str, tuple[object, list[object]]] = {
 
 def library_path(compiler: str = "gcc", shape: tuple[int, int] | None = None) -> Path:
     """Where the build for this source, compiler, CPU and stage shape lives."""
-    flags = _flags(shape)
-    h = hashlib.sha256()
-    for part in (SOURCE.read_bytes(), compiler_version(compiler).encode(), " ".join(flags).encode(),
-                 host_cpu().encode()):  # fmt: skip
-        h.update(part)
-        h.update(b"\0")
-    tag = "any" if shape is None else f"nx{shape[0]}_nu{shape[1]}"
-    return cache_root() / f"ocpqp-{tag}-{h.hexdigest()[:20]}" / "libocpqp.so"
+    return native_build.library_path(SOURCE, "ocpqp", _flags(shape), compiler, _tag(shape))
+
+
+def _tag(shape: tuple[int, int] | None) -> str:
+    return "any" if shape is None else f"nx{shape[0]}_nu{shape[1]}"
 
 
 def _flags(shape: tuple[int, int] | None) -> list[str]:
@@ -68,23 +59,12 @@ def load(compiler: str = "gcc", shape: tuple[int, int] | None = None) -> ctypes.
             f"the riccati QP solver is compiled C and needs a working {compiler!r} "
             "(install gcc, or use qp_solver='hpipm')"
         )
-    so = library_path(compiler, shape)
-    if not so.exists():
-        _build(compiler, so, _flags(shape))
-    lib = ctypes.CDLL(str(so))
-    for name, (res, args) in _SIGNATURES.items():
-        fn = getattr(lib, name)
-        fn.restype, fn.argtypes = res, args
-    return lib
-
-
-def _build(compiler: str, so: Path, flags: list[str]) -> None:
-    so.parent.mkdir(parents=True, exist_ok=True)
-    with tempfile.TemporaryDirectory(dir=so.parent, prefix=".build-") as tmp:
-        out = Path(tmp) / so.name
-        cmd = [compiler, *flags, str(SOURCE), "-o", str(out), "-lm"]
-        res = subprocess.run(cmd, capture_output=True, text=True, check=False)
-        if res.returncode != 0:
-            raise CnmpcError(f"compiling the riccati QP solver failed: {res.stderr.strip()}")
-        os.replace(out, so)  # atomic: a concurrent reader sees no half-written library
-    _log.info("cnmpc: compiled the riccati QP solver into %s", so)
+    return native_build.load_library(
+        SOURCE,
+        "ocpqp",
+        _flags(shape),
+        _SIGNATURES,
+        compiler=compiler,
+        tag=_tag(shape),
+        what="the riccati QP solver",
+    )

@@ -1,0 +1,111 @@
+/* cnmpc: the clearance guard's motion and the command clamp, in C.
+ *
+ * Each function is the NumPy code it replaces (control/guard_motion.py, control/safety.py),
+ * operation for operation and in the same order, built with -ffp-contract=off (no fused
+ * multiply-adds) so that the results are the same bits (tests/control/test_control_kernels.py).
+ * In NumPy each of them is a few dozen calls of 1-3 us on arrays of a few dozen numbers;
+ * here one call does the arithmetic.
+ */
+#include <math.h>
+
+static double clip(double v, double lo, double hi) { return fmin(fmax(v, lo), hi); }
+
+/* sign as np.sign: -1, 0 or 1 (and 0 for 0.0 and -0.0). */
+static double sgn(double x) { return (x > 0.0) - (x < 0.0); }
+
+/* rate_limit(v, v_last, dv_max, v_max) of one joint (safety.rate_limit). */
+static double rate_limit(double v, double last, double dv, double vmax) {
+  double lo = fmax(last - dv, -vmax);
+  double hi = fmin(last + dv, vmax);
+  return clip(v, fmin(lo, hi), fmax(lo, hi));
+}
+
+/* clamp_velocity with v_last and dv_max (safety.clamp_velocity), n joints, into out. */
+void cnmpc_clamp(int n, const double *v, const double *q, const double *q_min,
+                 const double *q_max, const double *v_max, double Ts, const double *v_last,
+                 const double *dv_max, double *out) {
+  for (int i = 0; i < n; ++i) {
+    double vi = isfinite(v[i]) ? v[i] : 0.0;
+    double room_lo = fmin(q_min[i] - q[i], 0.0);
+    double room_hi = fmax(q_max[i] - q[i], 0.0);
+    double lo = 2.0 * room_lo / Ts - v_last[i];
+    double hi = 2.0 * room_hi / Ts - v_last[i];
+    vi = clip(vi, fmax(lo, -v_max[i]), fmin(hi, v_max[i]));
+    out[i] = rate_limit(vi, v_last[i], dv_max[i], v_max[i]);
+  }
+}
+
+/* The guard's ramp-and-brake motion (guard_motion.ramp_and_brake) for the command v.
+ *
+ * n joints, `samples` braking samples at most, `m` instants per sample; ramp constants per
+ * joint (j, cap = j Ts^2/4, j Ts, (j Ts)^2, 4 j) and per instant (t, t^3, Ts - t,
+ * (Ts - t)^3, t - Ts, held = t >= Ts), as RampTimes holds them. V: scratch of
+ * (samples + 1) * n. Writes the configurations Q ((s + 1) * m, n) row-major and returns
+ * s + 1, the number of samples the motion covers (the command's and the braking ones until
+ * at rest). */
+int cnmpc_ramp_brake(int n, int samples, int m, const double *q, const double *v_last,
+                     const double *v, const double *dv, const double *v_max, double Ts,
+                     const double *j, const double *cap, const double *j_Ts,
+                     const double *j_Ts2, const double *four_j, const double *t,
+                     const double *t3, const double *r, const double *r3, const double *after,
+                     const unsigned char *held, double *V, double *Q) {
+  /* braking_velocities: v, then `samples` steps of braking at dv. */
+  int over = 0;
+  for (int i = 0; i < n; ++i) over |= fabs(v[i]) > v_max[i];
+  for (int i = 0; i < n; ++i) {
+    if (over) { /* beyond the limits the steps saturate: the loop of rate_limit(0, ...) */
+      V[i] = v[i];
+      for (int k = 1; k <= samples; ++k)
+        V[k * n + i] = rate_limit(0.0, V[(k - 1) * n + i], dv[i], v_max[i]);
+    } else { /* |v| - dv - dv - ..., clipped at 0 after the running difference */
+      double acc = fabs(v[i]), s = sgn(v[i]);
+      V[i] = s * acc + 0.0;
+      for (int k = 1; k <= samples; ++k) {
+        acc = acc - dv[i];
+        V[k * n + i] = s * fmax(acc, 0.0) + 0.0;
+      }
+    }
+  }
+  /* The samples used: up to the first braking velocity at rest (all joints 0). */
+  int used = samples;
+  for (int k = 0; k < samples; ++k) {
+    int moving = 0;
+    for (int i = 0; i < n; ++i) moving |= V[k * n + i] != 0.0;
+    if (!moving) {
+      used = k;
+      break;
+    }
+  }
+  /* Ramp k from v0 = (v_last, V_0, ..., V_{s-1})_k to V_k, started at the end of the last. */
+  for (int i = 0; i < n; ++i) {
+    double start = q[i];
+    for (int k = 0; k <= used; ++k) {
+      double v0 = k ? V[(k - 1) * n + i] : v_last[i], v1 = V[k * n + i];
+      double d = v1 - v0, s = sgn(d);
+      double mag = fmin(fabs(d), cap[i]);
+      double A = 0.5 * (j_Ts[i] - sqrt(fmax(j_Ts2[i] - four_j[i] * mag, 0.0)));
+      double t1 = A / j[i];
+      double x_T = Ts * (v0 + v1) / 2;
+      double sj = s * j[i];
+      double x1 = v0 * t1 + sj * pow(t1, 3.0) / 6;
+      double end = 0.0;
+      for (int l = 0; l < m; ++l) {
+        double x, tl = t[l];
+        if (held[l]) {
+          x = x_T + v1 * after[l];
+        } else if (tl >= Ts - t1) {
+          x = x_T - (v1 * r[l] - sj * r3[l] / 6);
+        } else if (tl >= t1) {
+          double tau = tl - t1;
+          x = x1 + (v0 + sj * (t1 * t1) / 2) * tau + s * A * (tau * tau) / 2;
+        } else {
+          x = v0 * tl + sj * t3[l] / 6;
+        }
+        Q[(k * m + l) * n + i] = start + x;
+        end = x;
+      }
+      start = start + end;
+    }
+  }
+  return used + 1;
+}

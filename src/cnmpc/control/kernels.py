@@ -1,0 +1,147 @@
+"""The controller's compiled kernels (``kernels.c``): the clearance guard's ramp-and-brake
+motion and the command clamp, the same bits as their NumPy code at a tenth of the cost.
+
+In NumPy each is dozens of calls of 1–3 µs on arrays of a few dozen numbers: the motion cost
+95 µs per evaluation on fixed-pose-obstacles, and the guard evaluates it once per step and
+13 times when it scales a command. Built on first use with the C compiler (~0.3 s, cached,
+:mod:`cnmpc.native_build`); without one the NumPy code runs instead, with the same results.
+"""
+
+from __future__ import annotations
+
+import ctypes
+import functools
+import logging
+from pathlib import Path
+
+import numpy as np
+
+from cnmpc import native_build
+from cnmpc.control.clearance_guard import Motion
+from cnmpc.control.guard_motion import ramp_and_brake
+from cnmpc.control.safety import clamp_velocity
+from cnmpc.errors import CnmpcError
+from cnmpc.servo.ramp import RampTimes
+from cnmpc.solvers.codegen import compiler_works
+
+SOURCE = Path(__file__).with_name("kernels.c")
+#: No fused multiply-adds (``-ffp-contract=off``) and no fast math: each operation rounds as
+#: NumPy's does, so the kernels give the same bits.
+FLAGS: tuple[str, ...] = ("-O2", "-ffp-contract=off", "-fPIC", "-shared")
+
+_P = ctypes.c_void_p
+_I = ctypes.c_int
+_D = ctypes.c_double
+_SIGNATURES: native_build.Signatures = {
+    "cnmpc_clamp": (None, [_I, _P, _P, _P, _P, _P, _D, _P, _P, _P]),
+    "cnmpc_ramp_brake": (_I, [_I, _I, _I, _P, _P, _P, _P, _P, _D, *[_P] * 11, _P, _P]),
+}
+_log = logging.getLogger("cnmpc")
+
+
+@functools.cache
+def library(compiler: str = "gcc") -> ctypes.CDLL | None:
+    """The compiled kernels, or ``None`` without a working C compiler (NumPy then)."""
+    if not compiler_works(compiler):
+        return None
+    try:
+        return native_build.load_library(
+            SOURCE, "kernels", FLAGS, _SIGNATURES, compiler=compiler, what="the control kernels"
+        )
+    except CnmpcError as exc:  # a broken toolchain: the NumPy code still runs
+        _log.debug("cnmpc: %s; the controller's kernels run in NumPy", exc)
+        return None
+
+
+def _array(x: np.ndarray, dtype: type = float) -> tuple[np.ndarray, int]:
+    """A C-contiguous copy of ``x`` and its address (kept alive by the caller)."""
+    a = np.ascontiguousarray(x, dtype=dtype).copy()
+    return a, a.ctypes.data
+
+
+class Clamp:
+    """``(v, q, v_last) -> v``: :func:`~cnmpc.control.safety.clamp_velocity` with the
+    acceleration limits, for fixed joint limits [rad or m], velocity limits and changes per
+    sample [rad/s or m/s] and sample time ``Ts`` [s]."""
+
+    def __init__(
+        self,
+        q_min: np.ndarray,
+        q_max: np.ndarray,
+        v_max: np.ndarray,
+        Ts: float,
+        dv_max: np.ndarray,
+        lib: ctypes.CDLL | None,
+    ) -> None:
+        self._limits = (q_min, q_max, v_max, Ts, dv_max)
+        self._lib = lib
+        if lib is None:
+            return
+        n = len(q_min)
+        self._keep = [_array(a) for a in (q_min, q_max, v_max, dv_max)]
+        self._in = np.zeros((3, n))  # v, q, v_last
+        self._out = np.zeros(n)
+        (lo, hi, vm, dv), base = (p for _, p in self._keep), self._in.ctypes.data
+        step = 8 * n
+        self._args = (n, base, base + step, lo, hi, vm, float(Ts), base + 2 * step, dv,
+                      self._out.ctypes.data)  # fmt: skip
+        self._fn = lib.cnmpc_clamp
+
+    def __call__(self, v: np.ndarray, q: np.ndarray, v_last: np.ndarray) -> np.ndarray:
+        if self._lib is None:
+            q_min, q_max, v_max, Ts, dv_max = self._limits
+            return clamp_velocity(v, q, q_min, q_max, v_max, Ts, v_last, dv_max)
+        buf = self._in
+        buf[0], buf[1], buf[2] = v, q, v_last
+        self._fn(*self._args)
+        return self._out.copy()
+
+
+class RampBrake:
+    """The guard's motions (:func:`~cnmpc.control.guard_motion.ramp_and_brake`) for fixed
+    ramps, changes per sample ``dv`` and limits ``v_max`` [rad/s or m/s] and instants
+    ``times`` (samples + 1, instants) [s]; :meth:`motion` gives the one from a measurement."""
+
+    def __init__(
+        self,
+        ramp: RampTimes,
+        dv: np.ndarray,
+        v_max: np.ndarray,
+        times: np.ndarray,
+        lib: ctypes.CDLL | None,
+    ) -> None:
+        self._fixed = (ramp, dv, v_max, times)
+        self._lib = lib
+        if lib is None:
+            return
+        n, (samples, m) = len(dv), times.shape
+        self._n, self._m, self._samples = n, m, samples - 1
+        self._times = times
+        consts = (dv, v_max, ramp.j, ramp.cap, ramp.j_Ts, ramp.j_Ts2, ramp.four_j)
+        per_t = (ramp.t, ramp.t3, ramp.r, ramp.r3, ramp.after)
+        self._keep = [_array(np.ravel(a)) for a in (*consts, *per_t)]
+        self._keep.append(_array(np.ravel(ramp.held), np.uint8))
+        self._in = np.zeros((3, n))  # q, v_last, v
+        self._V = np.zeros(samples * n)
+        self._Q = np.zeros((samples * m, n))
+        ptr = [p for _, p in self._keep]
+        base = self._in.ctypes.data
+        self._args = (n, samples - 1, m, base, base + 8 * n, base + 16 * n, ptr[0], ptr[1],
+                      float(ramp.Ts), *ptr[2:], self._V.ctypes.data, self._Q.ctypes.data)  # fmt: skip
+        self._fn = lib.cnmpc_ramp_brake
+
+    def motion(self, q: np.ndarray, v_last: np.ndarray) -> Motion:
+        """The motion from ``q`` [rad or m] after the command ``v_last`` [rad/s or m/s]."""
+        if self._lib is None:
+            ramp, dv, v_max, times = self._fixed
+            return ramp_and_brake(q, v_last, ramp, dv, v_max, times)
+        buf, fn, args, m = self._in, self._fn, self._args, self._m
+        start = np.stack([q, v_last])  # the buffer is shared: each call writes its own
+
+        def motion(v: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+            buf[:2] = start
+            buf[2] = v
+            used = fn(*args)
+            return self._times[:used].reshape(-1), self._Q[: used * m].copy()
+
+        return motion
