@@ -56,6 +56,19 @@ def test_fit_interpolates_knots_exactly(m):
 
 
 @pytest.mark.parametrize("m", [2, 3, 5, 9])
+def test_numeric_pose_is_scipys_bit_for_bit(m):
+    """pose() evaluates both splines' pieces itself: the same bits as SciPy's CubicSpline
+    calls, at random parameters, at every knot and at both ends."""
+    knots, P, R = _data(m, seed=20 + m)
+    spline = PoseSpline.fit(knots, P, R)
+    rng = np.random.default_rng(m)
+    for s in [*rng.uniform(knots[0], knots[-1], size=50), *knots]:
+        p, Rm = spline.pose(s)
+        np.testing.assert_array_equal(p, spline.position(s))
+        np.testing.assert_array_equal(Rm, quat_to_matrix(spline.orientation(s)))
+
+
+@pytest.mark.parametrize("m", [2, 3, 5, 9])
 def test_symbolic_equals_numeric_at_random_s(m):
     knots, P, R = _data(m, seed=10 + m)
     spline = PoseSpline.fit(knots, P, R)

@@ -65,7 +65,6 @@ def compose(A: Matrix, B: Matrix) -> Matrix:
     return A @ B
 
 
-_EYE3 = np.eye(3)
 _RTOL = 1e-5  # np.allclose's default relative tolerance, kept on the diagonal
 
 
@@ -73,14 +72,27 @@ def is_rotation(R: np.ndarray, tol: float = 1e-6) -> bool:
     """True when ``R`` is a proper rotation matrix to ``tol``.
 
     ``RᵀR = I`` is ``np.allclose(RᵀR, I, atol=tol)`` written out (``|a − b| ≤ atol +
-    rtol·|b|``, NaN never close): a pose is checked on every reference, and allclose's own
-    dispatch cost 4× the arithmetic.
+    rtol·|b|``, NaN never close), and ``|det R − 1| < tol``. A pose is checked on every
+    reference, so the nine entries are checked as Python floats: NumPy's calls (a product,
+    a comparison, a determinant) cost 5× the arithmetic on a 3×3 matrix.
     """
     R = np.asarray(R, dtype=float)
     if R.shape != (3, 3):
         return False
-    close = np.abs(R.T @ R - _EYE3) <= tol + _RTOL * _EYE3
-    return bool(close.all()) and abs(np.linalg.det(R) - 1) < tol
+    (a, b, c), (d, e, f), (g, h, i) = R.tolist()
+    diag = tol + _RTOL
+    gram = (  # the entries of RᵀR: columns' dot products
+        (a * a + d * d + g * g - 1.0, diag),
+        (b * b + e * e + h * h - 1.0, diag),
+        (c * c + f * f + i * i - 1.0, diag),
+        (a * b + d * e + g * h, tol),
+        (a * c + d * f + g * i, tol),
+        (b * c + e * f + h * i, tol),
+    )
+    if not all(abs(x) <= bound for x, bound in gram):  # False for NaN
+        return False
+    det = a * (e * i - f * h) - b * (d * i - f * g) + c * (d * h - e * g)
+    return abs(det - 1.0) < tol
 
 
 def is_transform(T: np.ndarray, tol: float = 1e-6) -> bool:

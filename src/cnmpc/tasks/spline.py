@@ -13,7 +13,9 @@ is C² by construction, without lookup tables (SX has no symbolic indexing).
 
 from __future__ import annotations
 
+import bisect
 from dataclasses import dataclass
+from functools import cached_property
 
 import casadi as cs
 import numpy as np
@@ -23,8 +25,9 @@ from scipy.spatial.transform import Rotation
 from cnmpc.errors import InputError
 
 
-def quat_to_matrix(q: cs.SX | np.ndarray) -> cs.SX | np.ndarray:
-    """Rotation matrix of a (not necessarily unit) quaternion ``(w, x, y, z)``."""
+def quat_to_matrix(q: cs.SX | np.ndarray | list[float]) -> cs.SX | np.ndarray:
+    """Rotation matrix of a (not necessarily unit) quaternion ``(w, x, y, z)`` (Python floats
+    are the fastest numeric input)."""
     w, x, y, z = q[0], q[1], q[2], q[3]
     n2 = w * w + x * x + y * y + z * z
     rows = [
@@ -93,9 +96,26 @@ class PoseSpline:
         return float(self.knots[-1])
 
     def pose(self, s: float) -> tuple[np.ndarray, np.ndarray]:
-        """Position (3,) [m] and rotation matrix (3, 3) at ``s``, clamped to the knot range."""
+        """Position (3,) [m] and rotation matrix (3, 3) at ``s``, clamped to the knot range.
+
+        Both splines' pieces are evaluated at once, as SciPy's ``PPoly`` does it
+        (``c₃ + c₂·x + c₁·x² + c₀·x³``, the powers built by multiplication): the same bits
+        as the two ``CubicSpline`` calls, which cost 5× more on every control step.
+        """
         s = min(max(float(s), self.s_min), self.s_max)  # np.clip of a scalar, 5× cheaper
-        return self.position(s), quat_to_matrix(self.orientation(s))
+        knots, coeffs = self._pieces
+        i = min(max(bisect.bisect_right(knots, s) - 1, 0), len(knots) - 2)
+        x = s - knots[i]
+        x2 = x * x
+        c = coeffs[:, i]  # (4, 3 + 4): position, then quaternion
+        v = c[3] + c[2] * x + c[1] * x2 + c[0] * (x2 * x)
+        return v[:3], quat_to_matrix(v[3:].tolist())
+
+    @cached_property
+    def _pieces(self) -> tuple[list[float], np.ndarray]:
+        """The knots and both splines' coefficients side by side (4, pieces, 7)."""
+        c = np.concatenate([self.position.c, self.orientation.c], axis=2)
+        return self.knots.tolist(), np.ascontiguousarray(c)
 
     def pose_sym(self, s: cs.SX) -> tuple[cs.SX, cs.SX]:
         """Symbolic position (3×1) and rotation (3×3) at symbolic ``s``."""
