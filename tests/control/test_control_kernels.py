@@ -130,3 +130,32 @@ def test_a_controller_commands_the_same_bits_with_and_without_the_kernels(monkey
         statuses.append(a.status)
         q_f, q_s = a.q_next, b.q_next
     assert StepStatus.GUARDED in statuses and StepStatus.SOLVED in statuses
+
+
+@pytest.mark.parametrize("name", ["fixed-pose", "mobile-path-constrained", "panda-self-collision"])
+def test_the_bounds_are_bit_for_bit_the_transcriptions(name: str) -> None:
+    """With and without a path parameter and a slack; joints inside, near and beyond their
+    limits (the return trajectories relax the bounds), moving either way."""
+    from cnmpc.ocp.transcription import transcribe
+    from cnmpc.scenarios import get_scenario
+
+    tr = transcribe(get_scenario(name).problem)
+    robot = tr.problem.robot
+    fast = kernels.Bounds(tr, kernels.library())
+    rng = np.random.default_rng(5)
+    lo = np.where(np.isfinite(robot.q_min), robot.q_min, -3.0)
+    hi = np.where(np.isfinite(robot.q_max), robot.q_max, 3.0)
+    relaxed = 0
+    for _ in range(50):
+        q0 = lo + (hi - lo) * rng.uniform(-0.03, 1.03, size=robot.n_joints)
+        v0 = rng.uniform(-1, 1, size=robot.n_joints) * robot.v_max
+        theta0 = float(rng.uniform(0, 1))
+        ref = tr.bounds(q0, theta0, v0)
+        got = fast(q0, theta0, v0)
+        np.testing.assert_array_equal(got[0], ref[0])
+        np.testing.assert_array_equal(got[1], ref[1])
+        qi = np.stack(tr.x_idx)[1:, : robot.n_joints]
+        relaxed += bool(np.any(ref[0][qi] < robot.q_min) or np.any(ref[1][qi] > robot.q_max))
+    assert relaxed >= 5  # the return trajectories were exercised
+    slow = kernels.Bounds(tr, None)
+    np.testing.assert_array_equal(slow(q0, theta0, v0)[0], tr.bounds(q0, theta0, v0)[0])

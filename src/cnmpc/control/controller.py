@@ -124,7 +124,8 @@ class Controller:
         self._guard_times = brake_times(problem.Ts, GUARD_INSTANTS, BRAKE_SAMPLES)
         self._no_obstacles = Obstacles.coerce(None)  # what the guard checks in cost modes
         guard_ramp = RampTimes.at(problem.robot.j_max, problem.Ts, self._guard_times[0])
-        # The guard's motion and the clamp, compiled (NumPy without a compiler: the same bits).
+        # The guard's motion, the clamp and the bounds, compiled (NumPy without a compiler:
+        # the same bits).
         lib, robot = kernels.library(), problem.robot
         self._ramp_brake = kernels.RampBrake(
             guard_ramp, self._dv_max, robot.v_max, self._guard_times, lib
@@ -132,6 +133,7 @@ class Controller:
         self._clamp = kernels.Clamp(
             robot.q_min, robot.q_max, robot.v_max, problem.Ts, self._dv_max, lib
         )
+        self._bounds = kernels.Bounds(self.transcription, lib)
         self.reset()
 
     @property
@@ -240,7 +242,7 @@ class Controller:
         if self._split:  # linearise at the shifted guess: needs no measurement (docs/solvers.md)
             self._prepare(guess)
         t_feedback = time.perf_counter()  # from here on the step needs the measured q
-        lbw, ubw = tr.bounds(q, self._theta, self._last_v)
+        lbw, ubw = self._bounds(q, self._theta, self._last_v)
         res = self._solve(lbw, ubw, guess)
         slotted = predicted is not None or spheres is not None
         if (

@@ -109,3 +109,41 @@ int cnmpc_ramp_brake(int n, int samples, int m, const double *q, const double *v
   }
   return used + 1;
 }
+
+/* Transcription.bounds: the variable bounds for the measured q0, the path parameter theta0
+ * and the command last sent v0. lbw, ubw start as the template (lb_t, ub_t, n_w entries);
+ * qi ((N+1) * n): the joints of x_0..x_N in w; vi (n): the velocity of x_0; ti: theta of
+ * x_0 or -1; steps ((N+1) * n): k * PLAN_DV_FRACTION * dv_max; half (n): v_max / 2. */
+void cnmpc_bounds(int N, int n, int n_w, const double *lb_t, const double *ub_t, const int *qi,
+                  const int *vi, int ti, const double *q0, const double *v0, double theta0,
+                  const double *steps, const double *half, const double *q_min,
+                  const double *q_max, double slack, double Ts, double *lbw, double *ubw) {
+  for (int i = 0; i < n_w; ++i) {
+    lbw[i] = lb_t[i];
+    ubw[i] = ub_t[i];
+  }
+  for (int i = 0; i < n; ++i) {
+    lbw[qi[i]] = ubw[qi[i]] = q0[i];
+    lbw[vi[i]] = ubw[vi[i]] = v0[i];
+  }
+  if (ti >= 0) lbw[ti] = ubw[ti] = theta0;
+  double hT = 0.5 * Ts;
+  for (int side = 0; side < 2; ++side) { /* towards +v_max/2 (lower bound), -v_max/2 (upper) */
+    for (int i = 0; i < n; ++i) {
+      double v_in = side ? -half[i] : half[i];
+      /* v_{-1} = v0, v_k = v0 - clip(v0 - v_in, -a_k, a_k); x_k = q0 + Ts/2 sum (v_{j-1} + v_j) */
+      double prev = v0[i] - fmin(fmax(v0[i] - v_in, -steps[i]), steps[i]), sum = 0.0;
+      for (int k = 1; k <= N; ++k) {
+        double a = steps[k * n + i];
+        double vk = v0[i] - fmin(fmax(v0[i] - v_in, -a), a);
+        sum = sum + (prev + vk);
+        prev = vk;
+        double x = q0[i] + hT * sum;
+        if (side)
+          ubw[qi[k * n + i]] = fmax(q_max[i], x + slack);
+        else
+          lbw[qi[k * n + i]] = fmin(q_min[i], x - slack);
+      }
+    }
+  }
+}

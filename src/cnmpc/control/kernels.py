@@ -21,6 +21,7 @@ from cnmpc.control.clearance_guard import Motion
 from cnmpc.control.guard_motion import ramp_and_brake
 from cnmpc.control.safety import clamp_velocity
 from cnmpc.errors import CnmpcError
+from cnmpc.ocp.transcription import BRAKE_SLACK, Transcription
 from cnmpc.servo.ramp import RampTimes
 from cnmpc.solvers.codegen import compiler_works
 
@@ -35,6 +36,7 @@ _D = ctypes.c_double
 _SIGNATURES: native_build.Signatures = {
     "cnmpc_clamp": (None, [_I, _P, _P, _P, _P, _P, _D, _P, _P, _P]),
     "cnmpc_ramp_brake": (_I, [_I, _I, _I, _P, _P, _P, _P, _P, _D, *[_P] * 11, _P, _P]),
+    "cnmpc_bounds": (None, [_I, _I, _I, _P, _P, _P, _P, _I, _P, _P, _D, *[_P] * 4, _D, _D, _P, _P]),
 }
 _log = logging.getLogger("cnmpc")
 
@@ -145,3 +147,47 @@ class RampBrake:
             return self._times[:used].reshape(-1), self._Q[: used * m].copy()
 
         return motion
+
+
+class Bounds:
+    """``(q0, theta0, v0) -> (lbw, ubw)``: :meth:`Transcription.bounds
+    <cnmpc.ocp.transcription.Transcription.bounds>` of ``tr``, with the joints' return
+    trajectories, in one call."""
+
+    def __init__(self, tr: Transcription, lib: ctypes.CDLL | None) -> None:
+        self._tr, self._lib = tr, lib
+        if lib is None:
+            return
+        robot, st, n = tr.problem.robot, tr.stage, tr.problem.robot.n_joints
+        lb_t, ub_t, qi = tr._bounds_template
+        x0 = tr.x_idx[0]
+        ti = int(x0[st.theta]) if st.theta is not None else -1
+        self._keep = [
+            _array(lb_t),
+            _array(ub_t),
+            _array(np.ravel(qi), np.intc),
+            _array(x0[st.v], np.intc),
+            _array(np.ravel(tr._return_steps)),
+            _array(0.5 * robot.v_max),
+            _array(robot.q_min),
+            _array(robot.q_max),
+        ]
+        self._in = np.zeros((2, n))  # q0, v0
+        # Written in place and copied out: an array's address (``.ctypes.data``) costs 3 µs,
+        # the copies 1.
+        self._out = np.zeros((2, tr.n_w))
+        lb, ub, qp, vp, steps, half, q_min, q_max = (p for _, p in self._keep)
+        base, out = self._in.ctypes.data, self._out.ctypes.data
+        self._head = (tr.N, n, tr.n_w, lb, ub, qp, vp, ti, base, base + 8 * n)
+        self._tail = (steps, half, q_min, q_max, BRAKE_SLACK, float(tr.problem.Ts), out,
+                      out + 8 * tr.n_w)  # fmt: skip
+        self._fn = lib.cnmpc_bounds
+
+    def __call__(
+        self, q0: np.ndarray, theta0: float, v0: np.ndarray
+    ) -> tuple[np.ndarray, np.ndarray]:
+        if self._lib is None:
+            return self._tr.bounds(q0, theta0, v0)
+        self._in[0], self._in[1] = q0, v0
+        self._fn(*self._head, float(theta0), *self._tail)
+        return self._out[0].copy(), self._out[1].copy()
