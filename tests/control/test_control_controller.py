@@ -171,3 +171,18 @@ def test_joint_measured_outside_limit_moves_back_inside(lwr_controller: cnmpc.Co
     cmd = lwr_controller.step(q, 0.0)
     assert cmd.ok
     assert cmd.v[1] < 0
+
+
+def test_a_pose_targets_references_are_packed_once() -> None:
+    """The pose target's rows, the same array every step, equal the per-stage packing."""
+    from cnmpc import Controller
+    from cnmpc.ocp.transcription import reference_row
+    from cnmpc.scenarios import get_scenario
+
+    pb = get_scenario("fixed-pose").problem
+    ctl = Controller(pb, "rti")
+    first, later = ctl._references(0.0), ctl._references(0.7)
+    assert first is later and first.shape == (pb.horizon, 12)
+    np.testing.assert_array_equal(
+        first, [reference_row(pb.task.reference(k * 0.1)) for k in range(1, 11)]
+    )

@@ -37,6 +37,7 @@ from cnmpc.solvers.base import SplitBackend
 from cnmpc.solvers.codegen import codegen_choice
 from cnmpc.tasks import Path
 from cnmpc.tasks.pose import Pose
+from cnmpc.tasks.pose_target import PoseTarget
 
 #: The solver's own time limit as a fraction of ``max_solve_time`` (IPOPT's and fatrop's wall
 #: time, rti's iterations): the rest of the step (parameters, guard, command) fits in the
@@ -151,6 +152,7 @@ class Controller:
         self._guess: Guess | None = None
         self._guess_t = 0.0  # [s] the time of x_0 in the guess
         self._ref_cache: dict[int, np.ndarray] = {}  # [µs] -> reference_row
+        self._pose_refs: np.ndarray | None = None  # a pose target's rows, the same every step
         self._plan: np.ndarray | None = None  # velocities still usable after a failure
         self._last_v = self._start_velocity(v0)
         # (t, q) the last command leads to at the next step, and the guard's margin for the
@@ -417,8 +419,12 @@ class Controller:
         """Reference poses of stages 1..N, at ``t + k·Ts``, packed as the parameters want them
         (N, 12) (:func:`~cnmpc.ocp.transcription.reference_row`). One costs about 0.1 ms
         (spline and rotation checks) and consecutive steps share N−1 of them, so they are
-        cached by time."""
+        cached by time; a pose target's are packed once."""
         pb, cache = self.problem, self._ref_cache
+        if isinstance(pb.task, PoseTarget):  # one pose for every stage and step
+            if self._pose_refs is None:
+                self._pose_refs = np.tile(reference_row(pb.task.target), (pb.horizon, 1))
+            return self._pose_refs
         refs = []
         for k in range(1, pb.horizon + 1):
             key = round((t + k * pb.Ts) * 1e6)  # [µs]

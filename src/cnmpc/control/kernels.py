@@ -1,10 +1,13 @@
 """The controller's compiled kernels (``kernels.c``): the clearance guard's ramp-and-brake
-motion and the command clamp, the same bits as their NumPy code at a tenth of the cost.
+motion, the command clamp and the variable bounds, the same bits as their NumPy code at a
+fifth to a twentieth of the cost.
 
 In NumPy each is dozens of calls of 1–3 µs on arrays of a few dozen numbers: the motion cost
-95 µs per evaluation on fixed-pose-obstacles, and the guard evaluates it once per step and
-13 times when it scales a command. Built on first use with the C compiler (~0.3 s, cached,
+90–95 µs per evaluation, and the guard evaluates it once per step and 14 times when it
+scales a command (docs/solvers.md). Built on first use with the C compiler (~0.3 s, cached,
 :mod:`cnmpc.native_build`); without one the NumPy code runs instead, with the same results.
+Each wrapper keeps its constants and buffers in C-ready arrays, made once: taking an array's
+address costs ~3 µs here, more than most kernels.
 """
 
 from __future__ import annotations
@@ -159,7 +162,7 @@ class Bounds:
         if lib is None:
             return
         robot, st, n = tr.problem.robot, tr.stage, tr.problem.robot.n_joints
-        lb_t, ub_t, qi = tr._bounds_template
+        lb_t, ub_t, qi = tr.bounds_template
         x0 = tr.x_idx[0]
         ti = int(x0[st.theta]) if st.theta is not None else -1
         self._keep = [
@@ -167,7 +170,7 @@ class Bounds:
             _array(ub_t),
             _array(np.ravel(qi), np.intc),
             _array(x0[st.v], np.intc),
-            _array(np.ravel(tr._return_steps)),
+            _array(np.ravel(tr.return_steps)),
             _array(0.5 * robot.v_max),
             _array(robot.q_min),
             _array(robot.q_max),

@@ -248,7 +248,7 @@ class Transcription:
         brings the joint back inside.
         """
         # Called every control step: only the rows of x_0 and the joints depend on it.
-        lbw, ubw, qi = self._bounds_template
+        lbw, ubw, qi = self.bounds_template
         lbw, ubw = lbw.copy(), ubw.copy()
         robot, st = self.problem.robot, self.stage
         v0 = np.zeros(robot.n_joints) if v0 is None else v0
@@ -267,12 +267,12 @@ class Transcription:
         ``v_in`` (..., 1, n) by ``PLAN_DV_FRACTION·dv_max`` per stage (the stream's ramps in
         between)."""
         # v_{−1} = v0, v_0 … v_{N−1}: v0 − clip(v0 − v_in, −a_k, a_k), a_k the change by stage k
-        a = self._return_steps
+        a = self.return_steps
         V = v0 - np.minimum(np.maximum(v0 - v_in, -a), a)
         return q0 + 0.5 * self.problem.Ts * np.cumsum(V[..., :-1, :] + V[..., 1:, :], axis=-2)
 
     @cached_property
-    def _return_steps(self) -> np.ndarray:
+    def return_steps(self) -> np.ndarray:
         """``k·PLAN_DV_FRACTION·dv_max`` for k = 0..N (N+1, n) [rad/s or m/s] (0 for v_{−1})."""
         return np.arange(self.N + 1)[:, None] * (PLAN_DV_FRACTION * self.dv_max)
 
@@ -283,7 +283,7 @@ class Transcription:
         return np.stack([half, -half])[:, None, :]
 
     @cached_property
-    def _bounds_template(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    def bounds_template(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """Bounds for q0 = 0, θ0 = 0, at rest; the joint indices of x_0..x_N (N+1, n)."""
         n = self.problem.robot.n_joints
         qi = np.stack(self.x_idx)[:, :n]
