@@ -259,6 +259,8 @@ def _min_squared_distances(robot_points: np.ndarray, obstacles: Obstacles, dt: f
     stacked product per stage, which is slow with a short inner size) keep it at 3.
     """
     h, n_r, _ = robot_points.shape
+    if h == 0:  # no stages: nothing is near
+        return np.full((n_r, len(obstacles)), np.inf)
     centre = robot_points.reshape(-1, 3).mean(axis=0)
     P = robot_points - centre
     p2 = np.einsum("sij,sij->si", P, P)[..., None]  # (h, nR, 1)
