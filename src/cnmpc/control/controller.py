@@ -53,8 +53,9 @@ TRACKING_DECAY = 0.8
 #: In the cost modes a new obstacle slot needs no second solve when the plan keeps this many
 #: minimum distances clear of it (d ≥ 2·d_min): there the barrier's gradient is about 1 % of
 #: its gradient at 1.1·d_min. With 1000 points on mobile-trajectory-constrained, 0 (the
-#: constraint mode's rule) changed the largest tracking error from 289 to 367 mm (ipopt: 309),
-#: and 1.0 kept 289 mm with 1.23 instead of 1.58 solves per step (docs/benchmarks.md).
+#: constraint mode's rule) changed rti's largest tracking error from 289 to 367 mm (ipopt's
+#: from 285 to 309 mm), and 1.0 kept 289 mm with 1.23 instead of 1.58 solves per step
+#: (docs/solvers.md).
 SLOT_BARRIER_CLEARANCE = 1.0
 #: Samples of braking to rest checked after the command's own (more are not needed: at most
 #: ``v_max/dv_max`` samples, about 5 for the presets at 10 Hz).
