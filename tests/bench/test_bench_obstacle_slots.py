@@ -5,7 +5,7 @@ dense cloud."""
 from __future__ import annotations
 
 import numpy as np
-from hypothesis import given, settings
+from hypothesis import example, given, settings
 from hypothesis import strategies as st
 from hypothesis.extra.numpy import arrays
 
@@ -16,7 +16,10 @@ from cnmpc.ocp.obstacles import Obstacles, nearest_slots
 from cnmpc.scenarios import get_scenario
 from cnmpc.sim.metrics import COLLISION_TOL
 
-TOL = 1e-9  # [m] rounding of ‖a‖² + ‖b‖² − 2a·b against the direct norm
+#: [m²] rounding of ‖a‖² + ‖b‖² − 2a·b against the direct norm: absolute in the squared
+#: distance (a few ulps of ‖a‖² ≤ 100 m² here, ~1e-14 m²), so at contact it is ~1e-7 m of
+#: distance (hypothesis found two points 3 and 5 nm from a test point, both at d² = 0).
+TOL2 = 1e-12
 
 coords = st.floats(-3.0, 3.0, allow_nan=False, allow_infinity=False)
 
@@ -42,8 +45,18 @@ def _stage_distances(robot, points, vel, dt):
     return np.linalg.norm(robot[:, :, None, :] - obs[:, None, :, :], axis=-1)
 
 
+# Hypothesis's find: two points 3 and 5 nm from a test point, both at d² = 0 after rounding.
+_NANOMETRES = (
+    np.array([[[1.0, 0.0, 0.0], [0.0, 0.0, 0.0]]]),
+    Obstacles(np.array([[2.7e-9, 2.7e-9, 2.7e-9], [0.0, 0.0, 2.7e-9]])),
+    1,
+    0.0,
+)
+
+
 @settings(max_examples=150, deadline=None)
 @given(slot_problems())
+@example(_NANOMETRES)
 def test_slots_hold_every_point_within_the_kth_distance(problem):
     robot, obstacles, k, dt = problem
     pos, vel, active = nearest_slots(robot, obstacles, k, dt=dt)
@@ -61,13 +74,13 @@ def test_slots_hold_every_point_within_the_kth_distance(problem):
         # Every slot is one of the points, with its own velocity.
         assert slots <= set(pairs)
         # Every point strictly within the k-th distance is in the slots...
-        assert all(pairs[j] in slots for j in np.flatnonzero(closest[i] < kth - TOL))
+        assert all(pairs[j] in slots for j in np.flatnonzero(closest[i] ** 2 < kth**2 - TOL2))
         # ...so a point left out is, at every stage, no nearer than the k-th at its closest.
         left_out = [j for j in range(len(pairs)) if pairs[j] not in slots]
         if left_out:
-            assert dist[:, i, left_out].min() >= kth - TOL
+            assert dist[:, i, left_out].min() ** 2 >= kth**2 - TOL2
         # And the k-th is the k-th smallest over all points: these are the k nearest.
-        assert kth <= np.sort(closest[i])[k - 1] + TOL
+        assert kth**2 <= np.sort(closest[i])[k - 1] ** 2 + TOL2
 
 
 def test_moving_points_are_compared_where_they_will_be():
