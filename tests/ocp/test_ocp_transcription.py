@@ -315,6 +315,23 @@ def test_terms_partition_the_residual(case):
     assert set(tr.terms) == expected
 
 
+def test_each_residual_row_has_the_stage_of_what_it_reads(case):
+    """``residual_stages``: k for the terms on u_k (from 0), j for those on x_j (from 1)."""
+    tr = case.tr
+    stages = tr.residual_stages
+    assert stages.shape == (tr.residual.numel(),)
+    var_stage = np.empty(tr.n_w, dtype=int)
+    for k, idx in enumerate(tr.x_idx):
+        var_stage[idx] = k
+    for k, idx in enumerate(tr.u_idx):
+        var_stage[idx] = k
+    rows, cols = (np.asarray(a) for a in cs.jacobian(tr.residual, tr.w).sparsity().get_triplet())
+    np.testing.assert_array_equal(stages[rows], var_stage[cols])
+    assert set(stages[tr.terms["acceleration"]]) == set(range(N))
+    assert set(stages[tr.terms["pose"]]) == set(range(1, N + 1))
+    assert set(stages[tr.terms["terminal_pose"]]) == {N}
+
+
 # -- structure -----------------------------------------------------------------------------------
 def _row_blocks(tr: Transcription) -> list[tuple[np.ndarray, np.ndarray]]:
     """(dynamics rows of stage k, obstacle rows on x_{k+1}) for k = 0..N−1, from the

@@ -28,7 +28,12 @@ from cnmpc.solvers.codegen import (
     compiler_works,
 )
 from cnmpc.solvers.ocpqp import native, riccati_available
-from cnmpc.solvers.rti import RtiBackend
+from cnmpc.solvers.rti import RtiBackend, compiled
+from cnmpc.solvers.rti.compiled import small_enough_to_compile
+from cnmpc.solvers.rti.layout import qp_layout
+from cnmpc.solvers.rti.linearise import gauss_newton_qp
+from cnmpc.solvers.rti.stage_map import map_stages
+from cnmpc.solvers.rti.stage_split import split_by_stage
 
 H = 2  # horizon of the compiled test problems
 
@@ -208,20 +213,49 @@ def test_source_fixes_apply_or_fail_loudly(tmp_path: Path) -> None:
         deps.fix([src])
 
 
-def test_the_default_leaves_a_large_step_interpreted_with_one_line(
+def test_the_default_compiles_long_horizons_and_leaves_a_large_step_with_one_line(
     monkeypatch: pytest.MonkeyPatch, caplog: pytest.LogCaptureFixture
 ) -> None:
-    """mobile-trajectory-constrained at Np = 40: its linearisation cut by stage (~750 k
-    operations, over a minute of gcc) is not compiled by default: the backend is the
-    interpreted one, and one line says how to compile it. (Nothing is compiled here: the
+    """mobile-trajectory-constrained at Np = 40 (753 k operations in one Function) is three
+    distinct stage Functions of 44 k operations: compiled by default. A step over the limit
+    is left interpreted, and one line says how to compile it. (Nothing is compiled here: the
     decision comes before any C is written.)"""
+    pb = dataclasses.replace(get_scenario("mobile-trajectory-constrained").problem, horizon=40)
+    tr = transcribe(pb)
+    lin, _ = gauss_newton_qp(tr, qp_layout(tr), 1e-6, compiled=True)
+    staged = map_stages(split_by_stage(lin, tr))
+    with caplog.at_level(logging.WARNING, logger="cnmpc"):
+        assert small_enough_to_compile(lin, staged)
+        assert not small_enough_to_compile(lin)  # as one Function it would take minutes
+    assert len(caplog.records) == 1
+    caplog.clear()
     monkeypatch.setenv(CODEGEN_ENV, "1")
     if not compiler_works():
         pytest.skip("no C compiler: the default is interpreted anyway")
-    pb = dataclasses.replace(get_scenario("mobile-trajectory-constrained").problem, horizon=40)
+    monkeypatch.setattr(compiled, "AUTO_CODEGEN_STAGED_LIMIT", sum(staged.operations) - 1)
     with caplog.at_level(logging.WARNING, logger="cnmpc"):
-        backend = RtiBackend(transcribe(pb))
+        backend = RtiBackend(tr)
     assert not backend.compiled and backend.library_path is None
     lines = [r.getMessage() for r in caplog.records]
     assert len(lines) == 1 and "not compiled by default" in lines[0]
     assert "'codegen': True" in lines[0]
+
+
+def test_every_horizon_shares_one_library(first_step_of, cg: CodegenOptions) -> None:
+    """The distinct stages do not depend on the horizon: Np = 3 and Np = 8 load the same
+    library, and the compiled step at Np = 8 (its merit function compiled too) still equals
+    the interpreted one."""
+    name = "fixed-pose-obstacles"
+    trs = [transcribe(dataclasses.replace(get_scenario(name).problem, horizon=n)) for n in (3, 8)]
+    opts = {"codegen": cg, "max_iterations": 3, "tol": 1e-9}
+    short, long = (RtiBackend(tr, opts) for tr in trs)
+    assert short.compiled and long.compiled
+    assert short.library_path == long.library_path
+    slow = RtiBackend(trs[1], {**opts, "codegen": False})
+    fs = first_step_of(name, trs[1])
+    guess = Guess(fs.w0)
+    a, b = (be.solve(fs.p, fs.lbw, fs.ubw, guess) for be in (long, slow))
+    ra, rb = long.last_sqp, slow.last_sqp
+    assert a.success and b.success and ra is not None and rb is not None
+    assert ra.iterations == rb.iterations > 1
+    assert _close(a.w, b.w) and _close(a.lam_g, b.lam_g)

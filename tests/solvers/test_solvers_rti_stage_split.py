@@ -30,18 +30,23 @@ def _linearisation(name: str, horizon: int = 3) -> tuple[Transcription, cs.Funct
 
 @pytest.mark.parametrize("name", SCENARIOS)
 def test_the_stages_put_together_are_the_whole_function(name: str) -> None:
+    """Each stage's outputs, put at their nonzeros' places, are the whole's bit for bit."""
     tr, lin = _linearisation(name)
     split = split_by_stage(lin, tr)
-    whole, parts = Evaluator(lin), Evaluator(split.assemble())
+    whole = Evaluator(lin)
+    parts = [Evaluator(f) for f in split.stages]
     rng = np.random.default_rng(3)
     for _ in range(3):
         w = tr.hold(get_scenario(name).q0) + 0.05 * rng.normal(size=tr.n_w)
         p = rng.normal(size=tr.p.numel())
-        for ev in (whole, parts):
+        for ev in (whole, *parts):
             ev.ins["w"][:], ev.ins["p"][:] = w, p
             assert ev() == 0
-        for out in lin.name_out():
-            np.testing.assert_array_equal(parts.outs[out], whole.outs[out])
+        for o, out in enumerate(lin.name_out()):
+            put = np.full(lin.sparsity_out(o).nnz(), np.nan)
+            for part, at in zip(parts, split.nonzeros[o], strict=True):
+                put[at] = part.outs[out]
+            np.testing.assert_array_equal(put, whole.outs[out])
     assert np.abs(whole.outs["h"]).max() > 0 and np.abs(whole.outs["a"]).max() > 0
 
 

@@ -79,10 +79,15 @@ class ParamLayout:
     n_points: int
     slots: int
     collision: slice  # self-collision and scene slots (ocp/collision_slots.py)
+    #: t_1..t_N = Ts, 2·Ts, …, N·Ts [s], the stages' times for the obstacles' prediction
+    #: (obstacle tasks; empty otherwise). Parameters rather than constants, so that every inner
+    #: stage is one and the same Function of its own variables and parameters (compiled once,
+    #: solvers/rti/stage_map.py); :meth:`Transcription.pack_params` writes them.
+    times: slice
 
     @property
     def size(self) -> int:
-        return max(self.obstacles.stop, self.collision.stop)
+        return max(self.obstacles.stop, self.collision.stop, self.times.stop)
 
 
 @dataclass(frozen=True, eq=False)
@@ -136,6 +141,8 @@ class Transcription:
         dyn_rows: rows of g of the dynamics ``x_{k+1} − f(x_k, u_k)`` of stage k (k = 0..N−1).
         path_rows: rows of g of the path constraints on x_j (j = 0..N; empty for j = 0).
         terms: name → residual rows, for reporting cost terms.
+        residual_stages: the stage of each residual row (len(residual),): k for the terms
+            on u_k, j for those on x_j.
         params: layout of p.
         stage: where q, v, θ and the slack sit in x_k and u_k.
         dv_max: the largest velocity change per stage (n,) [rad/s or m/s].
@@ -155,6 +162,7 @@ class Transcription:
     dyn_rows: tuple[np.ndarray, ...]
     path_rows: tuple[np.ndarray, ...]
     terms: dict[str, np.ndarray]
+    residual_stages: np.ndarray
     params: ParamLayout
     stage: StageLayout
     dv_max: np.ndarray
@@ -283,6 +291,11 @@ class Transcription:
         return np.stack([half, -half])[:, None, :]
 
     @cached_property
+    def stage_times(self) -> np.ndarray:
+        """``t_j = j·Ts`` for the stages j = 1..N (N,) [s]: the obstacles' prediction times."""
+        return self.problem.Ts * np.arange(1, self.N + 1, dtype=float)
+
+    @cached_property
     def bounds_template(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """Bounds for q0 = 0, θ0 = 0, at rest; the joint indices of x_0..x_N (N+1, n)."""
         n = self.problem.robot.n_joints
@@ -362,6 +375,7 @@ class Transcription:
             )
             pos[active == 0] = FAR_AWAY
             out[lay.obstacles] = np.concatenate([pos, vel, active[..., None]], axis=-1).ravel()
+            out[lay.times] = self.stage_times
         if self.collision is not None:
             out[lay.collision] = self.collision.pack(out[lay.collision], predicted_clearances)
         return out
@@ -391,15 +405,18 @@ def transcribe(problem: Problem) -> Transcription:
     p_refs = cs.SX.sym("refs", N_RESIDUAL * N) if path is None else cs.SX(0, 1)
     p_obs = cs.SX.sym("obstacles", n_r * K * 7)
     p_col = cs.SX.sym("collision", slots.size if slots is not None else 0)
-    p = cs.vertcat(p_home, p_refs, p_obs, p_col)
+    p_times = cs.SX.sym("stage_times", N if n_r else 0)
+    p = cs.vertcat(p_home, p_refs, p_obs, p_col, p_times)
     obs_end = n + p_refs.numel() + p_obs.numel()
+    col_end = obs_end + p_col.numel()
     lay = ParamLayout(
         home=slice(0, n),
         refs=slice(n, n + p_refs.numel()),
         obstacles=slice(n + p_refs.numel(), obs_end),
         n_points=n_r,
         slots=K,
-        collision=slice(obs_end, p.numel()),
+        collision=slice(obs_end, col_end),
+        times=slice(col_end, p.numel()),
     )
     obs = cs.reshape(p_obs, 7, n_r * K) if n_r else None  # column (i*K + j)
 
@@ -426,11 +443,13 @@ def transcribe(problem: Problem) -> Transcription:
     point_links = [robot.link_index(tp.link) for tp in points]
 
     terms: dict[str, list[cs.SX]] = {}
+    term_stages: dict[str, list[int]] = {}
 
-    def add(name: str, weight: np.ndarray | float, r: cs.SX) -> None:
+    def add(name: str, weight: np.ndarray | float, r: cs.SX, stage: int) -> None:
         sw = np.sqrt(np.broadcast_to(np.asarray(weight, dtype=float), (r.numel(),)))
         if np.any(sw > 0):
             terms.setdefault(name, []).append(cs.DM(sw) * r)
+            term_stages.setdefault(name, []).extend([stage] * r.numel())
 
     Qv, Qa, Qq, Rq = (wts.per_joint(k, n) for k in ("Qv", "Qa", "Qq", "Rq"))
     Qe, Re = residual_weights(wts.pose("Qe")), residual_weights(wts.pose("Re"))
@@ -444,9 +463,9 @@ def transcribe(problem: Problem) -> Transcription:
     lin = np.zeros(offset)
     for k in range(N):
         u, xk = us[k], xs[k]
-        add("acceleration", Qa, u[st.dv])
+        add("acceleration", Qa, u[st.dv], k)
         if path:
-            add("path_speed", q_vth, u[st.v_theta])
+            add("path_speed", q_vth, u[st.v_theta], k)
         # Dynamics of stage k: v_k = v_{k−1} + Δv_k, reached by the stream's symmetric ramp.
         v_k = xk[st.v] + u[st.dv]
         nxt = [xk[st.q] + 0.5 * Ts * (xk[st.v] + v_k), v_k]
@@ -460,7 +479,7 @@ def transcribe(problem: Problem) -> Transcription:
         j = k + 1
         x = xs[j]
         q = x[st.q]
-        add("velocity", Qv, x[st.v])  # v_k, the velocity of stage k
+        add("velocity", Qv, x[st.v], j)  # v_k, the velocity of stage k
         fr = frames(q)
         ee = fr[-1]
         if path:
@@ -469,39 +488,39 @@ def transcribe(problem: Problem) -> Transcription:
             ref = p_refs[N_RESIDUAL * k : N_RESIDUAL * (k + 1)]
             p_d, R_d = ref[:3], cs.reshape(ref[3:], 3, 3)
         e = pose_residual(ee[:3, 3], ee[:3, :3], p_d, R_d)
-        add("posture", Qq, q - p_home)
-        add("pose", Qe, e)
+        add("posture", Qq, q - p_home, j)
+        add("pose", Qe, e, j)
         if path:
-            add("path_progress", q_th, x[st.theta] - path.theta_max)
+            add("path_progress", q_th, x[st.theta] - path.theta_max, j)
         if j == N:
-            add("terminal_posture", Rq, q - p_home)
-            add("terminal_pose", Re, e)
+            add("terminal_posture", Rq, q - p_home, j)
+            add("terminal_pose", Re, e, j)
             if path:
-                add("terminal_path_progress", r_th, x[st.theta] - path.theta_max)
+                add("terminal_path_progress", r_th, x[st.theta] - path.theta_max, j)
         cons = []
         for i, tp in enumerate(points):
             T = fr[point_links[i]]
             pr = T[:3, :3] @ cs.DM(tp.offset) + T[:3, 3]
             for jj in range(K):
                 col = obs[:, i * K + jj]
-                o = col[0:3] + j * Ts * col[3:6]
+                o = col[0:3] + p_times[k] * col[3:6]  # t_j = j·Ts
                 s = cs.sumsqr(pr - o) - tp.d_min**2
                 if pb.obstacles.mode.cost:
                     r = col[6] * barrier_residual(
                         s, tp.c, margin * tp.d_min**2
                     )  # col[6]: 1 active, 0 not
-                    add("obstacle", 1.0, r)
+                    add("obstacle", 1.0, r, j)
                     if j == N:
-                        add("terminal_obstacle", r_O, r)
+                        add("terminal_obstacle", r_O, r, j)
                 if pb.obstacles.mode.constraint:  # the slack may exist for other rows only
                     cons.append(s + x[st.slack])
         if slots is not None:  # self-collision and scene rows of this stage (P_j)
             col_cons, col_bars = slots.stage_rows(fr, p_col)
             cons.extend(c + x[st.slack] for c in col_cons)
             for r in col_bars:
-                add("collision", 1.0, r)
+                add("collision", 1.0, r, j)
         if slack:
-            add("slack", SLACK_QUADRATIC, x[st.slack])
+            add("slack", SLACK_QUADRATIC, x[st.slack], j)
             lin[x_idx[j][st.slack]] = pb.obstacles.slack_weight
         g_x = cs.vertcat(*cons) if cons else cs.SX(0, 1)
         on_x.append((g_x, np.zeros(len(cons)), np.full(len(cons), np.inf)))
@@ -530,6 +549,7 @@ def transcribe(problem: Problem) -> Transcription:
         rows[name] = np.arange(start, start + r.numel())
         start += r.numel()
         residual.append(r)
+    residual_stages = np.array([k for name in terms for k in term_stages[name]], dtype=int)
     return Transcription(
         problem=pb,
         w=w,
@@ -544,6 +564,7 @@ def transcribe(problem: Problem) -> Transcription:
         dyn_rows=tuple(dyn_rows),
         path_rows=tuple(path_rows),
         terms=rows,
+        residual_stages=residual_stages,
         params=lay,
         stage=st,
         dv_max=dv_max,

@@ -43,7 +43,8 @@ from cnmpc.solvers.rti.linearise import (
 from cnmpc.solvers.rti.options import RtiOptions
 from cnmpc.solvers.rti.qp import choose_qp_solver, make_qp, qp_evaluator
 from cnmpc.solvers.rti.screening import screen
-from cnmpc.solvers.rti.sqp import Budget, Merit, SqpReport, iterate
+from cnmpc.solvers.rti.sqp import Budget, Merit, SqpReport, iterate, merit_function
+from cnmpc.solvers.rti.stage_map import map_stages
 from cnmpc.solvers.rti.stage_split import split_by_stage
 
 EXACT_FLOOR = 1e-6  # eigenvalue floor of the convexified exact Hessian (demonstration only)
@@ -75,10 +76,13 @@ class RtiBackend:
         self.qp_solver = qp_name = choose_qp_solver(opts.qp_solver)
         cg = codegen_choice(opts.codegen)
         lin, sp_a = gauss_newton_qp(tr, lay, opts.regularization, compiled=cg is not None)
-        # Cut by stage unless HPIPM's generated feedback goes into the same library.
-        split = split_by_stage(lin, tr) if cg is not None and qp_name != "hpipm" else None
-        if cg is not None and opts.codegen is None and not small_enough_to_compile(lin, split):
-            cg, split = None, None
+        # Cut by stage, identical stages compiled once, unless HPIPM's generated feedback goes
+        # into the same library.
+        staged = None
+        if cg is not None and qp_name != "hpipm":
+            staged = map_stages(split_by_stage(lin, tr))
+        if cg is not None and opts.codegen is None and not small_enough_to_compile(lin, staged):
+            cg, staged = None, None
             lin, sp_a = gauss_newton_qp(tr, lay, opts.regularization, compiled=False)
         m = opts.max_constraints_per_stage
         self._screen = screen(tr, lay, sp_a, m) if m is not None else None
@@ -96,15 +100,25 @@ class RtiBackend:
         except RuntimeError as exc:
             detail = str(exc).strip().splitlines()[-1][:300]
             raise InputError(f"rti: QP solver {qp_name!r} rejected: {detail}") from None
+        self.max_iterations = opts.iterations_for(tr.N)  # QPs per step
+        merit_fn = merit_function(tr) if self.max_iterations > 1 else None
+        merit_staged = None
         fb = None
         if cg is not None and qp is not None and qp_name == "hpipm":
             lin, fb, self.library_path, compile_s, self.load_time_s = compile_step(
                 _tag(tr), lin, qp, tr.n_w, cg
             )
         elif cg is not None:  # only the linearisation: the QP is riccati's C or interpreted
-            stages = split.stages if split is not None else (lin,)
-            lib = compile_library(_tag(tr), stages, cg)
-            lin = split.assemble(lib.functions) if split is not None else lib.functions[lin.name()]
+            functions = staged.functions if staged is not None else (lin,)
+            if staged is not None and merit_fn is not None:  # the same cut, the same library
+                merit_staged = map_stages(split_by_stage(merit_fn, tr))
+                functions += merit_staged.functions
+            lib = compile_library(_tag(tr, staged=staged is not None), functions, cg)
+            lin = (
+                staged.assemble(lib.functions) if staged is not None else lib.functions[lin.name()]
+            )
+            if merit_staged is not None:
+                merit_fn = merit_staged.assemble(lib.functions)
             self.library_path = lib.path
             compile_s, self.load_time_s = lib.build_time_s, lib.load_time_s
         self._lin, self._qp = Evaluator(lin), qp_eval
@@ -132,8 +146,7 @@ class RtiBackend:
         self._ready = False
         self._prepare_ms = 0.0
         self._prepare_t0 = 0.0  # perf_counter() when the last prepare() began [s]
-        self.max_iterations = opts.iterations_for(tr.N)  # QPs per step
-        self._merit = Merit(tr) if self.max_iterations > 1 else None
+        self._merit = Merit(tr, merit_fn) if merit_fn is not None else None
         self.last_sqp: SqpReport | None = None  # how the last feedback's iterations went
         self.build_time_s = compile_s  # the Backend protocol's meaning: C generation + gcc
         self.setup_time_s = time.perf_counter() - t0
@@ -273,6 +286,9 @@ def _block_sparsity(blocks: list[np.ndarray], tr: Transcription) -> cs.Sparsity:
     return pattern.sparsity()
 
 
-def _tag(tr: Transcription) -> str:
-    """The cache directory's label (the key is the hash)."""
-    return f"rti_{tr.problem.robot.name}_N{tr.N}_w{tr.n_w}_g{tr.n_g}".replace("-", "_")
+def _tag(tr: Transcription, *, staged: bool = False) -> str:
+    """The cache directory's label (the key is the hash). The stage Functions are the same at
+    every horizon (:mod:`.stage_map`): their label leaves the sizes out, so that every horizon
+    finds the same library."""
+    sizes = "_stages" if staged else f"_N{tr.N}_w{tr.n_w}_g{tr.n_g}"
+    return f"rti_{tr.problem.robot.name}{sizes}".replace("-", "_")

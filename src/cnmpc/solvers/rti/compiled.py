@@ -24,7 +24,7 @@ import numpy as np
 from cnmpc.solvers.codegen import CodegenOptions, compile_library
 from cnmpc.solvers.rti.buffers import Evaluator
 from cnmpc.solvers.rti.hpipm_c import hpipm_deps
-from cnmpc.solvers.rti.stage_split import StageSplit
+from cnmpc.solvers.rti.stage_map import StageMap
 
 #: The QP data the feedback reads (names as ``conic`` takes them).
 QP_DATA = ("h", "g", "a", "lba", "uba")
@@ -32,10 +32,10 @@ QP_DATA = ("h", "g", "a", "lba", "uba")
 #: fixed-pose-obstacles 106 k, panda-self-collision 133 k; mobile-lwr4-platform 149 k, the
 #: mobile constrained cases and the other Panda scenes 188–207 k).
 AUTO_CODEGEN_LIMIT = 140_000
-#: Operations in all up to which ``codegen=None`` compiles a linearisation cut by stage (the
-#: riccati QP's): mobile-trajectory-constrained's 193 k built in 18 s on 2 loaded cores;
-#: Np = 40 (753 k) would take over a minute.
-AUTO_CODEGEN_SPLIT_LIMIT = 400_000
+#: Operations of the distinct stage Functions (:mod:`.stage_map`) up to which ``codegen=None``
+#: compiles them: mobile-trajectory-constrained's three (297, 18.7 k and 24.7 k, at any
+#: horizon) build in about 3 s.
+AUTO_CODEGEN_STAGED_LIMIT = 150_000
 _log = logging.getLogger("cnmpc")
 
 
@@ -65,21 +65,22 @@ class CompiledLibrary(NamedTuple):
     load_time_s: float
 
 
-def small_enough_to_compile(lin: cs.Function, split: StageSplit | None = None) -> bool:
+def small_enough_to_compile(lin: cs.Function, staged: StageMap | None = None) -> bool:
     """Whether the default (``codegen=None``) compiles this linearisation.
 
     In one C function (HPIPM's compiled feedback) the first build takes up to about a minute
     at :data:`AUTO_CODEGEN_LIMIT` operations and grows faster than linearly (measured at
     ``-O1`` on 2 loaded cores: 25 k operations 6.5 s, 106 k 65 s, 188 k 226 s; on one quieter
-    core 133 k took about 38 s). Cut by stage (``split``, :mod:`.stage_split`) it grows about
-    linearly, 2–4 s per stage of 19–25 k operations compiled two at a time, up to
-    :data:`AUTO_CODEGEN_SPLIT_LIMIT` in all. A larger one stays interpreted, with one log line
-    saying how to compile it anyway."""
-    if split is None:
+    core 133 k took about 38 s). Cut by stage with the identical stages as one Function
+    (``staged``, :mod:`.stage_map`), it is three Functions of 2–25 k operations, compiled in
+    parallel in a few seconds whatever the horizon, up to :data:`AUTO_CODEGEN_STAGED_LIMIT`
+    in all. A larger one stays interpreted, with one log line saying how to compile it
+    anyway."""
+    if staged is None:
         n, fits = lin.n_instructions(), lin.n_instructions() <= AUTO_CODEGEN_LIMIT
     else:
-        n = sum(split.operations)
-        fits = n <= AUTO_CODEGEN_SPLIT_LIMIT and max(split.operations) <= AUTO_CODEGEN_LIMIT
+        n = sum(staged.operations)
+        fits = n <= AUTO_CODEGEN_STAGED_LIMIT and max(staged.operations) <= AUTO_CODEGEN_LIMIT
     if fits:
         return True
     _log.warning(

@@ -71,14 +71,17 @@ class SqpReport:
 
 
 class Merit:
-    """The ℓ1 merit function ``φ = f + Σ νᵢ vᵢ`` of a transcription, on preallocated arrays."""
+    """The ℓ1 merit function ``φ = f + Σ νᵢ vᵢ`` of a transcription, on preallocated arrays.
 
-    def __init__(self, tr: Transcription) -> None:
-        g = tr.g
-        lo, hi = cs.DM(tr.lbg), cs.DM(tr.ubg)
-        viol = cs.fmax(lo - g, 0) + cs.fmax(g - hi, 0)  # infinite bounds give 0, not NaN
-        fn = cs.Function("rti_merit", [tr.w, tr.p], [tr.cost(), viol], ["w", "p"], ["f", "v"])
-        self._eval = Evaluator(fn)
+    Args:
+        tr: the transcription.
+        fn: :func:`merit_function` of ``tr`` or an equivalent (its stage-mapped, compiled
+            version, :mod:`.stage_map`); ``None``: that function, interpreted.
+    """
+
+    def __init__(self, tr: Transcription, fn: cs.Function | None = None) -> None:
+        self._eval = Evaluator(fn if fn is not None else merit_function(tr))
+        self._linear = tr.linear_cost
         self.weights = np.zeros(tr.n_g)
 
     def reset(self) -> None:
@@ -97,11 +100,21 @@ class Merit:
         np.copyto(ev.ins["p"], p)
         if ev() != 0:
             raise RuntimeError("rti: evaluating the merit function failed")
-        return float(ev.outs["f"][0]), ev.outs["v"].copy()
+        r = ev.outs["r"]
+        return float(r @ r + self._linear @ w), ev.outs["v"].copy()
 
     def penalty(self, v: np.ndarray) -> float:
         """``Σ νᵢ vᵢ`` with the current weights."""
         return float(self.weights @ v)
+
+
+def merit_function(tr: Transcription) -> cs.Function:
+    """``(w, p) -> (r, v)``: the cost's residuals (``f = ‖r‖² + lᵀw``) and each constraint's
+    violation ``vᵢ``; both split by stage (:mod:`.stage_split`)."""
+    g = tr.g
+    lo, hi = cs.DM(tr.lbg), cs.DM(tr.ubg)
+    viol = cs.fmax(lo - g, 0) + cs.fmax(g - hi, 0)  # infinite bounds give 0, not NaN
+    return cs.Function("rti_merit", [tr.w, tr.p], [tr.residual, viol], ["w", "p"], ["r", "v"])
 
 
 @dataclass(frozen=True)

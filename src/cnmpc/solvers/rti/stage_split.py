@@ -1,4 +1,4 @@
-"""The linearisation cut into one Function per stage, so that generated C compiles in seconds.
+"""The linearisation (or the merit function) cut into one Function per stage.
 
 gcc's time on CasADi's straight-line C grows much faster than its length: the whole
 ``rti_gn_qp`` of mobile-trajectory-constrained (188 k operations, one C function) took
@@ -6,16 +6,13 @@ gcc's time on CasADi's straight-line C grows much faster than its length: the wh
 the QP data belongs to one stage: ``H`` is block diagonal, each variable belongs to one stage,
 and each constraint row to the stage whose dynamics or path constraints it is
 (``Transcription.dyn_rows``, ``path_rows``). So stage ``k``'s Function computes exactly the
-nonzeros of stage ``k`` (nothing twice), each stage goes into its own C file (compiled in
-parallel by :func:`cnmpc.solvers.codegen.compile_library`), and :func:`assemble` puts the
-stages' outputs back in the original order with one MX Function that calls them. Its work
-arrays are a stage's, which stay in the cache: 0.26 ms a call against 0.41 ms for the same
-code in one function (mobile-trajectory-constrained, one core).
+nonzeros of stage ``k`` (nothing twice). :mod:`.stage_map` then finds the stages that compute
+the same thing, so that each distinct one is compiled once, and puts the outputs back in the
+original order.
 """
 
 from __future__ import annotations
 
-from collections.abc import Mapping
 from dataclasses import dataclass
 
 import casadi as cs
@@ -25,8 +22,17 @@ from cnmpc.errors import CnmpcError
 from cnmpc.ocp.transcription import Transcription
 
 #: What decides the stage of each output's nonzeros: its column's variable (``h``), its
-#: variable (``g``), or its row (``a``, ``lba``, ``uba``).
-STAGE_OF = {"h": "column", "g": "variable", "a": "row", "lba": "row", "uba": "row"}
+#: variable (``g``), its constraint row (``a``, ``lba``, ``uba``, ``v``: the merit's
+#: violations), or its residual row (``r``: ``Transcription.residual_stages``).
+STAGE_OF = {
+    "h": "column",
+    "g": "variable",
+    "a": "row",
+    "lba": "row",
+    "uba": "row",
+    "v": "row",
+    "r": "residual",
+}
 
 
 @dataclass(frozen=True, eq=False)
@@ -48,23 +54,6 @@ class StageSplit:
     def operations(self) -> tuple[int, ...]:
         """Operations of each stage's Function (what gcc's time grows with)."""
         return tuple(f.n_instructions() for f in self.stages)
-
-    def assemble(self, stages: Mapping[str, cs.Function] | None = None) -> cs.Function:
-        """``whole``'s signature and sparsities, computed by calling the stage Functions (or
-        their compiled versions, by name, as :func:`~cnmpc.solvers.codegen.compile_library`
-        loads them)."""
-        whole = self.whole
-        funcs = [f if stages is None else stages[f.name()] for f in self.stages]
-        w = cs.MX.sym(whole.name_in(0), whole.sparsity_in(0))
-        p = cs.MX.sym(whole.name_in(1), whole.sparsity_in(1))
-        parts = [f(w, p) for f in funcs]
-        outs = []
-        for o in range(whole.n_out()):
-            order = np.concatenate(self.nonzeros[o])
-            stacked = cs.vertcat(*[part[o] for part in parts])
-            values = stacked[np.argsort(order).tolist()] if len(order) else cs.MX(0, 1)
-            outs.append(cs.MX(whole.sparsity_out(o), values))
-        return cs.Function(whole.name(), [w, p], outs, whole.name_in(), whole.name_out())
 
 
 def stage_of_variables(tr: Transcription) -> np.ndarray:
@@ -105,7 +94,10 @@ def split_by_stage(fn: cs.Function, tr: Transcription) -> StageSplit:
         name = fn.name_out(o)
         if name not in STAGE_OF:
             raise CnmpcError(f"split_by_stage: no stage rule for output {name!r}")
-        stage = _nonzero_stages(out.sparsity(), STAGE_OF[name], var_stage, row_stage)
+        if STAGE_OF[name] == "residual":
+            stage = _residual_stages(out, w, tr.residual_stages, var_stage, name)
+        else:
+            stage = _nonzero_stages(out.sparsity(), STAGE_OF[name], var_stage, row_stage)
         if name == "h":
             rows, _ = out.sparsity().get_triplet()
             if np.any(var_stage[np.asarray(rows, dtype=int)] != stage):
@@ -132,3 +124,20 @@ def _nonzero_stages(
     if rule == "variable":
         return var_stage[rows]
     return row_stage[rows]
+
+
+def _residual_stages(
+    out: cs.SX, w: cs.SX, residual_stages: np.ndarray, var_stage: np.ndarray, name: str
+) -> np.ndarray:
+    """The stage of each nonzero of a residual column ``out``: its row's, which must be that
+    of every variable it reads. (A row that reads none, a test point fixed to the base, goes
+    by its row too, so that every inner stage keeps the same rows.)"""
+    rows = np.asarray(out.sparsity().row(), dtype=int)
+    if out.size2() != 1 or len(residual_stages) != out.size1():
+        raise CnmpcError(f"split_by_stage: {name!r} is not the transcription's residual")
+    stage = residual_stages[rows]
+    nz = cs.vertcat(*out.nonzeros()) if out.nnz() else cs.SX(0, 1)
+    at, cols = (np.asarray(v, dtype=int) for v in cs.jacobian(nz, w).sparsity().get_triplet())
+    if np.any(var_stage[cols] != stage[at]):
+        raise CnmpcError(f"split_by_stage: an entry of {name!r} reads another stage")
+    return stage
