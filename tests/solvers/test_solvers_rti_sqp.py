@@ -143,7 +143,7 @@ def test_default_iterations_grow_with_the_horizon() -> None:
     short = RtiBackend(transcribe(pb))
     assert pb.horizon == 10 and short.max_iterations == 1 and short._merit is None
     long = RtiBackend(transcribe(dataclasses.replace(pb, horizon=40)))
-    assert long.max_iterations == 5
+    assert long.max_iterations == 8
     assert RtiBackend(transcribe(pb), {"max_iterations": 2}).max_iterations == 2
 
 

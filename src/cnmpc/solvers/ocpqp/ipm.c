@@ -162,7 +162,7 @@ void *cnmpc_ocpqp_new(int N, int nx, int nu, const int *ng, int n_w, int n_a, co
   w->gap_row = icopy(gap_row, N);
   w->con_row = icopy(con_row, N + 1);
   w->iter_max = 50; w->tol_stat = 1e-5; w->tol_eq = 1e-8; w->tol_ineq = 1e-8;
-  w->tol_comp = 1e-5; w->mu0 = 0.1; w->t0 = 1e-3;
+  w->tol_comp = 1e-5; w->mu0 = 0.01; w->t0 = 0.01; /* OcpQpSettings' defaults */
   w->acc_stat = 1e-5; w->acc_comp = 1e-5;
   w->H = dalloc(nh); w->Ht = dalloc(nh);
   w->AB = dalloc(N * nx * nzx); w->b = dalloc(N * nx);

@@ -54,7 +54,12 @@ class OcpQpSettings:
         mu0: initial ``t·λ`` of each inequality, relative to the largest ``|g|``.
         t0: smallest initial slack ``t`` of an inequality satisfied at the start (in closed
             loop the start, the linearisation point, is near the solution; a violated one
-            starts at ``max(|violation|, 1)``).
+            starts at ``max(|violation|, 1)``). With ``mu0``, chosen on the closed loops of
+            the 16 built-in scenarios (docs/solvers.md): 0.01 and 0.01 against the former
+            0.1 and 1e-3 took fewer iterations on average on 15 of them (mobile-trajectory-
+            constrained 8.4 → 6.6, fixed-pose-obstacles 9.1 → 9.2) and fewer at the worst
+            step on 15, as many on the other (fixed-pose-obstacles 29 → 20, fixed-pose
+            15 → 12).
         acceptable_stat, acceptable_comp: stationarity and complementarity at which a solve
             that cannot go on (the iteration limit, or the Riccati recursion losing positive
             definiteness next to the solution) still returns its iterate as solved (status
@@ -67,8 +72,8 @@ class OcpQpSettings:
     tol_eq: float = 1e-8
     tol_ineq: float = 1e-8
     tol_comp: float = 1e-5
-    mu0: float = 0.1
-    t0: float = 1e-3
+    mu0: float = 0.01
+    t0: float = 0.01
     acceptable_stat: float = 1e-5
     acceptable_comp: float = 1e-5
 
