@@ -72,7 +72,7 @@ def small_enough_to_compile(lin: cs.Function, staged: StageMap | None = None) ->
     at :data:`AUTO_CODEGEN_LIMIT` operations and grows faster than linearly (measured at
     ``-O1`` on 2 loaded cores: 25 k operations 6.5 s, 106 k 65 s, 188 k 226 s; on one quieter
     core 133 k took about 38 s). Cut by stage with the identical stages as one Function
-    (``staged``, :mod:`.stage_map`), it is three Functions of 2–25 k operations, compiled in
+    (``staged``, :mod:`.stage_map`), it is three Functions of up to 25 k operations, compiled in
     parallel in a few seconds whatever the horizon, up to :data:`AUTO_CODEGEN_STAGED_LIMIT`
     in all. A larger one stays interpreted, with one log line saying how to compile it
     anyway."""

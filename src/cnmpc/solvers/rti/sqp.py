@@ -110,7 +110,7 @@ class Merit:
 
 def merit_function(tr: Transcription) -> cs.Function:
     """``(w, p) -> (r, v)``: the cost's residuals (``f = ‖r‖² + lᵀw``) and each constraint's
-    violation ``vᵢ``; both split by stage (:mod:`.stage_split`)."""
+    violation ``vᵢ``; both can be cut by stage (:mod:`.stage_split`)."""
     g = tr.g
     lo, hi = cs.DM(tr.lbg), cs.DM(tr.ubg)
     viol = cs.fmax(lo - g, 0) + cs.fmax(g - hi, 0)  # infinite bounds give 0, not NaN
