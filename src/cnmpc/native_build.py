@@ -3,8 +3,8 @@
 Each library is kept under the cache directory (``$CNMPC_CACHE_DIR`` or ``~/.cache/cnmpc``),
 keyed by the source, the compiler's version, the flags and the host CPU (``-march=native``),
 so that a changed source, another machine or other flags get their own build (~1 s with gcc).
-Used by the riccati QP solver (``solvers/ocpqp``) and the controller's kernels
-(``control/kernels.c``).
+Used by the riccati QP solver (``solvers/ocpqp``), the controller's kernels
+(``control/kernels.c``) and the point distances (``ocp/point_distances.c``).
 """
 
 from __future__ import annotations

@@ -10,10 +10,11 @@ import numpy as np
 import pytest
 
 from cnmpc import Controller, ObstacleMode, ObstacleSettings, Pose, PoseTarget, Problem, robots
-from cnmpc.control import StepStatus, clearance_guard
-from cnmpc.control.clearance_guard import guard_velocity, pair_clearances
+from cnmpc.control import StepStatus
+from cnmpc.control.clearance_guard import guard_velocity
 from cnmpc.experiment import run_scenario
 from cnmpc.ocp.obstacles import Obstacles
+from cnmpc.ocp.point_distances import pair_clearances
 from cnmpc.scenarios import get_scenario
 from cnmpc.scenarios.paper import FIXED_Q0
 from cnmpc.scenarios.scenario import static_obstacles
@@ -40,44 +41,6 @@ def _d_min(points) -> np.ndarray:
 
 def _clearances(robot, q, points, obstacle_points) -> np.ndarray:
     return pair_clearances(robot.test_point_positions(q, points), _d_min(points), obstacle_points)
-
-
-@pytest.mark.parametrize("moving", [False, True])
-def test_pair_clearances_match_the_differenced_distances(moving: bool) -> None:
-    """The matrix-product form against ‖p − o‖ computed directly, for points on one metre
-    scale, with a pair 1 µm apart and one coincident (rounding there is at most ~3e-8 m)."""
-    rng = np.random.default_rng(7)
-    P = rng.uniform(-1.5, 1.5, size=(9, 10, 3))
-    cloud = rng.uniform(-1.5, 1.5, size=(9, 400, 3) if moving else (400, 3))
-    if moving:
-        cloud[2, 17], cloud[5, 3] = P[2, 4] + 1e-6, P[5, 0]
-    else:  # the same points at every configuration
-        cloud[17], cloud[3] = P[2, 4] + 1e-6, P[5, 0]
-    per_config = cloud if moving else np.broadcast_to(cloud, (9, 400, 3))
-    d_min = rng.uniform(0.05, 0.3, size=10)
-    ref = np.linalg.norm(P[:, :, None, :] - per_config[:, None, :, :], axis=-1) - d_min[:, None]
-    got = pair_clearances(P, d_min, cloud)
-    assert got.shape == ref.shape
-    far = ref > -0.04  # every pair but those within 1 cm of contact
-    assert np.abs(got - ref)[far].max() < 1e-12
-    assert np.abs(got - ref).max() < 1e-7
-
-
-@pytest.mark.parametrize("moving", [False, True])
-def test_few_pairs_are_differenced_as_many_are_multiplied(moving: bool) -> None:
-    """The two paths of pair_clearances (differences for few pairs, products for many) agree
-    on the same pairs to the products' rounding."""
-    rng = np.random.default_rng(8)
-    P = rng.uniform(-1.5, 1.5, size=(3, 8, 3))
-    cloud = rng.uniform(-1.5, 1.5, size=(3, 5, 3) if moving else (5, 3))
-    d_min = rng.uniform(0.05, 0.3, size=8)
-    few = pair_clearances(P, d_min, cloud)
-    assert clearance_guard.DIFFERENCE_PAIRS >= 3 * 8 * 5
-    with pytest.MonkeyPatch.context() as m:
-        m.setattr(clearance_guard, "DIFFERENCE_PAIRS", 0)
-        many = pair_clearances(P, d_min, cloud)
-    assert few.shape == many.shape == (3, 8, 5)
-    np.testing.assert_allclose(few, many, rtol=0, atol=1e-12)
 
 
 def test_command_towards_an_obstacle_is_scaled_to_stop_at_its_minimum_distance() -> None:

@@ -11,9 +11,10 @@ from hypothesis import strategies as st
 
 from cnmpc import robots
 from cnmpc.control import clearance_guard, point_screen
-from cnmpc.control.clearance_guard import guard_velocity, pair_clearances
+from cnmpc.control.clearance_guard import guard_velocity
 from cnmpc.control.guard_motion import brake_times, ramp_and_brake
 from cnmpc.ocp.obstacles import Obstacles
+from cnmpc.ocp.point_distances import pair_clearances
 from cnmpc.scenarios.paper import FIXED_Q0
 from cnmpc.servo import max_velocity_change
 from cnmpc.servo.ramp import RampTimes

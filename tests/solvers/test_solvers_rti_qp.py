@@ -15,7 +15,6 @@ from cnmpc.scenarios import get_scenario
 from cnmpc.solvers.ocpqp import OcpQpSettings, riccati_available
 from cnmpc.solvers.rti import RtiBackend
 from cnmpc.solvers.rti import qp as rti_qp
-from cnmpc.solvers.rti.qp import SQP_QP_TOL
 
 needs_compiler = pytest.mark.skipif(not riccati_available(), reason="needs a C compiler")
 
@@ -98,17 +97,16 @@ def test_riccati_options_are_checked() -> None:
 
 
 @needs_compiler
-def test_sqp_iterations_solve_their_qps_tighter_unless_told() -> None:
-    """With more than one QP per step riccati stops at stationarity and complementarity of
-    SQP_QP_TOL (1e-7), with one at its own 1e-5; ``qp_options`` win over both."""
+def test_qp_options_set_the_riccati_tolerances_with_one_qp_a_step_or_more() -> None:
+    """riccati keeps its own tolerances (1e-5) whether a step takes one QP or iterates;
+    ``qp_options`` win."""
     tr = transcribe(get_scenario("fixed-pose").problem)
 
     def settings(opts: dict) -> OcpQpSettings:
         return RtiBackend(tr, {"codegen": False, "qp_solver": "riccati", **opts})._qp.settings
 
     one, many = settings({"max_iterations": 1}), settings({"max_iterations": 3})
-    assert (one.tol_stat, one.tol_comp) == (1e-5, 1e-5)
-    assert (many.tol_stat, many.tol_comp) == (SQP_QP_TOL, SQP_QP_TOL) == (1e-7, 1e-7)
-    assert many.acceptable_stat == many.acceptable_comp == 1e-5  # a stall may stop there
-    told = settings({"max_iterations": 3, "qp_options": {"tol_stat": 1e-6}})
-    assert (told.tol_stat, told.tol_comp) == (1e-6, SQP_QP_TOL)
+    assert one == many == OcpQpSettings()
+    assert (many.tol_stat, many.tol_comp) == (1e-5, 1e-5)
+    told = settings({"max_iterations": 3, "qp_options": {"tol_stat": 1e-7}})
+    assert (told.tol_stat, told.tol_comp) == (1e-7, 1e-5)

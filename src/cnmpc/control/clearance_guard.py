@@ -36,13 +36,10 @@ import numpy as np
 
 from cnmpc.control import point_screen
 from cnmpc.ocp.obstacles import Obstacles
+from cnmpc.ocp.point_distances import pair_clearances
 
 BISECTIONS = 12  # α to within 2.4e-4 of the largest admissible scale
 TOLERANCE = 1e-6  # [m] solver tolerance: active constraints end ~1e-9 m inside d_min
-#: Up to this many pairs (configurations × test points × obstacle points) the distances are
-#: differenced directly: 4 NumPy calls against the products' 15, which cost more than the
-#: arithmetic below it (68 → 20 µs for 8 test points and 2 obstacle points).
-DIFFERENCE_PAIRS = 2048
 #: The scales compared when none keeps the rule (α = 0 included: the hardest braking).
 LAST_RESORT = (0.0, 0.25, 0.5, 0.75, 1.0)
 
@@ -56,44 +53,6 @@ Family = Callable[[float], np.ndarray]
 #: ``Q (m, n) -> (m, k)``: clearances [m] of static pairs at m configurations (robot sphere
 #: pairs, spheres and primitives).
 Clearances = Callable[[np.ndarray], np.ndarray]
-
-
-def pair_clearances(P: np.ndarray, d_min: np.ndarray, obstacle_points: np.ndarray) -> np.ndarray:
-    """``d_ij − d_min,i`` (..., nR, m) [m] for test points at ``P`` (..., nR, 3) and obstacle
-    points (..., m, 3) (broadcast over leading axes).
-
-    Up to :data:`DIFFERENCE_PAIRS` pairs, differenced. Beyond, ``‖p − o‖² = ‖p‖² + ‖o‖² −
-    2p·o`` as one matrix product, about the test points' centre: with a 1000-point cloud it
-    is 10× faster than differencing. Its rounding (~1e-15 m² at
-    metre scale) moves a distance by ~1e-14 m at the minimum distances (d ≥ 0.05 m) and by
-    at most ~3e-8 m at d → 0, where a pair is centimetres inside anyway; both are far below
-    the guard's :data:`TOLERANCE`.
-    """
-    pairs = P.size // 3 * obstacle_points.shape[-2]
-    if pairs <= DIFFERENCE_PAIRS:  # few pairs: the products' dozen NumPy calls cost more
-        diff = P[..., :, None, :] - obstacle_points[..., None, :, :]
-        d = np.sqrt(np.einsum("...k,...k->...", diff, diff))
-        d -= d_min[:, None]
-        return d
-    centre = P.reshape(-1, 3).mean(axis=0)
-    p, o = P - centre, obstacle_points - centre
-    p2 = np.einsum("...i,...i->...", p, p)[..., None]  # (..., nR, 1)
-    if o.ndim == 2:  # the same points for every configuration: one 2-D product (BLAS)
-        # Of the augmented rows [−2p, ‖p‖², 1]·[o, 1, ‖o‖²]: the product is the squared
-        # distance, and each pass over (…, nR, m) saved costs as much as the product.
-        left = np.concatenate([-2.0 * p, p2, np.ones_like(p2)], axis=-1)
-        right = np.concatenate([o, np.ones((len(o), 1)), np.einsum("ij,ij->i", o, o)[:, None]], 1)
-        d = (left.reshape(-1, 5) @ right.T).reshape(*p.shape[:-1], len(o))
-    else:  # stacked products with an inner size of 3 are 5× slower than that
-        d = p @ np.swapaxes(o, -1, -2)
-        # In place from here: each pass over (…, nR, m) costs as much as the product.
-        d *= -2.0
-        d += p2
-        d += np.einsum("...i,...i->...", o, o)[..., None, :]
-    np.maximum(d, 0.0, out=d)
-    np.sqrt(d, out=d)
-    d -= d_min[:, None]
-    return d
 
 
 def all_clearances(

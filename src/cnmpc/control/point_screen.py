@@ -19,7 +19,7 @@ import numpy as np
 #: would cost more than the pairs it leaves out.
 SCREEN_FROM = 64
 #: [m] slack on the screen's bound, for the rounding of the clearances (~3e-8 m at contact,
-#: ``clearance_guard.pair_clearances``): a pair within it of the bound is kept.
+#: ``ocp.point_distances.pair_clearances``): a pair within it of the bound is kept.
 SLACK = 1e-6
 
 

@@ -10,6 +10,7 @@ import numpy as np
 from cnmpc import limits
 from cnmpc._validate import as_array, in_range, int_in_range
 from cnmpc.errors import InputError
+from cnmpc.ocp.point_distances import min_squared_distances
 from cnmpc.robot.test_point import TestPoint
 
 #: Extra distances kept around the robot's spheres (self_margin, scene_d_min) [m].
@@ -190,7 +191,8 @@ def nearest_slots(
     stage 0 is the measurement); the choice is made again every step, from the new measurement
     and plan, so a plan that swerves towards a left-out point has it chosen next step.
 
-    Cost: one BLAS product per chunk of stages, O(h·nR·m); measured faster than a
+    Cost: O(h·nR·m), every pair differenced at every stage (in C for clouds,
+    :mod:`cnmpc.ocp.point_distances`); the NumPy products were measured faster than a
     ``scipy.spatial.cKDTree`` up to ~1000 points and h ≈ 80 (docs/benchmarks.md).
 
     Args:
@@ -220,7 +222,7 @@ def nearest_slots(
         return pos, vel, active
     if robot_points is None:
         raise ValueError(f"{m} obstacle points for {k} slots: robot_points are needed to choose")
-    d2 = _min_squared_distances(np.asarray(robot_points, dtype=float), obstacles, dt)
+    d2 = min_squared_distances(np.asarray(robot_points, dtype=float), obstacles, dt)
     idx = np.argpartition(d2, k - 1, axis=1)[:, :k]
     pos[:] = obstacles.points[idx]
     vel[:] = v_all[idx]
@@ -244,44 +246,3 @@ def slot_clearances(
     s = dt * np.arange(len(robot_points))[:, None, None, None]
     o = slots[None, :, :, 0:3] + s * slots[None, :, :, 3:6]  # (h, nR, K, 3)
     return np.linalg.norm(robot_points[:, :, None, :] - o, axis=-1) - d_min[None, :, None]
-
-
-_CHUNK = 1 << 21  # distance-matrix entries per chunk of stages (16 MB of float64)
-
-
-def _min_squared_distances(robot_points: np.ndarray, obstacles: Obstacles, dt: float) -> np.ndarray:
-    """``min_s ‖p_i(s) − o_j(s)‖²`` (nR, m) [m²] over the stages of ``robot_points`` (h, nR, 3).
-
-    Uses ``‖a − b‖² = ‖a‖² + ‖b‖² − 2a·b`` about the robot points' centre, to keep the rounding
-    error far below any distance that matters (~1e-15 m² at metre scale). At 1000 points each
-    pass over the (stages, nR, m) block costs as much as the product, so static points take
-    one 2-D product of augmented rows, ``[−2a, ‖a‖², 1]·[b, 1, ‖b‖²]``, and moving ones (a
-    stacked product per stage, which is slow with a short inner size) keep it at 3.
-    """
-    h, n_r, _ = robot_points.shape
-    if h == 0:  # no stages: nothing is near
-        return np.full((n_r, len(obstacles)), np.inf)
-    centre = robot_points.reshape(-1, 3).mean(axis=0)
-    P = robot_points - centre
-    p2 = np.einsum("sij,sij->si", P, P)[..., None]  # (h, nR, 1)
-    o = obstacles.points - centre
-    moving = obstacles.velocities is not None and dt != 0.0
-    if not moving:
-        left = np.concatenate([-2.0 * P, p2, np.ones_like(p2)], axis=-1).reshape(-1, 5)
-        right = np.concatenate([o, np.ones((len(o), 1)), np.einsum("ij,ij->i", o, o)[:, None]], 1)
-    best = None
-    step = max(1, _CHUNK // max(1, n_r * len(o)))
-    for s0 in range(0, h, step):
-        c = min(step, h - s0)
-        if moving:
-            shift = dt * np.arange(s0, s0 + c)[:, None, None]
-            oc = o[None] + shift * obstacles.velocities[None]  # (c, m, 3)
-            d2 = P[s0 : s0 + c] @ oc.transpose(0, 2, 1)
-            d2 *= -2.0
-            d2 += np.einsum("cmj,cmj->cm", oc, oc)[:, None, :]
-            d2 += p2[s0 : s0 + c]
-        else:
-            d2 = (left[s0 * n_r : (s0 + c) * n_r] @ right.T).reshape(c, n_r, len(o))
-        chunk_min = d2.min(axis=0)
-        best = chunk_min if best is None else np.minimum(best, chunk_min, out=best)
-    return best

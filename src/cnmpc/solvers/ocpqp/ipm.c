@@ -54,15 +54,17 @@ typedef struct {
   /* iterates */
   double *z, *pi, *t, *lam, *mask;
   /* work */
-  double *Ht, *P, *L, *M, *p, *m, *dz, *dpi, *dt, *dlam, *rd, *rp, *ri, *qt, *Cz, *v;
+  double *P, *L, *M, *p, *m, *dz, *dpi, *dt, *dlam, *rd, *rp, *ri, *qt, *Cz, *v;
   double *tmp1, *tmp2, *tmp3;
   double *rc; /* complementarity right-hand side */
-  int *zoff, *hoff, *coff, *soff; /* offsets of stage k in z, H, C, slots */
+  int *zoff, *hoff, *coff, *soff, *goff; /* offsets of stage k in z, H, C, slots, rows */
   int ns; /* total slots */
   /* nonzeros of [A B] by column, per stage: for column j of stage k, entries
    * colnz_start[k*(nzx+1)+j] .. colnz_start[k*(nzx+1)+j+1] of colnz_row (row l) and
    * colnz_pos (position in AB) */
   int *colnz_start, *colnz_row, *colnz_pos;
+  /* the columns of each row of C (over all stages) that hold its nonzeros, [clo, chi) */
+  int *clo, *chi;
   /* H's nonzeros by row: stage k's row i is hrow_start[zoff[k] + k + i] .. +1 */
   int *hrow_start, *hrow_col, *hrow_pos;
   /* last solve */
@@ -84,11 +86,11 @@ void cnmpc_ocpqp_free(void *p) {
   ws_t *w = (ws_t *)p;
   if (!w) return;
   int *ip[] = {w->ng, w->hsrc, w->absrc, w->csrc, w->negi, w->gap_row, w->con_row,
-               w->zoff, w->hoff, w->coff, w->soff, w->colnz_start, w->colnz_row, w->colnz_pos,
-               w->hrow_start, w->hrow_col, w->hrow_pos};
+               w->zoff, w->hoff, w->coff, w->soff, w->goff, w->colnz_start, w->colnz_row,
+               w->colnz_pos, w->hrow_start, w->hrow_col, w->hrow_pos, w->clo, w->chi};
   for (unsigned i = 0; i < sizeof(ip) / sizeof(ip[0]); i++) free(ip[i]);
   double *dp[] = {w->H, w->AB, w->b, w->C, w->lg, w->ug, w->lb, w->ub, w->z, w->pi, w->t,
-                  w->lam, w->mask, w->Ht, w->P, w->L, w->M, w->p, w->m, w->dz, w->dpi,
+                  w->lam, w->mask, w->P, w->L, w->M, w->p, w->m, w->dz, w->dpi,
                   w->dt, w->dlam, w->rd, w->rp, w->ri, w->qt, w->Cz, w->v, w->tmp1,
                   w->tmp2, w->tmp3, w->rc};
   for (unsigned i = 0; i < sizeof(dp) / sizeof(dp[0]); i++) free(dp[i]);
@@ -111,6 +113,7 @@ void *cnmpc_ocpqp_new(int N, int nx, int nu, const int *ng, int n_w, int n_a, co
   w->hoff = (int *)malloc(sizeof(int) * (N + 2));
   w->coff = (int *)malloc(sizeof(int) * (N + 2));
   w->soff = (int *)malloc(sizeof(int) * (N + 2));
+  w->goff = (int *)malloc(sizeof(int) * (N + 2));
   for (int k = 0; k <= N; k++) {
     int nz = nz_of(w, k);
     if (ng[k] > w->ngmax) w->ngmax = ng[k];
@@ -120,7 +123,8 @@ void *cnmpc_ocpqp_new(int N, int nx, int nu, const int *ng, int n_w, int n_a, co
   w->zoff[N + 1] = nzs; w->hoff[N + 1] = nh; w->coff[N + 1] = nc; w->soff[N + 1] = ns;
   w->ns = ns;
   int nzx = nx + nu, ngt = 0;
-  for (int k = 0; k <= N; k++) ngt += ng[k];
+  for (int k = 0; k <= N; k++) { w->goff[k] = ngt; ngt += ng[k]; }
+  w->goff[N + 1] = ngt;
   w->hsrc = icopy(hsrc, nh);
   {
     int hn = 0;
@@ -142,6 +146,19 @@ void *cnmpc_ocpqp_new(int N, int nx, int nu, const int *ng, int n_w, int n_a, co
   w->absrc = icopy(absrc, N * nx * nzx);
   w->csrc = icopy(csrc, nc);
   w->negi = icopy(negi, N * nx);
+  /* The built-in problems' rows of C read x_k only (nx of nz columns): C' W C skips the rest */
+  w->clo = (int *)malloc(sizeof(int) * (ngt > 0 ? ngt : 1));
+  w->chi = (int *)malloc(sizeof(int) * (ngt > 0 ? ngt : 1));
+  for (int k = 0, gi = 0; k <= N; k++) {
+    int nz = nz_of(w, k);
+    for (int j = 0; j < ng[k]; j++, gi++) {
+      const int *row = csrc + w->coff[k] + j * nz;
+      int lo = nz, hi = 0;
+      for (int c = 0; c < nz; c++)
+        if (row[c] >= 0) { if (c < lo) lo = c; hi = c + 1; }
+      w->clo[gi] = lo < hi ? lo : 0; w->chi[gi] = hi;
+    }
+  }
   /* [A B]'s structure: the dynamics are mostly integrator chains, so the products with it
    * below skip its structural zeros (absrc < 0). */
   w->colnz_start = (int *)malloc(sizeof(int) * (N * (nzx + 1) + 1));
@@ -164,7 +181,7 @@ void *cnmpc_ocpqp_new(int N, int nx, int nu, const int *ng, int n_w, int n_a, co
   w->iter_max = 50; w->tol_stat = 1e-5; w->tol_eq = 1e-8; w->tol_ineq = 1e-8;
   w->tol_comp = 1e-5; w->mu0 = 0.01; w->t0 = 0.01; /* OcpQpSettings' defaults */
   w->acc_stat = 1e-5; w->acc_comp = 1e-5;
-  w->H = dalloc(nh); w->Ht = dalloc(nh);
+  w->H = dalloc(nh);
   w->AB = dalloc(N * nx * nzx); w->b = dalloc(N * nx);
   w->C = dalloc(nc); w->lg = dalloc(ngt); w->ug = dalloc(ngt);
   w->lb = dalloc(nzs); w->ub = dalloc(nzs);
@@ -376,15 +393,38 @@ static void bwd_sub(int n, const double *L, double *x) { /* x <- L^-T x */
   }
 }
 
-/* Riccati factorisation of the barrier-augmented Hessians Ht; 1 if not positive definite. */
+/* G = H_k + G_k' W G_k (nz x nz, row-major): the stage's Hessian with the barrier terms of
+ * its slots, W = lam / t. Rows of C add over their nonzero columns only. */
+static void barrier_hessian(const ws_t *w, int k, double *G) {
+  int nz = nz_of(w, k), ng = w->ng[k];
+  memcpy(G, w->H + w->hoff[k], sizeof(double) * nz * nz);
+  const double *tk = w->t + w->soff[k], *lk = w->lam + w->soff[k], *mk = w->mask + w->soff[k];
+  for (int i = 0; i < nz; i++)
+    G[i * nz + i] += mk[i] * lk[i] / tk[i] + mk[nz + i] * lk[nz + i] / tk[nz + i];
+  const double *C = w->C + w->coff[k];
+  int gk = w->goff[k];
+  for (int j = 0; j < ng; j++) {
+    int a1 = 2 * nz + j, a2 = 2 * nz + ng + j;
+    double wj = mk[a1] * lk[a1] / tk[a1] + mk[a2] * lk[a2] / tk[a2];
+    if (wj == 0.0) continue;
+    const double *cj = C + j * nz;
+    int lo = w->clo[gk + j], hi = w->chi[gk + j];
+    for (int r = lo; r < hi; r++) {
+      double cr = wj * cj[r];
+      if (cr == 0.0) continue;
+      double *gr = G + r * nz;
+      for (int c = lo; c < hi; c++) gr[c] += cr * cj[c];
+    }
+  }
+}
+
+/* Riccati factorisation of the barrier-augmented Hessians; 1 if not positive definite. */
 static int factorise(ws_t *w) {
   int N = w->N, nx = NX_(w), nu = NU_(w), nzx = nx + nu;
-  /* P_N = Ht_N */
-  memcpy(w->P + N * nx * nx, w->Ht + w->hoff[N], sizeof(double) * nx * nx);
+  barrier_hessian(w, N, w->P + N * nx * nx); /* P_N */
   double *PA = w->tmp1, *PB = w->tmp2;
   for (int k = N - 1; k >= 0; k--) {
     const double *P = w->P + (k + 1) * nx * nx;
-    const double *Hk = w->Ht + w->hoff[k];
     /* YT = (P [A B])' (nzx x nx): row j is sum over column j's nonzeros a_lj P[l, :] */
     double *YT = PA;
     const int *cs = w->colnz_start + k * (nzx + 1);
@@ -397,15 +437,14 @@ static int factorise(ws_t *w) {
         for (int i = 0; i < nx; i++) y[i] += a * pl[i];
       }
     }
-    /* G = Ht_k + [A B]' P [A B] (nzx x nzx) into PB: row i adds a_li times row l of
-     * Y = P [A B] = YT' for each nonzero a_li of column i (whole rows: vectorised) */
+    /* G = H_k + G_k' W G_k + [A B]' P [A B] (nzx x nzx) into PB: row i adds a_li times
+     * row l of Y = P [A B] = YT' for each nonzero a_li of column i (whole rows: vectorised) */
     double *Y = w->tmp3;
     for (int j = 0; j < nzx; j++)
       for (int l = 0; l < nx; l++) Y[l * nzx + j] = YT[j * nx + l];
+    barrier_hessian(w, k, PB);
     for (int i = 0; i < nzx; i++) {
       double *gi = PB + i * nzx;
-      const double *hi = Hk + i * nzx;
-      for (int j = 0; j < nzx; j++) gi[j] = hi[j];
       for (int e = cs[i]; e < cs[i + 1]; e++) {
         double a = w->AB[w->colnz_pos[e]];
         const double *yl = Y + w->colnz_row[e] * nzx;
@@ -561,12 +600,20 @@ static double directions(ws_t *w, const double *rc) {
     for (int i = 0; i < nz; i++) { dt[i] = dz[i]; dt[nz + i] = -dz[i]; }
     for (int j = 0; j < ng; j++) { dt[2 * nz + j] = Cdz[j]; dt[2 * nz + ng + j] = -Cdz[j]; }
   }
+  /* Branch-free, so that both loops vectorise: a masked slot has t = 1, lam = rc = 0, so
+   * its dt and dlam come out 0 and its ratios 1. */
+  const double *mask = w->mask, *ri = w->ri, *t = w->t, *lam = w->lam;
+  double *dt = w->dt, *dlam = w->dlam;
   for (int i = 0; i < w->ns; i++) {
-    if (w->mask[i] == 0.0) { w->dt[i] = 0.0; w->dlam[i] = 0.0; continue; }
-    w->dt[i] += w->ri[i];
-    w->dlam[i] = -(rc[i] + w->lam[i] * w->dt[i]) / w->t[i];
-    if (w->dt[i] < 0 && -w->t[i] / w->dt[i] < alpha) alpha = -w->t[i] / w->dt[i];
-    if (w->dlam[i] < 0 && -w->lam[i] / w->dlam[i] < alpha) alpha = -w->lam[i] / w->dlam[i];
+    dt[i] = mask[i] != 0.0 ? dt[i] + ri[i] : 0.0;
+    dlam[i] = mask[i] != 0.0 ? -(rc[i] + lam[i] * dt[i]) / t[i] : 0.0;
+  }
+  PRAGMA_(omp simd reduction(min : alpha))
+  for (int i = 0; i < w->ns; i++) {
+    double a_t = dt[i] < 0 ? -t[i] / dt[i] : 1.0;
+    double a_l = dlam[i] < 0 ? -lam[i] / dlam[i] : 1.0;
+    double a = a_t < a_l ? a_t : a_l;
+    alpha = a < alpha ? a : alpha;
   }
   return alpha;
 }
@@ -649,27 +696,6 @@ int cnmpc_ocpqp_solve(void *p, const double *h, const double *g, const double *a
     }
     if (it == w->iter_max) { status = acceptable(w) ? 7 : 1; break; }
     w->iter = it + 1;
-    /* Ht = H + G' W G */
-    memcpy(w->Ht, w->H, sizeof(double) * w->hoff[N + 1]);
-    for (int k = 0; k <= N; k++) {
-      int nz = nz_of(w, k), ng = w->ng[k];
-      double *Hk = w->Ht + w->hoff[k];
-      const double *tk = w->t + w->soff[k], *lk = w->lam + w->soff[k], *mk = w->mask + w->soff[k];
-      for (int i = 0; i < nz; i++)
-        Hk[i * nz + i] += mk[i] * lk[i] / tk[i] + mk[nz + i] * lk[nz + i] / tk[nz + i];
-      const double *C = w->C + w->coff[k];
-      for (int j = 0; j < ng; j++) {
-        int a1 = 2 * nz + j, a2 = 2 * nz + ng + j;
-        double wj = mk[a1] * lk[a1] / tk[a1] + mk[a2] * lk[a2] / tk[a2];
-        if (wj == 0.0) continue;
-        const double *cj = C + j * nz;
-        for (int r = 0; r < nz; r++) {
-          double cr = wj * cj[r];
-          if (cr == 0.0) continue;
-          for (int c = 0; c < nz; c++) Hk[r * nz + c] += cr * cj[c];
-        }
-      }
-    }
     /* Near the solution, barrier weights of 1e12 and more make the classical Riccati's
      * P = G_xx - M'M lose positive definiteness: an acceptable iterate is kept */
     if (factorise(w)) { status = acceptable(w) ? 7 : 3; break; }

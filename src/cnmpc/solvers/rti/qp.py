@@ -60,15 +60,6 @@ def make_qp(
     return cs.conic(name, solver, {"h": sp_h, "a": sp_a}, conic_opts)
 
 
-#: riccati's stationarity and complementarity tolerances when a step iterates SQP. At the
-#: default 1e-5 the steps of mobile-trajectory-constrained at Np = 80 (5 QPs a step) took
-#: another way round an obstacle after a change of rounding in the solver: 423 mm of
-#: tracking error against ipopt's 123 mm (1e-6: 343 mm); at 1e-7, 122 mm with either
-#: rounding, and no difference in time this VM resolves (73–89 ms a step either way). One
-#: QP per step keeps 1e-5: there 1e-7 costs 4–24 % more interior-point iterations.
-SQP_QP_TOL = 1e-7
-
-
 def choose_qp_solver(name: str | None) -> str:
     """``name``, or for ``None`` the default: ``"riccati"`` where it builds and loads (a
     working C compiler, a writable cache), else ``"hpipm"`` with one log line saying why."""
@@ -89,16 +80,16 @@ def _say_once(line: str) -> None:
 
 
 def riccati_qp(sp_h: cs.Sparsity, sp_a: cs.Sparsity, lay: QpLayout, opts: RtiOptions) -> OcpQp:
-    """The Riccati interior-point solver on this QP's stage structure; with SQP iterations
-    per step, its stationarity and complementarity to :data:`SQP_QP_TOL` unless
-    ``qp_options`` say otherwise."""
+    """The Riccati interior-point solver on this QP's stage structure, with ``qp_options``.
+
+    Iterated QPs (more than one a step) keep riccati's own tolerances (1e-5). They were solved
+    to 1e-7 while long horizons took at most 5 QPs a step: unconverged, the Np = 80 loop then
+    went either way round an obstacle with a change of rounding (docs/solvers.md). With 8 QPs
+    at 1e-5 it tracks as at 1e-7 with either rounding, 3-10 % faster (Np = 30-80).
+    """
     if len(set(lay.nx)) != 1 or len(set(lay.nu[:-1])) != 1 or lay.nu[-1] != 0:
         raise InputError(f"rti: the riccati QP solver needs equal stages, got nx {lay.nx}")
-    given = dict(opts.qp_options)
-    if opts.iterations_for(lay.N) > 1:
-        given.setdefault("tol_stat", SQP_QP_TOL)
-        given.setdefault("tol_comp", SQP_QP_TOL)
-    settings = OcpQpSettings.from_mapping(given)
+    settings = OcpQpSettings.from_mapping(dict(opts.qp_options))
     return OcpQp(sp_h, sp_a, lay.N, lay.nx[0], lay.nu[0], lay.ng, settings)
 
 

@@ -1,0 +1,75 @@
+/* cnmpc: distances between test points and obstacle points, for dense clouds.
+ *
+ * The NumPy code (ocp/point_distances.py) takes these as matrix products, ||p||^2 + ||o||^2 -
+ * 2 p.o, because differencing in NumPy makes (…, nR, m, 3) temporaries; here each pair is
+ * differenced in registers, which is both exact to rounding and 3-6x faster at 1000 points.
+ * Loops run over the obstacle points innermost, from coordinate arrays (x, y, z apart), so
+ * that gcc vectorises them.
+ */
+#include <math.h>
+#include <stdlib.h>
+
+/* out (nr x m) = min over stages s < h of |P[s, i] - (O[j] + s dt V[j])|^2, with P (h, nr, 3),
+ * O and V (m, 3) row-major; V may be NULL (static points). Returns 1 if out of memory. */
+int cnmpc_min_sq_distances(int h, int nr, int m, const double *P, const double *O,
+                           const double *V, double dt, double *out) {
+  double *ox = (double *)malloc(sizeof(double) * 3 * (m > 0 ? m : 1));
+  if (!ox) return 1;
+  double *oy = ox + m, *oz = oy + m;
+  for (int e = 0; e < nr * m; e++) out[e] = INFINITY;
+  for (int s = 0; s < h; s++) {
+    double ts = s * dt;
+    for (int j = 0; j < m; j++) {
+      ox[j] = O[3 * j];
+      oy[j] = O[3 * j + 1];
+      oz[j] = O[3 * j + 2];
+      if (V) {
+        ox[j] += ts * V[3 * j];
+        oy[j] += ts * V[3 * j + 1];
+        oz[j] += ts * V[3 * j + 2];
+      }
+    }
+    for (int i = 0; i < nr; i++) {
+      const double *p = P + 3 * (s * nr + i);
+      double px = p[0], py = p[1], pz = p[2], *row = out + i * m;
+      for (int j = 0; j < m; j++) {
+        double dx = px - ox[j], dy = py - oy[j], dz = pz - oz[j];
+        double d2 = dx * dx + dy * dy + dz * dz;
+        row[j] = d2 < row[j] ? d2 : row[j];
+      }
+    }
+  }
+  free(ox);
+  return 0;
+}
+
+/* out (c x nr x m) = |P[a, i] - O[a, j]| - d_min[i] for configurations a < c, with P (c, nr, 3)
+ * and O (c, m, 3) (per_config) or (m, 3) (the same points for every configuration). Returns 1
+ * if out of memory. */
+int cnmpc_pair_clearances(int c, int nr, int m, const double *P, const double *d_min,
+                          const double *O, int per_config, double *out) {
+  double *ox = (double *)malloc(sizeof(double) * 3 * (m > 0 ? m : 1));
+  if (!ox) return 1;
+  double *oy = ox + m, *oz = oy + m;
+  for (int a = 0; a < c; a++) {
+    if (a == 0 || per_config) {
+      const double *o = O + (per_config ? 3 * a * m : 0);
+      for (int j = 0; j < m; j++) {
+        ox[j] = o[3 * j];
+        oy[j] = o[3 * j + 1];
+        oz[j] = o[3 * j + 2];
+      }
+    }
+    for (int i = 0; i < nr; i++) {
+      const double *p = P + 3 * (a * nr + i);
+      double px = p[0], py = p[1], pz = p[2], dm = d_min[i];
+      double *row = out + (a * nr + i) * m;
+      for (int j = 0; j < m; j++) {
+        double dx = px - ox[j], dy = py - oy[j], dz = pz - oz[j];
+        row[j] = sqrt(dx * dx + dy * dy + dz * dz) - dm;
+      }
+    }
+  }
+  free(ox);
+  return 0;
+}
