@@ -18,8 +18,9 @@ import tempfile
 from collections.abc import Mapping, Sequence
 from pathlib import Path
 
+from cnmpc.cache_dir import cache_dir
 from cnmpc.errors import CnmpcError
-from cnmpc.solvers.codegen import cache_root, compiler_version, host_cpu
+from cnmpc.toolchain import compiler_version, host_cpu
 
 _log = logging.getLogger("cnmpc")
 
@@ -36,7 +37,7 @@ def library_path(
                  host_cpu().encode()):  # fmt: skip
         h.update(part)
         h.update(b"\0")
-    return cache_root() / f"{stem}-{tag}-{h.hexdigest()[:20]}" / f"lib{stem}.so"
+    return cache_dir() / f"{stem}-{tag}-{h.hexdigest()[:20]}" / f"lib{stem}.so"
 
 
 def build(source: Path, so: Path, flags: Sequence[str], compiler: str, what: str) -> None:

@@ -8,7 +8,7 @@ import pytest
 
 from cnmpc.ocp import point_distances as pd
 from cnmpc.ocp.obstacles import Obstacles
-from cnmpc.solvers.codegen import compiler_works
+from cnmpc.toolchain import compiler_works
 
 needs_c = pytest.mark.skipif(pd.library() is None, reason="needs a C compiler")
 

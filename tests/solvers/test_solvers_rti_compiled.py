@@ -17,6 +17,7 @@ import pytest
 from cnmpc.control import kernels
 from cnmpc.control.controller import Controller
 from cnmpc.errors import BackendUnavailableError, CnmpcError, InputError
+from cnmpc.ocp import point_distances
 from cnmpc.ocp.transcription import Transcription, transcribe
 from cnmpc.scenarios import get_scenario
 from cnmpc.solvers.base import Guess
@@ -51,10 +52,10 @@ def no_compiler(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> Iterator[Non
     with any test order."""
     monkeypatch.setenv("PATH", str(tmp_path))
     monkeypatch.delenv(CODEGEN_ENV, raising=False)
-    for cache in (compiler_works, native.load, kernels.library):
+    for cache in (compiler_works, native.load, kernels.library, point_distances.library):
         cache.cache_clear()
     yield
-    for cache in (compiler_works, native.load, kernels.library):
+    for cache in (compiler_works, native.load, kernels.library, point_distances.library):
         cache.cache_clear()
 
 

@@ -26,7 +26,7 @@ from cnmpc.control.safety import clamp_velocity
 from cnmpc.errors import CnmpcError
 from cnmpc.ocp.transcription import BRAKE_SLACK, Transcription
 from cnmpc.servo.ramp import RampTimes
-from cnmpc.solvers.codegen import compiler_works
+from cnmpc.toolchain import compiler_works
 
 SOURCE = Path(__file__).with_name("kernels.c")
 #: No fused multiply-adds (``-ffp-contract=off``) and no fast math: each operation rounds as

@@ -19,7 +19,9 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
+from cnmpc import native_build
 from cnmpc.errors import CnmpcError
+from cnmpc.toolchain import compiler_works
 
 if TYPE_CHECKING:
     from cnmpc.ocp.obstacles import Obstacles
@@ -36,7 +38,7 @@ _CHUNK = 1 << 21  # NumPy: distance-matrix entries per chunk of stages (16 MB of
 
 _P = ctypes.c_void_p
 _I = ctypes.c_int
-_SIGNATURES: dict[str, tuple[object, list[object]]] = {
+_SIGNATURES: native_build.Signatures = {
     "cnmpc_min_sq_distances": (_I, [_I, _I, _I, _P, _P, _P, ctypes.c_double, _P]),
     "cnmpc_pair_clearances": (_I, [_I, _I, _I, _P, _P, _P, _I, _P]),
 }
@@ -46,10 +48,6 @@ _log = logging.getLogger("cnmpc")
 @functools.cache
 def library(compiler: str = "gcc") -> ctypes.CDLL | None:
     """The compiled kernels, or ``None`` without a working C compiler (NumPy then)."""
-    # Imported here: the build helpers import the solvers, which import this package.
-    from cnmpc import native_build
-    from cnmpc.solvers.codegen import compiler_works
-
     if not compiler_works(compiler):
         return None
     try:

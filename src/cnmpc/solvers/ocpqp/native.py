@@ -13,7 +13,7 @@ from pathlib import Path
 
 from cnmpc import native_build
 from cnmpc.errors import BackendUnavailableError
-from cnmpc.solvers.codegen import compiler_works
+from cnmpc.toolchain import compiler_works
 
 SOURCE = Path(__file__).with_name("ipm.c")
 #: -O3 lets gcc vectorise the dense stage loops for this CPU (AVX2/FMA here);

@@ -10,11 +10,11 @@ from typing import Any
 import casadi as cs
 
 from cnmpc.errors import InputError
-from cnmpc.solvers.codegen import compiler_works
 from cnmpc.solvers.ocpqp import OcpQp, OcpQpSettings, riccati_unavailable
 from cnmpc.solvers.rti.buffers import Evaluator
 from cnmpc.solvers.rti.layout import QpLayout
 from cnmpc.solvers.rti.options import RtiOptions
+from cnmpc.toolchain import compiler_works
 
 #: The default QP solver where a C compiler works: on the paper's and the Panda's QPs it
 #: takes the same or fewer iterations than HPIPM and less time per iteration, with none of
