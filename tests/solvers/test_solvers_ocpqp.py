@@ -3,6 +3,7 @@ stage-structured QPs, its KKT conditions, its statuses, and its errors."""
 
 from __future__ import annotations
 
+import copy
 import dataclasses
 
 import casadi as cs
@@ -242,3 +243,58 @@ def test_settings_are_validated() -> None:
         OcpQpSettings.from_mapping({"tol_stat": -1.0})
     with pytest.raises(InputError, match="iter_max must be an integer ≥ 1, got 0"):
         OcpQpSettings.from_mapping({"iter_max": 0})
+    with pytest.raises(InputError, match="equality_first must be True or False, got 1"):
+        OcpQpSettings.from_mapping({"equality_first": 1})
+
+
+def _widened(p: RandomQp) -> RandomQp:
+    """``p`` with every bound and row (but x_0's and the gaps') 1000 away: none is active."""
+    wide = copy.copy(p)
+    wide.lbx, wide.ubx = p.lbx.copy(), p.ubx.copy()
+    wide.lbx[p.nx :], wide.ubx[p.nx :] = -1e3, 1e3
+    rows = p.lba < p.uba
+    wide.lba, wide.uba = p.lba.copy(), p.uba.copy()
+    wide.lba[rows], wide.uba[rows] = -1e3, 1e3
+    return wide
+
+
+def test_a_qp_with_no_active_inequality_takes_one_riccati_step() -> None:
+    """Its solution is the equality-constrained one: one factorisation and solve, the same as
+    the interior point's (and qpOASES's), and within every bound."""
+    p = _widened(RandomQp(3))
+    qp = p.solver(TIGHT)
+    assert qp() == 0 and qp.iterations == 1
+    ipm = p.solver(dataclasses.replace(TIGHT, equality_first=False))
+    assert ipm() == 0 and ipm.iterations > 1
+    ref = p.reference()
+    for name, tol in (("x", 1e-9), ("lam_a", 1e-8), ("lam_x", 1e-8)):
+        np.testing.assert_allclose(qp.outs[name], ref[name], atol=tol)
+        np.testing.assert_allclose(qp.outs[name], ipm.outs[name], atol=1e-7)
+    np.testing.assert_array_equal(qp.outs["lam_x"][p.nx :], 0.0)  # no bound holds it
+    assert qp.residuals()[0] <= 1e-10
+
+
+def test_an_active_inequality_is_left_to_the_interior_point() -> None:
+    """The equality solution breaks a bound: the solve is the interior point's, bit for bit."""
+    p = RandomQp(5)
+    ref = p.reference()
+    active = np.abs(ref["lam_x"][p.nx :]).max() > 1e-3 or np.abs(ref["lam_a"]).max() > 1e-3
+    assert active
+    qp, ipm = p.solver(), p.solver(OcpQpSettings(equality_first=False))
+    assert qp() == ipm() == 0
+    assert qp.iterations == ipm.iterations > 1
+    for name in ("x", "lam_a", "lam_x"):
+        np.testing.assert_array_equal(qp.outs[name], ipm.outs[name])
+
+
+def test_the_equality_solution_is_tried_after_a_solve_with_no_active_inequality() -> None:
+    """After a solve with an active row the next QP goes to the interior point at once (it is
+    likely alike in closed loop); after one with none, the equality solution is tried."""
+    p = RandomQp(5)
+    wide = _widened(p)
+    qp = p.solver(TIGHT)
+    qp()  # rows active
+    for name in ("lbx", "ubx", "lba", "uba"):
+        qp.ins[name][:] = getattr(wide, name)
+    assert qp() == 0 and qp.iterations > 1  # the interior point: not tried
+    assert qp() == 0 and qp.iterations == 1  # none was active: tried, and it holds

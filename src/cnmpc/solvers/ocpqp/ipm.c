@@ -49,6 +49,8 @@ typedef struct {
   int iter_max;
   double tol_stat, tol_eq, tol_ineq, tol_comp, mu0, t0;
   double acc_stat, acc_comp; /* acceptable: what a stalled solve may stop at */
+  int equality_first; /* try equality_solution when the last solve had no active inequality */
+  int try_equality;   /* ... which it had not (or this is the first solve) */
   /* stage data (dense) */
   double *H, *AB, *b, *C, *lg, *ug, *lb, *ub;
   /* iterates */
@@ -181,6 +183,7 @@ void *cnmpc_ocpqp_new(int N, int nx, int nu, const int *ng, int n_w, int n_a, co
   w->iter_max = 50; w->tol_stat = 1e-5; w->tol_eq = 1e-8; w->tol_ineq = 1e-8;
   w->tol_comp = 1e-5; w->mu0 = 0.01; w->t0 = 0.01; /* OcpQpSettings' defaults */
   w->acc_stat = 1e-5; w->acc_comp = 1e-5;
+  w->equality_first = 1; w->try_equality = 1;
   w->H = dalloc(nh);
   w->AB = dalloc(N * nx * nzx); w->b = dalloc(N * nx);
   w->C = dalloc(nc); w->lg = dalloc(ngt); w->ug = dalloc(ngt);
@@ -199,8 +202,10 @@ void *cnmpc_ocpqp_new(int N, int nx, int nu, const int *ng, int n_w, int n_a, co
 }
 
 void cnmpc_ocpqp_set(void *p, int iter_max, double tol_stat, double tol_eq, double tol_ineq,
-                     double tol_comp, double mu0, double t0, double acc_stat, double acc_comp) {
+                     double tol_comp, double mu0, double t0, double acc_stat, double acc_comp,
+                     int equality_first) {
   ws_t *w = (ws_t *)p;
+  w->equality_first = equality_first;
   w->iter_max = iter_max; w->tol_stat = tol_stat; w->tol_eq = tol_eq;
   w->tol_ineq = tol_ineq; w->tol_comp = tol_comp; w->mu0 = mu0; w->t0 = t0;
   w->acc_stat = acc_stat; w->acc_comp = acc_comp;
@@ -618,33 +623,9 @@ static double directions(ws_t *w, const double *rc) {
   return alpha;
 }
 
-/* Returns 0 solved, 1 iteration limit, 2 structure/data error, 3 not positive definite,
- * 4 an input not finite, 5 an iterate not finite (diverged), 6 crossed bounds, 7 stopped
- * (iteration limit or not positive definite) at an iterate within the acceptable tolerances. */
-int cnmpc_ocpqp_solve(void *p, const double *h, const double *g, const double *a,
-                      const double *lba, const double *uba, const double *lbx, const double *ubx,
-                      double *x, double *lam_x, double *lam_a) {
-  ws_t *w = (ws_t *)p;
-  int N = w->N, nx = NX_(w), nzx = nx + NU_(w), ns = w->ns;
-  w->iter = 0;
-  int bad = gather(w, h, g, a, lba, uba, lbx, ubx);
-  if (bad) return bad;
-  int nzs = w->zoff[N + 1];
-  /* start: z = 0 (the linearisation point, near the solution in closed loop), but a variable
-   * outside its box moved in by up to PROJECT (a start on the boundary there made random QPs
-   * take 3-4x the iterations); x_0 = its pinned value, pi = 0 */
-  memset(w->z, 0, sizeof(double) * nzs);
-  for (int i = nx; i < nzs; i++) {
-    double lo = w->lb[i], hi = w->ub[i];
-    int has_lo = fabs(lo) < BIG, has_hi = fabs(hi) < BIG;
-    double gap = has_lo && has_hi ? 0.5 * (hi - lo) : INFINITY;
-    double d = gap < PROJECT ? gap : PROJECT;
-    if (has_lo && w->z[i] < lo) w->z[i] = lo + d;
-    if (has_hi && w->z[i] > hi) w->z[i] = hi - d;
-  }
-  memcpy(w->z, lbx, sizeof(double) * nx);
-  memset(w->pi, 0, sizeof(double) * (N + 1) * nx);
-  double *rcv = w->rc;
+/* Which slots bound anything: 0 for an infinite bound and for x_0's pinned box. */
+static void set_masks(ws_t *w) {
+  int N = w->N, nx = NX_(w);
   int gi = 0;
   for (int k = 0; k <= N; k++) {
     int nz = nz_of(w, k), ng = w->ng[k];
@@ -661,6 +642,25 @@ int cnmpc_ocpqp_solve(void *p, const double *h, const double *g, const double *a
     }
     gi += ng;
   }
+}
+
+/* The interior point's start: z = 0 (the linearisation point, near the solution in closed
+ * loop), but a variable outside its box moved in by up to PROJECT (a start on the boundary
+ * there made random QPs take 3-4x the iterations); x_0 = its pinned value, pi = 0; slacks and
+ * multipliers as below. */
+static void ipm_start(ws_t *w, const double *g, const double *lbx) {
+  int N = w->N, nx = NX_(w), ns = w->ns, nzs = w->zoff[N + 1];
+  memset(w->z, 0, sizeof(double) * nzs);
+  for (int i = nx; i < nzs; i++) {
+    double lo = w->lb[i], hi = w->ub[i];
+    int has_lo = fabs(lo) < BIG, has_hi = fabs(hi) < BIG;
+    double gap = has_lo && has_hi ? 0.5 * (hi - lo) : INFINITY;
+    double d = gap < PROJECT ? gap : PROJECT;
+    if (has_lo && w->z[i] < lo) w->z[i] = lo + d;
+    if (has_hi && w->z[i] > hi) w->z[i] = hi - d;
+  }
+  memcpy(w->z, lbx, sizeof(double) * nx);
+  memset(w->pi, 0, sizeof(double) * (N + 1) * nx);
   slot_values(w);
   /* Initial t*lam on the gradient's scale: the slacks' exact penalties (1e4) make the
    * multipliers of active rows that large, and a start far below takes ~3x the iterations. */
@@ -675,6 +675,12 @@ int cnmpc_ocpqp_solve(void *p, const double *h, const double *g, const double *a
     w->t[i] = w->mask[i] * tt + (1.0 - w->mask[i]);
     w->lam[i] = w->mask[i] * mu0 / w->t[i];
   }
+}
+
+/* Mehrotra's predictor-corrector from ipm_start's point; the status (see cnmpc_ocpqp_solve). */
+static int ipm_iterate(ws_t *w, const double *g) {
+  int N = w->N, nx = NX_(w), ns = w->ns, nzs = w->zoff[N + 1];
+  double *rcv = w->rc;
   int status = 1;
   double n_act = 0.0;
   for (int i = 0; i < ns; i++) n_act += w->mask[i];
@@ -728,6 +734,67 @@ int cnmpc_ocpqp_solve(void *p, const double *h, const double *g, const double *a
       if (w->lam[i] < 1e-300) w->lam[i] = 1e-300;
     }
   }
+  return status;
+}
+
+/* The QP without its inequalities, when that solution satisfies them all: then it is the
+ * QP's (convex: the KKT conditions with every inequality multiplier 0), found with one Riccati
+ * factorisation and solve instead of the interior point's several. 1 if so (z, pi, t, lam and
+ * res[] hold it), 0 if not (a bound violated, or the stationarity or dynamics residual above
+ * its tolerance: H not positive definite without the barrier terms). */
+static int equality_solution(ws_t *w, const double *g, const double *lbx) {
+  int N = w->N, nx = NX_(w), ns = w->ns, nzs = w->zoff[N + 1];
+  memset(w->z, 0, sizeof(double) * nzs);
+  memcpy(w->z, lbx, sizeof(double) * nx);
+  memset(w->pi, 0, sizeof(double) * (N + 1) * nx);
+  for (int i = 0; i < ns; i++) { w->t[i] = 1.0; w->lam[i] = 0.0; } /* no barrier terms */
+  if (factorise(w)) return 0;
+  memcpy(w->qt, g, sizeof(double) * nzs);
+  residuals(w); /* rd = H z + g, rp: the Newton step's right-hand side */
+  memcpy(w->qt, w->rd, sizeof(double) * nzs);
+  riccati_solve(w);
+  for (int i = 0; i < nzs; i++) w->z[i] += w->dz[i];
+  for (int i = nx; i < (N + 1) * nx; i++) w->pi[i] = w->dpi[i];
+  if (!all_finite(w->z, nzs) || !all_finite(w->pi, (N + 1) * nx)) return 0;
+  slot_values(w);
+  for (int i = 0; i < ns; i++) {
+    if (w->mask[i] != 0.0 && w->ri[i] < 0.0) return 0;
+    w->t[i] = w->mask[i] != 0.0 ? w->ri[i] : 1.0;
+  }
+  memcpy(w->qt, g, sizeof(double) * nzs);
+  residuals(w);
+  return w->res[0] <= w->tol_stat && w->res[1] <= w->tol_eq;
+}
+
+/* Whether no inequality is active at the last solution (lam > t marks an active one): then
+ * the next QP, alike in closed loop, tries equality_solution first. */
+static int none_active(const ws_t *w) {
+  for (int i = 0; i < w->ns; i++)
+    if (w->mask[i] != 0.0 && w->lam[i] > w->t[i]) return 0;
+  return 1;
+}
+
+/* Returns 0 solved, 1 iteration limit, 2 structure/data error, 3 not positive definite,
+ * 4 an input not finite, 5 an iterate not finite (diverged), 6 crossed bounds, 7 stopped
+ * (iteration limit or not positive definite) at an iterate within the acceptable tolerances. */
+int cnmpc_ocpqp_solve(void *p, const double *h, const double *g, const double *a,
+                      const double *lba, const double *uba, const double *lbx, const double *ubx,
+                      double *x, double *lam_x, double *lam_a) {
+  ws_t *w = (ws_t *)p;
+  int N = w->N, nx = NX_(w), nzx = nx + NU_(w), nzs = w->zoff[N + 1];
+  w->iter = 0;
+  int bad = gather(w, h, g, a, lba, uba, lbx, ubx);
+  if (bad) return bad;
+  set_masks(w);
+  int status;
+  if (w->equality_first && w->try_equality && equality_solution(w, g, lbx)) {
+    status = 0;
+    w->iter = 1;
+  } else {
+    ipm_start(w, g, lbx);
+    status = ipm_iterate(w, g);
+  }
+  w->try_equality = none_active(w);
   /* outputs */
   memcpy(x, w->z, sizeof(double) * nzs);
   for (int k = 0; k <= N; k++) {

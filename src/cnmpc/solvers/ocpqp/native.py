@@ -28,7 +28,7 @@ _D = ctypes.c_double
 _SIGNATURES: dict[str, tuple[object, list[object]]] = {
     "cnmpc_ocpqp_new": (_P, [_I, _I, _I, _P, _I, _I, _P, _P, _P, _P, _P, _P]),
     "cnmpc_ocpqp_free": (None, [_P]),
-    "cnmpc_ocpqp_set": (None, [_P, _I, _D, _D, _D, _D, _D, _D, _D, _D]),
+    "cnmpc_ocpqp_set": (None, [_P, _I, _D, _D, _D, _D, _D, _D, _D, _D, _I]),
     "cnmpc_ocpqp_solve": (_I, [_P] * 11),
     "cnmpc_ocpqp_iterations": (_I, [_P]),
     "cnmpc_ocpqp_residuals": (None, [_P, _P]),

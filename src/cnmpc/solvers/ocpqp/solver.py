@@ -65,6 +65,12 @@ class OcpQpSettings:
             definiteness next to the solution) still returns its iterate as solved (status
             7), as IPOPT's ``acceptable_tol``; at the defaults, equal to ``tol_stat`` and
             ``tol_comp``, they never apply.
+        equality_first: after a solve at which no inequality was active, solve the next QP
+            without its inequalities first (one Riccati factorisation and solve) and keep
+            that solution if it satisfies them and the tolerances: it is then the QP's. In
+            closed loop most QPs of the tasks without obstacles are such (fixed-pose: 92 of
+            101, 3 interior-point iterations each); a QP with an active row costs one
+            unused factorisation and is solved as without this.
     """
 
     iter_max: int = 50
@@ -76,6 +82,7 @@ class OcpQpSettings:
     t0: float = 0.01
     acceptable_stat: float = 1e-5
     acceptable_comp: float = 1e-5
+    equality_first: bool = True
 
     @classmethod
     def from_mapping(cls, opts: dict[str, Any]) -> OcpQpSettings:
@@ -91,6 +98,10 @@ class OcpQpSettings:
             value = getattr(s, name)
             if not isinstance(value, (int, float)) or not np.isfinite(value) or value <= 0:
                 raise InputError(f"riccati {name} must be a positive number, got {value!r}")
+        if not isinstance(s.equality_first, bool):
+            raise InputError(
+                f"riccati equality_first must be True or False, got {s.equality_first!r}"
+            )
         return s
 
 
@@ -226,7 +237,7 @@ class OcpQp:
         self._handle = ctypes.c_void_p(handle)
         self._lib.cnmpc_ocpqp_set(
             self._handle, s.iter_max, s.tol_stat, s.tol_eq, s.tol_ineq, s.tol_comp, s.mu0, s.t0,
-            s.acceptable_stat, s.acceptable_comp,
+            s.acceptable_stat, s.acceptable_comp, int(s.equality_first),
         )  # fmt: skip
         self._solve = self._lib.cnmpc_ocpqp_solve
         self._args: tuple[int, ...] = ()
