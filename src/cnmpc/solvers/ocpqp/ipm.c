@@ -8,7 +8,9 @@
  * The data arrive as CasADi's conic() nonzeros (h, g, a, lba, uba, lbx, ubx) and are gathered
  * into dense stage blocks through index maps made once in Python (solvers/ocpqp/solver.py). Each
  * iteration is Mehrotra's predictor-corrector: one Riccati factorisation of the barrier-
- * augmented stage Hessians, two solves. Dense row-major loops of these small sizes (nx, nu
+ * augmented stage Hessians, two solves. A QP like the last one, at which no inequality was
+ * active, is first solved without its inequalities (equality_solution: one factorisation and
+ * solve), kept when it satisfies them. Dense row-major loops of these small sizes (nx, nu
  * up to ~20) are vectorised by the compiler (-O3 -march=native); the workspace is allocated
  * once. Multipliers follow CasADi's signs: H x + g + A' lam_a + lam_x = 0.
  */

@@ -65,12 +65,13 @@ class OcpQpSettings:
             definiteness next to the solution) still returns its iterate as solved (status
             7), as IPOPT's ``acceptable_tol``; at the defaults, equal to ``tol_stat`` and
             ``tol_comp``, they never apply.
-        equality_first: after a solve at which no inequality was active, solve the next QP
-            without its inequalities first (one Riccati factorisation and solve) and keep
-            that solution if it satisfies them and the tolerances: it is then the QP's. In
-            closed loop most QPs of the tasks without obstacles are such (fixed-pose: 92 of
-            101, 3 interior-point iterations each); a QP with an active row costs one
-            unused factorisation and is solved as without this.
+        equality_first: on the first solve and after one at which no inequality was
+            active, solve the QP without its inequalities first (one Riccati factorisation
+            and solve) and keep that solution if it satisfies them and the tolerances: it is
+            then the QP's. In closed loop most QPs of the tasks without obstacles are such
+            (fixed-pose: 92 of 101, 3 interior-point iterations each). When it breaks a
+            bound, that attempt has cost one factorisation and solve, and the interior point
+            solves the QP as without it.
     """
 
     iter_max: int = 50
