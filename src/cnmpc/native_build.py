@@ -20,7 +20,7 @@ from pathlib import Path
 
 from cnmpc.cache_dir import cache_dir
 from cnmpc.errors import CnmpcError
-from cnmpc.toolchain import compiler_version, host_cpu
+from cnmpc.toolchain import compiler_version, compiler_works, host_cpu
 
 _log = logging.getLogger("cnmpc")
 
@@ -72,3 +72,23 @@ def load_library(
         fn = getattr(lib, name)
         fn.restype, fn.argtypes = res, args
     return lib
+
+
+def optional_library(
+    source: Path,
+    stem: str,
+    flags: Sequence[str],
+    signatures: Signatures,
+    *,
+    compiler: str = "gcc",
+    what: str,
+) -> ctypes.CDLL | None:
+    """:func:`load_library`, or ``None`` without a working C compiler or when the build fails
+    (one debug line): for compiled code whose NumPy version runs instead."""
+    if not compiler_works(compiler):
+        return None
+    try:
+        return load_library(source, stem, flags, signatures, compiler=compiler, what=what)
+    except CnmpcError as exc:  # a broken toolchain: the NumPy code still runs
+        _log.debug("cnmpc: %s; %s run in NumPy", exc, what)
+        return None

@@ -14,7 +14,6 @@ from __future__ import annotations
 
 import ctypes
 import functools
-import logging
 from pathlib import Path
 
 import numpy as np
@@ -23,10 +22,8 @@ from cnmpc import native_build
 from cnmpc.control.clearance_guard import Motion
 from cnmpc.control.guard_motion import ramp_and_brake
 from cnmpc.control.safety import clamp_velocity
-from cnmpc.errors import CnmpcError
 from cnmpc.ocp.transcription import BRAKE_SLACK, Transcription
 from cnmpc.servo.ramp import RampTimes
-from cnmpc.toolchain import compiler_works
 
 SOURCE = Path(__file__).with_name("kernels.c")
 #: No fused multiply-adds (``-ffp-contract=off``) and no fast math: each operation rounds as
@@ -41,21 +38,14 @@ _SIGNATURES: native_build.Signatures = {
     "cnmpc_ramp_brake": (_I, [_I, _I, _I, _P, _P, _P, _P, _P, _D, *[_P] * 11, _P, _P]),
     "cnmpc_bounds": (None, [_I, _I, _I, _P, _P, _P, _P, _I, _P, _P, _D, *[_P] * 4, _D, _D, _P, _P]),
 }
-_log = logging.getLogger("cnmpc")
 
 
 @functools.cache
 def library(compiler: str = "gcc") -> ctypes.CDLL | None:
     """The compiled kernels, or ``None`` without a working C compiler (NumPy then)."""
-    if not compiler_works(compiler):
-        return None
-    try:
-        return native_build.load_library(
-            SOURCE, "kernels", FLAGS, _SIGNATURES, compiler=compiler, what="the control kernels"
-        )
-    except CnmpcError as exc:  # a broken toolchain: the NumPy code still runs
-        _log.debug("cnmpc: %s; the controller's kernels run in NumPy", exc)
-        return None
+    return native_build.optional_library(
+        SOURCE, "kernels", FLAGS, _SIGNATURES, compiler=compiler, what="the control kernels"
+    )
 
 
 def _array(x: np.ndarray, dtype: type = float) -> tuple[np.ndarray, int]:

@@ -13,15 +13,12 @@ from __future__ import annotations
 
 import ctypes
 import functools
-import logging
 from pathlib import Path
 from typing import TYPE_CHECKING
 
 import numpy as np
 
 from cnmpc import native_build
-from cnmpc.errors import CnmpcError
-from cnmpc.toolchain import compiler_works
 
 if TYPE_CHECKING:
     from cnmpc.ocp.obstacles import Obstacles
@@ -42,22 +39,19 @@ _SIGNATURES: native_build.Signatures = {
     "cnmpc_min_sq_distances": (_I, [_I, _I, _I, _P, _P, _P, ctypes.c_double, _P]),
     "cnmpc_pair_clearances": (_I, [_I, _I, _I, _P, _P, _P, _I, _P]),
 }
-_log = logging.getLogger("cnmpc")
 
 
 @functools.cache
 def library(compiler: str = "gcc") -> ctypes.CDLL | None:
     """The compiled kernels, or ``None`` without a working C compiler (NumPy then)."""
-    if not compiler_works(compiler):
-        return None
-    try:
-        return native_build.load_library(
-            SOURCE, "point_distances", FLAGS, _SIGNATURES, compiler=compiler,
-            what="the point-distance kernels",
-        )  # fmt: skip
-    except CnmpcError as exc:  # a broken toolchain: the NumPy code still runs
-        _log.debug("cnmpc: %s; point distances run in NumPy", exc)
-        return None
+    return native_build.optional_library(
+        SOURCE,
+        "point_distances",
+        FLAGS,
+        _SIGNATURES,
+        compiler=compiler,
+        what="the point-distance kernels",
+    )
 
 
 def min_squared_distances(robot_points: np.ndarray, obstacles: Obstacles, dt: float) -> np.ndarray:
