@@ -6,7 +6,8 @@ now and along the guard's checked motions (:func:`pair_clearances`). With a 1000
 NumPy answers them through matrix products at 0.2–0.35 ms a call (docs/solvers.md); the C
 kernels difference each pair in registers, exactly to rounding, at a third to a sixth of that.
 Built on first use with the C compiler (cached, :mod:`cnmpc.native_build`); without one the
-NumPy code runs, with the same answers to ~1e-15 m² (the products' rounding).
+NumPy code runs, with the same answers to the products' rounding (~1e-15 m² in a squared
+distance, up to ~3e-8 m in a clearance at contact).
 """
 
 from __future__ import annotations
