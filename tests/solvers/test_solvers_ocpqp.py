@@ -243,8 +243,8 @@ def test_settings_are_validated() -> None:
         OcpQpSettings.from_mapping({"tol_stat": -1.0})
     with pytest.raises(InputError, match="iter_max must be an integer ≥ 1, got 0"):
         OcpQpSettings.from_mapping({"iter_max": 0})
-    with pytest.raises(InputError, match="equality_first must be True or False, got 1"):
-        OcpQpSettings.from_mapping({"equality_first": 1})
+    with pytest.raises(InputError, match="guess_active_set must be True or False, got 1"):
+        OcpQpSettings.from_mapping({"guess_active_set": 1})
 
 
 def _widened(p: RandomQp) -> RandomQp:
@@ -264,7 +264,7 @@ def test_a_qp_with_no_active_inequality_takes_one_riccati_step() -> None:
     p = _widened(RandomQp(3))
     qp = p.solver(TIGHT)
     assert qp() == 0 and qp.iterations == 1
-    ipm = p.solver(dataclasses.replace(TIGHT, equality_first=False))
+    ipm = p.solver(dataclasses.replace(TIGHT, guess_active_set=False))
     assert ipm() == 0 and ipm.iterations > 1
     ref = p.reference()
     for name, tol in (("x", 1e-9), ("lam_a", 1e-8), ("lam_x", 1e-8)):
@@ -274,27 +274,72 @@ def test_a_qp_with_no_active_inequality_takes_one_riccati_step() -> None:
     assert qp.residuals()[0] <= 1e-10
 
 
-def test_an_active_inequality_is_left_to_the_interior_point() -> None:
-    """The equality solution breaks a bound: the solve is the interior point's, bit for bit."""
+def test_a_qp_no_guess_solves_is_left_to_the_interior_point() -> None:
+    """The first solve: the QP without its inequalities breaks a bound, and no exchange of
+    the next two finds the active set: the solve is the interior point's, bit for bit."""
     p = RandomQp(5)
     ref = p.reference()
     active = np.abs(ref["lam_x"][p.nx :]).max() > 1e-3 or np.abs(ref["lam_a"]).max() > 1e-3
     assert active
-    qp, ipm = p.solver(), p.solver(OcpQpSettings(equality_first=False))
+    qp, ipm = p.solver(), p.solver(OcpQpSettings(guess_active_set=False))
     assert qp() == ipm() == 0
     assert qp.iterations == ipm.iterations > 1
     for name in ("x", "lam_a", "lam_x"):
         np.testing.assert_array_equal(qp.outs[name], ipm.outs[name])
 
 
-def test_the_equality_solution_is_tried_after_a_solve_with_no_active_inequality() -> None:
-    """After a solve with an active row the next QP goes to the interior point at once (it is
-    likely alike in closed loop); after one with none, the equality solution is tried."""
+def test_a_qp_like_the_last_is_solved_by_its_active_set_in_one_step() -> None:
+    """The last solution's active bounds and rows as equalities: one factorisation instead of
+    the interior point's several, and qpOASES's solution to the inequalities' tolerance (1e-8),
+    its multipliers to the stationarity's."""
+    for seed in (5, 7, 9):
+        p = RandomQp(seed)
+        qp, ipm = p.solver(), p.solver(OcpQpSettings(guess_active_set=False))
+        assert qp() == 0 and qp.iterations > 1  # the first solve: nothing to guess from
+        for solver in (qp, ipm):
+            solver.ins["g"][:] += 1e-3 * np.random.default_rng(seed).normal(size=p.g.size)
+        assert qp() == 0 == ipm() and qp.iterations == 1 < ipm.iterations
+        p.g = qp.ins["g"].copy()
+        ref = p.reference()
+        np.testing.assert_allclose(qp.outs["x"], ref["x"], atol=1e-8)
+        np.testing.assert_allclose(qp.outs["x"], ipm.outs["x"], atol=1e-6)
+        for name in ("lam_a", "lam_x"):
+            np.testing.assert_allclose(qp.outs[name], ref[name], atol=1e-6)
+        stat, dyn, ineq, comp = qp.residuals()
+        assert stat <= 1e-7 and dyn <= 1e-12 and ineq <= 1e-8 and comp <= 1e-8
+
+
+def test_a_changed_active_set_is_found_by_exchanges() -> None:
+    """A gradient moved far enough to change the active set: the first guess breaks a sign or
+    a bound, and one or two primal-dual exchanges find qpOASES's solution."""
+    for seed in (1, 5, 6, 8, 11):
+        p = RandomQp(seed)
+        qp = p.solver()
+        assert qp() == 0
+        ref = p.reference()
+        before = (np.abs(ref["lam_x"][p.nx :]) > 1e-6, np.abs(ref["lam_a"]) > 1e-6)
+        qp.ins["g"][:] += np.random.default_rng(seed).normal(size=p.g.size)
+        assert qp() == 0 and qp.iterations in (2, 3)
+        p.g = qp.ins["g"].copy()
+        ref = p.reference()
+        after = (np.abs(ref["lam_x"][p.nx :]) > 1e-6, np.abs(ref["lam_a"]) > 1e-6)
+        assert any(np.any(b != a) for b, a in zip(before, after, strict=True))
+        np.testing.assert_allclose(qp.outs["x"], ref["x"], atol=1e-8)
+        for name in ("lam_a", "lam_x"):
+            np.testing.assert_allclose(qp.outs[name], ref[name], atol=1e-6)
+
+
+def test_a_wrong_guess_leaves_the_qp_to_the_interior_point() -> None:
+    """After a solve with active rows, a QP with none active (every bound 1000 away) breaks
+    the guess's multiplier signs: the interior point solves it, bit for bit as without the
+    guess; the next such QP is guessed right (nothing active)."""
     p = RandomQp(5)
     wide = _widened(p)
-    qp = p.solver(TIGHT)
+    qp, cold = p.solver(TIGHT), wide.solver(dataclasses.replace(TIGHT, guess_active_set=False))
     qp()  # rows active
     for name in ("lbx", "ubx", "lba", "uba"):
         qp.ins[name][:] = getattr(wide, name)
-    assert qp() == 0 and qp.iterations > 1  # the interior point: not tried
-    assert qp() == 0 and qp.iterations == 1  # none was active: tried, and it holds
+    assert qp() == 0 == cold() and qp.iterations == cold.iterations > 1
+    for name in ("x", "lam_a", "lam_x"):
+        np.testing.assert_array_equal(qp.outs[name], cold.outs[name])
+    assert qp() == 0 and qp.iterations == 1

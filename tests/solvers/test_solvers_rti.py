@@ -212,8 +212,8 @@ def test_split_equals_solve_and_needs_prepare() -> None:
     sc = get_scenario("fixed-pose")
     tr = transcribe(sc.problem)
     p, lbw, ubw, guess = _point(sc, tr)
-    rti = RtiBackend(tr)
-    whole = rti.solve(p, lbw, ubw, guess)
+    whole = RtiBackend(tr).solve(p, lbw, ubw, guess)
+    rti = RtiBackend(tr)  # a fresh one: the QP solver's active-set guess keeps its history
     rti.prepare(p, guess)
     split = rti.feedback(lbw, ubw)
     np.testing.assert_array_equal(whole.w, split.w)

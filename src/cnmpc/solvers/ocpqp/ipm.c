@@ -8,11 +8,11 @@
  * The data arrive as CasADi's conic() nonzeros (h, g, a, lba, uba, lbx, ubx) and are gathered
  * into dense stage blocks through index maps made once in Python (solvers/ocpqp/solver.py). Each
  * iteration is Mehrotra's predictor-corrector: one Riccati factorisation of the barrier-
- * augmented stage Hessians, two solves. A QP like the last one, at which no inequality was
- * active, is first solved without its inequalities (equality_solution: one factorisation and
- * solve), kept when it satisfies them. Dense row-major loops of these small sizes (nx, nu
- * up to ~20) are vectorised by the compiler (-O3 -march=native); the workspace is allocated
- * once. Multipliers follow CasADi's signs: H x + g + A' lam_a + lam_x = 0.
+ * augmented stage Hessians, two solves. Before it, the QP is solved with the last solution's
+ * active set as equalities (guessed_solution: one factorisation and a few solves a set), and
+ * that solution kept when it satisfies the KKT conditions. Dense row-major loops of these
+ * small sizes (nx, nu up to ~20) are vectorised by the compiler (-O3 -march=native); the
+ * workspace is allocated once. Multipliers follow CasADi's signs: H x + g + A' lam_a + lam_x = 0.
  */
 #include <math.h>
 #include <stdlib.h>
@@ -51,12 +51,13 @@ typedef struct {
   int iter_max;
   double tol_stat, tol_eq, tol_ineq, tol_comp, mu0, t0;
   double acc_stat, acc_comp; /* acceptable: what a stalled solve may stop at */
-  int equality_first; /* try equality_solution when the last solve had no active inequality */
-  int try_equality;   /* ... which it had not (or this is the first solve) */
+  int guess_active_set; /* try guessed_solution first, with the last solution's active set */
+  double rho;           /* its penalty weight: guess_rho(tol_stat) */
   /* stage data (dense) */
   double *H, *AB, *b, *C, *lg, *ug, *lb, *ub;
   /* iterates */
   double *z, *pi, *t, *lam, *mask;
+  double *act; /* 1 where the last solution had the slot active */
   /* work */
   double *P, *L, *M, *p, *m, *dz, *dpi, *dt, *dlam, *rd, *rp, *ri, *qt, *Cz, *v;
   double *tmp1, *tmp2, *tmp3;
@@ -99,6 +100,12 @@ void cnmpc_ocpqp_free(void *p) {
                   w->tmp2, w->tmp3, w->rc};
   for (unsigned i = 0; i < sizeof(dp) / sizeof(dp[0]); i++) free(dp[i]);
   free(w);
+}
+
+/* guessed_solution's penalty weight: its rounding (rho eps) stays a hundredth of tol_stat */
+static double guess_rho(double tol_stat) {
+  double rho = 1e13 * tol_stat;
+  return rho > 1e8 ? 1e8 : (rho < 1e3 ? 1e3 : rho);
 }
 
 void *cnmpc_ocpqp_new(int N, int nx, int nu, const int *ng, int n_w, int n_a, const int *hsrc,
@@ -185,7 +192,7 @@ void *cnmpc_ocpqp_new(int N, int nx, int nu, const int *ng, int n_w, int n_a, co
   w->iter_max = 50; w->tol_stat = 1e-5; w->tol_eq = 1e-8; w->tol_ineq = 1e-8;
   w->tol_comp = 1e-5; w->mu0 = 0.01; w->t0 = 0.01; /* OcpQpSettings' defaults */
   w->acc_stat = 1e-5; w->acc_comp = 1e-5;
-  w->equality_first = 1; w->try_equality = 1;
+  w->guess_active_set = 1; w->rho = guess_rho(w->tol_stat);
   w->H = dalloc(nh);
   w->AB = dalloc(N * nx * nzx); w->b = dalloc(N * nx);
   w->C = dalloc(nc); w->lg = dalloc(ngt); w->ug = dalloc(ngt);
@@ -193,6 +200,7 @@ void *cnmpc_ocpqp_new(int N, int nx, int nu, const int *ng, int n_w, int n_a, co
   w->z = dalloc(nzs); w->dz = dalloc(nzs); w->rd = dalloc(nzs); w->qt = dalloc(nzs);
   w->pi = dalloc((N + 1) * nx); w->dpi = dalloc((N + 1) * nx); w->rp = dalloc(N * nx);
   w->t = dalloc(ns); w->lam = dalloc(ns); w->mask = dalloc(ns); w->dt = dalloc(ns);
+  w->act = dalloc(ns);
   w->dlam = dalloc(ns); w->ri = dalloc(ns); w->v = dalloc(ns);
   w->rc = dalloc(ns);
   w->Cz = dalloc(ngt);
@@ -205,12 +213,13 @@ void *cnmpc_ocpqp_new(int N, int nx, int nu, const int *ng, int n_w, int n_a, co
 
 void cnmpc_ocpqp_set(void *p, int iter_max, double tol_stat, double tol_eq, double tol_ineq,
                      double tol_comp, double mu0, double t0, double acc_stat, double acc_comp,
-                     int equality_first) {
+                     int guess_active_set) {
   ws_t *w = (ws_t *)p;
-  w->equality_first = equality_first;
+  w->guess_active_set = guess_active_set;
   w->iter_max = iter_max; w->tol_stat = tol_stat; w->tol_eq = tol_eq;
   w->tol_ineq = tol_ineq; w->tol_comp = tol_comp; w->mu0 = mu0; w->t0 = t0;
   w->acc_stat = acc_stat; w->acc_comp = acc_comp;
+  w->rho = guess_rho(tol_stat);
 }
 
 /* The iterate meets the acceptable tolerances (res[] of the current iterate) */
@@ -739,41 +748,109 @@ static int ipm_iterate(ws_t *w, const double *g) {
   return status;
 }
 
-/* The QP without its inequalities, when that solution satisfies them all: then it is the
- * QP's (convex: the KKT conditions with every inequality multiplier 0), found with one Riccati
- * factorisation and solve instead of the interior point's several. 1 if so (z, pi, t, lam and
- * res[] hold it), 0 if not (a bound violated, or the stationarity or dynamics residual above
- * its tolerance: H not positive definite without the barrier terms). */
-static int equality_solution(ws_t *w, const double *g, const double *lbx) {
+/* The QP with the inequalities flagged in act as equalities and the others dropped (an
+ * equality-constrained LQ problem), from a start at z = 0: 1 if solved (z, pi; lam holds the
+ * equalities' multipliers, ri every slot's value, res[] the residuals with t = 0), 0 if not
+ * (the factorisation failed, or the equalities' residual is still above tol_ineq after
+ * GUESS_PASSES solves, or shrinks less than tenfold in one: then they contradict each other).
+ * The equalities enter by an augmented Lagrangian: rho times their squares in the Hessian
+ * (the interior point's own barrier weights near its solution are that large), and the
+ * multipliers' estimates updated after each solve, which shrinks the equalities' residual
+ * by about the ratio of the Hessian's scale to rho each time. The update lam -= rho * value
+ * carries value's rounding (eps times the bound) times rho into the stationarity, hence
+ * rho = 1e13 tol_stat, at most 1e8 (guess_rho). With nothing flagged it is one solve. */
+#define GUESS_PASSES 4
+static int equality_lq(ws_t *w, const double *g, const double *lbx) {
   int N = w->N, nx = NX_(w), ns = w->ns, nzs = w->zoff[N + 1];
+  const double *act = w->act;
   memset(w->z, 0, sizeof(double) * nzs);
   memcpy(w->z, lbx, sizeof(double) * nx);
   memset(w->pi, 0, sizeof(double) * (N + 1) * nx);
-  for (int i = 0; i < ns; i++) { w->t[i] = 1.0; w->lam[i] = 0.0; } /* no barrier terms */
+  for (int i = 0; i < ns; i++) { w->t[i] = 1.0; w->lam[i] = act[i] * w->rho; }
   if (factorise(w)) return 0;
-  memcpy(w->qt, g, sizeof(double) * nzs);
-  residuals(w); /* rd = H z + g, rp: the Newton step's right-hand side */
-  memcpy(w->qt, w->rd, sizeof(double) * nzs);
-  riccati_solve(w);
-  for (int i = 0; i < nzs; i++) w->z[i] += w->dz[i];
-  for (int i = nx; i < (N + 1) * nx; i++) w->pi[i] = w->dpi[i];
-  if (!all_finite(w->z, nzs) || !all_finite(w->pi, (N + 1) * nx)) return 0;
-  slot_values(w);
-  for (int i = 0; i < ns; i++) {
-    if (w->mask[i] != 0.0 && w->ri[i] < 0.0) return 0;
-    w->t[i] = w->mask[i] != 0.0 ? w->ri[i] : 1.0;
-  }
+  /* From here lam holds the multipliers' estimates and t = 0, so that residuals() gives the
+   * Lagrangian's gradient in rd and the slots' values in ri. */
+  for (int i = 0; i < ns; i++) { w->t[i] = 0.0; w->lam[i] = 0.0; }
   memcpy(w->qt, g, sizeof(double) * nzs);
   residuals(w);
-  return w->res[0] <= w->tol_stat && w->res[1] <= w->tol_eq;
+  double last = INFINITY;
+  for (int pass = 0; pass < GUESS_PASSES; pass++) {
+    for (int i = 0; i < ns; i++) w->v[i] = act[i] * w->rho * w->ri[i];
+    for (int k = 0; k <= N; k++) {
+      int nz = nz_of(w, k);
+      double *q = w->qt + w->zoff[k];
+      memcpy(q, w->rd + w->zoff[k], sizeof(double) * nz);
+      slots_T_add(w, k, w->v + w->soff[k], q);
+    }
+    riccati_solve(w);
+    for (int i = 0; i < nzs; i++) w->z[i] += w->dz[i];
+    for (int i = nx; i < (N + 1) * nx; i++) w->pi[i] += w->dpi[i];
+    if (!all_finite(w->z, nzs) || !all_finite(w->pi, (N + 1) * nx)) return 0;
+    slot_values(w);
+    double viol = 0.0;
+    for (int i = 0; i < ns; i++) {
+      w->lam[i] -= act[i] * w->rho * w->ri[i];
+      double a = act[i] * fabs(w->ri[i]);
+      if (a > viol) viol = a;
+    }
+    memcpy(w->qt, g, sizeof(double) * nzs);
+    residuals(w);
+    if (viol <= w->tol_ineq && w->res[1] <= w->tol_eq) return 1;
+    if (viol > 0.1 * last) return 0;
+    last = viol;
+  }
+  return 0;
 }
 
-/* Whether no inequality is active at the last solution (lam > t marks an active one): then
- * the next QP, alike in closed loop, tries equality_solution first. */
-static int none_active(const ws_t *w) {
+/* The QP's solution by its active set, guessed: first the last solution's (in closed loop
+ * three QPs in four keep it), then, a primal-dual active-set step at a time, with the
+ * equalities of negative multiplier dropped and the violated inequalities added, up to
+ * GUESS_TRIES sets. A set whose LQ solution satisfies the dropped inequalities (to
+ * tol_ineq), with multipliers of the right signs and every residual within its tolerance,
+ * gives the QP's solution (convex: its KKT conditions hold) at one factorisation and a few
+ * solves a set, against the interior point's factorisation and two solves per iteration
+ * (4-12). 1 if so
+ * (z, pi, t, lam and res[] hold it; iter counts the sets tried); 0 if not, with act as last
+ * tried. */
+#define GUESS_TRIES 3
+static int guessed_solution(ws_t *w, const double *g, const double *lbx) {
+  int ns = w->ns;
+  double *act = w->act;
+  for (int tries = 0; tries < GUESS_TRIES; tries++) {
+    w->iter = tries + 1;
+    if (!equality_lq(w, g, lbx)) return 0;
+    int changed = 0;
+    for (int i = 0; i < ns; i++) {
+      if (w->mask[i] == 0.0) continue;
+      /* an inequality broken by no more than tol_ineq stays dropped: rounding, not a reason
+       * to flag it (an exchange of such could cycle) */
+      int now = act[i] != 0.0 ? w->lam[i] >= 0.0 : w->ri[i] < -w->tol_ineq;
+      if (now != (act[i] != 0.0)) { act[i] = now; changed = 1; }
+    }
+    if (changed) continue;
+    /* The interior point's form: t the slack, lam >= 0 (0 on the dropped ones already).
+     * Stationarity and dynamics are equality_lq's residuals; those of the inequalities and
+     * the complementarity follow from t. */
+    double ri_n = 0.0, rc_n = 0.0;
+    for (int i = 0; i < ns; i++) {
+      double r = w->ri[i];
+      w->t[i] = w->mask[i] == 0.0 ? 1.0 : (r > 0.0 ? r : 0.0);
+      double broken = w->mask[i] * (r < 0.0 ? -r : 0.0), c = w->mask[i] * w->t[i] * w->lam[i];
+      if (broken > ri_n) ri_n = broken;
+      if (c > rc_n) rc_n = c;
+    }
+    w->res[2] = ri_n; w->res[3] = rc_n;
+    return w->res[0] <= w->tol_stat && w->res[1] <= w->tol_eq && w->res[2] <= w->tol_ineq &&
+           w->res[3] <= w->tol_comp;
+  }
+  return 0;
+}
+
+/* The active set of the last solution (lam > t marks an active inequality), the next QP's
+ * guess; none after a failed solve. */
+static void keep_active_set(ws_t *w, int solved) {
   for (int i = 0; i < w->ns; i++)
-    if (w->mask[i] != 0.0 && w->lam[i] > w->t[i]) return 0;
-  return 1;
+    w->act[i] = solved && w->mask[i] != 0.0 && w->lam[i] > w->t[i] ? 1.0 : 0.0;
 }
 
 /* Returns 0 solved, 1 iteration limit, 2 structure/data error, 3 not positive definite,
@@ -789,14 +866,14 @@ int cnmpc_ocpqp_solve(void *p, const double *h, const double *g, const double *a
   if (bad) return bad;
   set_masks(w);
   int status;
-  if (w->equality_first && w->try_equality && equality_solution(w, g, lbx)) {
-    status = 0;
-    w->iter = 1;
+  if (w->guess_active_set && guessed_solution(w, g, lbx)) {
+    status = 0; /* iter: the active sets tried */
   } else {
+    w->iter = 0;
     ipm_start(w, g, lbx);
     status = ipm_iterate(w, g);
   }
-  w->try_equality = none_active(w);
+  keep_active_set(w, status == 0 || status == 7);
   /* outputs */
   memcpy(x, w->z, sizeof(double) * nzs);
   for (int k = 0; k <= N; k++) {

@@ -65,13 +65,18 @@ class OcpQpSettings:
             definiteness next to the solution) still returns its iterate as solved (status
             7), as IPOPT's ``acceptable_tol``; at the defaults, equal to ``tol_stat`` and
             ``tol_comp``, they never apply.
-        equality_first: on the first solve and after one at which no inequality was
-            active, solve the QP without its inequalities first (one Riccati factorisation
-            and solve) and keep that solution if it satisfies them and the tolerances: it is
-            then the QP's. In closed loop most QPs of the tasks without obstacles are such
-            (fixed-pose: 92 of 101, 3 interior-point iterations each). When it breaks a
-            bound, that attempt has cost one factorisation and solve, and the interior point
-            solves the QP as without it.
+        guess_active_set: first solve the QP by its active set, guessed: the last
+            solution's active inequalities as equalities and the others dropped (one
+            Riccati factorisation and two or three solves), then up to two primal-dual
+            active-set exchanges (the equalities of negative multiplier dropped, the broken
+            inequalities added). A set whose solution satisfies the dropped inequalities,
+            has multipliers of the right signs and meets the tolerances gives the QP's
+            solution. On the first solve nothing is active: the QP without its
+            inequalities. Captured closed-loop QPs (docs/solvers.md), mean per QP without →
+            with: fixed-pose 0.14 → 0.07 ms (94 of 101 guessed), fixed-pose-obstacles
+            0.49 → 0.28 ms (74 of 101), mobile-trajectory-constrained 0.50 → 0.18 ms
+            (304 of 321). When no guess holds, they have cost one to three factorisations,
+            and the interior point solves the QP as without them, bit for bit.
     """
 
     iter_max: int = 50
@@ -83,7 +88,7 @@ class OcpQpSettings:
     t0: float = 0.01
     acceptable_stat: float = 1e-5
     acceptable_comp: float = 1e-5
-    equality_first: bool = True
+    guess_active_set: bool = True
 
     @classmethod
     def from_mapping(cls, opts: dict[str, Any]) -> OcpQpSettings:
@@ -99,9 +104,9 @@ class OcpQpSettings:
             value = getattr(s, name)
             if not isinstance(value, (int, float)) or not np.isfinite(value) or value <= 0:
                 raise InputError(f"riccati {name} must be a positive number, got {value!r}")
-        if not isinstance(s.equality_first, bool):
+        if not isinstance(s.guess_active_set, bool):
             raise InputError(
-                f"riccati equality_first must be True or False, got {s.equality_first!r}"
+                f"riccati guess_active_set must be True or False, got {s.guess_active_set!r}"
             )
         return s
 
@@ -238,7 +243,7 @@ class OcpQp:
         self._handle = ctypes.c_void_p(handle)
         self._lib.cnmpc_ocpqp_set(
             self._handle, s.iter_max, s.tol_stat, s.tol_eq, s.tol_ineq, s.tol_comp, s.mu0, s.t0,
-            s.acceptable_stat, s.acceptable_comp, int(s.equality_first),
+            s.acceptable_stat, s.acceptable_comp, int(s.guess_active_set),
         )  # fmt: skip
         self._solve = self._lib.cnmpc_ocpqp_solve
         self._args: tuple[int, ...] = ()
@@ -262,6 +267,8 @@ class OcpQp:
 
     @property
     def iterations(self) -> int:
+        """The last solve's interior-point iterations, or the active sets it tried if a
+        guess solved it."""
         return int(self._lib.cnmpc_ocpqp_iterations(self._handle))
 
     def residuals(self) -> np.ndarray:
