@@ -99,10 +99,14 @@ def _commands(pb, steps: int = 6) -> np.ndarray:
     return np.array(out)
 
 
+#: Builds of the package's own C sources, made once per machine whatever $CNMPC_CODEGEN says.
+_HANDWRITTEN = ("ocpqp-", "kernels-", "point_distances-", "screen_kernel-")
+
+
 def _generated(cache: Path) -> list[Path]:
-    """Libraries of generated code in ``cache`` (not the riccati QP solver's, which is built
-    once per machine whatever $CNMPC_CODEGEN says)."""
-    return [d for d in cache.iterdir() if not d.name.startswith("ocpqp-")]
+    """Libraries of generated code in ``cache`` (not the package's own C: the riccati QP
+    solver, the kernels)."""
+    return [d for d in cache.iterdir() if not d.name.startswith(_HANDWRITTEN)]
 
 
 def test_the_controller_compiles_its_sphere_clearances_when_codegen_is_on(

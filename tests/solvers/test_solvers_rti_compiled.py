@@ -29,7 +29,7 @@ from cnmpc.solvers.codegen import (
     compiler_works,
 )
 from cnmpc.solvers.ocpqp import native, riccati_available
-from cnmpc.solvers.rti import RtiBackend, compiled
+from cnmpc.solvers.rti import RtiBackend, compiled, screen_kernel
 from cnmpc.solvers.rti.compiled import small_enough_to_compile
 from cnmpc.solvers.rti.layout import qp_layout
 from cnmpc.solvers.rti.linearise import gauss_newton_qp
@@ -52,10 +52,12 @@ def no_compiler(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> Iterator[Non
     with any test order."""
     monkeypatch.setenv("PATH", str(tmp_path))
     monkeypatch.delenv(CODEGEN_ENV, raising=False)
-    for cache in (compiler_works, native.load, kernels.library, point_distances.library):
+    caches = (compiler_works, native.load, kernels.library, point_distances.library,
+              screen_kernel.library)  # fmt: skip
+    for cache in caches:
         cache.cache_clear()
     yield
-    for cache in (compiler_works, native.load, kernels.library, point_distances.library):
+    for cache in caches:
         cache.cache_clear()
 
 

@@ -190,7 +190,7 @@ void *cnmpc_ocpqp_new(int N, int nx, int nu, const int *ng, int n_w, int n_a, co
   w->gap_row = icopy(gap_row, N);
   w->con_row = icopy(con_row, N + 1);
   w->iter_max = 50; w->tol_stat = 1e-5; w->tol_eq = 1e-8; w->tol_ineq = 1e-8;
-  w->tol_comp = 1e-5; w->mu0 = 0.01; w->t0 = 0.01; /* OcpQpSettings' defaults */
+  w->tol_comp = 1e-5; w->mu0 = 0.1; w->t0 = 0.1; /* OcpQpSettings' defaults */
   w->acc_stat = 1e-5; w->acc_comp = 1e-5;
   w->guess_active_set = 1; w->rho = guess_rho(w->tol_stat);
   w->H = dalloc(nh);
@@ -805,14 +805,18 @@ static int equality_lq(ws_t *w, const double *g, const double *lbx) {
 /* The QP's solution by its active set, guessed: first the last solution's (in closed loop
  * three QPs in four keep it), then, a primal-dual active-set step at a time, with the
  * equalities of negative multiplier dropped and the violated inequalities added, up to
- * GUESS_TRIES sets. A set whose LQ solution satisfies the dropped inequalities (to
+ * GUESS_TRIES sets; an exchange of more than GUESS_CHANGES inequalities ends it (far from
+ * the solution, as in the first steps of a loop, such exchanges make contradicting sets
+ * and their factorisations are wasted; near it, exchanges of a few go back and forth a few
+ * times before they settle). A set whose LQ solution satisfies the dropped inequalities (to
  * tol_ineq), with multipliers of the right signs and every residual within its tolerance,
  * gives the QP's solution (convex: its KKT conditions hold) at one factorisation and a few
  * solves a set, against the interior point's factorisation and two solves per iteration
  * (4-12). 1 if so
  * (z, pi, t, lam and res[] hold it; iter counts the sets tried); 0 if not, with act as last
  * tried. */
-#define GUESS_TRIES 3
+#define GUESS_TRIES 6
+#define GUESS_CHANGES 8
 static int guessed_solution(ws_t *w, const double *g, const double *lbx) {
   int ns = w->ns;
   double *act = w->act;
@@ -825,8 +829,9 @@ static int guessed_solution(ws_t *w, const double *g, const double *lbx) {
       /* an inequality broken by no more than tol_ineq stays dropped: rounding, not a reason
        * to flag it (an exchange of such could cycle) */
       int now = act[i] != 0.0 ? w->lam[i] >= 0.0 : w->ri[i] < -w->tol_ineq;
-      if (now != (act[i] != 0.0)) { act[i] = now; changed = 1; }
+      if (now != (act[i] != 0.0)) { act[i] = now; changed++; }
     }
+    if (changed > GUESS_CHANGES) return 0;
     if (changed) continue;
     /* The interior point's form: t the slack, lam >= 0 (0 on the dropped ones already).
      * Stationarity and dynamics are equality_lq's residuals; those of the inequalities and

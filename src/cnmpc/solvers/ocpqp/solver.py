@@ -54,12 +54,13 @@ class OcpQpSettings:
         mu0: initial ``t·λ`` of each inequality, relative to the largest ``|g|``.
         t0: smallest initial slack ``t`` of an inequality satisfied at the start (in closed
             loop the start, the linearisation point, is near the solution; a violated one
-            starts at ``max(|violation|, 1)``). With ``mu0``, chosen on the closed loops of
-            the 16 built-in scenarios (docs/solvers.md): 0.01 and 0.01 against the former
-            0.1 and 1e-3 took fewer iterations on average on 15 of them (mobile-trajectory-
-            constrained 8.4 → 6.6, fixed-pose-obstacles 9.1 → 9.2) and fewer at the worst
-            step on 15, as many on the other (fixed-pose-obstacles 29 → 20, fixed-pose
-            15 → 12).
+            starts at ``max(|violation|, 1)``). With ``mu0``, chosen on the QPs the active-set
+            guess leaves to the interior point, those of the loops' first steps and
+            active-set changes (captured closed loops of 8 built-in scenarios,
+            docs/solvers.md): 0.1 and 0.1 against 0.01 and 0.01 took fewer iterations at
+            the worst QP on 7 and as many on xarm7-urdf-obstacles (fixed-pose-obstacles
+            20 → 15, mobile-lwr4-platform 24 → 15, mobile-trajectory-constrained 19 → 13)
+            and about as many on average.
         acceptable_stat, acceptable_comp: stationarity and complementarity at which a solve
             that cannot go on (the iteration limit, or the Riccati recursion losing positive
             definiteness next to the solution) still returns its iterate as solved (status
@@ -67,9 +68,9 @@ class OcpQpSettings:
             ``tol_comp``, they never apply.
         guess_active_set: first solve the QP by its active set, guessed: the last
             solution's active inequalities as equalities and the others dropped (one
-            Riccati factorisation and two or three solves), then up to two primal-dual
-            active-set exchanges (the equalities of negative multiplier dropped, the broken
-            inequalities added). A set whose solution satisfies the dropped inequalities,
+            Riccati factorisation and two or three solves), then up to five primal-dual
+            active-set exchanges of at most 8 inequalities each (the equalities of negative
+            multiplier dropped, the broken inequalities added). A set whose solution satisfies the dropped inequalities,
             has multipliers of the right signs and meets the tolerances gives the QP's
             solution. On the first solve nothing is active: the QP without its
             inequalities. Captured closed-loop QPs (docs/solvers.md), mean per QP without →
@@ -84,8 +85,8 @@ class OcpQpSettings:
     tol_eq: float = 1e-8
     tol_ineq: float = 1e-8
     tol_comp: float = 1e-5
-    mu0: float = 0.01
-    t0: float = 0.01
+    mu0: float = 0.1
+    t0: float = 0.1
     acceptable_stat: float = 1e-5
     acceptable_comp: float = 1e-5
     guess_active_set: bool = True

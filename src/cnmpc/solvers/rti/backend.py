@@ -42,6 +42,8 @@ from cnmpc.solvers.rti.linearise import (
 )
 from cnmpc.solvers.rti.options import RtiOptions
 from cnmpc.solvers.rti.qp import choose_qp_solver, make_qp, qp_evaluator
+from cnmpc.solvers.rti.screen_kernel import ScreenKernel
+from cnmpc.solvers.rti.screen_kernel import library as screen_library
 from cnmpc.solvers.rti.screening import screen
 from cnmpc.solvers.rti.sqp import Budget, Merit, SqpReport, iterate, merit_function
 from cnmpc.solvers.rti.stage_map import map_stages
@@ -138,6 +140,11 @@ class RtiBackend:
             self._rescue = Evaluator(hpipm, rebind=True)
             for name, array in self._qp.ins.items():
                 self._rescue.share(name, array)
+        self._fill = (
+            None
+            if self._screen is None
+            else ScreenKernel(self._screen, self._lin.outs, self._qp.ins, screen_library())
+        )
         self._fast = None if fb is None else CompiledFeedback(fb, self._qp.ins, self._lin.ins["w"])
         # The whole step in C: the generated linearisation, then HPIPM's generated feedback
         # or the riccati solver (compiled C in every case).
@@ -163,7 +170,7 @@ class RtiBackend:
             raise RuntimeError("rti: evaluating the linearisation failed")
         if self._exact is not None:
             self._qp.ins["h"][:] = self._convexified(guess.w, p, guess.lam_g)
-        if self._screen is not None:
+        if self._fill is not None:
             self._screened()
         self._ready = True
         self._prepare_ms = (time.perf_counter() - t0) * 1e3
@@ -240,12 +247,7 @@ class RtiBackend:
 
     def _screened(self) -> None:
         """Write the QP's constraint data with only the kept rows (see :mod:`.screening`)."""
-        sc, out, qp_in = self._screen, self._lin.outs, self._qp.ins
-        rows, keep = sc.select(out["lba"])
-        self._rows = rows
-        qp_in["a"][:] = sc.a_nonzeros(out["a"], keep)
-        np.take(out["lba"], rows, out=qp_in["lba"])
-        np.take(out["uba"], rows, out=qp_in["uba"])
+        self._rows = self._fill()
 
     def _full_rows(self, lam: np.ndarray) -> np.ndarray:
         """Multipliers of the QP's rows on the full rows (0 on rows left out by screening)."""

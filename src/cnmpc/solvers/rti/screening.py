@@ -47,10 +47,11 @@ class Screen:
     def select(self, lba: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """This step's QP rows (screened row → full row) and, per stage, which of its m
         constraints are kept (N, M): those with the smallest value (``lba = −value`` on these
-        rows; parked rows have ``lba = −∞``)."""
+        rows; parked rows have ``lba = −∞``), in order of value, ties by row (a stable sort:
+        what the compiled screening, ``screen_kernel.c``, does too)."""
         value = -lba[self.con_rows]
         M = self.slots.shape[1]
-        keep = np.argpartition(value, M - 1, axis=1)[:, :M]
+        keep = np.argsort(value, axis=1, kind="stable")[:, :M]
         rows = self.rows.copy()
         rows[self.slots] = self.con_rows[self._stages, keep]  # take_along_axis, without its checks
         return rows, keep

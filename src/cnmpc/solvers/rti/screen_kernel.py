@@ -1,0 +1,84 @@
+"""The obstacle-row screening of each preparation in one call into C (``screen_kernel.c``).
+
+:class:`~cnmpc.solvers.rti.screening.Screen` says which rows each stage may keep; every
+preparation then chooses them and writes the screened QP's constraint nonzeros and bounds from
+the linearisation's outputs. In NumPy those are a sort, a dozen gathers and an array's
+allocation, ~0.1 ms a step on fixed-pose-obstacles and mobile-trajectory-constrained; in C they
+are copies and comparisons, the same bits. Built on first use with the C compiler (cached,
+:mod:`cnmpc.native_build`); without one the NumPy code runs.
+"""
+
+from __future__ import annotations
+
+import ctypes
+import functools
+from collections.abc import Mapping
+from pathlib import Path
+
+import numpy as np
+
+from cnmpc import native_build
+from cnmpc.solvers.rti.screening import Screen
+
+SOURCE = Path(__file__).with_name("screen_kernel.c")
+FLAGS: tuple[str, ...] = ("-O2", "-fPIC", "-shared")
+
+_P = ctypes.c_void_p
+_I = ctypes.c_int
+# sizes N, m, M, nx; the screen's maps; the full QP's nonzeros and bounds; the outputs
+_SIGNATURES: native_build.Signatures = {
+    "cnmpc_screen": (None, [*[_I] * 4, _P, _P, _I, _P, _P, _P, _I, _P, _P, _P, _I, *[_P] * 7]),
+}
+
+
+@functools.cache
+def library(compiler: str = "gcc") -> ctypes.CDLL | None:
+    """The compiled kernel, or ``None`` without a working C compiler (NumPy then)."""
+    return native_build.optional_library(
+        SOURCE, "screen_kernel", FLAGS, _SIGNATURES, compiler=compiler, what="the screening"
+    )
+
+
+class ScreenKernel:
+    """``() -> rows``: this preparation's screened QP, from the linearisation's outputs
+    ``lin_outs`` (``a``, ``lba``, ``uba`` of the full QP) into the QP's inputs ``qp_ins``
+    (those of the screened one), both arrays fixed for the kernel's life. Returns each
+    screened row's full row (an array overwritten by the next call)."""
+
+    def __init__(
+        self,
+        screen: Screen,
+        lin_outs: Mapping[str, np.ndarray],
+        qp_ins: Mapping[str, np.ndarray],
+        lib: ctypes.CDLL | None,
+    ) -> None:
+        self._screen, self._lin, self._qp, self._lib = screen, lin_outs, qp_ins, lib
+        self._rows = np.zeros(len(screen.rows), dtype=np.intc)
+        if lib is None:
+            return
+        N, m = screen.con_rows.shape
+        M, nx = screen.slots.shape[1], screen.c_src.shape[2]
+        ints = (screen.con_rows, screen.rows, screen.slots, screen.gap_src, screen.gap_dst,
+                screen.c_src, screen.c_dst)  # fmt: skip
+        self._keep = [np.ascontiguousarray(a, dtype=np.intc).ravel() for a in ints]
+        con, rows0, slots, gsrc, gdst, csrc, cdst = (a.ctypes.data for a in self._keep)
+        self._kept = np.zeros((N, M), dtype=np.intc)
+        a = lin_outs["a"]
+        self._args = (N, m, M, nx, con, rows0, len(screen.rows), slots, gsrc, gdst,
+                      len(screen.gap_src), csrc, cdst, a.ctypes.data, a.size,
+                      lin_outs["lba"].ctypes.data, lin_outs["uba"].ctypes.data,
+                      self._kept.ctypes.data, self._rows.ctypes.data, qp_ins["a"].ctypes.data,
+                      qp_ins["lba"].ctypes.data, qp_ins["uba"].ctypes.data)  # fmt: skip
+        self._fn = lib.cnmpc_screen
+
+    def __call__(self) -> np.ndarray:
+        if self._lib is not None:
+            self._fn(*self._args)
+            return self._rows
+        sc, out, qp_in = self._screen, self._lin, self._qp
+        rows, keep = sc.select(out["lba"])
+        self._rows[:] = rows
+        qp_in["a"][:] = sc.a_nonzeros(out["a"], keep)
+        np.take(out["lba"], rows, out=qp_in["lba"])
+        np.take(out["uba"], rows, out=qp_in["uba"])
+        return self._rows
