@@ -329,6 +329,38 @@ def test_a_changed_active_set_is_found_by_exchanges() -> None:
             np.testing.assert_allclose(qp.outs[name], ref[name], atol=1e-6)
 
 
+def test_every_solve_of_a_drifting_sequence_is_right() -> None:
+    """Closed loop in miniature: each QP a small random change of the last (gradient, bounds
+    and rows), solved with the last one's active set as the guess. Each solve is either the
+    interior point's, bit for bit (the guess failed), or a guessed one with qpOASES's
+    solution to 1e-8 (the interior point's own is within its tolerances, ~1e-4 here)."""
+    kinds = {"guessed": 0, "interior point": 0}
+    for seed in range(8):
+        rng = np.random.default_rng(100 + seed)
+        p = RandomQp(seed, **SIZES[seed % 2])
+        qp, ipm = p.solver(), p.solver(OcpQpSettings(guess_active_set=False))
+        for _ in range(6):
+            status = qp()
+            assert status == ipm() or status == 0
+            if all(np.array_equal(qp.outs[n], ipm.outs[n]) for n in ("x", "lam_a", "lam_x")):
+                kinds["interior point"] += 1
+            else:
+                assert status == 0
+                ref = p.reference()
+                np.testing.assert_allclose(qp.outs["x"], ref["x"], atol=1e-8)
+                for name in ("lam_a", "lam_x"):
+                    np.testing.assert_allclose(qp.outs[name], ref[name], atol=1e-6)
+                kinds["guessed"] += 1
+            p.g = p.g + rng.normal(scale=0.3, size=p.g.size)
+            shift = rng.normal(scale=0.05, size=p.lba.size) * (p.lba < p.uba)
+            p.lba, p.uba = p.lba + shift, p.uba + shift
+            p.lbx = np.concatenate([p.lbx[: p.nx], p.lbx[p.nx :] - 0.02])
+            for solver in (qp, ipm):
+                for name in ("g", "lba", "uba", "lbx"):
+                    solver.ins[name][:] = getattr(p, name)
+    assert min(kinds.values()) >= 5, kinds  # both paths are exercised
+
+
 def test_a_wrong_guess_leaves_the_qp_to_the_interior_point() -> None:
     """After a solve with active rows, a QP with none active (every bound 1000 away) breaks
     the guess's multiplier signs: the interior point solves it, bit for bit as without the
