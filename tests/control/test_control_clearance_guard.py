@@ -58,7 +58,7 @@ def test_command_towards_an_obstacle_is_scaled_to_stop_at_its_minimum_distance()
     v = np.linalg.pinv(J) @ np.array([0.0, 0.0, -1.0])
     v *= 0.9 / np.max(np.abs(v) / robot.v_max)
     assert _clearances(robot, FIXED_Q0 + TS * v, points, obs.points).min() < 0
-    v_safe, alpha = guard_velocity(_positions(robot, points), _d_min(points), obs, FIXED_Q0, v, TS)
+    v_safe, alpha, _ = guard_velocity(_positions(robot, points), _d_min(points), obs, FIXED_Q0, v, TS)
     assert 0.0 < alpha < 1.0
     np.testing.assert_allclose(v_safe, alpha * v)
     after = _clearances(robot, FIXED_Q0 + TS * v_safe, points, obs.points).min()
@@ -72,6 +72,7 @@ def test_commands_that_keep_clear_or_leave_are_unchanged() -> None:
     assert guard_velocity(_positions(robot, points), _d_min(points), far, FIXED_Q0, v, TS) == (
         v,
         1.0,
+        0.0,
     )
     assert (
         guard_velocity(
@@ -125,7 +126,7 @@ def test_when_no_scale_keeps_clear_the_least_bad_one_is_taken() -> None:
         return -_clearances(robot, FIXED_Q0 + TS * v_, points, obs.points).min()
 
     assert inside(family(0.0)) > 1e-3 and inside(v) > inside(family(0.0))
-    v_out, alpha = guard_velocity(positions, d_min, obs, FIXED_Q0, v, TS, family=family)
+    v_out, alpha, _ = guard_velocity(positions, d_min, obs, FIXED_Q0, v, TS, family=family)
     assert alpha == 0.0
     np.testing.assert_allclose(v_out, family(0.0))
 
@@ -140,7 +141,7 @@ def test_when_no_scale_keeps_clear_the_least_bad_one_is_taken() -> None:
         return -_clearances(robot, FIXED_Q0 + TS * v_, points, later).min()
 
     assert 0 < inside_moving(up) < inside_moving(0 * up)
-    v_out, alpha = guard_velocity(positions, d_min, moving, FIXED_Q0, up, TS)
+    v_out, alpha, _ = guard_velocity(positions, d_min, moving, FIXED_Q0, up, TS)
     assert alpha == 1.0
     np.testing.assert_array_equal(v_out, up)
 
@@ -184,8 +185,8 @@ def test_a_motion_through_an_obstacle_within_the_sample_is_scaled() -> None:
         return taus, q + np.outer(taus, v_)  # the held velocity, at four instants
 
     # The end of the sample alone is clear: unchanged.
-    assert guard_velocity(positions, d_min, obs, q, v, TS) == (v, 1.0)
-    v_safe, alpha = guard_velocity(positions, d_min, obs, q, v, TS, motion=motion)
+    assert guard_velocity(positions, d_min, obs, q, v, TS) == (v, 1.0, 0.0)
+    v_safe, alpha, _ = guard_velocity(positions, d_min, obs, q, v, TS, motion=motion)
     assert 0.0 < alpha < 1.0
     np.testing.assert_allclose(v_safe, alpha * v)
     # The scaled motion keeps clear all through the sample (checked densely), and stops short
@@ -195,7 +196,7 @@ def test_a_motion_through_an_obstacle_within_the_sample_is_scaled() -> None:
     assert clearance(TS, v_safe) < 0.3 * L
     # A family other than α·v: the guard returns the family's member.
     slow = 0.1 * v  # itself clear all through the sample
-    v_fam, a_fam = guard_velocity(
+    v_fam, a_fam, _ = guard_velocity(
         positions, d_min, obs, q, v, TS, motion=motion, family=lambda a: slow + a * (v - slow)
     )
     assert 0.0 < a_fam < 1.0
@@ -278,13 +279,13 @@ def test_a_pair_held_at_its_boundary_does_not_creep_inside() -> None:
     q, v, Ts = np.zeros(1), np.array([1e-5]), 0.1  # 1 µm deeper per sample at α = 1
     worst = 0.0
     for _ in range(30):
-        cmd, _ = guard_velocity(lambda Q: np.zeros((len(Q), 0, 3)), np.zeros(0), none, q, v,
+        cmd, _, _ = guard_velocity(lambda Q: np.zeros((len(Q), 0, 3)), np.zeros(0), none, q, v,
                                 Ts, extra=extra)  # fmt: skip
         q = q + Ts * cmd
         worst = min(worst, float(extra(q)[0, 0]))
     assert -1e-6 <= worst < -0.5e-6  # it went in up to the tolerance, not beyond
     # A deeper pair keeps the tolerance of slack on its total depth, as before.
     deep = lambda Q: -5e-6 - np.atleast_2d(Q)[:, :1]  # noqa: E731
-    cmd, alpha = guard_velocity(lambda Q: np.zeros((len(Q), 0, 3)), np.zeros(0), none,
+    cmd, alpha, _ = guard_velocity(lambda Q: np.zeros((len(Q), 0, 3)), np.zeros(0), none,
                                 np.zeros(1), v, Ts, extra=deep)  # fmt: skip
     assert alpha == 1.0

@@ -44,7 +44,7 @@ def test_guard_keeps_clear_pairs_clear_and_depth_from_growing(
     for _ in range(200):
         q = rng.uniform(-2.5, 2.5, 3)
         v = rng.uniform(-15.0, 15.0, 3)
-        v_out, alpha = guard_velocity(
+        v_out, alpha, _ = guard_velocity(
             lambda Q: np.zeros((len(Q), 0, 3)),
             np.zeros(0),
             Obstacles.coerce(None),
@@ -112,8 +112,9 @@ def _generated(cache: Path) -> list[Path]:
 def test_the_controller_compiles_its_sphere_clearances_when_codegen_is_on(
     collision_problem, tmp_path: Path, monkeypatch: pytest.MonkeyPatch
 ) -> None:
-    """``$CNMPC_CODEGEN=0``: interpreted, nothing compiled; on (with a compiler): one library
-    of the clearances, used by the slots and the guard alike, and the same commands."""
+    """``$CNMPC_CODEGEN=0``: interpreted, nothing compiled; on (with a compiler): a library
+    of the clearances, used by the slots and the guard alike, one of the test points'
+    positions, and the same commands."""
     pb = collision_problem(mode="constraint", self_slots=2)
     monkeypatch.setenv("CNMPC_CACHE_DIR", str(tmp_path))
     monkeypatch.setenv(CODEGEN_ENV, "0")
@@ -125,7 +126,9 @@ def test_the_controller_compiles_its_sphere_clearances_when_codegen_is_on(
     monkeypatch.setenv(CODEGEN_ENV, "1")
     ctl = Controller(pb, solver="rti", solver_options={"codegen": False})
     assert ctl._spheres.fun.class_name() == "External"
-    assert [d.name.split("-")[0] for d in _generated(tmp_path)] == ["sphere_clearances"]
+    assert ctl._positions.fun.class_name() == "External"
+    built = sorted(d.name.split("-")[0] for d in _generated(tmp_path))
+    assert built == ["sphere_clearances", "test_points"]
     np.testing.assert_allclose(_commands(pb), interpreted, rtol=0, atol=1e-12)
 
 

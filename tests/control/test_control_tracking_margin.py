@@ -37,11 +37,34 @@ def test_a_command_towards_a_point_stops_the_margin_short_of_its_minimum_distanc
     def positions(Q: np.ndarray) -> np.ndarray:
         return Q[:, None, :]
 
-    cmd, alpha = guard_velocity(positions, d_min, obstacle, q, v, TS, margin=margin)
+    cmd, alpha, _ = guard_velocity(positions, d_min, obstacle, q, v, TS, margin=margin)
     end = np.linalg.norm(q + TS * cmd) - d_min[0]
     assert alpha < 1.0
     assert end >= margin - TOLERANCE
     assert end <= margin + 1e-3  # the largest admissible scale, to the bisection's precision
+
+
+def test_the_guard_measures_the_shortfall_against_where_the_robot_was_expected() -> None:
+    """The point robot of the last test, measured 1 cm nearer the obstacle than the last
+    command should have taken it: the guard keeps that centimetre, the larger of it and the
+    caller's margin, and only as much when the robot is farther than expected."""
+    d_min, obstacle = np.array([0.1]), Obstacles(np.zeros((1, 3)))
+    q, v = np.array([0.15, 0.0, 0.0]), np.array([-0.7, 0.0, 0.0])
+
+    def positions(Q: np.ndarray) -> np.ndarray:
+        return Q[:, None, :]
+
+    nearer = guard_velocity(positions, d_min, obstacle, q, v, TS, margin=0.002,
+                            expected=q + np.array([0.01, 0.0, 0.0]))  # fmt: skip
+    assert nearer.margin == pytest.approx(0.01)
+    end = np.linalg.norm(q + TS * nearer.v) - d_min[0]
+    assert 0.01 - TOLERANCE <= end <= 0.01 + 1e-3
+    farther = guard_velocity(positions, d_min, obstacle, q, v, TS, margin=0.002,
+                             expected=q - np.array([0.01, 0.0, 0.0]))  # fmt: skip
+    assert farther.margin == 0.002
+    plain = guard_velocity(positions, d_min, obstacle, q, v, TS, margin=0.002)
+    assert plain.margin == 0.002
+    np.testing.assert_array_equal(farther.v, plain.v)
 
 
 def _overshooting_run(gain: float, margin_on: bool) -> tuple[float, float]:
@@ -50,7 +73,7 @@ def _overshooting_run(gain: float, margin_on: bool) -> tuple[float, float]:
     sc = get_scenario("panda-self-collision")
     ctl = Controller(sc.problem, solver="rti", solver_options={"codegen": False})
     if not margin_on:
-        ctl._tracking_margin = lambda q, t, obstacles: 0.0  # the guard as without it
+        ctl._expected_q = lambda t: None  # the guard as without it
     bodies = collision_bodies(sc.problem)
     robot = sc.problem.robot
     q = np.asarray(sc.q0, dtype=float)

@@ -23,14 +23,17 @@ inside d_min when the command was left unscaled), and an evasive command that do
 than braking is kept.
 
 The rule holds for the stream as sent. A plant that ends nearer than the stream took it (a
-real servo, MuJoCo's arm) eats the room the rule left, so the caller passes a ``margin``: the
-shortfall it measured in the last steps (:func:`tracking_shortfall`), and every clearance is
-checked less it.
+real servo, MuJoCo's arm) eats the room the rule left, so every clearance is checked less a
+``margin``: the caller's (the shortfalls of the last steps, fading) or, when it passes where
+the last command should have taken the robot (``expected``), the shortfall measured now
+(:func:`tracking_shortfall`) if that is larger. Measured in the same kinematics call as the
+rest of the check: apart, it cost 40 µs a step.
 """
 
 from __future__ import annotations
 
 from collections.abc import Callable
+from typing import NamedTuple
 
 import numpy as np
 
@@ -55,26 +58,19 @@ Family = Callable[[float], np.ndarray]
 Clearances = Callable[[np.ndarray], np.ndarray]
 
 
-def all_clearances(
-    positions: Positions,
-    d_min: np.ndarray,
-    obstacles: Obstacles,
-    extra: Clearances | None,
-    tau: np.ndarray,
-    Q: np.ndarray,
-) -> np.ndarray:
-    """Every pair's clearance (m, K) [m] at the instants τ (m,) [s] after now and the
-    configurations Q (m, n): test points against the obstacle points (predicted to τ when they
-    move), then the ``extra`` pairs; (m, 0) when there is nothing to check."""
-    parts = [np.zeros((len(tau), 0))]
-    if len(obstacles) > 0 and len(d_min) > 0:
-        later = obstacles.points  # (m, 3): the same at every instant
-        if obstacles.velocities is not None:
-            later = later[None] + tau[:, None, None] * obstacles.velocities[None]
-        parts.append(pair_clearances(positions(Q), d_min, later).reshape(len(tau), -1))
-    if extra is not None:
-        parts.append(np.asarray(extra(Q), dtype=float).reshape(len(tau), -1))
-    return np.concatenate(parts, axis=1)
+class Guarded(NamedTuple):
+    """A guarded command.
+
+    Attributes:
+        v: the command [rad/s or m/s], scaled.
+        scale: the scale α applied, in [0, 1] (1.0: unchanged).
+        margin: the room kept for the plant's tracking [m] (the larger of the caller's and
+            the shortfall measured now).
+    """
+
+    v: np.ndarray
+    scale: float
+    margin: float
 
 
 def tracking_shortfall(expected: np.ndarray | None, now: np.ndarray) -> float:
@@ -116,9 +112,10 @@ def guard_velocity(
     family: Family | None = None,
     extra: Clearances | None = None,
     margin: float = 0.0,
-) -> tuple[np.ndarray, float]:
+    expected: np.ndarray | None = None,
+) -> Guarded:
     """The command scaled so that no test point enters (or goes deeper into) a minimum
-    distance during one sample of ``Ts`` [s], and the scale α applied (1.0: unchanged).
+    distance during one sample of ``Ts`` [s], with the scale α applied and the margin kept.
 
     Args:
         positions: test-point positions at configurations, ``Q (m, n) -> (m, nR, 3)`` [m].
@@ -135,17 +132,22 @@ def guard_velocity(
         margin: room [m] kept for the plant's tracking: every clearance is checked less this
             (:func:`tracking_shortfall` of the last steps; 0 for a plant that follows the
             stream exactly). A pair nearer than it counts as inside: it may not come nearer.
+        expected: the configuration [rad or m] the last command should have taken the robot
+            to by now (``None``: not known); the margin is at least how much nearer than
+            there any pair is at ``q``, against the same obstacles.
     """
     use_points = len(obstacles) > 0 and len(d_min) > 0
     if not use_points and extra is None:
-        return v, 1.0
+        return Guarded(v, 1.0, margin)
     motion = motion or held_motion(q, Ts)
     family = family or (lambda alpha: alpha * v)
 
-    # Now and the unscaled command's motion in one kinematics call; the points' clearances now
-    # set which of them the checks need (control/point_screen.py).
+    # Now, where the robot was expected and the unscaled command's motion in one kinematics
+    # call; the points' clearances now set which of them the checks need
+    # (control/point_screen.py).
     tau_1, Q_1 = motion(family(1.0))
-    checks = _Checks(positions, d_min, obstacles, extra, margin, q, tau_1, Q_1)
+    checks = _Checks(positions, d_min, obstacles, extra, margin, q, tau_1, Q_1, expected)
+    margin = checks.margin
     now, clear = checks.now, checks.now >= 0.0
     depth_now = -now[~clear].sum()
     # Pairs inside by no more than TOLERANCE in total stay within it: with "no deeper than now
@@ -156,6 +158,8 @@ def guard_velocity(
     def within(after: np.ndarray, clear: np.ndarray) -> bool:
         """Whether clearances (m, K) [m] along a motion keep the rule (``clear``: the pairs
         clear now, (K,))."""
+        if clear.all():  # the usual case, in one pass: no depth now to keep from growing
+            return bool(after.min(initial=np.inf) >= -TOLERANCE)
         if np.any(after[:, clear] < -TOLERANCE):
             return False
         depth = np.maximum(-after[:, ~clear], 0.0).sum(axis=-1)
@@ -165,17 +169,17 @@ def guard_velocity(
         return within(*checks.along(*motion(family(alpha))))
 
     if within(*checks.first):
-        return v, 1.0
+        return Guarded(v, 1.0, margin)
     if not admissible(0.0):  # no scale keeps the rule: the one that breaks it least
         excess = [rule_excess(*checks.along(*motion(family(a))), depth_max) for a in LAST_RESORT]
         best = max(range(len(LAST_RESORT)), key=lambda i: (-excess[i], LAST_RESORT[i]))
         alpha = LAST_RESORT[best]
-        return (v, 1.0) if alpha == 1.0 else (family(alpha), alpha)
+        return Guarded(v, 1.0, margin) if alpha == 1.0 else Guarded(family(alpha), alpha, margin)
     lo, hi = 0.0, 1.0
     for _ in range(BISECTIONS):
         mid = 0.5 * (lo + hi)
         lo, hi = (mid, hi) if admissible(mid) else (lo, mid)
-    return family(lo), lo
+    return Guarded(family(lo), lo, margin)
 
 
 #: A screen's reach is the travel it was built for times this (plus REACH_PAD): the scaled
@@ -200,33 +204,53 @@ class _Checks:
         q: np.ndarray,
         tau_1: np.ndarray,
         Q_1: np.ndarray,
+        expected: np.ndarray | None,
     ) -> None:
         self._positions, self._d_min, self._obstacles = positions, d_min, obstacles
-        self._extra, self._margin = extra, margin
+        self._extra = extra
         self._points = len(obstacles) > 0 and len(d_min) > 0
-        Q = np.concatenate([q[None, :], Q_1])
+        # Configurations: now, where expected (if known), then the motion's.
+        head = (q[None, :],) if expected is None else (q[None, :], expected[None, :])
+        h = len(head)
+        Q = np.concatenate([*head, Q_1])
         P = positions(Q) if self._points else None
-        E = self._extra_at(Q)
+        E = self._raw_extra(Q)
+        static = obstacles.velocities is None
+        # Few static points: every pair, now and along the motion, in one call.
+        whole = self._points and static and len(obstacles) < point_screen.SCREEN_FROM
+        if whole:
+            pairs = pair_clearances(P, d_min, obstacles.points)  # (len(Q), nR, m)
+            points_now = pairs[:h].reshape(h, -1)
+        elif self._points:
+            points_now = pair_clearances(P[:h], d_min, obstacles.points).reshape(h, -1)
+        else:
+            points_now = np.zeros((h, 0))
+        raw_now = np.concatenate([points_now, E[:h]], axis=1)
+        if expected is not None:  # the tracking's shortfall now
+            margin = max(margin, tracking_shortfall(raw_now[1], raw_now[0]))
+        self.margin = margin
+        self._E = E - margin
         if self._points:
             self._p0 = P[0]
-            self._pairs_now = pair_clearances(P[0], d_min, obstacles.points) - margin  # (nR, m)
+            self._pairs_now = points_now[0].reshape(len(d_min), -1) - margin  # (nR, m)
             vel = obstacles.velocities
             self._speed = np.zeros(len(obstacles)) if vel is None else np.linalg.norm(vel, axis=1)
-            pairs_now = self._pairs_now.reshape(-1)
-        else:
-            pairs_now = np.zeros(0)
-        self.now = np.concatenate([pairs_now, E[0]])
-        self._clear_extra = E[0] >= 0.0
+        self.now = raw_now[0] - margin
+        self._clear_extra = self._E[0] >= 0.0
         self._screen: point_screen.Screen | None = None
         self._clear = self.now >= 0.0
         #: (clearances, pairs clear now) along the unscaled command's motion.
-        self.first = self._along(tau_1, None if P is None else P[1:], E[1:])
+        if whole:
+            along = pairs[h:].reshape(len(Q_1), -1) - margin
+            self.first = np.concatenate([along, self._E[h:]], axis=1), self._clear
+        else:
+            self.first = self._along(tau_1, None if P is None else P[h:], self._E[h:])
 
     def along(self, tau: np.ndarray, Q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Clearances (m, K') [m] at the instants τ (m,) [s] and configurations Q (m, n) of
         the pairs that can matter, and which of them are clear now (K',)."""
         P = self._positions(Q) if self._points else None
-        return self._along(tau, P, self._extra_at(Q))
+        return self._along(tau, P, self._raw_extra(Q) - self.margin)
 
     def _along(
         self, tau: np.ndarray, P: np.ndarray | None, E: np.ndarray
@@ -242,7 +266,7 @@ class _Checks:
         if obs.velocities is not None:
             later = later[None] + tau[:, None, None] * obs.velocities[keep][None]
         pairs = pair_clearances(P, self._d_min, later).reshape(len(tau), -1)
-        pairs -= self._margin
+        pairs -= self.margin
         return np.concatenate([pairs, E], axis=1), self._clear
 
     def _widened(self, tau: np.ndarray, P: np.ndarray) -> point_screen.Screen:
@@ -260,8 +284,8 @@ class _Checks:
             self._clear = np.concatenate([clear_points.reshape(-1), self._clear_extra])
         return s
 
-    def _extra_at(self, Q: np.ndarray) -> np.ndarray:
-        """The extra pairs' clearances (m, k) [m] less the margin; (m, 0) without them."""
+    def _raw_extra(self, Q: np.ndarray) -> np.ndarray:
+        """The extra pairs' clearances (m, k) [m]; (m, 0) without them."""
         if self._extra is None:
             return np.zeros((len(Q), 0))
-        return np.asarray(self._extra(Q), dtype=float).reshape(len(Q), -1) - self._margin
+        return np.asarray(self._extra(Q), dtype=float).reshape(len(Q), -1)

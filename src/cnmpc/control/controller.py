@@ -13,13 +13,7 @@ import numpy as np
 from cnmpc._validate import as_array, finite_time
 from cnmpc.control import kernels
 from cnmpc.control.budget import as_budget
-from cnmpc.control.clearance_guard import (
-    TOLERANCE,
-    Motion,
-    all_clearances,
-    guard_velocity,
-    tracking_shortfall,
-)
+from cnmpc.control.clearance_guard import TOLERANCE, Motion, guard_velocity
 from cnmpc.control.collision_guard import collision_clearances, sphere_clearances
 from cnmpc.control.command import Command, StepStatus
 from cnmpc.control.guard_motion import brake_times
@@ -34,7 +28,7 @@ from cnmpc.robot.point_map import PointMap
 from cnmpc.servo.ramp import RampTimes
 from cnmpc.solvers import Guess, SolveResult, make_backend
 from cnmpc.solvers.base import SplitBackend
-from cnmpc.solvers.codegen import codegen_choice
+from cnmpc.solvers.codegen import CodegenOptions, codegen_choice, compile_library
 from cnmpc.tasks import Path
 from cnmpc.tasks.pose import Pose
 from cnmpc.tasks.pose_target import PoseTarget
@@ -111,11 +105,12 @@ class Controller:
         self.backend = make_backend(solver, self.transcription, solver_options)
         self._split = isinstance(self.backend, SplitBackend)  # real-time iteration: see step()
         self._p = np.zeros(self.transcription.params.size)
-        self._positions = PointMap(_points_at(problem))  # Q (m, n) -> (m, nR, 3) [m]
+        codegen = codegen_choice(None)
+        self._positions = PointMap(_points_at(problem, codegen))  # Q (m, n) -> (m, nR, 3) [m]
         self._d_min = np.array([tp.d_min for tp in problem.test_points])
         # Sphere clearances (slot choice and guard, ~5 calls per step), compiled where generated
         # code is on by default ($CNMPC_CODEGEN, a working compiler), else interpreted.
-        self._spheres = sphere_clearances(self.transcription, codegen_choice(None))
+        self._spheres = sphere_clearances(self.transcription, codegen)
         self._collision_clearances = collision_clearances(self.transcription, self._spheres)
         self._dv_max = self.transcription.dv_max
         # Stage index blocks (N+1, nx) and (N, nu), stacked once: step() is sub-millisecond.
@@ -157,7 +152,7 @@ class Controller:
         self._plan: np.ndarray | None = None  # velocities still usable after a failure
         self._last_v = self._start_velocity(v0)
         # (t, q) the last command leads to at the next step, and the guard's margin for the
-        # plant's tracking [m] (see _tracking_margin).
+        # plant's tracking [m] (see _expected_q).
         self._expected: tuple[float, np.ndarray] | None = None
         self._track_margin = 0.0
         task = self.problem.task
@@ -297,8 +292,7 @@ class Controller:
         if pb.obstacles.mode.constraint or extra is not None:
             v_cmd = v
             checked = obs if pb.obstacles.mode.constraint else self._no_obstacles
-            self._track_margin = self._tracking_margin(q, t, checked)
-            v, scale = guard_velocity(
+            guarded = guard_velocity(
                 self._positions,
                 self._d_min,
                 checked,
@@ -308,9 +302,11 @@ class Controller:
                 motion=self._motion(q, last),
                 family=lambda a: self._clamp(a * v_cmd, q, last),
                 extra=extra,
-                margin=self._track_margin,
+                margin=TRACKING_DECAY * self._track_margin,
+                expected=self._expected_q(t),
             )
-            if scale < 1.0:
+            v, self._track_margin = guarded.v, guarded.margin
+            if guarded.scale < 1.0:
                 status = StepStatus.GUARDED if status is StepStatus.SOLVED else status
         self._last_v = v
         self._expected = (t + pb.Ts, q + 0.5 * pb.Ts * (last + v))  # the ramp's end
@@ -463,23 +459,16 @@ class Controller:
         braking stays a safe choice at the next step), at a few instants per sample."""
         return self._ramp_brake.motion(q, v_last)
 
-    def _tracking_margin(self, q: np.ndarray, t: float, obstacles: Obstacles) -> float:
-        """The guard's room for the plant's tracking [m]: how much nearer than the last command
-        would have taken it (the stream's ramp, exactly) the measured ``q`` is to anything the
-        guard checks, against the same obstacles; the largest of the last steps, fading by
-        :data:`TRACKING_DECAY`. 0 for a plant that follows the stream (the kinematic one)."""
-        shortfall, expected = 0.0, self._expected
-        if expected is not None and abs(t - expected[0]) <= 0.5 * self.problem.Ts:
-            C = all_clearances(
-                self._positions,
-                self._d_min,
-                obstacles,
-                self._collision_clearances,
-                np.zeros(2),
-                np.stack([expected[1], q]),
-            )
-            shortfall = tracking_shortfall(C[0], C[1])
-        return max(shortfall, TRACKING_DECAY * self._track_margin)
+    def _expected_q(self, t: float) -> np.ndarray | None:
+        """Where the last command should have taken the robot by ``t`` [s] (the stream's ramp,
+        exactly), if it was the last step's; the guard keeps room for how much nearer than
+        there the measured q is to anything it checks (the plant's tracking), the largest of
+        the last steps, fading by :data:`TRACKING_DECAY`: 0 for a plant that follows the
+        stream (the kinematic one)."""
+        expected = self._expected
+        if expected is None or abs(t - expected[0]) > 0.5 * self.problem.Ts:
+            return None
+        return expected[1]
 
     def _start_velocity(self, v0: object) -> np.ndarray:
         """``v0`` checked (finite, one per joint) and within the velocity limits; 0 if None."""
@@ -503,8 +492,10 @@ class Controller:
         return self._positions(w[self._qi])
 
 
-def _points_at(problem: Problem) -> cs.Function:
-    """``q -> P (3 × nR)``: every test point's world position [m]."""
+def _points_at(problem: Problem, codegen: CodegenOptions | None) -> cs.Function:
+    """``q -> P (3 × nR)``: every test point's world position [m]; on generated C when
+    ``codegen`` is given (compiled once, cached on disk: 0.1 s the first time; then the
+    guard's 38 configurations take 11 µs instead of 35, the same values)."""
     robot, points = problem.robot, problem.test_points
     q = cs.SX.sym("q", robot.n_joints)
     frames = robot.link_frames_sym(q)
@@ -513,7 +504,10 @@ def _points_at(problem: Problem) -> cs.Function:
         T = frames[robot.link_index(tp.link)]
         cols.append(T[:3, :3] @ cs.DM(tp.offset) + T[:3, 3])
     P = cs.horzcat(*cols) if cols else cs.SX(3, 0)
-    return cs.Function("test_points", [q], [P])
+    fun = cs.Function("test_points", [q], [P])
+    if codegen is None:
+        return fun
+    return compile_library(fun.name(), [fun], codegen).functions[fun.name()]
 
 
 def as_pose(value: object) -> Pose:

@@ -32,6 +32,10 @@ FLAGS: tuple[str, ...] = ("-O3", "-march=native", "-fno-math-errno", "-fPIC", "-
 #: the arrays' addresses, ~3 µs each) is more than it saves, and so are the products' dozen
 #: NumPy calls (68 → 20 µs for 8 test points and 2 obstacle points).
 DIFFERENCE_PAIRS = 2048
+#: From this many pairs a clearance goes to C: its call costs ~9 µs (the arrays' addresses),
+#: NumPy's differences 8 µs at 16 pairs, 12 at 160 and 27 at 608 (the guard's 38 configurations,
+#: 8 test points, 2 obstacle points), where C takes 10.
+C_PAIRS = 128
 _CHUNK = 1 << 21  # NumPy: distance-matrix entries per chunk of stages (16 MB of float64)
 
 _P = ctypes.c_void_p
@@ -81,14 +85,14 @@ def pair_clearances(P: np.ndarray, d_min: np.ndarray, obstacle_points: np.ndarra
     distances ``d_min`` (nR,) [m] and obstacle points (..., m, 3) [m] (broadcast over leading
     axes).
 
-    Up to :data:`DIFFERENCE_PAIRS` pairs, and for leading axes other than one of configurations,
-    NumPy; else C. NumPy's many pairs go as ``‖p − o‖² = ‖p‖² + ‖o‖² − 2p·o``, one matrix
+    Below :data:`C_PAIRS` pairs, and for leading axes other than one of configurations, NumPy;
+    else C. NumPy's many pairs go as ``‖p − o‖² = ‖p‖² + ‖o‖² − 2p·o``, one matrix
     product about the test points' centre: its rounding (~1e-15 m² at metre scale) moves a
     distance by ~1e-14 m at the minimum distances (d ≥ 0.05 m) and by at most ~3e-8 m at
     d → 0, where a pair is centimetres inside anyway; both are far below the guard's tolerance.
     """
     pairs = P.size // 3 * obstacle_points.shape[-2]
-    lib = library() if pairs > DIFFERENCE_PAIRS else None
+    lib = library() if pairs >= C_PAIRS else None
     if lib is not None and P.ndim in (2, 3) and obstacle_points.ndim in (2, P.ndim):
         return _c_pair_clearances(lib, P, d_min, obstacle_points)
     return _numpy_pair_clearances(P, d_min, obstacle_points, pairs)

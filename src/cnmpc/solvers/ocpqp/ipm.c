@@ -815,8 +815,8 @@ static int equality_lq(ws_t *w, const double *g, const double *lbx) {
  * (4-12). 1 if so
  * (z, pi, t, lam and res[] hold it; iter counts the sets tried); 0 if not, with act as last
  * tried. */
-#define GUESS_TRIES 6
-#define GUESS_CHANGES 8
+#define GUESS_TRIES 10
+#define GUESS_CHANGES 16
 static int guessed_solution(ws_t *w, const double *g, const double *lbx) {
   int ns = w->ns;
   double *act = w->act;

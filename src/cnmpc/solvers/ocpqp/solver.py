@@ -68,8 +68,8 @@ class OcpQpSettings:
             ``tol_comp``, they never apply.
         guess_active_set: first solve the QP by its active set, guessed: the last
             solution's active inequalities as equalities and the others dropped (one
-            Riccati factorisation and two or three solves), then up to five primal-dual
-            active-set exchanges of at most 8 inequalities each (the equalities of negative
+            Riccati factorisation and two or three solves), then up to nine primal-dual
+            active-set exchanges of at most 16 inequalities each (the equalities of negative
             multiplier dropped, the broken inequalities added). A set whose solution satisfies the dropped inequalities,
             has multipliers of the right signs and meets the tolerances gives the QP's
             solution. On the first solve nothing is active: the QP without its
