@@ -58,7 +58,9 @@ def test_command_towards_an_obstacle_is_scaled_to_stop_at_its_minimum_distance()
     v = np.linalg.pinv(J) @ np.array([0.0, 0.0, -1.0])
     v *= 0.9 / np.max(np.abs(v) / robot.v_max)
     assert _clearances(robot, FIXED_Q0 + TS * v, points, obs.points).min() < 0
-    v_safe, alpha, _ = guard_velocity(_positions(robot, points), _d_min(points), obs, FIXED_Q0, v, TS)
+    v_safe, alpha, _ = guard_velocity(
+        _positions(robot, points), _d_min(points), obs, FIXED_Q0, v, TS
+    )
     assert 0.0 < alpha < 1.0
     np.testing.assert_allclose(v_safe, alpha * v)
     after = _clearances(robot, FIXED_Q0 + TS * v_safe, points, obs.points).min()
