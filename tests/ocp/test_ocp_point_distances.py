@@ -126,3 +126,20 @@ def test_the_c_kernels_agree_with_numpy(monkeypatch) -> None:
     monkeypatch.setattr(pd, "library", lambda compiler="gcc": None)
     np.testing.assert_allclose(pd.min_squared_distances(robot, obs, 0.1), c_d2, atol=1e-12)
     np.testing.assert_allclose(pd.pair_clearances(robot, d_min, obs.points), c_pairs, atol=1e-12)
+
+
+@pytest.mark.parametrize(
+    ("rows", "m", "k"), [(10, 1000, 4), (3, 5000, 1), (4, 800, 800), (2, 7, 3)]
+)
+def test_smallest_k_is_a_stable_sorts_first_k(path: str, rows: int, m: int, k: int) -> None:
+    """The k smallest of each row, in order of value and ties by index (values rounded to
+    make ties, and the k-th often tied), as ``np.argsort(kind="stable")`` gives them."""
+    values = np.round(np.random.default_rng(m + k).uniform(0.0, 2.0, (rows, m)), 2)
+    got = pd.smallest_k(values, k)
+    assert got.shape == (rows, k)
+    np.testing.assert_array_equal(got, np.argsort(values, axis=1, kind="stable")[:, :k])
+
+
+def test_smallest_k_names_a_bad_k() -> None:
+    with pytest.raises(ValueError, match="0 < k ≤ 5, got k = 6"):
+        pd.smallest_k(np.zeros((2, 5)), 6)

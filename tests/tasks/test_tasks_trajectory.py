@@ -101,3 +101,20 @@ def test_from_callable_errors():
 def test_from_poses_rejects_non_poses_with_input_error():
     with pytest.raises(InputError, match="Pose"):
         Trajectory.from_poses([0.0, 1.0], [np.eye(4), np.eye(4)])
+
+
+def test_reference_poses_are_each_times_reference() -> None:
+    """Many times at once: the same bits as :meth:`reference` at each (held before the first
+    stamp and after the last), for time-stamped poses and for a callable."""
+    times, poses = _poses(6, seed=2)
+    stamped = Trajectory.from_poses(times, poses)
+    callable_ = Trajectory.from_callable(stamped.reference, stamped.t_end, stamped.t_start)
+    ts = np.concatenate([np.linspace(times[0] - 1.0, times[-1] + 1.0, 57), times])
+    for traj in (stamped, callable_):
+        P, R = traj.reference_poses(ts)
+        assert P.shape == (len(ts), 3) and R.shape == (len(ts), 3, 3)
+        for t, p, r in zip(ts, P, R, strict=True):
+            ref = traj.reference(t)
+            np.testing.assert_array_equal(p, ref.p)
+            np.testing.assert_array_equal(r, ref.R)
+    assert stamped.spline is not None and callable_.spline is None

@@ -23,7 +23,7 @@ from cnmpc.errors import InputError
 from cnmpc.ocp.collision_bodies import SphereClearances
 from cnmpc.ocp.obstacles import Obstacles, slot_clearances
 from cnmpc.ocp.problem import Problem
-from cnmpc.ocp.transcription import reference_row, transcribe
+from cnmpc.ocp.transcription import reference_row, reference_rows, transcribe
 from cnmpc.robot.point_map import PointMap
 from cnmpc.servo.ramp import RampTimes
 from cnmpc.solvers import Guess, SolveResult, make_backend
@@ -414,26 +414,25 @@ class Controller:
 
     def _references(self, t: float) -> np.ndarray:
         """Reference poses of stages 1..N, at ``t + k·Ts``, packed as the parameters want them
-        (N, 12) (:func:`~cnmpc.ocp.transcription.reference_row`). One costs about 0.1 ms
-        (spline and rotation checks) and consecutive steps share N−1 of them, so they are
-        cached by time; a pose target's are packed once."""
+        (N, 12) (:func:`~cnmpc.ocp.transcription.reference_row`). Consecutive steps share N−1
+        of them, so they are cached by time; a pose target's are packed once."""
         pb, cache = self.problem, self._ref_cache
-        if isinstance(pb.task, PoseTarget):  # one pose for every stage and step
+        task, N, Ts = pb.task, pb.horizon, pb.Ts
+        if isinstance(task, PoseTarget):  # one pose for every stage and step
             if self._pose_refs is None:
-                self._pose_refs = np.tile(reference_row(pb.task.target), (pb.horizon, 1))
+                self._pose_refs = np.tile(reference_row(task.target), (N, 1))
             return self._pose_refs
-        refs = []
-        for k in range(1, pb.horizon + 1):
-            key = round((t + k * pb.Ts) * 1e6)  # [µs]
-            row = cache.get(key)
-            if row is None:
-                row = cache[key] = reference_row(pb.task.reference(t + k * pb.Ts))
-            refs.append(row)
-        if len(cache) > 2 * pb.horizon:  # drop the past
+        keys = [round((t + k * Ts) * 1e6) for k in range(1, N + 1)]  # [µs]
+        missing = [k for k, key in enumerate(keys, start=1) if key not in cache]
+        if missing:
+            rows = reference_rows(*task.reference_poses(np.array([t + k * Ts for k in missing])))
+            for k, row in zip(missing, rows, strict=True):
+                cache[keys[k - 1]] = row
+        if len(cache) > 2 * N:  # drop the past
             now = round(t * 1e6)
             for key in [key for key in cache if key <= now]:
                 del cache[key]
-        return np.array(refs)  # (N, 12); np.stack costs 4× more (N = 10)
+        return np.array([cache[key] for key in keys])  # (N, 12); np.stack costs 4× more
 
     def _prepare(self, guess: Guess) -> None:
         """The preparation of a split backend; an error in it leaves nothing prepared, which
@@ -518,6 +517,8 @@ def as_pose(value: object) -> Pose:
 def _same_slots(a: np.ndarray, b: np.ndarray, n_points: int) -> bool:
     """Whether two packed obstacle-slot blocks hold the same points per test point, in any
     order."""
+    if np.array_equal(a, b):  # slots go nearest first: the same points mostly keep their order
+        return True
     a, b = a.reshape(n_points, -1, 7).tolist(), b.reshape(n_points, -1, 7).tolist()
     # Sets of rows: 100× faster than np.unique(axis=0) on these (K, 7) blocks (3 ms a step
     # with 10 test points).

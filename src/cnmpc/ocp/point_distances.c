@@ -73,3 +73,24 @@ int cnmpc_pair_clearances(int c, int nr, int m, const double *P, const double *d
   free(ox);
   return 0;
 }
+
+/* idx (nr x k) = for each row i of d2 (nr x m), the indices of its k smallest entries in order
+ * of value, ties by index: the first k of a stable sort (what NumPy's fallback takes), by
+ * insertion into a sorted list of k, one pass over the row. 0 < k <= m. */
+void cnmpc_smallest_k(int nr, int m, int k, const double *d2, long long *idx) {
+  for (int i = 0; i < nr; i++) {
+    const double *row = d2 + (long long)i * m;
+    long long *best = idx + (long long)i * k;
+    int n = 0; /* entries in best so far */
+    for (int j = 0; j < m; j++) {
+      double v = row[j];
+      if (n == k && !(v < row[best[k - 1]])) continue; /* not below the k-th: a tie keeps it */
+      int pos = n < k ? n++ : k - 1;
+      while (pos > 0 && v < row[best[pos - 1]]) {
+        best[pos] = best[pos - 1];
+        pos--;
+      }
+      best[pos] = j;
+    }
+  }
+}

@@ -43,6 +43,7 @@ _I = ctypes.c_int
 _SIGNATURES: native_build.Signatures = {
     "cnmpc_min_sq_distances": (_I, [_I, _I, _I, _P, _P, _P, ctypes.c_double, _P]),
     "cnmpc_pair_clearances": (_I, [_I, _I, _I, _P, _P, _P, _I, _P]),
+    "cnmpc_smallest_k": (None, [_I, _I, _I, _P, _P]),
 }
 
 
@@ -77,6 +78,23 @@ def min_squared_distances(robot_points: np.ndarray, obstacles: Obstacles, dt: fl
         h, n_r, m, P.ctypes.data, pts.ctypes.data, vp, dt, out.ctypes.data
     ):
         raise MemoryError("point distances: out of memory")
+    return out
+
+
+def smallest_k(values: np.ndarray, k: int) -> np.ndarray:
+    """The column indices (rows, k) of each row's k smallest ``values`` (rows, m), in order of
+    value, ties by index: the first k of a stable sort, in C for large rows (one pass, where
+    ``argpartition`` took 41 µs for 10 rows of 1000) and in NumPy otherwise, the same indices.
+    Needs 0 < k ≤ m."""
+    rows, m = values.shape
+    if not 0 < k <= m:
+        raise ValueError(f"smallest_k needs 0 < k ≤ {m}, got k = {k}")
+    lib = library() if rows * m > DIFFERENCE_PAIRS else None
+    if lib is None:
+        return np.argsort(values, axis=1, kind="stable")[:, :k]
+    v = np.ascontiguousarray(values, dtype=float)
+    out = np.empty((rows, k), dtype=np.int64)
+    lib.cnmpc_smallest_k(rows, m, k, v.ctypes.data, out.ctypes.data)
     return out
 
 

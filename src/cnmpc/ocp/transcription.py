@@ -387,6 +387,13 @@ def reference_row(pose: Pose) -> np.ndarray:
     return np.concatenate([pose.p, pose.R.T.ravel()])
 
 
+def reference_rows(positions: np.ndarray, rotations: np.ndarray) -> np.ndarray:
+    """:func:`reference_row` of k poses at once (k, 12), from positions (k, 3) [m] and
+    rotation matrices (k, 3, 3)."""
+    k = len(positions)
+    return np.concatenate([positions, np.swapaxes(rotations, 1, 2).reshape(k, 9)], axis=1)
+
+
 def transcribe(problem: Problem) -> Transcription:
     """Build the NLP of ``problem`` symbolically, once."""
     pb = problem

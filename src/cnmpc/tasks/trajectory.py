@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 from collections.abc import Callable, Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 
@@ -25,6 +25,9 @@ class Trajectory:
     fn: Callable[[float], Pose]
     t_start: float
     t_end: float
+    #: The interpolation of time-stamped poses (:meth:`from_poses`), for
+    #: :meth:`reference_poses`; ``None`` for a callable.
+    spline: PoseSpline | None = field(default=None, repr=False)
 
     @classmethod
     def from_poses(cls, times: Sequence[float], poses: Sequence[Pose]) -> Trajectory:
@@ -37,7 +40,7 @@ class Trajectory:
                 f"trajectory needs one pose per time stamp: {len(t)} times, {len(poses)} poses"
             )
         spline = PoseSpline.fit(t, np.array([p.p for p in poses]), np.array([p.R for p in poses]))
-        return cls(lambda s: Pose(*spline.pose(s)), float(t[0]), float(t[-1]))
+        return cls(lambda s: Pose(*spline.pose(s)), float(t[0]), float(t[-1]), spline)
 
     @classmethod
     def from_callable(
@@ -62,6 +65,19 @@ class Trajectory:
                 f"trajectory function must return a cnmpc.Pose, got {type(pose).__name__}"
             )
         return pose
+
+    def reference_poses(self, times: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """The desired poses at ``times`` (k,) [s], the same as :meth:`reference` at each:
+        positions (k, 3) [m] and rotation matrices (k, 3, 3). Time-stamped poses skip the
+        :class:`Pose` checks (the spline's rotations are rotations by construction), which
+        took 15 of the 27 µs a control step spent on its new reference."""
+        times = np.clip(np.asarray(times, dtype=float), self.t_start, self.t_end).tolist()
+        if self.spline is not None:
+            pairs = [self.spline.pose(t) for t in times]
+        else:
+            pairs = [(pose.p, pose.R) for pose in map(self.reference, times)]
+        positions = np.array([p for p, _ in pairs]).reshape(-1, 3)
+        return positions, np.array([R for _, R in pairs]).reshape(-1, 3, 3)
 
     @property
     def duration(self) -> float:
