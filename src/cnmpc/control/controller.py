@@ -20,6 +20,7 @@ from cnmpc.control.guard_motion import brake_times
 from cnmpc.control.safety import brake_within_limits, decelerate
 from cnmpc.control.warm_start import Shift, shift_guess, shift_index
 from cnmpc.errors import InputError
+from cnmpc.ocp import point_distances
 from cnmpc.ocp.collision_bodies import SphereClearances
 from cnmpc.ocp.obstacles import Obstacles, slot_clearances
 from cnmpc.ocp.problem import Problem
@@ -117,7 +118,10 @@ class Controller:
         self._xi = np.stack(self.transcription.x_idx)
         self._ui = np.stack(self.transcription.u_idx)
         self._qi = self._xi[:, : problem.robot.n_joints]  # joints of x_0..x_N in w
-        self._shifts: dict[int, Shift] = {}  # warm-start gathers by stages shifted
+        # Warm-start gathers by stages shifted; the usual one made now (0.2 ms), not at step 2.
+        self._shifts: dict[int, Shift] = {1: shift_index(self.transcription, 1)}
+        if problem.test_points:  # the guard's distance kernels loaded now, not at step 1
+            point_distances.library()
         self._guard_times = brake_times(problem.Ts, GUARD_INSTANTS, BRAKE_SAMPLES)
         self._no_obstacles = Obstacles.coerce(None)  # what the guard checks in cost modes
         guard_ramp = RampTimes.at(problem.robot.j_max, problem.Ts, self._guard_times[0])
