@@ -262,3 +262,27 @@ def test_every_horizon_shares_one_library(first_step_of, cg: CodegenOptions) -> 
     assert a.success and b.success and ra is not None and rb is not None
     assert ra.iterations == rb.iterations > 1
     assert _close(a.w, b.w) and _close(a.lam_g, b.lam_g)
+
+
+def test_the_default_builds_the_stages_at_o2_and_options_keep_their_flags(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    """``codegen=True`` (and the default) compiles the stage Functions with
+    :data:`~cnmpc.solvers.rti.backend.STAGE_FLAGS`; a ``CodegenOptions`` keeps its own."""
+    import json
+
+    from cnmpc.solvers.rti.backend import STAGE_FLAGS
+
+    if not compiler_works():
+        pytest.skip("no C compiler")
+    monkeypatch.setenv("CNMPC_CACHE_DIR", str(tmp_path / "default"))
+    tr = _problem("fixed-pose")
+    default = RtiBackend(tr, {"codegen": True})
+    given = RtiBackend(tr, {"codegen": CodegenOptions(cache_dir=tmp_path / "given")})
+
+    def flags(backend: RtiBackend) -> tuple[str, ...]:
+        meta = json.loads((backend.library_path.parent / "meta.json").read_text())
+        return tuple(meta["flags"])
+
+    assert flags(default) == STAGE_FLAGS
+    assert flags(given) == CodegenOptions().flags != STAGE_FLAGS

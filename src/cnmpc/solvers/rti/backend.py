@@ -26,7 +26,7 @@ import numpy as np
 from cnmpc.errors import InputError
 from cnmpc.ocp.transcription import Transcription
 from cnmpc.solvers.base import Guess, SolveResult
-from cnmpc.solvers.codegen import codegen_choice, compile_library
+from cnmpc.solvers.codegen import CodegenOptions, codegen_choice, compile_library
 from cnmpc.solvers.rti.buffers import Evaluator
 from cnmpc.solvers.rti.compiled import (
     CompiledFeedback,
@@ -50,6 +50,11 @@ from cnmpc.solvers.rti.stage_map import map_stages
 from cnmpc.solvers.rti.stage_split import split_by_stage
 
 EXACT_FLOOR = 1e-6  # eigenvalue floor of the convexified exact Hessian (demonstration only)
+#: Compiler flags for the stage Functions (up to 25 k operations each) unless the caller gives
+#: a ``CodegenOptions``: at -O2 the linearisation takes 0.092 ms on
+#: mobile-trajectory-constrained against 0.126 ms at the library's default -O1, for a first
+#: build of 7.6 s against 3.0 s (-O3: 0.092 ms, 9.1 s; 2026-12-18, docs/solvers.md).
+STAGE_FLAGS: tuple[str, ...] = ("-O2", "-march=native")
 
 
 class RtiBackend:
@@ -111,6 +116,8 @@ class RtiBackend:
                 _tag(tr), lin, qp, tr.n_w, cg
             )
         elif cg is not None:  # only the linearisation: the QP is riccati's C or interpreted
+            if staged is not None and not isinstance(opts.codegen, CodegenOptions):
+                cg = replace(cg, flags=STAGE_FLAGS)
             functions = staged.functions if staged is not None else (lin,)
             if staged is not None and merit_fn is not None:  # the same cut, the same library
                 merit_staged = map_stages(split_by_stage(merit_fn, tr))
