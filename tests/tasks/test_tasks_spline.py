@@ -69,6 +69,21 @@ def test_numeric_pose_is_scipys_bit_for_bit(m):
 
 
 @pytest.mark.parametrize("m", [2, 3, 5, 9])
+def test_many_poses_at_once_are_each_poses_bits(m):
+    """poses() at once: the bits of pose() at each parameter, knots and both sides of the
+    range (clamped) included."""
+    knots, P, R = _data(m, seed=40 + m)
+    spline = PoseSpline.fit(knots, P, R)
+    s = np.concatenate([np.random.default_rng(m).uniform(knots[0] - 1, knots[-1] + 1, 60), knots])
+    positions, rotations = spline.poses(s)
+    assert positions.shape == (len(s), 3) and rotations.shape == (len(s), 3, 3)
+    for si, p, Rm in zip(s, positions, rotations, strict=True):
+        p1, R1 = spline.pose(si)
+        np.testing.assert_array_equal(p, p1)
+        np.testing.assert_array_equal(Rm, R1)
+
+
+@pytest.mark.parametrize("m", [2, 3, 5, 9])
 def test_symbolic_equals_numeric_at_random_s(m):
     knots, P, R = _data(m, seed=10 + m)
     spline = PoseSpline.fit(knots, P, R)

@@ -111,10 +111,11 @@ def test_reference_poses_are_each_times_reference() -> None:
     callable_ = Trajectory.from_callable(stamped.reference, stamped.t_end, stamped.t_start)
     ts = np.concatenate([np.linspace(times[0] - 1.0, times[-1] + 1.0, 57), times])
     for traj in (stamped, callable_):
-        P, R = traj.reference_poses(ts)
-        assert P.shape == (len(ts), 3) and R.shape == (len(ts), 3, 3)
-        for t, p, r in zip(ts, P, R, strict=True):
-            ref = traj.reference(t)
-            np.testing.assert_array_equal(p, ref.p)
-            np.testing.assert_array_equal(r, ref.R)
+        for times in (ts, ts[:2], ts[:1]):  # one evaluation for all, and one per time
+            P, R = traj.reference_poses(times)
+            assert P.shape == (len(times), 3) and R.shape == (len(times), 3, 3)
+            for t, p, r in zip(times, P, R, strict=True):
+                ref = traj.reference(t)
+                np.testing.assert_array_equal(p, ref.p)
+                np.testing.assert_array_equal(r, ref.R)
     assert stamped.spline is not None and callable_.spline is None

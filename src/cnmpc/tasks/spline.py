@@ -40,6 +40,23 @@ def quat_to_matrix(q: cs.SX | np.ndarray | list[float]) -> cs.SX | np.ndarray:
     return np.array(rows, dtype=float) / n2
 
 
+def quats_to_matrices(q: np.ndarray) -> np.ndarray:
+    """:func:`quat_to_matrix` of each row of ``q`` (k, 4), the same bits: (k, 3, 3)."""
+    w, x, y, z = q[:, 0], q[:, 1], q[:, 2], q[:, 3]
+    out = np.empty((len(q), 3, 3))
+    out[:, 0, 0] = w * w + x * x - y * y - z * z
+    out[:, 0, 1] = 2 * (x * y - w * z)
+    out[:, 0, 2] = 2 * (x * z + w * y)
+    out[:, 1, 0] = 2 * (x * y + w * z)
+    out[:, 1, 1] = w * w - x * x + y * y - z * z
+    out[:, 1, 2] = 2 * (y * z - w * x)
+    out[:, 2, 0] = 2 * (x * z - w * y)
+    out[:, 2, 1] = 2 * (y * z + w * x)
+    out[:, 2, 2] = w * w - x * x - y * y + z * z
+    out /= (w * w + x * x + y * y + z * z)[:, None, None]
+    return out
+
+
 def matrices_to_quats(rotations: np.ndarray) -> np.ndarray:
     """Unit quaternions ``(w, x, y, z)`` of a sequence of rotation matrices, sign-aligned so that
     consecutive quaternions have a non-negative dot product (the short way round)."""
@@ -110,6 +127,19 @@ class PoseSpline:
         c = coeffs[:, i]  # (4, 3 + 4): position, then quaternion
         v = c[3] + c[2] * x + c[1] * x2 + c[0] * (x2 * x)
         return v[:3], quat_to_matrix(v[3:].tolist())
+
+    def poses(self, s: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """:meth:`pose` at each of ``s`` (k,) at once, the same bits: positions (k, 3) [m] and
+        rotation matrices (k, 3, 3). About 70 µs whatever k (NumPy's calls), against 10 µs
+        per :meth:`pose`."""
+        s = np.clip(np.asarray(s, dtype=float), self.s_min, self.s_max)
+        coeffs = self._pieces[1]
+        i = np.clip(np.searchsorted(self.knots, s, side="right") - 1, 0, len(self.knots) - 2)
+        x = (s - self.knots[i])[:, None]
+        x2 = x * x
+        c = coeffs[:, i]  # (4, k, 7)
+        v = c[3] + c[2] * x + c[1] * x2 + c[0] * (x2 * x)
+        return v[:, :3], quats_to_matrices(v[:, 3:])
 
     @cached_property
     def _pieces(self) -> tuple[list[float], np.ndarray]:

@@ -14,6 +14,11 @@ from cnmpc.tasks.pose import Pose, check_poses
 from cnmpc.tasks.spline import PoseSpline
 
 
+#: From this many times :meth:`Trajectory.reference_poses` evaluates the spline once for all
+#: (~70 µs) rather than once per time (~12 µs each).
+VECTORISE_FROM = 6
+
+
 @dataclass(frozen=True, eq=False)
 class Trajectory:
     """Desired pose as a function of time. Before the first and after the last time stamp the
@@ -70,8 +75,13 @@ class Trajectory:
         """The desired poses at ``times`` (k,) [s], the same as :meth:`reference` at each:
         positions (k, 3) [m] and rotation matrices (k, 3, 3). Time-stamped poses skip the
         :class:`Pose` checks (the spline's rotations are rotations by construction), which
-        took 15 of the 27 µs a control step spent on its new reference."""
-        times = np.clip(np.asarray(times, dtype=float), self.t_start, self.t_end).tolist()
+        took 15 of the 27 µs a control step spent on its new reference, and from
+        :data:`VECTORISE_FROM` times on are evaluated at once (a real-time loop's measured
+        times miss the cache at every stage)."""
+        times = np.clip(np.asarray(times, dtype=float), self.t_start, self.t_end)
+        if self.spline is not None and len(times) >= VECTORISE_FROM:
+            return self.spline.poses(times)
+        times = times.tolist()
         if self.spline is not None:
             pairs = [self.spline.pose(t) for t in times]
         else:
