@@ -13,7 +13,6 @@ from cnmpc.errors import InputError
 from cnmpc.tasks.pose import Pose, check_poses
 from cnmpc.tasks.spline import PoseSpline
 
-
 #: From this many times :meth:`Trajectory.reference_poses` evaluates the spline once for all
 #: (~70 µs) rather than once per time (~12 µs each).
 VECTORISE_FROM = 6
