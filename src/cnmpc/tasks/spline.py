@@ -41,19 +41,22 @@ def quat_to_matrix(q: cs.SX | np.ndarray | list[float]) -> cs.SX | np.ndarray:
 
 
 def quats_to_matrices(q: np.ndarray) -> np.ndarray:
-    """:func:`quat_to_matrix` of each row of ``q`` (k, 4), the same bits: (k, 3, 3)."""
-    w, x, y, z = q[:, 0], q[:, 1], q[:, 2], q[:, 3]
+    """:func:`quat_to_matrix` of each row of ``q`` (k, 4), the same bits (each product
+    formed once, as the scalar code forms it): (k, 3, 3)."""
+    w, x, y, z = q.T
+    ww, xx, yy, zz = w * w, x * x, y * y, z * z
+    xy, xz, yz, wx, wy, wz = x * y, x * z, y * z, w * x, w * y, w * z
     out = np.empty((len(q), 3, 3))
-    out[:, 0, 0] = w * w + x * x - y * y - z * z
-    out[:, 0, 1] = 2 * (x * y - w * z)
-    out[:, 0, 2] = 2 * (x * z + w * y)
-    out[:, 1, 0] = 2 * (x * y + w * z)
-    out[:, 1, 1] = w * w - x * x + y * y - z * z
-    out[:, 1, 2] = 2 * (y * z - w * x)
-    out[:, 2, 0] = 2 * (x * z - w * y)
-    out[:, 2, 1] = 2 * (y * z + w * x)
-    out[:, 2, 2] = w * w - x * x - y * y + z * z
-    out /= (w * w + x * x + y * y + z * z)[:, None, None]
+    out[:, 0, 0] = ww + xx - yy - zz
+    out[:, 0, 1] = 2 * (xy - wz)
+    out[:, 0, 2] = 2 * (xz + wy)
+    out[:, 1, 0] = 2 * (xy + wz)
+    out[:, 1, 1] = ww - xx + yy - zz
+    out[:, 1, 2] = 2 * (yz - wx)
+    out[:, 2, 0] = 2 * (xz - wy)
+    out[:, 2, 1] = 2 * (yz + wx)
+    out[:, 2, 2] = ww - xx - yy + zz
+    out /= (ww + xx + yy + zz)[:, None, None]
     return out
 
 
