@@ -147,9 +147,8 @@ def guard_velocity(
     # (control/point_screen.py).
     tau_1, Q_1 = motion(family(1.0))
     checks = _Checks(positions, d_min, obstacles, extra, margin, q, tau_1, Q_1, expected)
-    margin = checks.margin
-    now, clear = checks.now, checks.now >= 0.0
-    depth_now = -now[~clear].sum()
+    margin, now, clear = checks.margin, checks.now, checks.now >= 0.0
+    depth_now = 0.0 if clear.all() else -now[~clear].sum()
     # Pairs inside by no more than TOLERANCE in total stay within it: with "no deeper than now
     # plus TOLERANCE" a pair held at a boundary crept 1 µm per step (Panda campaign scenes,
     # docs/collision.md). Deeper ones keep TOLERANCE of slack on their total.
@@ -215,36 +214,40 @@ class _Checks:
         Q = np.concatenate([*head, Q_1])
         P = positions(Q) if self._points else None
         E = self._raw_extra(Q)
-        static = obstacles.velocities is None
+        n_pairs = len(d_min) * len(obstacles) if self._points else 0
         # Few static points: every pair, now and along the motion, in one call.
-        whole = self._points and static and len(obstacles) < point_screen.SCREEN_FROM
+        whole = (
+            self._points
+            and obstacles.velocities is None
+            and len(obstacles) < point_screen.SCREEN_FROM
+        )
         if whole:
-            pairs = pair_clearances(P, d_min, obstacles.points)  # (len(Q), nR, m)
-            points_now = pairs[:h].reshape(h, -1)
+            pairs = pair_clearances(P, d_min, obstacles.points).reshape(len(Q), -1)
         elif self._points:
-            points_now = pair_clearances(P[:h], d_min, obstacles.points).reshape(h, -1)
+            pairs = pair_clearances(P[:h], d_min, obstacles.points).reshape(h, -1)
         else:
-            points_now = np.zeros((h, 0))
-        raw_now = np.concatenate([points_now, E[:h]], axis=1)
+            pairs = np.zeros((h, 0))
+        # Rows: now, expected, (whole: the motion's); the points' pairs, then the extra ones.
+        C = pairs if not E.shape[1] else np.concatenate([pairs, E[: len(pairs)]], axis=1)
         if expected is not None:  # the tracking's shortfall now
-            margin = max(margin, tracking_shortfall(raw_now[1], raw_now[0]))
+            margin = max(margin, tracking_shortfall(C[1], C[0]))
+        if margin:
+            C = C - margin
         self.margin = margin
-        self._E = E - margin
+        self.now = C[0]
+        self._clear = self.now >= 0.0
+        self._clear_extra = self._clear[n_pairs:]
         if self._points:
             self._p0 = P[0]
-            self._pairs_now = points_now[0].reshape(len(d_min), -1) - margin  # (nR, m)
+            self._pairs_now = C[0, :n_pairs].reshape(len(d_min), -1)  # (nR, m)
             vel = obstacles.velocities
             self._speed = np.zeros(len(obstacles)) if vel is None else np.linalg.norm(vel, axis=1)
-        self.now = raw_now[0] - margin
-        self._clear_extra = self._E[0] >= 0.0
         self._screen: point_screen.Screen | None = None
-        self._clear = self.now >= 0.0
         #: (clearances, pairs clear now) along the unscaled command's motion.
         if whole:
-            along = pairs[h:].reshape(len(Q_1), -1) - margin
-            self.first = np.concatenate([along, self._E[h:]], axis=1), self._clear
+            self.first = C[h:], self._clear
         else:
-            self.first = self._along(tau_1, None if P is None else P[h:], self._E[h:])
+            self.first = self._along(tau_1, None if P is None else P[h:], E[h:] - margin)
 
     def along(self, tau: np.ndarray, Q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Clearances (m, K') [m] at the instants τ (m,) [s] and configurations Q (m, n) of
