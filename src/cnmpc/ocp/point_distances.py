@@ -28,9 +28,10 @@ SOURCE = Path(__file__).with_name("point_distances.c")
 #: Vectorised for this CPU; ``-fno-math-errno`` lets ``sqrt`` vectorise (it sets no errno,
 #: its values are the same).
 FLAGS: tuple[str, ...] = ("-O3", "-march=native", "-fno-math-errno", "-fPIC", "-shared")
-#: Up to this many pairs NumPy differences them itself: below it a C call's fixed cost (taking
-#: the arrays' addresses, ~3 µs each) is more than it saves, and so are the products' dozen
-#: NumPy calls (68 → 20 µs for 8 test points and 2 obstacle points).
+#: Up to this many pairs NumPy (without a compiler) differences them itself rather than take
+#: the products (whose dozen NumPy calls cost more: 68 → 20 µs for 8 test points and 2
+#: obstacle points); and up to this many the slots' squared distances and their selection
+#: stay in NumPy (the pair clearances go to C from :data:`C_PAIRS`).
 DIFFERENCE_PAIRS = 2048
 #: From this many pairs a clearance goes to C: its call costs ~9 µs (the arrays' addresses),
 #: NumPy's differences 8 µs at 16 pairs, 12 at 160 and 27 at 608 (the guard's 38 configurations,

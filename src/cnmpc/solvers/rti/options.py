@@ -61,7 +61,8 @@ class RtiOptions:
             linearisation is small enough to build in about a minute
             (``compiled.AUTO_CODEGEN_LIMIT``), else the interpreted path with one log line;
             ``True`` or a ``CodegenOptions``: always (a missing compiler is an error);
-            ``False``: never.
+            ``False``: never. ``None`` and ``True`` build the stage Functions at ``-O2``
+            (``backend.STAGE_FLAGS``); a ``CodegenOptions`` keeps its own flags.
         max_constraints_per_stage: keep only this many obstacle constraint rows per stage in
             the QP, those with the smallest value at the linearisation point (default 8:
             validated in closed loop on every paper scenario, docs/solvers.md); ``None`` keeps
