@@ -142,7 +142,9 @@ def test_default_iterations_grow_with_the_horizon() -> None:
     pb = get_scenario("mobile-trajectory-constrained").problem
     short = RtiBackend(transcribe(pb))
     assert pb.horizon == 10 and short.max_iterations == 1 and short._merit is None
-    long = RtiBackend(transcribe(dataclasses.replace(pb, horizon=40)))
+    middle = RtiBackend(transcribe(dataclasses.replace(pb, horizon=40)))
+    assert middle.max_iterations == 2
+    long = RtiBackend(transcribe(dataclasses.replace(pb, horizon=41)))
     assert long.max_iterations == 8
     assert RtiBackend(transcribe(pb), {"max_iterations": 2}).max_iterations == 2
 

@@ -19,15 +19,18 @@ HESSIANS = ("gauss-newton", "exact")
 DEFAULT_SCREEN = 8
 #: QPs per control step by default (:mod:`.sqp`), by horizon: (longest Np, QPs). At Np = 10
 #: one QP tracks like ipopt on every paper scenario, and a converged SQP settles in front of
-#: fixed-pose-obstacles' obstacle (466 mm final error against ipopt's 4.6 mm).
-DEFAULT_ITERATIONS_BY_HORIZON: tuple[tuple[int, int], ...] = ((20, 1),)
+#: fixed-pose-obstacles' obstacle (466 mm final error against ipopt's 4.6 mm). Up to Np = 40
+#: two: on mobile-trajectory-constrained at Np = 40 (ipopt: 149.9 mm largest tracking error)
+#: 162.8 mm at a 2.35 ms median step, against 159.1 mm at 4.11 ms with 8 and the early exit
+#: (4.2 QPs a step), and every cap from 2 on stayed within 163 mm; at Np = 30 167.8 mm at
+#: 1.78 ms against 167.4 mm at 2.19 ms (2026-12-18, docs/solvers.md).
+DEFAULT_ITERATIONS_BY_HORIZON: tuple[tuple[int, int], ...] = ((20, 1), (40, 2))
 #: QPs per step beyond the horizons above. On mobile-trajectory-constrained at Np = 80
 #: (ipopt: 122.9 mm largest tracking error) most steps of the hard stretch (t = 15–23 s) do
 #: not converge within 5 QPs, and where the last iterate lands is chance: 5 QPs gave 122 mm
 #: with one setting of the QP solver's start and 432 mm with another, 4 gave 182 mm, 3
-#: 116 mm. 7, 8 and 10 gave 122.6–122.7 mm with both settings (docs/solvers.md); at Np = 40
-#: (ipopt: 149.9 mm) every cap from 2 on stayed within 163 mm. The early exit (``tol``) ends
-#: most steps at Np = 40 (4.2 QPs a step on average with 8).
+#: 116 mm, 2 327 mm (and no faster: 19.1 ms a step, the QPs far from converged need the
+#: interior point). 7, 8 and 10 gave 122.6–122.7 mm with both settings (docs/solvers.md).
 DEFAULT_LONG_HORIZON_ITERATIONS = 8
 #: [units of w: rad, m, …] The default convergence test ``‖Δw‖∞ ≤ tol``: an early exit for
 #: the steps that need fewer QPs; 1e-3 instead tracks the same (to 0.1 mm at Np = 80) and
