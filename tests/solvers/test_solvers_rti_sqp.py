@@ -18,7 +18,8 @@ from cnmpc.scenarios import get_scenario
 from cnmpc.solvers import Guess, make_backend
 from cnmpc.solvers.ocpqp import riccati_available
 from cnmpc.solvers.rti import RtiBackend
-from cnmpc.solvers.rti.sqp import Merit
+from cnmpc.solvers.rti.options import DEFAULT_DAMPING
+from cnmpc.solvers.rti.sqp import DAMPING_DOWN, DAMPING_MAX, DAMPING_MIN, DAMPING_UP, Damping, Merit
 
 #: Iterate even after a long first step (the cold starts here).
 ALWAYS = {"max_first_step": math.inf}
@@ -92,9 +93,9 @@ def test_full_sqp_reaches_ipopts_optimum(name: str, perturbation: float | None) 
 
 @pytest.mark.slow
 def test_long_horizon_closed_loop_tracks_like_ipopt() -> None:
-    """Issue 14: at Np = 40 on the constrained trajectory the default ``rti`` (SQP iterations
-    after the first QP) tracks within 1.5× ipopt, with no collision and no failed step; one
-    QP per step does not (1.57 m against 0.15 m)."""
+    """Issue 14: at Np = 40 on the constrained trajectory the default ``rti`` (damped SQP
+    iterations after the first QP) tracks within 1.5× ipopt, with no collision and no failed
+    step; one QP per step does not (1.57 m against 0.15 m)."""
     sc = get_scenario("mobile-trajectory-constrained")
     sc = dataclasses.replace(sc, problem=dataclasses.replace(sc.problem, horizon=40))
     steps = 230  # past the obstacles (t ≈ 15–22 s)
@@ -139,14 +140,78 @@ def test_a_long_first_step_is_not_iterated() -> None:
 
 
 def test_default_iterations_grow_with_the_horizon() -> None:
+    """One QP a step up to Np = 20 (the paper's RTI, undamped); beyond, up to 8, damped."""
     pb = get_scenario("mobile-trajectory-constrained").problem
     short = RtiBackend(transcribe(pb))
     assert pb.horizon == 10 and short.max_iterations == 1 and short._merit is None
-    middle = RtiBackend(transcribe(dataclasses.replace(pb, horizon=40)))
-    assert middle.max_iterations == 2
-    long = RtiBackend(transcribe(dataclasses.replace(pb, horizon=41)))
-    assert long.max_iterations == 8
+    assert short._damping.value == 0.0
+    assert RtiBackend(transcribe(dataclasses.replace(pb, horizon=20))).max_iterations == 1
+    long = RtiBackend(transcribe(dataclasses.replace(pb, horizon=21)))
+    assert long.max_iterations == 8 and long._damping.value == DEFAULT_DAMPING > 0
     assert RtiBackend(transcribe(pb), {"max_iterations": 2}).max_iterations == 2
+
+
+def test_damping_adapts_within_its_range() -> None:
+    d = Damping(0.1)
+    d.after_step(full=False)
+    assert d.value == pytest.approx(0.1 * DAMPING_UP)
+    d.after_step(full=True)
+    assert d.value == pytest.approx(0.1 * DAMPING_UP * DAMPING_DOWN)
+    for _ in range(100):
+        d.after_step(full=False)
+    assert d.value == DAMPING_MAX
+    for _ in range(100):
+        d.after_step(full=True)
+    assert d.value == DAMPING_MIN
+    d.reset()
+    assert d.value == 0.1
+    off = Damping(0.0)
+    off.after_step(full=False)
+    assert off.value == 0.0
+
+
+def test_damping_is_added_to_the_hessians_diagonal() -> None:
+    """The prepared QP's Hessian is the Gauss–Newton one plus μ on its diagonal, nothing
+    else; a cold guess (no multipliers) starts μ again from its initial value."""
+    tr, p, _, _, guess = _cold("fixed-pose-obstacles")
+    plain = RtiBackend(tr, {"max_iterations": 1})
+    damped = RtiBackend(tr, {"max_iterations": 3, "damping": 0.7})
+    plain.prepare(p, guess)
+    damped.prepare(p, guess)
+    h0, h1 = plain._qp.ins["h"], damped._qp.ins["h"]
+    rows, cols = plain._sp_h.get_triplet()
+    on = np.asarray(rows) == np.asarray(cols)
+    assert on.sum() == tr.n_w
+    np.testing.assert_allclose(h1[on] - h0[on], 0.7, rtol=0, atol=1e-12)
+    np.testing.assert_array_equal(h1[~on], h0[~on])
+    damped._damping.value = 5.0
+    damped.prepare(p, guess)  # cold: back to 0.7
+    np.testing.assert_allclose(h1[on] - h0[on], 0.7, rtol=0, atol=1e-12)
+    damped._damping.value = 5.0
+    damped.prepare(p, Guess(guess.w, np.zeros(tr.n_w), np.zeros(tr.n_g)))  # warm: kept
+    np.testing.assert_allclose(damped._qp.ins["h"][on] - h0[on], 5.0, rtol=0, atol=1e-12)
+
+
+def test_damping_keeps_the_optimum() -> None:
+    """μ changes the path, not where it ends: damped or not, the full SQP ends at the same w."""
+    tr, p, lbw, ubw, guess = _cold("mobile-trajectory-constrained")
+    opts = {"max_iterations": 200, "tol": 1e-6, "max_first_step": math.inf, **TIGHT_QP}
+    ends = []
+    for damping in (0.0, 0.1, 10.0):
+        rti = RtiBackend(tr, {**opts, "damping": damping})
+        res = rti.solve(p, lbw, ubw, guess)
+        assert res.success and rti.last_sqp.converged
+        ends.append(res.w)
+    assert np.abs(ends[1] - ends[0]).max() < 1e-5
+    assert np.abs(ends[2] - ends[0]).max() < 1e-5
+
+
+def test_a_first_step_within_tol_is_the_whole_step() -> None:
+    """Converged after one QP: no second QP only to find the step small."""
+    tr, p, lbw, ubw, guess = _cold("fixed-pose")
+    rti = RtiBackend(tr, {"max_iterations": 5, "tol": 1e6})
+    res = rti.solve(p, lbw, ubw, guess)
+    assert res.iterations == 1 and rti.last_sqp.converged and rti.last_sqp.reason == "converged"
 
 
 def test_controller_passes_its_time_budget() -> None:
@@ -193,6 +258,9 @@ def test_merit_is_cost_plus_weighted_violation() -> None:
         ({"time_budget_ms": "1"}, "time_budget_ms must be a finite number > 0"),
         ({"max_first_step": 0.0}, "max_first_step must be a number > 0"),
         ({"max_first_step": True}, "max_first_step must be a number > 0"),
+        ({"damping": -0.1}, "damping must be a finite number ≥ 0"),
+        ({"damping": float("inf")}, "damping must be a finite number ≥ 0"),
+        ({"damping": "0.1"}, "damping must be a finite number ≥ 0"),
     ],
 )
 def test_bad_iteration_options_name_what_is_allowed(options: dict, match: str) -> None:

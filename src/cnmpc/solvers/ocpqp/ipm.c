@@ -44,6 +44,10 @@ typedef struct {
   int *hsrc;        /* sum nz_k^2: index into h or -1 */
   int *absrc;       /* N * nx * (nx+nu): [A B] row-major, index into a or -1 */
   int *csrc;        /* sum ng_k * nz_k: index into a or -1 */
+  /* the same maps without their -1s (the structural zeros, 0 from the start): positions in
+   * H / AB / C and their sources, hn / abn / cn of them */
+  int *hdst, *hfrom, *abdst, *abfrom, *cdst, *cfrom;
+  int hn, abn, cn;
   int *negi;        /* N * nx: index into a of the -1 on x_{k+1} */
   int *gap_row;     /* N: first row of gap_k */
   int *con_row;     /* N+1: first row of lincon_k */
@@ -87,17 +91,30 @@ static int *icopy(const int *src, int n) {
 
 static double *dalloc(int n) { return (double *)calloc(n > 0 ? n : 1, sizeof(double)); }
 
+/* The entries of a map (index or -1) that have a source: *dst their positions, *from their
+ * sources; returns how many. */
+static int nonzeros_of(const int *src, int n, int **dst, int **from) {
+  int m = 0;
+  for (int i = 0; i < n; i++) m += src[i] >= 0;
+  *dst = (int *)malloc(sizeof(int) * (m > 0 ? m : 1));
+  *from = (int *)malloc(sizeof(int) * (m > 0 ? m : 1));
+  for (int i = 0, e = 0; i < n; i++)
+    if (src[i] >= 0) { (*dst)[e] = i; (*from)[e] = src[i]; e++; }
+  return m;
+}
+
 void cnmpc_ocpqp_free(void *p) {
   ws_t *w = (ws_t *)p;
   if (!w) return;
   int *ip[] = {w->ng, w->hsrc, w->absrc, w->csrc, w->negi, w->gap_row, w->con_row,
                w->zoff, w->hoff, w->coff, w->soff, w->goff, w->colnz_start, w->colnz_row,
-               w->colnz_pos, w->hrow_start, w->hrow_col, w->hrow_pos, w->clo, w->chi};
+               w->colnz_pos, w->hrow_start, w->hrow_col, w->hrow_pos, w->clo, w->chi,
+               w->hdst, w->hfrom, w->abdst, w->abfrom, w->cdst, w->cfrom};
   for (unsigned i = 0; i < sizeof(ip) / sizeof(ip[0]); i++) free(ip[i]);
   double *dp[] = {w->H, w->AB, w->b, w->C, w->lg, w->ug, w->lb, w->ub, w->z, w->pi, w->t,
                   w->lam, w->mask, w->P, w->L, w->M, w->p, w->m, w->dz, w->dpi,
                   w->dt, w->dlam, w->rd, w->rp, w->ri, w->qt, w->Cz, w->v, w->tmp1,
-                  w->tmp2, w->tmp3, w->rc};
+                  w->tmp2, w->tmp3, w->rc, w->act};
   for (unsigned i = 0; i < sizeof(dp) / sizeof(dp[0]); i++) free(dp[i]);
   free(w);
 }
@@ -187,6 +204,9 @@ void *cnmpc_ocpqp_new(int N, int nx, int nu, const int *ng, int n_w, int n_a, co
         if (absrc[pos] >= 0) { w->colnz_row[e] = l; w->colnz_pos[e] = pos; e++; }
       }
     }
+  w->hn = nonzeros_of(hsrc, nh, &w->hdst, &w->hfrom);
+  w->abn = nonzeros_of(absrc, N * nx * nzx, &w->abdst, &w->abfrom);
+  w->cn = nonzeros_of(csrc, nc, &w->cdst, &w->cfrom);
   w->gap_row = icopy(gap_row, N);
   w->con_row = icopy(con_row, N + 1);
   w->iter_max = 50; w->tol_stat = 1e-5; w->tol_eq = 1e-8; w->tol_ineq = 1e-8;
@@ -250,16 +270,17 @@ static int no_nan(const double *x, int n) {
  * structure, 6 if a lower bound is above its upper, else 0. */
 static int gather(ws_t *w, const double *h, const double *g, const double *a, const double *lba,
                   const double *uba, const double *lbx, const double *ubx) {
-  int N = w->N, nx = NX_(w), nzx = nx + NU_(w);
-  int nh = w->hoff[N + 1], nc = w->coff[N + 1];
+  int N = w->N, nx = NX_(w);
   if (!all_finite(g, w->n_w) || !no_nan(lbx, w->n_w) || !no_nan(ubx, w->n_w) ||
       !no_nan(lba, w->n_a) || !no_nan(uba, w->n_a))
     return 4;
-  for (int i = 0; i < nh; i++) w->H[i] = w->hsrc[i] >= 0 ? h[w->hsrc[i]] : 0.0;
-  for (int i = 0; i < N * nx * nzx; i++) w->AB[i] = w->absrc[i] >= 0 ? a[w->absrc[i]] : 0.0;
-  for (int i = 0; i < nc; i++) w->C[i] = w->csrc[i] >= 0 ? a[w->csrc[i]] : 0.0;
-  if (!all_finite(w->H, nh) || !all_finite(w->AB, N * nx * nzx) || !all_finite(w->C, nc))
-    return 4;
+  /* Only the entries with a source: the structural zeros were set once (calloc) and are
+   * never written (mobile-trajectory-constrained at Np = 40: 17 % of the entries have one). */
+  double bad = 0.0; /* x - x is 0, or NaN for an infinite or NaN x */
+  for (int e = 0; e < w->hn; e++) { double x = h[w->hfrom[e]]; w->H[w->hdst[e]] = x; bad += x - x; }
+  for (int e = 0; e < w->abn; e++) { double x = a[w->abfrom[e]]; w->AB[w->abdst[e]] = x; bad += x - x; }
+  for (int e = 0; e < w->cn; e++) { double x = a[w->cfrom[e]]; w->C[w->cdst[e]] = x; bad += x - x; }
+  if (bad != 0.0) return 4; /* NaN != 0 */
   for (int i = 0; i < N * nx; i++)
     if (a[w->negi[i]] != -1.0) return 2;
   for (int k = 0; k < N; k++)

@@ -45,7 +45,7 @@ from cnmpc.solvers.rti.qp import choose_qp_solver, make_qp, qp_evaluator
 from cnmpc.solvers.rti.screen_kernel import ScreenKernel
 from cnmpc.solvers.rti.screen_kernel import library as screen_library
 from cnmpc.solvers.rti.screening import screen
-from cnmpc.solvers.rti.sqp import Budget, Merit, SqpReport, iterate, merit_function
+from cnmpc.solvers.rti.sqp import Budget, Damping, Merit, SqpReport, iterate, merit_function
 from cnmpc.solvers.rti.stage_map import map_stages
 from cnmpc.solvers.rti.stage_split import split_by_stage
 
@@ -161,6 +161,11 @@ class RtiBackend:
         self._prepare_ms = 0.0
         self._prepare_t0 = 0.0  # perf_counter() when the last prepare() began [s]
         self._merit = Merit(tr, merit_fn) if merit_fn is not None else None
+        # Levenberg–Marquardt damping of every QP of an iterating step (:mod:`.sqp`), on the
+        # Hessian's diagonal nonzeros (the regularisation's εI keeps all of them).
+        self._damping = Damping(opts.damping if self.max_iterations > 1 else 0.0)
+        rows, cols = sp_h.get_triplet()
+        self._diag = np.flatnonzero(np.asarray(rows) == np.asarray(cols))
         self.last_sqp: SqpReport | None = None  # how the last feedback's iterations went
         self.build_time_s = compile_s  # the Backend protocol's meaning: C generation + gcc
         self.setup_time_s = time.perf_counter() - t0
@@ -177,6 +182,10 @@ class RtiBackend:
             raise RuntimeError("rti: evaluating the linearisation failed")
         if self._exact is not None:
             self._qp.ins["h"][:] = self._convexified(guess.w, p, guess.lam_g)
+        if guess.lam_g is None:  # a cold start: the damping starts again too
+            self._damping.reset()
+        if self._damping.value > 0.0:
+            self._qp.ins["h"][self._diag] += self._damping.value
         if self._fill is not None:
             self._screened()
         self._ready = True
@@ -198,7 +207,15 @@ class RtiBackend:
         budget = Budget(self.max_iterations, opts.tol, opts.time_budget_ms, opts.max_first_step)
         first_step = float(np.abs(first.w - self._lin.ins["w"]).max())
         res, self.last_sqp = iterate(
-            first, first_step, p, budget, self._merit, qp_step, lambda: self._lin.outs["g"], started
+            first,
+            first_step,
+            p,
+            budget,
+            self._merit,
+            qp_step,
+            lambda: self._lin.outs["g"],
+            started,
+            self._damping,
         )
         return replace(res, solve_time_ms=(time.perf_counter() - started) * 1e3)
 
@@ -223,8 +240,11 @@ class RtiBackend:
         dw = qp.outs["x"]
         if not stats.get("success", False) or not np.isfinite(dw).all():
             return self._failed(w, str(stats.get("return_status", "unknown")), t0)
+        # On the bounds exactly: w + (lbw − w) can miss x_0's by 1e-12, which times its
+        # multipliers (~1e4) is 1e-8 of cost, above what the line search compares near the
+        # optimum.
         return SolveResult(
-            w=w + dw,
+            w=np.clip(w + dw, lbw, ubw),
             lam_w=qp.outs["lam_x"].copy(),
             lam_g=self.layout.to_nlp(self._full_rows(qp.outs["lam_a"])),
             success=True,
@@ -243,7 +263,7 @@ class RtiBackend:
         if not fb.ok:
             return self._failed(self._lin.ins["w"], "hpipm status ≠ 0 (compiled)", t0)
         return SolveResult(
-            w=fb.w.copy(),
+            w=np.clip(fb.w, lbw, ubw),  # on the bounds exactly, as in _qp_step
             lam_w=fb.lam_x.copy(),
             lam_g=self.layout.to_nlp(self._full_rows(fb.lam_a)),
             success=True,

@@ -19,23 +19,21 @@ HESSIANS = ("gauss-newton", "exact")
 DEFAULT_SCREEN = 8
 #: QPs per control step by default (:mod:`.sqp`), by horizon: (longest Np, QPs). At Np = 10
 #: one QP tracks like ipopt on every paper scenario, and a converged SQP settles in front of
-#: fixed-pose-obstacles' obstacle (466 mm final error against ipopt's 4.6 mm). Up to Np = 40
-#: two: on mobile-trajectory-constrained at Np = 40 (ipopt: 149.9 mm largest tracking error)
-#: 162.8 mm at a 2.35 ms median step, against 159.1 mm at 4.11 ms with 8 and the early exit
-#: (4.2 QPs a step), and every cap from 2 on stayed within 163 mm; at Np = 30 167.8 mm at
-#: 1.78 ms against 167.4 mm at 2.19 ms (2026-12-18, docs/solvers.md).
-DEFAULT_ITERATIONS_BY_HORIZON: tuple[tuple[int, int], ...] = ((20, 1), (40, 2))
-#: QPs per step beyond the horizons above. On mobile-trajectory-constrained at Np = 80
-#: (ipopt: 122.9 mm largest tracking error) most steps of the hard stretch (t = 15–23 s) do
-#: not converge within 5 QPs, and where the last iterate lands is chance: 5 QPs gave 122 mm
-#: with one setting of the QP solver's start and 432 mm with another, 4 gave 182 mm, 3
-#: 116 mm, 2 327 mm (and no faster: 19.1 ms a step, the QPs far from converged need the
-#: interior point). 7, 8 and 10 gave 122.6–122.7 mm with both settings (docs/solvers.md).
+#: fixed-pose-obstacles' obstacle (466 mm final error against ipopt's 4.6 mm).
+DEFAULT_ITERATIONS_BY_HORIZON: tuple[tuple[int, int], ...] = ((20, 1),)
+#: QPs per step beyond the horizons above, at most; the ``tol`` exit ends most steps after one
+#: or two. With the damping (:data:`DEFAULT_DAMPING`) mobile-trajectory-constrained takes 2.4
+#: QPs a step at Np = 40 (157.2 mm largest tracking error; ipopt 149.9 mm) and 2.0 at Np = 80
+#: (120.6 mm; ipopt 122.9 mm); without it, 4.2 and 6.6 (2026-12-18, docs/solvers.md).
 DEFAULT_LONG_HORIZON_ITERATIONS = 8
-#: [units of w: rad, m, …] The default convergence test ``‖Δw‖∞ ≤ tol``: an early exit for
-#: the steps that need fewer QPs; 1e-3 instead tracks the same (to 0.1 mm at Np = 80) and
-#: takes more iterations.
-DEFAULT_TOL = 1e-2
+#: [units of w: rad, m, …] The default convergence test ``‖Δw‖∞ ≤ tol``, the first QP's step
+#: included: an early exit for the steps that need fewer QPs. On mobile-trajectory-constrained
+#: 1e-2, 2e-2 and 3e-2 track alike (Np = 80: 120.8, 120.6, 120.9 mm); 2e-2 takes 2.0 QPs a step
+#: there against 2.8 with 1e-2.
+DEFAULT_TOL = 2e-2
+#: [cost units per (unit of w)²] The Levenberg–Marquardt damping an iterating step starts
+#: from (:class:`.sqp.Damping`).
+DEFAULT_DAMPING = 0.1
 #: [units of w] Iterate only after a first QP step ``‖Δw‖∞`` up to this (:mod:`.sqp`); off by
 #: default. 0.5 keeps fixed-pose-obstacles round its obstacle (first steps 1.3–4.6 there) but
 #: also stops most iterations at Np = 80 (median first step 1.5, in the last stages).
@@ -71,9 +69,10 @@ class RtiOptions:
             validated in closed loop on every paper scenario, docs/solvers.md); ``None`` keeps
             every row.
         max_iterations: QPs per control step, the first (the real-time iteration) included;
-            1 is the plain RTI; ``None``: by horizon (:data:`DEFAULT_ITERATIONS_BY_HORIZON`). Later ones are SQP iterations with a merit line search
-            (:mod:`.sqp`).
-        tol: the SQP stops when the QP step ``‖Δw‖∞ ≤ tol`` [units of w: rad, m, …].
+            1 is the plain RTI; ``None``: by horizon (:data:`DEFAULT_ITERATIONS_BY_HORIZON`).
+            Later ones are SQP iterations with a merit line search (:mod:`.sqp`).
+        tol: the SQP stops when a QP step, the first included, has ``‖Δw‖∞ ≤ tol`` [units
+            of w: rad, m, …].
         time_budget_ms: no further iteration starts that would end (judged by the slowest so
             far) more than this after the step's preparation began [ms]; ``None``: only
             ``max_iterations`` and ``tol`` stop it. The controller sets it from its
@@ -81,6 +80,9 @@ class RtiOptions:
         max_first_step: no SQP iterations after a first QP step ``‖Δw‖∞`` longer than this
             (far from a local optimum: converging would commit to the nearest one) [units
             of w]; ``math.inf`` iterates always.
+        damping: where a step iterates (``max_iterations > 1``), ``μ·I`` is added to the
+            Hessian of each of its QPs, the first included; ``μ`` starts from this value and
+            adapts (:class:`.sqp.Damping`) [cost units per (unit of w)²]; 0: none.
     """
 
     hessian: str = "gauss-newton"
@@ -93,6 +95,7 @@ class RtiOptions:
     tol: float = DEFAULT_TOL
     time_budget_ms: float | None = None
     max_first_step: float = DEFAULT_MAX_FIRST_STEP
+    damping: float = DEFAULT_DAMPING
 
     def __post_init__(self) -> None:
         if self.hessian not in HESSIANS:
@@ -115,6 +118,7 @@ class RtiOptions:
         if self.max_iterations is not None:
             positive_int("rti max_iterations", self.max_iterations)
         positive("rti tol", self.tol)
+        nonneg("rti damping", self.damping)
         finite_or_none("rti time_budget_ms", self.time_budget_ms)
         bad = isinstance(self.max_first_step, bool) or not isinstance(
             self.max_first_step, int | float

@@ -23,7 +23,18 @@ Converging there commits to the nearest local optimum: on ``fixed-pose-obstacles
 settles in front of the obstacle (466 mm from the target after 6 s, clearance 0) where the
 real-time iteration's full steps, one per sample, take the plan round it (ipopt: 4.6 mm).
 
-Convergence: the QP step ``‖Δw‖∞ ≤ tol``; that step is then taken in full. The Gauss–Newton
+Levenberg–Marquardt damping: every QP of an iterating step, the first included, has ``μ·I``
+added to its Gauss–Newton Hessian. Along the self-motion of a redundant arm the pose
+residuals' Jacobian is nearly singular, so ``2JᵀJ`` has almost no curvature there, while the
+residuals' own curvature (``Σ rᵢ∇²rᵢ``, which Gauss–Newton leaves out) is large: on
+mobile-trajectory-constrained at Np = 80 the step along the last joint of the last stages had
+1/7 of the true curvature, so full steps went 7× too far, the line search halved them, and the
+iterates zigzagged, 6.6 QPs a step. ``μ`` damps the directions of little curvature and hardly
+the others; it does not move the solution (``Δw = 0`` there whatever ``μ``). It adapts
+(:class:`Damping`): up after a shortened step, down after a full one.
+
+Convergence: a QP step ``‖Δw‖∞ ≤ tol``, the first QP's included; that step is then taken in
+full. The Gauss–Newton
 QP's stationarity ``HΔw + ∇f + Aᵀλ + λ_w = 0`` makes a small step a small NLP stationarity
 residual (``‖HΔw‖``) at the QP's multipliers, and the QP's solution satisfies the linearised
 constraints, so the new iterate violates the NLP's by O(‖Δw‖²).
@@ -62,12 +73,53 @@ class SqpReport:
         reason: why the loop stopped: ``"converged"``, ``"max_iterations"``, ``"time_budget"``,
             ``"line_search"`` (no step accepted), ``"qp_failed"`` or ``"far"`` (the first
             step was longer than ``max_first_step``: only the real-time iteration).
+        damping: the Levenberg–Marquardt ``μ`` the next step starts from [cost units per
+            (unit of w)²].
     """
 
     iterations: int
     converged: bool
     step_norm: float
     reason: str
+    damping: float = 0.0
+
+
+#: The damping's factor after a step the line search shortened, and after a full step.
+DAMPING_UP = 4.0
+DAMPING_DOWN = 0.5
+#: [cost units per (unit of w)²] The damping's range while it adapts (0 stays 0: off).
+DAMPING_MIN = 1e-3
+DAMPING_MAX = 1e2
+
+
+class Damping:
+    """The Levenberg–Marquardt ``μ`` of the SQP iterations, carried from step to step.
+
+    After each line search: ×:data:`DAMPING_UP` if the step was shortened (the model's
+    curvature too small along it), ×:data:`DAMPING_DOWN` if taken in full, within
+    [:data:`DAMPING_MIN`, :data:`DAMPING_MAX`]. A fixed ``μ`` has no good value for every
+    stretch of a run: on mobile-trajectory-constrained at Np = 80 (the later QPs damped,
+    ``tol`` 1e-2) ``μ`` = 0.3, 0.5 and 2 took 5.3, 3.3 and 5.9 QPs a step, against 6.6
+    undamped (docs/solvers.md).
+
+    Args:
+        initial: the ``μ`` of the first step and after :meth:`reset` [cost units per (unit of
+            w)²]; 0: no damping.
+    """
+
+    def __init__(self, initial: float) -> None:
+        self.initial = float(initial)
+        self.value = self.initial
+
+    def reset(self) -> None:
+        """Back to the initial ``μ`` (a cold start)."""
+        self.value = self.initial
+
+    def after_step(self, full: bool) -> None:
+        """Adapt after a line search that took the full step (``full``) or a shorter one."""
+        if self.value > 0.0:
+            mu = self.value * (DAMPING_DOWN if full else DAMPING_UP)
+            self.value = min(DAMPING_MAX, max(DAMPING_MIN, mu))
 
 
 class Merit:
@@ -145,6 +197,7 @@ def iterate(
     qp_step: Callable[[Guess], SolveResult],
     gradient: Callable[[], np.ndarray],
     started: float,
+    damping: Damping | None = None,
 ) -> tuple[SolveResult, SqpReport]:
     """SQP iterations from the first QP's result ``first`` (module docstring).
 
@@ -158,16 +211,21 @@ def iterate(
             full step's result (``w`` = guess + Δw, the QP's multipliers).
         gradient: ``∇f`` at the point ``qp_step`` last linearised at.
         started: ``time.perf_counter()`` when the step's preparation began [s].
+        damping: the damping ``qp_step`` adds to its Hessian, adapted here after each line
+            search; ``None``: none.
 
     Returns:
         the last accepted iterate with the last QP's multipliers, and a report.
     """
     res, n, step = first, 1, np.inf
+    mu = damping.value if damping is not None else 0.0
     merit.reset()
     if not first.success:
-        return first, SqpReport(1, False, step, "qp_failed")
+        return first, SqpReport(1, False, step, "qp_failed", mu)
+    if first_step <= budget.tol:
+        return first, SqpReport(1, True, first_step, "converged", mu)
     if first_step > budget.max_first_step:
-        return first, SqpReport(1, False, first_step, "far")
+        return first, SqpReport(1, False, first_step, "far", mu)
     slowest = (time.perf_counter() - started) * 1e3  # the first iteration's time [ms]
     w = first.w
     f, v = merit.evaluate(w, p)
@@ -201,11 +259,14 @@ def iterate(
                 accepted = True
                 break
             alpha *= BACKTRACK
+        if damping is not None:
+            damping.after_step(accepted and alpha == 1.0)
         if not accepted:
             reason = "line_search"
             break
         w, f, v = w_try, f_try, v_try
         res = replace(trial, w=w)
         slowest = max(slowest, (time.perf_counter() - t0) * 1e3)
-    report = SqpReport(n, reason == "converged", step, reason)
+    mu = damping.value if damping is not None else 0.0
+    report = SqpReport(n, reason == "converged", step, reason, mu)
     return replace(res, iterations=n, status=f"sqp_{reason}"), report
