@@ -228,7 +228,7 @@ def iterate(
         return first, SqpReport(1, False, first_step, "far", mu)
     slowest = (time.perf_counter() - started) * 1e3  # the first iteration's time [ms]
     w = first.w
-    f, v = merit.evaluate(w, p)
+    fv: tuple[float, np.ndarray] | None = None  # φ's parts at w, evaluated when first needed
     reason = "max_iterations"
     while n < budget.max_iterations:
         if budget.time_budget_ms is not None:
@@ -247,6 +247,8 @@ def iterate(
         if step <= budget.tol:  # converged: the QP's point, no line search on rounding noise
             res, reason = trial, "converged"
             break
+        # Not before: a second QP within tol (most steps that iterate) needs no merit.
+        f, v = fv if fv is not None else merit.evaluate(w, p)
         merit.update_weights(trial.lam_g)
         penalty = merit.penalty(v)
         phi = f + penalty
@@ -264,7 +266,7 @@ def iterate(
         if not accepted:
             reason = "line_search"
             break
-        w, f, v = w_try, f_try, v_try
+        w, fv = w_try, (f_try, v_try)
         res = replace(trial, w=w)
         slowest = max(slowest, (time.perf_counter() - t0) * 1e3)
     mu = damping.value if damping is not None else 0.0
