@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import dataclasses
 import logging
+import math
 from collections.abc import Iterator
 from pathlib import Path
 
@@ -102,7 +103,7 @@ def test_compiled_sqp_iterations_equal_the_interpreted_ones(
     """With SQP iterations after the first QP (:mod:`cnmpc.solvers.rti.sqp`) each of them runs
     the compiled prepare and feedback: the same result as interpreted, to 1e-9."""
     tr = _problem("fixed-pose-obstacles")
-    opts = {"max_iterations": 3, "tol": 1e-9}
+    opts = {"max_iterations": 3, "tol": 1e-9, "max_first_step": math.inf}  # iterate the cold start
     fast = RtiBackend(tr, {**opts, "codegen": cg})
     slow = RtiBackend(tr, {**opts, "codegen": False})
     fs = first_step_of("fixed-pose-obstacles", tr)
@@ -250,7 +251,7 @@ def test_every_horizon_shares_one_library(first_step_of, cg: CodegenOptions) -> 
     the interpreted one."""
     name = "fixed-pose-obstacles"
     trs = [transcribe(dataclasses.replace(get_scenario(name).problem, horizon=n)) for n in (3, 8)]
-    opts = {"codegen": cg, "max_iterations": 3, "tol": 1e-9}
+    opts = {"codegen": cg, "max_iterations": 3, "tol": 1e-9, "max_first_step": math.inf}
     short, long = (RtiBackend(tr, opts) for tr in trs)
     assert short.compiled and long.compiled
     assert short.library_path == long.library_path

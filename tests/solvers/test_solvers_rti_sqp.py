@@ -18,7 +18,7 @@ from cnmpc.scenarios import get_scenario
 from cnmpc.solvers import Guess, make_backend
 from cnmpc.solvers.ocpqp import riccati_available
 from cnmpc.solvers.rti import RtiBackend
-from cnmpc.solvers.rti.options import DEFAULT_DAMPING
+from cnmpc.solvers.rti.options import DEFAULT_DAMPING, DEFAULT_MAX_FIRST_STEP
 from cnmpc.solvers.rti.sqp import DAMPING_DOWN, DAMPING_MAX, DAMPING_MIN, DAMPING_UP, Damping, Merit
 
 #: Iterate even after a long first step (the cold starts here).
@@ -106,6 +106,20 @@ def test_long_horizon_closed_loop_tracks_like_ipopt() -> None:
     assert err <= 1.5 * ipopt["position_error_m"]["max_after_1s"]
 
 
+@pytest.mark.slow
+def test_long_horizon_goes_round_the_obstacle() -> None:
+    """At Np = 40 a converged SQP settles in front of panda-pose-obstacles' obstacle, 417 mm
+    from the target, as ipopt does; the default rti iterates only after first steps up to
+    ``max_first_step`` and, as the real-time iteration, goes round it to the target."""
+    sc = get_scenario("panda-pose-obstacles")
+    sc = dataclasses.replace(sc, problem=dataclasses.replace(sc.problem, horizon=40))
+    default = run_scenario(sc, "rti", None).metrics
+    assert default["reached"] and default["collision_steps"] == 0
+    assert default["solver_failures"] == 0
+    settled = run_scenario(sc, "rti", None, solver_options=ALWAYS).metrics
+    assert not settled["reached"] and settled["position_error_m"]["final"] > 0.3
+
+
 def test_iteration_budget_is_respected() -> None:
     tr, p, lbw, ubw, guess = _cold("fixed-pose-obstacles")
     for k in (1, 2, 4):
@@ -148,6 +162,7 @@ def test_default_iterations_grow_with_the_horizon() -> None:
     assert RtiBackend(transcribe(dataclasses.replace(pb, horizon=20))).max_iterations == 1
     long = RtiBackend(transcribe(dataclasses.replace(pb, horizon=21)))
     assert long.max_iterations == 8 and long._damping.value == DEFAULT_DAMPING > 0
+    assert long.options.max_first_step == DEFAULT_MAX_FIRST_STEP == 1.0
     assert RtiBackend(transcribe(pb), {"max_iterations": 2}).max_iterations == 2
 
 

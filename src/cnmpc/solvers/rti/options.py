@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import math
 from collections.abc import Mapping
 from dataclasses import dataclass, field, fields
 from typing import Any
@@ -34,10 +33,15 @@ DEFAULT_TOL = 2e-2
 #: [cost units per (unit of w)²] The Levenberg–Marquardt damping an iterating step starts
 #: from (:class:`.sqp.Damping`).
 DEFAULT_DAMPING = 0.1
-#: [units of w] Iterate only after a first QP step ``‖Δw‖∞`` up to this (:mod:`.sqp`); off by
-#: default. 0.5 keeps fixed-pose-obstacles round its obstacle (first steps 1.3–4.6 there) but
-#: also stops most iterations at Np = 80 (median first step 1.5, in the last stages).
-DEFAULT_MAX_FIRST_STEP = math.inf
+#: [units of w] Iterate only after a first QP step ``‖Δw‖∞`` up to this (:mod:`.sqp`). Further
+#: from a local optimum the real-time iteration's one QP takes the plan round an obstacle,
+#: where a converged SQP settles in front of it. At Np = 40, with it, panda-pose-obstacles and
+#: mobile-lwr4-platform reach their targets (4.3 and 0.0 mm final) where the SQP settled 417
+#: and 384 mm away (ipopt: 417 and 0.0 mm), fixed-pose-obstacles ends 128 mm away (was 480),
+#: and mobile-trajectory-constrained takes the same QPs. 0.5 also stops every iteration of
+#: mobile-path-constrained at Np = 80 (331 mm largest error, against 123 mm) (2026-12-18,
+#: docs/solvers.md). Undamped first steps were too long for it: 1.5 in the median at Np = 80.
+DEFAULT_MAX_FIRST_STEP = 1.0
 
 
 @dataclass(frozen=True)
