@@ -28,8 +28,8 @@ added to its Gauss–Newton Hessian. Along the self-motion of a redundant arm th
 residuals' Jacobian is nearly singular, so ``2JᵀJ`` has almost no curvature there, while the
 residuals' own curvature (``Σ rᵢ∇²rᵢ``, which Gauss–Newton leaves out) is large: on
 mobile-trajectory-constrained at Np = 80 the step along the last joint of the last stages had
-1/7 of the true curvature, so full steps went 7× too far, the line search halved them, and the
-iterates zigzagged, 6.6 QPs a step. ``μ`` damps the directions of little curvature and hardly
+a sixth of the true curvature (0.137 against 0.88), so full steps went 6× too far, the line
+search halved them, and the iterates zigzagged, 6.6 QPs a step. ``μ`` damps the directions of little curvature and hardly
 the others; it does not move the solution (``Δw = 0`` there whatever ``μ``). It adapts
 (:class:`Damping`): up after a shortened step, down after a full one.
 
