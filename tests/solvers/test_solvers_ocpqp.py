@@ -329,6 +329,34 @@ def test_a_changed_active_set_is_found_by_exchanges() -> None:
             np.testing.assert_allclose(qp.outs[name], ref[name], atol=1e-6)
 
 
+def test_qps_that_alternate_are_each_solved_by_their_own_active_set() -> None:
+    """Two QPs in turn (two gradients, two active sets), as a held arm's plan alternates: the
+    set before last is the one, so after two alternations each QP is solved at its first
+    set, where the last solution's set alone took exchanges every time; every solution is
+    qpOASES's."""
+    p = RandomQp(5)
+    g_a = p.g.copy()
+    g_b = g_a + np.random.default_rng(5).normal(size=g_a.size)
+    refs = []
+    for g in (g_a, g_b):
+        p.g = g
+        refs.append(p.reference())
+    active = [np.abs(r["lam_x"][p.nx :]) > 1e-6 for r in refs]
+    assert np.any(active[0] != active[1])  # the two sets differ
+    qp = p.solver()
+    iterations = []
+    for i in range(8):
+        qp.ins["g"][:] = (g_a, g_b)[i % 2]
+        assert qp() == 0
+        iterations.append(qp.iterations)
+        # the first solve is the interior point's, within its tolerances
+        np.testing.assert_allclose(qp.outs["x"], refs[i % 2]["x"], atol=1e-8 if i else 1e-6)
+        for name in ("lam_a", "lam_x"):
+            np.testing.assert_allclose(qp.outs[name], refs[i % 2][name], atol=1e-6)
+    assert min(iterations[2:4]) > 1  # the last set is the other QP's: it takes exchanges
+    assert iterations[4:] == [1, 1, 1, 1], iterations
+
+
 def test_every_solve_of_a_drifting_sequence_is_right() -> None:
     """Closed loop in miniature: each QP a small random change of the last (gradient, bounds
     and rows), solved with the last one's active set as the guess. Each solve is either the

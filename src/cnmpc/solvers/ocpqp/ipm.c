@@ -61,7 +61,12 @@ typedef struct {
   double *H, *AB, *b, *C, *lg, *ug, *lb, *ub;
   /* iterates */
   double *z, *pi, *t, *lam, *mask;
-  double *act; /* 1 where the last solution had the slot active */
+  double *act; /* the active set being tried (1 where a slot is an equality) */
+  /* the active sets of the last two solutions (kept: how many of them a solve found, 0 to
+   * 2); alternations: solutions in a row whose set was the one before last's and not the
+   * last's (see guessed_solution) */
+  double *last1, *last2;
+  int kept, alternations;
   /* work */
   double *P, *L, *M, *p, *m, *dz, *dpi, *dt, *dlam, *rd, *rp, *ri, *qt, *Cz, *v;
   double *tmp1, *tmp2, *tmp3;
@@ -114,7 +119,7 @@ void cnmpc_ocpqp_free(void *p) {
   double *dp[] = {w->H, w->AB, w->b, w->C, w->lg, w->ug, w->lb, w->ub, w->z, w->pi, w->t,
                   w->lam, w->mask, w->P, w->L, w->M, w->p, w->m, w->dz, w->dpi,
                   w->dt, w->dlam, w->rd, w->rp, w->ri, w->qt, w->Cz, w->v, w->tmp1,
-                  w->tmp2, w->tmp3, w->rc, w->act};
+                  w->tmp2, w->tmp3, w->rc, w->act, w->last1, w->last2};
   for (unsigned i = 0; i < sizeof(dp) / sizeof(dp[0]); i++) free(dp[i]);
   free(w);
 }
@@ -220,7 +225,7 @@ void *cnmpc_ocpqp_new(int N, int nx, int nu, const int *ng, int n_w, int n_a, co
   w->z = dalloc(nzs); w->dz = dalloc(nzs); w->rd = dalloc(nzs); w->qt = dalloc(nzs);
   w->pi = dalloc((N + 1) * nx); w->dpi = dalloc((N + 1) * nx); w->rp = dalloc(N * nx);
   w->t = dalloc(ns); w->lam = dalloc(ns); w->mask = dalloc(ns); w->dt = dalloc(ns);
-  w->act = dalloc(ns);
+  w->act = dalloc(ns); w->last1 = dalloc(ns); w->last2 = dalloc(ns);
   w->dlam = dalloc(ns); w->ri = dalloc(ns); w->v = dalloc(ns);
   w->rc = dalloc(ns);
   w->Cz = dalloc(ngt);
@@ -835,15 +840,41 @@ static int equality_lq(ws_t *w, const double *g, const double *lbx) {
  * solves a set, against the interior point's factorisation and two solves per iteration
  * (4-12). 1 if so
  * (z, pi, t, lam and res[] hold it; iter counts the sets tried); 0 if not, with act as last
- * tried. */
+ * tried.
+ * A loop can settle into solutions whose active sets alternate: on fixed-pose-obstacles the
+ * held arm's plan takes one set and the next step's (shifted) plan another, a joint's bound
+ * at two or three stages going in and out, step after step. The first guess is then always
+ * wrong and the exchanges take two more sets. So the set before last is kept too. It is the
+ * first guess once two solutions in a row have alternated. Otherwise it is the second
+ * guess, tried after the first if that one's exchange would change at least half of the
+ * slots on which the two differ (it points that way: a set far off the first, or a step
+ * elsewhere, goes on by exchanges). */
 #define GUESS_TRIES 10
 #define GUESS_CHANGES 16
 static int guessed_solution(ws_t *w, const double *g, const double *lbx) {
   int ns = w->ns;
   double *act = w->act;
+  int cycling = w->alternations >= 2;
+  const double *first = cycling ? w->last2 : w->last1;
+  const double *other = cycling ? w->last1 : w->last2;
+  memcpy(act, first, sizeof(double) * ns);
+  int alternative = w->kept == 2 && memcmp(first, other, sizeof(double) * ns) != 0;
   for (int tries = 0; tries < GUESS_TRIES; tries++) {
     w->iter = tries + 1;
     if (!equality_lq(w, g, lbx)) return 0;
+    if (alternative) { /* once, after the first set: the other if the exchange points to it */
+      alternative = 0;
+      int differ = 0, towards = 0;
+      for (int i = 0; i < ns; i++) {
+        if (w->mask[i] == 0.0 || other[i] == act[i]) continue;
+        differ++;
+        towards += act[i] != 0.0 ? w->lam[i] < 0.0 : w->ri[i] < -w->tol_ineq;
+      }
+      if (towards > 0 && 2 * towards >= differ) {
+        memcpy(act, other, sizeof(double) * ns);
+        continue;
+      }
+    }
     int changed = 0;
     for (int i = 0; i < ns; i++) {
       if (w->mask[i] == 0.0) continue;
@@ -872,11 +903,21 @@ static int guessed_solution(ws_t *w, const double *g, const double *lbx) {
   return 0;
 }
 
-/* The active set of the last solution (lam > t marks an active inequality), the next QP's
- * guess; none after a failed solve. */
+/* The active set of the solution (lam > t marks an active inequality), the next QP's
+ * guess with the one before (see guessed_solution); none after a failed solve. */
 static void keep_active_set(ws_t *w, int solved) {
+  size_t size = sizeof(double) * w->ns;
+  double *now = w->act; /* the set tried last is spent: reused for the solution's */
   for (int i = 0; i < w->ns; i++)
-    w->act[i] = solved && w->mask[i] != 0.0 && w->lam[i] > w->t[i] ? 1.0 : 0.0;
+    now[i] = solved && w->mask[i] != 0.0 && w->lam[i] > w->t[i] ? 1.0 : 0.0;
+  int alternated = w->kept == 2 && memcmp(now, w->last2, size) == 0 &&
+                   memcmp(now, w->last1, size) != 0;
+  w->alternations = solved && alternated ? w->alternations + 1 : 0;
+  w->kept = !solved ? 0 : (w->kept < 2 ? w->kept + 1 : 2);
+  double *spare = w->last2;
+  w->last2 = w->last1;
+  w->last1 = now;
+  w->act = spare;
 }
 
 /* Returns 0 solved, 1 iteration limit, 2 structure/data error, 3 not positive definite,

@@ -77,7 +77,10 @@ class OcpQpSettings:
             with: fixed-pose 0.14 → 0.07 ms (94 of 101 guessed), fixed-pose-obstacles
             0.49 → 0.28 ms (74 of 101), mobile-trajectory-constrained 0.50 → 0.18 ms
             (304 of 321). When no guess holds, they have cost one to three factorisations,
-            and the interior point solves the QP as without them, bit for bit.
+            and the interior point solves the QP as without them, bit for bit. The set
+            before last is kept as well, for loops whose solutions alternate between two
+            sets (fixed-pose-obstacles once the arm is held: 3 sets a QP → 1, QP median
+            214 → 78 µs; ``ipm.c``, ``guessed_solution``).
     """
 
     iter_max: int = 50
