@@ -2,12 +2,23 @@
 
 from __future__ import annotations
 
+import math
 from collections.abc import Sequence
 
 import numpy as np
 
 from cnmpc.errors import InputError
 from cnmpc.limits import Range
+
+
+def all_finite(x: np.ndarray) -> bool:
+    """Whether every entry of the float vector ``x`` (a solver's iterate) is finite.
+
+    ``x·x`` is finite when every entry is and below 1e154 in size, and NaN or infinite
+    otherwise; then the entries decide (NumPy warns of the overflow). One dot product costs
+    half of ``np.isfinite(x).all()``, on every control step's iterates.
+    """
+    return math.isfinite(np.dot(x, x)) or bool(np.isfinite(x).all())
 
 
 def _fmt(value: object) -> str:
@@ -126,6 +137,8 @@ def finite_or_none(name: str, value: object) -> float | None:
 
 def finite_time(value: object, name: str = "t") -> float:
     """A finite time [s]."""
+    if type(value) is float and math.isfinite(value):  # a control loop's every step
+        return value
     if not _is_number(value) or not np.isfinite(value):
         raise InputError(f"{name} must be a finite time in seconds, got {_fmt(value)}")
     return float(value)

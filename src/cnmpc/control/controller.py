@@ -10,7 +10,7 @@ from typing import Any
 import casadi as cs
 import numpy as np
 
-from cnmpc._validate import as_array, finite_time
+from cnmpc._validate import all_finite, as_array, finite_time
 from cnmpc.control import kernels
 from cnmpc.control.budget import as_budget
 from cnmpc.control.clearance_guard import TOLERANCE, Motion, guard_velocity
@@ -247,18 +247,13 @@ class Controller:
         lbw, ubw = self._bounds(q, self._theta, self._last_v)
         res = self._solve(lbw, ubw, guess)
         slotted = predicted is not None or spheres is not None
-        if (
-            slotted
-            and res.success
-            and np.all(np.isfinite(res.w))
-            and self._time_for_another(t_start)
-        ):
+        if slotted and res.success and all_finite(res.w) and self._time_for_another(t_start):
             res = self._resolve_if_slots_change(res, obs, refs, lbw, ubw, predicted is not None)
 
         elapsed = (time.perf_counter() - t_start) * 1e3
         late = self.max_solve_time is not None and elapsed > self.max_solve_time
         w = res.w
-        finite = bool(np.isfinite(w).all())
+        finite = all_finite(w)
         V = tr.velocities(w) if finite else np.zeros((N, n))
         v_theta = 0.0
         self._guess_t = t

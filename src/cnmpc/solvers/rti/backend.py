@@ -23,6 +23,7 @@ from typing import Any
 import casadi as cs
 import numpy as np
 
+from cnmpc._validate import all_finite
 from cnmpc.errors import InputError
 from cnmpc.ocp.transcription import Transcription
 from cnmpc.solvers.base import Guess, SolveResult
@@ -238,13 +239,13 @@ class RtiBackend:
             stats = qp.stats()
             self.rescued += bool(stats.get("success", False))
         dw = qp.outs["x"]
-        if not stats.get("success", False) or not np.isfinite(dw).all():
+        if not stats.get("success", False) or not all_finite(dw):
             return self._failed(w, str(stats.get("return_status", "unknown")), t0)
         # On the bounds exactly: w + (lbw − w) can miss x_0's by 1e-12, which times its
         # multipliers (~1e4) is 1e-8 of cost, above what the line search compares near the
         # optimum.
         return SolveResult(
-            w=np.clip(w + dw, lbw, ubw),
+            w=_clip(w + dw, lbw, ubw),
             lam_w=qp.outs["lam_x"].copy(),
             lam_g=self.layout.to_nlp(self._full_rows(qp.outs["lam_a"])),
             success=True,
@@ -263,7 +264,7 @@ class RtiBackend:
         if not fb.ok:
             return self._failed(self._lin.ins["w"], "hpipm status ≠ 0 (compiled)", t0)
         return SolveResult(
-            w=np.clip(fb.w, lbw, ubw),  # on the bounds exactly, as in _qp_step
+            w=_clip(fb.w.copy(), lbw, ubw),  # on the bounds exactly, as in _qp_step
             lam_w=fb.lam_x.copy(),
             lam_g=self.layout.to_nlp(self._full_rows(fb.lam_a)),
             success=True,
@@ -305,6 +306,12 @@ class RtiBackend:
         H = clip_eigenvalues(H, self._blocks, max(EXACT_FLOOR, self.options.regularization))
         rows, cols = self._sp_h.get_triplet()
         return H[rows, cols]
+
+
+def _clip(x: np.ndarray, lo: np.ndarray, hi: np.ndarray) -> np.ndarray:
+    """``np.clip(x, lo, hi)`` in place, the same bits, at a quarter of its cost."""
+    np.maximum(x, lo, out=x)
+    return np.minimum(x, hi, out=x)
 
 
 def _block_sparsity(blocks: list[np.ndarray], tr: Transcription) -> cs.Sparsity:

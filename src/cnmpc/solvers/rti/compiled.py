@@ -21,6 +21,7 @@ from typing import NamedTuple
 import casadi as cs
 import numpy as np
 
+from cnmpc._validate import all_finite
 from cnmpc.solvers.codegen import CodegenOptions, compile_library
 from cnmpc.solvers.rti.buffers import Evaluator
 from cnmpc.solvers.rti.hpipm_c import hpipm_deps
@@ -148,4 +149,4 @@ class CompiledFeedback:
         ok = self._ev() == 0
         out = self._out
         w = out["w_next"]
-        return Feedback(ok and bool(np.isfinite(w).all()), w, out["lam_x"], out["lam_a"])
+        return Feedback(ok and all_finite(w), w, out["lam_x"], out["lam_a"])
