@@ -308,7 +308,8 @@ class Controller:
             if guarded.scale < 1.0:
                 status = StepStatus.GUARDED if status is StepStatus.SOLVED else status
         self._last_v = v
-        self._expected = (t + pb.Ts, q + 0.5 * pb.Ts * (last + v))  # the ramp's end
+        q_next = q + 0.5 * pb.Ts * (last + v)  # the ramp's end
+        self._expected = (t + pb.Ts, q_next)
         theta_now = self._theta
         if pb.is_path:
             task = pb.task
@@ -319,7 +320,7 @@ class Controller:
         t_end = time.perf_counter()
         return Command(
             v=v,
-            q_next=q + 0.5 * pb.Ts * (last + v),
+            q_next=q_next.copy(),
             status=status,
             solver_status=res.status,
             solve_time_ms=(t_end - t_start) * 1e3,
