@@ -844,10 +844,10 @@ static int equality_lq(ws_t *w, const double *g, const double *lbx) {
  * A loop can settle into solutions whose active sets alternate: on fixed-pose-obstacles the
  * held arm's plan takes one set and the next step's (shifted) plan another, a joint's bound
  * at two or three stages going in and out, step after step. The first guess is then always
- * wrong and the exchanges take two more sets. So the set before last is kept too. It is the
- * first guess once two solutions in a row have alternated. Otherwise it is the second
- * guess, tried after the first if that one's exchange would change at least half of the
- * slots on which the two differ (it points that way: a set far off the first, or a step
+ * wrong and the exchanges take one or two more sets. So the set before last is kept too.
+ * It is the first guess once two solutions in a row have alternated. Otherwise it is the
+ * second guess, tried after the first if that one's exchange would change at least half of
+ * the slots on which the two differ (it points that way: a set far off the first, or a step
  * elsewhere, goes on by exchanges). */
 #define GUESS_TRIES 10
 #define GUESS_CHANGES 16

@@ -79,8 +79,9 @@ class OcpQpSettings:
             (304 of 321). When no guess holds, they have cost one to three factorisations,
             and the interior point solves the QP as without them, bit for bit. The set
             before last is kept as well, for loops whose solutions alternate between two
-            sets (fixed-pose-obstacles once the arm is held: 3 sets a QP → 1, QP median
-            214 → 78 µs; ``ipm.c``, ``guessed_solution``).
+            sets (fixed-pose-obstacles once the arm is held: in the bench's loop 52 → 70 of
+            its 101 QPs at one set, step median 0.43 → 0.40 ms; ``ipm.c``,
+            ``guessed_solution``).
     """
 
     iter_max: int = 50
