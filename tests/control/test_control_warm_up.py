@@ -4,12 +4,19 @@ protected by the time budget like every other step."""
 
 from __future__ import annotations
 
+import dataclasses
+
 import numpy as np
+import pytest
 
 from cnmpc import Controller
+from cnmpc.bench.sweeps import with_horizon
 from cnmpc.control import StepStatus
+from cnmpc.errors import InputError
 from cnmpc.scenarios import get_scenario
 from cnmpc.servo import max_velocity_change
+from cnmpc.sim import simulate
+from cnmpc.sim.metrics import compute_metrics
 
 QUIET = {"sb": "yes", "print_level": 0}
 
@@ -55,3 +62,49 @@ def test_a_start_at_full_speed_stays_within_the_acceleration_limits() -> None:
         assert np.all(np.abs(cmd.v - last) <= dv + 1e-12)
         assert np.all(np.abs(cmd.v) <= robot.v_max + 1e-12)
         q, last = q + 0.5 * Ts * (last + cmd.v), cmd.v
+
+
+def test_a_warm_up_solver_gives_the_first_plan() -> None:
+    """``warm_up_solver="ipopt"`` for an rti controller: the warm-up's command is ipopt's for
+    the same problem, and the first rti step, linearised at that solution, agrees with it."""
+    sc = get_scenario("fixed-pose-obstacles")
+    ctrl = Controller(sc.problem, solver="rti", warm_up_solver="ipopt")
+    ref, _ = _controller()
+    obstacles = sc.obstacles(0.0)
+    pre = ctrl.warm_up(sc.q0, 0.0, obstacles)
+    expected = ref.warm_up(sc.q0, 0.0, obstacles)
+    np.testing.assert_array_equal(pre.v, expected.v)
+    np.testing.assert_array_equal(pre.q_pred, expected.q_pred)
+    first = ctrl.step(sc.q0, 0.0, obstacles)
+    assert first.ok and first.status is StepStatus.SOLVED
+    np.testing.assert_allclose(first.v, pre.v, atol=1e-4)
+
+
+def test_a_warm_up_solver_must_be_a_backend() -> None:
+    sc = get_scenario("fixed-pose")
+    with pytest.raises(InputError, match=r"warm_up_solver must be None or one of .*got 'ipopt2'"):
+        Controller(sc.problem, solver="rti", warm_up_solver="ipopt2")
+
+
+@pytest.mark.slow
+def test_long_horizon_reaches_the_target_from_an_ipopt_warm_up() -> None:
+    """fixed-pose-obstacles at Np = 40: rti alone ends with two joints on their limits, 128 mm
+    short (docs/limits.md); from ipopt's first solution it reaches the target, with no
+    collision and no failed step."""
+    sc = with_horizon(get_scenario("fixed-pose-obstacles"), 40)
+    ctrl = Controller(sc.problem, solver="rti", warm_up_solver="ipopt")
+    log = simulate(ctrl, sc.q0, sc.steps, obstacles=sc.obstacles, servo_rate=sc.servo_rate)
+    metrics = compute_metrics(log, sc, "rti")
+    assert metrics["reached"] and metrics["collision_steps"] == 0
+    assert metrics["solver_failures"] == 0
+
+
+def test_rti_warms_up_with_ipopt_where_its_steps_iterate() -> None:
+    """The default: ipopt's first solution beyond Np = 20, where rti iterates; rti's own at the
+    paper's Np = 10 (its results unchanged); ``solver``'s own name turns it off."""
+    pb = get_scenario("fixed-pose").problem
+    long = dataclasses.replace(pb, horizon=21)
+    assert Controller(long, solver="rti").warm_up_solver == "ipopt"
+    assert Controller(long, solver="rti", warm_up_solver="rti").warm_up_solver is None
+    assert Controller(pb, solver="rti").warm_up_solver is None
+    assert Controller(pb, solver="ipopt").warm_up_solver is None

@@ -27,7 +27,7 @@ from cnmpc.ocp.problem import Problem
 from cnmpc.ocp.transcription import reference_row, reference_rows, transcribe
 from cnmpc.robot.point_map import PointMap
 from cnmpc.servo.ramp import RampTimes
-from cnmpc.solvers import Guess, SolveResult, make_backend
+from cnmpc.solvers import Backend, Guess, SolveResult, available_backends, make_backend
 from cnmpc.solvers.base import SplitBackend
 from cnmpc.solvers.codegen import CodegenOptions, codegen_choice, compile_library
 from cnmpc.tasks import Path
@@ -76,6 +76,13 @@ class Controller:
         solver_options: options for that backend.
         max_solve_time: time budget per step [ms]; a later solution is discarded for the
             previous plan. ``None`` or ``inf``: no budget (:mod:`cnmpc.control.budget`).
+        warm_up_solver: the backend that solves :meth:`warm_up`'s first problem, when not
+            ``solver``; the loop's steps then start from its solution. Default ``None``:
+            ``"ipopt"`` for ``"rti"`` at the horizons where its steps iterate (Np > 20), else
+            ``solver``. A redundant arm's configuration is chosen by the first steps, and
+            there rti's Gauss–Newton steps can choose one that ends on joint limits short of
+            the target (docs/limits.md: fixed-pose-obstacles at Np = 40 ended 128 mm short,
+            and is reached from ipopt's first solution). ``solver``'s own name turns it off.
     """
 
     def __init__(
@@ -84,9 +91,15 @@ class Controller:
         solver: str = "ipopt",
         solver_options: Mapping[str, Any] | None = None,
         max_solve_time: float | None = None,
+        warm_up_solver: str | None = None,
     ) -> None:
         if not isinstance(problem, Problem):
             raise InputError(f"problem must be a cnmpc.Problem, got {type(problem).__name__}")
+        if warm_up_solver is not None and warm_up_solver not in available_backends():
+            raise InputError(
+                f"warm_up_solver must be None or one of {', '.join(available_backends())}, "
+                f"got {warm_up_solver!r}"
+            )
         self.problem = problem
         self.max_solve_time = as_budget("max_solve_time", max_solve_time)
         self.transcription = transcribe(problem)
@@ -104,6 +117,10 @@ class Controller:
             budget = SOLVER_TIME_FRACTION * self.max_solve_time
             solver_options = {"time_budget_ms": budget, **(solver_options or {})}
         self.backend = make_backend(solver, self.transcription, solver_options)
+        if warm_up_solver is None and solver == "rti" and self.backend.max_iterations > 1:
+            warm_up_solver = "ipopt"
+        self.warm_up_solver = None if warm_up_solver == solver else warm_up_solver
+        self._first: Backend | None = None  # warm_up_solver's, built at the first warm_up
         self._split = isinstance(self.backend, SplitBackend)  # real-time iteration: see step()
         self._p = np.zeros(self.transcription.params.size)
         codegen = codegen_choice(None)
@@ -182,17 +199,28 @@ class Controller:
         """
         self.reset(v0=v0)
         last_v, theta, budget = self._last_v.copy(), self._theta, self.max_solve_time
+        backend, split = self.backend, self._split
         self.max_solve_time = None
+        if self.warm_up_solver is not None:  # the same step, another solver
+            self.backend = self._warm_up_backend()
+            self._split = isinstance(self.backend, SplitBackend)
         try:
             cmd = self.step(q0, t, obstacles)
         finally:
             self.max_solve_time = budget
+            self.backend, self._split = backend, split
         self._last_v, self._theta = last_v, theta  # nothing was sent
         self._expected, self._track_margin = None, 0.0
         self._guess_t = finite_time(t)
         if self._guess is not None and cmd.ok:
             self._plan = cmd.v_pred.copy()  # the first step's fallback
         return cmd
+
+    def _warm_up_backend(self) -> Backend:
+        """``warm_up_solver``'s backend for this transcription, built once."""
+        if self._first is None:
+            self._first = make_backend(self.warm_up_solver, self.transcription)
+        return self._first
 
     # -- one control step ---------------------------------------------------------------------
     def step(
