@@ -82,7 +82,9 @@ class Controller:
             ``solver``. A redundant arm's configuration is chosen by the first steps, and
             there rti's Gauss–Newton steps can choose one that ends on joint limits short of
             the target (docs/limits.md: fixed-pose-obstacles at Np = 40 ended 128 mm short,
-            and is reached from ipopt's first solution). ``solver``'s own name turns it off.
+            and is reached from ipopt's first solution). It makes the first :meth:`warm_up`
+            build that backend too (ipopt: about 5 s at Np = 40, 11 s at Np = 80).
+            ``solver``'s own name turns it off.
     """
 
     def __init__(
