@@ -12,11 +12,13 @@ import numpy as np
 
 from cnmpc._validate import all_finite, as_array, finite_time
 from cnmpc.control import kernels
+from cnmpc.control import reference_rows as reference_rows_c
 from cnmpc.control.budget import as_budget
 from cnmpc.control.clearance_guard import TOLERANCE, Motion, guard_velocity
 from cnmpc.control.collision_guard import collision_clearances, sphere_clearances
 from cnmpc.control.command import Command, StepStatus
 from cnmpc.control.guard_motion import brake_times
+from cnmpc.control.reference_rows import SplineRows
 from cnmpc.control.safety import brake_within_limits, decelerate
 from cnmpc.control.warm_start import Shift, shift_guess, shift_index
 from cnmpc.errors import InputError
@@ -30,7 +32,7 @@ from cnmpc.servo.ramp import RampTimes
 from cnmpc.solvers import Backend, Guess, SolveResult, available_backends, make_backend
 from cnmpc.solvers.base import SplitBackend
 from cnmpc.solvers.codegen import CodegenOptions, codegen_choice, compile_library
-from cnmpc.tasks import Path
+from cnmpc.tasks import Path, Trajectory
 from cnmpc.tasks.pose import Pose
 from cnmpc.tasks.pose_target import PoseTarget
 
@@ -154,6 +156,7 @@ class Controller:
             robot.q_min, robot.q_max, robot.v_max, problem.Ts, self._dv_max, lib
         )
         self._bounds = kernels.Bounds(self.transcription, lib)
+        self._spline_rows = _spline_rows(problem)
         self.reset()
 
     @property
@@ -444,14 +447,18 @@ class Controller:
 
     def _references(self, t: float) -> np.ndarray:
         """Reference poses of stages 1..N, at ``t + k·Ts``, packed as the parameters want them
-        (N, 12) (:func:`~cnmpc.ocp.transcription.reference_row`). Consecutive steps share N−1
-        of them, so they are cached by time; a pose target's are packed once."""
+        (N, 12) (:func:`~cnmpc.ocp.transcription.reference_row`). A pose target's are packed
+        once; a spline's come from C (:mod:`.reference_rows`); otherwise (a callable
+        trajectory, no compiler), as consecutive steps share N−1 of them, they are cached by
+        time [µs]."""
         pb, cache = self.problem, self._ref_cache
         task, N, Ts = pb.task, pb.horizon, pb.Ts
         if isinstance(task, PoseTarget):  # one pose for every stage and step
             if self._pose_refs is None:
                 self._pose_refs = np.tile(reference_row(task.target), (N, 1))
             return self._pose_refs
+        if self._spline_rows is not None:  # in C, whatever the times: no cache
+            return self._spline_rows(t)
         keys = [round((t + k * Ts) * 1e6) for k in range(1, N + 1)]  # [µs]
         missing = [k for k, key in enumerate(keys, start=1) if key not in cache]
         if missing:
@@ -537,6 +544,16 @@ def _points_at(problem: Problem, codegen: CodegenOptions | None) -> cs.Function:
     if codegen is None:
         return fun
     return compile_library(fun.name(), [fun], codegen).functions[fun.name()]
+
+
+def _spline_rows(problem: Problem) -> SplineRows | None:
+    """The reference rows in C for a trajectory of time-stamped poses (its spline), or
+    ``None`` (a pose target, a path, a callable trajectory, no C compiler)."""
+    task = problem.task
+    if not isinstance(task, Trajectory) or task.spline is None:
+        return None
+    lib = reference_rows_c.library()
+    return None if lib is None else SplineRows(task.spline, problem.horizon, problem.Ts, lib)
 
 
 def as_pose(value: object) -> Pose:

@@ -123,7 +123,7 @@ class PoseSpline:
         as the two ``CubicSpline`` calls, which cost 5× more on every control step.
         """
         s = min(max(float(s), self.s_min), self.s_max)  # np.clip of a scalar, 5× cheaper
-        knots, coeffs = self._pieces
+        knots, coeffs = self.pieces
         i = min(max(bisect.bisect_right(knots, s) - 1, 0), len(knots) - 2)
         x = s - knots[i]
         x2 = x * x
@@ -136,7 +136,7 @@ class PoseSpline:
         rotation matrices (k, 3, 3). About 70 µs whatever k (NumPy's calls), against 10 µs
         per :meth:`pose`."""
         s = np.clip(np.asarray(s, dtype=float), self.s_min, self.s_max)
-        coeffs = self._pieces[1]
+        coeffs = self.pieces[1]
         i = np.clip(np.searchsorted(self.knots, s, side="right") - 1, 0, len(self.knots) - 2)
         x = (s - self.knots[i])[:, None]
         x2 = x * x
@@ -145,8 +145,10 @@ class PoseSpline:
         return v[:, :3], quats_to_matrices(v[:, 3:])
 
     @cached_property
-    def _pieces(self) -> tuple[list[float], np.ndarray]:
-        """The knots and both splines' coefficients side by side (4, pieces, 7)."""
+    def pieces(self) -> tuple[list[float], np.ndarray]:
+        """The knots (m) and both splines' coefficients side by side, C-contiguous
+        (4, m − 1, 7): ``[p, i, :]`` multiplies ``(s − knots[i])^(3 − p)`` on piece i, for the
+        position (3), then the quaternion ``(w, x, y, z)`` (4)."""
         c = np.concatenate([self.position.c, self.orientation.c], axis=2)
         return self.knots.tolist(), np.ascontiguousarray(c)
 

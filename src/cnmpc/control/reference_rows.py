@@ -1,0 +1,71 @@
+"""A trajectory's reference rows for the horizon's stages in one call into C
+(``reference_rows.c``), the same bits as the NumPy code.
+
+Every step the OCP needs the reference poses of stages 1..N at ``t + k·Ts``, packed as
+:func:`~cnmpc.ocp.transcription.reference_rows` packs them. Through the spline's NumPy code
+(:meth:`~cnmpc.tasks.spline.PoseSpline.poses`) that is ~70 µs of NumPy calls, so the controller
+caches rows by time; a real-time loop that passes measured times misses that cache at every
+stage. Here the rows cost one call of a few µs whatever the times. Built on first use with the
+C compiler (cached, :mod:`cnmpc.native_build`); without one the controller's cached NumPy path
+runs, with the same rows.
+"""
+
+from __future__ import annotations
+
+import ctypes
+import functools
+from pathlib import Path
+
+import numpy as np
+
+from cnmpc import native_build
+from cnmpc.tasks.spline import PoseSpline
+
+SOURCE = Path(__file__).with_name("reference_rows.c")
+#: No fused multiply-adds and no fast math: each operation rounds as NumPy's does.
+FLAGS: tuple[str, ...] = ("-O2", "-ffp-contract=off", "-fPIC", "-shared")
+
+_P = ctypes.c_void_p
+_I = ctypes.c_int
+_D = ctypes.c_double
+_SIGNATURES: native_build.Signatures = {
+    "cnmpc_reference_rows": (None, [_I, _D, _D, _I, _P, _P, _P]),
+}
+
+
+@functools.cache
+def library(compiler: str = "gcc") -> ctypes.CDLL | None:
+    """The compiled kernel, or ``None`` without a working C compiler."""
+    return native_build.optional_library(
+        SOURCE, "reference_rows", FLAGS, _SIGNATURES, compiler=compiler, what="the reference rows"
+    )
+
+
+class SplineRows:
+    """``t -> (N, 12)``: the rows of ``spline``'s poses at ``t + k·Ts`` [s], k = 1..N, as
+    :func:`~cnmpc.ocp.transcription.reference_rows` of
+    :meth:`~cnmpc.tasks.spline.PoseSpline.poses` gives them (times clipped to the spline's
+    range).
+
+    Args:
+        spline: the trajectory's interpolation.
+        N: stages of the horizon.
+        Ts: sample time [s].
+        lib: :func:`library`'s kernel (not ``None``).
+    """
+
+    def __init__(self, spline: PoseSpline, N: int, Ts: float, lib: ctypes.CDLL) -> None:
+        knots, coeffs = spline.pieces
+        # C-ready copies, kept alive here; their addresses taken once (3 µs each).
+        self._knots = np.ascontiguousarray(knots, dtype=float)
+        self._coeffs = np.ascontiguousarray(coeffs, dtype=float)
+        self._out = np.zeros((N, 12))
+        self._fn = lib.cnmpc_reference_rows
+        self._head = (int(N),)
+        self._tail = (float(Ts), len(self._knots), self._knots.ctypes.data,
+                      self._coeffs.ctypes.data, self._out.ctypes.data)  # fmt: skip
+
+    def __call__(self, t: float) -> np.ndarray:
+        """The rows at ``t`` [s] (a new array)."""
+        self._fn(*self._head, t, *self._tail)
+        return self._out.copy()
