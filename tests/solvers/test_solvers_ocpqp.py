@@ -403,3 +403,42 @@ def test_a_wrong_guess_leaves_the_qp_to_the_interior_point() -> None:
     for name in ("x", "lam_a", "lam_x"):
         np.testing.assert_array_equal(qp.outs[name], cold.outs[name])
     assert qp() == 0 and qp.iterations == 1
+
+
+@pytest.mark.parametrize("seed", range(8))
+def test_the_feedback_is_the_bounds_the_solve_and_the_clip_bit_for_bit(seed: int) -> None:
+    """``feedback(lbw, ubw)`` at a point w: the bounds ``lbw − w``, ``ubw − w`` written into
+    the QP's inputs, the QP solved, and ``clip(w + Δw, lbw, ubw)``, the same bits as those
+    steps in NumPy with ``__call__``; a QP it cannot solve gives ``None`` and its status."""
+    p = RandomQp(seed, **SIZES[seed % 2])
+    rng = np.random.default_rng(seed)
+    w = rng.normal(size=len(p.g))
+    # Variable bounds of the NLP whose QP bounds are p's (infinite sides stay infinite).
+    lbw, ubw = p.lbx + w, p.ubx + w
+    lbw[: p.nx] = ubw[: p.nx]  # x_0 pinned exactly
+    two_calls = p.solver()
+    np.subtract(lbw, w, out=two_calls.ins["lbx"])
+    np.subtract(ubw, w, out=two_calls.ins["ubx"])
+    status = two_calls()
+    want = np.minimum(np.maximum(w + two_calls.outs["x"], lbw), ubw)
+    fused = p.solver()
+    fused.ins["lbx"][:] = fused.ins["ubx"][:] = np.nan  # the feedback writes them
+    point = w.copy()
+    fused.bind_point(point)
+    got = fused.feedback(lbw, ubw)
+    assert fused.status == status and two_calls.stats()["success"]
+    np.testing.assert_array_equal(got, want)
+    for name in ("lbx", "ubx"):
+        np.testing.assert_array_equal(fused.ins[name], two_calls.ins[name])
+    for name in ("x", "lam_x", "lam_a"):
+        np.testing.assert_array_equal(fused.outs[name], two_calls.outs[name])
+    # The point is read in place (the bounds are written before the solve, whatever its
+    # outcome); a QP the solver cannot solve gives no step.
+    point[p.nx] += 1e-3
+    fused.feedback(lbw, ubw)
+    np.testing.assert_array_equal(fused.ins["lbx"], lbw - point)
+    failing = p.solver(OcpQpSettings(iter_max=1, guess_active_set=False))
+    failing.bind_point(w)
+    assert failing.feedback(lbw, ubw) is None and failing.status == 1
+    with pytest.raises(ValueError, match="expected"):
+        failing.bind_point(np.zeros(3))

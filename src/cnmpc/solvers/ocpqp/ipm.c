@@ -967,3 +967,26 @@ int cnmpc_ocpqp_solve(void *p, const double *h, const double *g, const double *a
   }
   return status;
 }
+
+/* A real-time iteration's feedback in one call: the QP at the linearisation point w (n_w)
+ * for the variable bounds lbw - w <= dz <= ubw - w (written into lbx, ubx, where another
+ * solver can read them), solved, and the step w_next = min(max(w + dz, lbw), ubw), put on
+ * the bounds exactly as the backend's NumPy clip puts it (the same bits). *finite: w_next
+ * was computed (solved, status 0 or 7) and dz is finite. Returns cnmpc_ocpqp_solve's
+ * status. */
+int cnmpc_ocpqp_feedback(void *p, const double *h, const double *g, const double *a,
+                         const double *lba, const double *uba, double *lbx, double *ubx,
+                         const double *w_lin, const double *lbw, const double *ubw, double *x,
+                         double *lam_x, double *lam_a, double *w_next, int *finite) {
+  int n = ((ws_t *)p)->n_w;
+  for (int i = 0; i < n; i++) { lbx[i] = lbw[i] - w_lin[i]; ubx[i] = ubw[i] - w_lin[i]; }
+  int status = cnmpc_ocpqp_solve(p, h, g, a, lba, uba, lbx, ubx, x, lam_x, lam_a);
+  *finite = (status == 0 || status == 7) && all_finite(x, n);
+  if (*finite)
+    for (int i = 0; i < n; i++) {
+      double v = w_lin[i] + x[i];
+      v = v > lbw[i] ? v : lbw[i]; /* np.maximum then np.minimum, on finite numbers */
+      w_next[i] = v < ubw[i] ? v : ubw[i];
+    }
+  return status;
+}

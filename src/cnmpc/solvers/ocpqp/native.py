@@ -32,6 +32,7 @@ _SIGNATURES: dict[str, tuple[object, list[object]]] = {
     "cnmpc_ocpqp_solve": (_I, [_P] * 11),
     "cnmpc_ocpqp_iterations": (_I, [_P]),
     "cnmpc_ocpqp_residuals": (None, [_P, _P]),
+    "cnmpc_ocpqp_feedback": (_I, [_P] * 16),
 }
 
 

@@ -251,7 +251,14 @@ class OcpQp:
             s.acceptable_stat, s.acceptable_comp, int(s.guess_active_set),
         )  # fmt: skip
         self._solve = self._lib.cnmpc_ocpqp_solve
+        self._feedback = self._lib.cnmpc_ocpqp_feedback
         self._args: tuple[int, ...] = ()
+        # feedback(): the linearisation point, the variable bounds and the step (n_w each),
+        # and whether the step is finite; w is the caller's (bind_point), the rest ours.
+        self._point = np.zeros(n_w)
+        self._bounds = np.zeros((2, n_w))
+        self._w_next = np.zeros(n_w)
+        self._finite = ctypes.c_int(0)
         self._bind()
         self.status = -1
 
@@ -259,6 +266,18 @@ class OcpQp:
         self._args = tuple(_ptr(self.ins[n]) for n in INPUTS) + tuple(
             _ptr(self.outs[n]) for n in OUTPUTS
         )
+        data = tuple(_ptr(self.ins[n]) for n in INPUTS)
+        b = _ptr(self._bounds)
+        self._feedback_args = (
+            *data, _ptr(self._point), b, b + 8 * self._bounds.shape[1],
+            *(_ptr(self.outs[n]) for n in OUTPUTS), _ptr(self._w_next), ctypes.addressof(self._finite),
+        )  # fmt: skip
+
+    def bind_point(self, w: np.ndarray) -> None:
+        """Read :meth:`feedback`'s linearisation point from ``w`` (owned by the caller)."""
+        check_shareable("w", w, self._point)
+        self._point = w
+        self._bind()
 
     def share(self, name: str, array: np.ndarray) -> None:
         """Read input ``name`` from ``array`` (owned by the caller) instead of our copy."""
@@ -269,6 +288,17 @@ class OcpQp:
     def __call__(self) -> int:
         self.status = int(self._solve(self._handle, *self._args))
         return self.status
+
+    def feedback(self, lbw: np.ndarray, ubw: np.ndarray) -> np.ndarray | None:
+        """A real-time iteration's feedback in one call into C: the QP at the linearisation
+        point ``w`` (:meth:`bind_point`) for ``lbw − w ≤ Δw ≤ ubw − w`` (written into
+        ``ins["lbx"]``, ``ins["ubx"]``), solved, and the step ``clip(w + Δw, lbw, ubw)``, the
+        same bits as in NumPy. Returns it (a buffer the next call overwrites: copy to keep),
+        or ``None`` if the QP was not solved or its step is not finite (then :meth:`stats`
+        says which, and the QP's data and bounds are in place for another solver)."""
+        self._bounds[0], self._bounds[1] = lbw, ubw
+        self.status = int(self._feedback(self._handle, *self._feedback_args))
+        return self._w_next if self._finite.value else None
 
     @property
     def iterations(self) -> int:

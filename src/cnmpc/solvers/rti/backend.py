@@ -28,6 +28,7 @@ from cnmpc.errors import InputError
 from cnmpc.ocp.transcription import Transcription
 from cnmpc.solvers.base import Guess, SolveResult
 from cnmpc.solvers.codegen import CodegenOptions, codegen_choice, compile_library
+from cnmpc.solvers.ocpqp import OcpQp
 from cnmpc.solvers.rti.buffers import Evaluator
 from cnmpc.solvers.rti.compiled import (
     CompiledFeedback,
@@ -132,6 +133,10 @@ class RtiBackend:
             self.library_path = lib.path
             compile_s, self.load_time_s = lib.build_time_s, lib.load_time_s
         self._lin, self._qp = Evaluator(lin), qp_eval
+        # riccati's feedback reads the linearisation point in place (OcpQp.feedback).
+        self._riccati = isinstance(qp_eval, OcpQp)
+        if self._riccati:
+            qp_eval.bind_point(self._lin.ins["w"])
         # The QP reads the linearisation's outputs in place (no copies, no DM).
         shared = ["g"] + (["h"] if self._exact is None else [])
         if self._screen is None:
@@ -229,9 +234,14 @@ class RtiBackend:
         if self._fast is not None:
             return self._compiled_feedback(lbw, ubw, t0)
         qp, w = self._qp, self._lin.ins["w"]
-        np.subtract(lbw, w, out=qp.ins["lbx"])
-        np.subtract(ubw, w, out=qp.ins["ubx"])
-        qp()  # in place, no DM (see buffers.Evaluator's ``rebind``)
+        if self._riccati:  # bounds, QP, step and clip in one call into C
+            w_next = qp.feedback(lbw, ubw)
+            if w_next is not None:
+                return self._solved(w_next.copy(), qp.outs, t0)
+        else:
+            np.subtract(lbw, w, out=qp.ins["lbx"])
+            np.subtract(ubw, w, out=qp.ins["ubx"])
+            qp()  # in place, no DM (see buffers.Evaluator's ``rebind``)
         stats = qp.stats()
         if not stats.get("success", False) and stats.get("retryable") and self._rescue is not None:
             qp = self._rescue  # reads the same arrays
@@ -244,10 +254,14 @@ class RtiBackend:
         # On the bounds exactly: w + (lbw − w) can miss x_0's by 1e-12, which times its
         # multipliers (~1e4) is 1e-8 of cost, above what the line search compares near the
         # optimum.
+        return self._solved(_clip(w + dw, lbw, ubw), qp.outs, t0)
+
+    def _solved(self, w: np.ndarray, outs: dict[str, np.ndarray], t0: float) -> SolveResult:
+        """The result of a solved QP: its step ``w`` (owned) and its multipliers (copied)."""
         return SolveResult(
-            w=_clip(w + dw, lbw, ubw),
-            lam_w=qp.outs["lam_x"].copy(),
-            lam_g=self.layout.to_nlp(self._full_rows(qp.outs["lam_a"])),
+            w=w,
+            lam_w=outs["lam_x"].copy(),
+            lam_g=self.layout.to_nlp(self._full_rows(outs["lam_a"])),
             success=True,
             status="qp_solved",
             iterations=1,
@@ -263,15 +277,9 @@ class RtiBackend:
         fb = self._fast(lbw, ubw)
         if not fb.ok:
             return self._failed(self._lin.ins["w"], "hpipm status ≠ 0 (compiled)", t0)
-        return SolveResult(
-            w=_clip(fb.w.copy(), lbw, ubw),  # on the bounds exactly, as in _qp_step
-            lam_w=fb.lam_x.copy(),
-            lam_g=self.layout.to_nlp(self._full_rows(fb.lam_a)),
-            success=True,
-            status="qp_solved",
-            iterations=1,
-            solve_time_ms=self._prepare_ms + (time.perf_counter() - t0) * 1e3,
-        )
+        # On the bounds exactly, as in _qp_step.
+        outs = {"lam_x": fb.lam_x, "lam_a": fb.lam_a}
+        return self._solved(_clip(fb.w.copy(), lbw, ubw), outs, t0)
 
     def _screened(self) -> None:
         """Write the QP's constraint data with only the kept rows (see :mod:`.screening`)."""
