@@ -95,11 +95,16 @@ def _spy_steps(monkeypatch, edit=None):
 
 
 def test_ratios_come_from_ipopt_in_the_same_run(tmp_path, slow_backend, monkeypatch):
-    # The stand-in backend also reports a feedback time, as a split (RTI) backend does.
+    # The stand-in backend also reports a feedback time and its compiled calls' time, as
+    # rti does.
     _spy_steps(
         monkeypatch,
         lambda solver, cmd: (
-            dataclasses.replace(cmd, feedback_time_ms=0.25) if solver == "slow" else cmd
+            dataclasses.replace(
+                cmd, feedback_time_ms=0.25, compiled_time_ms=cmd.solve_time_ms - 0.125
+            )
+            if solver == "slow"
+            else cmd
         ),
     )
     out = tmp_path / "b.json"
@@ -114,6 +119,7 @@ def test_ratios_come_from_ipopt_in_the_same_run(tmp_path, slow_backend, monkeypa
     assert (ip["backend_build_s"], ip["load_s"]) == (0.0, 0.0)
     assert slow["feedback_ms_median"] == 0.25 and slow["feedback_ms_max"] == 0.25
     assert ip["feedback_ms_median"] is None
+    assert slow["python_ms_median"] == pytest.approx(0.125) and ip["python_ms_median"] is None
     # Same trajectory: the delay changes nothing but time.
     assert slow["position_error_final_m"] == pytest.approx(ip["position_error_final_m"], rel=1e-6)
 

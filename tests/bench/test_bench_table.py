@@ -42,6 +42,7 @@ PROMISED = {
     "min_clearance_m",
     "collision_steps",
     "feedback_ms_median",
+    "python_ms_median",
 }
 
 

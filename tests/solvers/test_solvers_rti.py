@@ -243,14 +243,22 @@ def test_in_place_qp_equals_a_normal_call_step_after_step() -> None:
 
 
 def test_controller_reports_feedback_time() -> None:
+    """rti's commands report the feedback's time and the time inside its compiled calls (each
+    step's share of the backend's running total); ipopt's report neither."""
     pb = cnmpc.Problem(robots.lwr4(), cnmpc.PoseTarget(fixed_target()))
     rti = cnmpc.Controller(pb, solver="rti")
     ipopt = cnmpc.Controller(pb, solver_options=QUIET["ipopt"])
+    total = rti.backend.compiled_time_s
+    compiled = 0.0
     for k in range(3):
         cmd = rti.step(FIXED_Q0, 0.1 * k)
         assert cmd.ok and cmd.iterations == 1
         assert 0 < cmd.feedback_time_ms < cmd.solve_time_ms
-    assert ipopt.step(FIXED_Q0).feedback_time_ms is None
+        assert 0 < cmd.compiled_time_ms < cmd.solve_time_ms
+        compiled += cmd.compiled_time_ms
+    assert compiled == pytest.approx((rti.backend.compiled_time_s - total) * 1e3, rel=1e-9)
+    cmd = ipopt.step(FIXED_Q0)
+    assert cmd.feedback_time_ms is None and cmd.compiled_time_ms is None
 
 
 def test_bad_options_name_what_is_allowed() -> None:

@@ -78,6 +78,7 @@ COLUMNS: tuple[Column, ...] = (
     Column("ratio_to_ipopt", "× ipopt", _num(2)),
     Column("feedback_ms_median", "feedback median ms", _num(3)),
     Column("feedback_ms_p99", "feedback p99 ms", _num(3)),
+    Column("python_ms_median", "Python median ms", _num(3)),
     Column("iterations_median", "iter median", _num(1)),
     Column("iterations_max", "iter max", _int),
     Column("build_s", "build s", _num(2)),
@@ -90,11 +91,12 @@ COLUMNS: tuple[Column, ...] = (
     Column("reached", "reached", _yes, "quality"),
     Column("solver_failures", "failures", _int, "quality"),
 )
-FEEDBACK = {"feedback_ms_median", "feedback_ms_p99"}
+FEEDBACK = {"feedback_ms_median", "feedback_ms_p99", "python_ms_median"}
 
 
 def columns_for(rows: Sequence[BenchRow]) -> list[Column]:
-    """The columns to show: the feedback ones only if some row has a feedback time."""
+    """The columns to show: the feedback and Python ones only if some row has a feedback
+    time."""
     has_fb = any(r.feedback_ms_median is not None for r in rows)
     return [c for c in COLUMNS if has_fb or c.field not in FEEDBACK]
 
@@ -221,6 +223,9 @@ def to_markdown(
         "cold first step. `× ipopt` is the median over ipopt's median for the same case in the",
         "same run. `build` is the wall time of `Controller(...)` (transcription and solver",
         "build, compiling included), `load` a backend's time to load cached compiled code.",
+        "`feedback` (rti): the part of a step that needs the measured state; `Python` (rti):",
+        "the step less its time inside the compiled linearisations and QPs (the controller's",
+        "and the backend's Python, with their small compiled kernels).",
         "Position error: the largest tool position error after the first second, and the",
         "final one; path distance: the largest distance of the tool from the path (path",
         "tasks). Clearance: the smallest `d − d_min` of any test point to any obstacle point;",

@@ -39,6 +39,10 @@ class Command:
             The preparation (linearisation at the shifted guess) needs only the previous plan,
             the time and the obstacles, so a real-time loop runs it before the measurement:
             this is the measurement-to-command latency. ``None`` for other backends.
+        compiled_time_ms: for ``rti``, the part of the step inside its linearisations' and
+            QPs' calls [ms]; the rest of ``solve_time_ms`` is the controller's and the
+            backend's Python and their small compiled kernels (the guard's motion, the
+            distances, …). ``None`` for other backends.
     """
 
     v: np.ndarray
@@ -53,6 +57,7 @@ class Command:
     v_theta: float | None = None
     platform_velocity: np.ndarray | None = None
     feedback_time_ms: float | None = None
+    compiled_time_ms: float | None = None
 
     @property
     def ok(self) -> bool:

@@ -246,6 +246,7 @@ class Controller:
             the :class:`Command` to apply until the next step.
         """
         t_start = time.perf_counter()
+        compiled_s = getattr(self.backend, "compiled_time_s", None)  # rti's running total [s]
         robot, tr, pb = self.robot, self.transcription, self.problem
         q = robot.check_q(q)
         t = finite_time(t)
@@ -358,6 +359,9 @@ class Controller:
             solver_status=res.status,
             solve_time_ms=(t_end - t_start) * 1e3,
             feedback_time_ms=(t_end - t_feedback) * 1e3 if self._split else None,
+            compiled_time_ms=(
+                None if compiled_s is None else (self.backend.compiled_time_s - compiled_s) * 1e3
+            ),
             iterations=res.iterations,
             q_pred=X,
             v_pred=V,

@@ -71,6 +71,8 @@ class RtiBackend:
         rescued: QPs that riccati failed and HPIPM then solved (riccati only).
         library_path: the compiled library (codegen on), else ``None``.
         setup_time_s: the whole constructor: CasADi Functions, QP solver, any compiling [s].
+        compiled_time_s: a running total of the time inside the linearisation's and the QPs'
+            calls [s]; a caller takes differences (``Command.compiled_time_ms``).
     """
 
     name = "rti"
@@ -174,6 +176,7 @@ class RtiBackend:
         self._diag = np.flatnonzero(np.asarray(rows) == np.asarray(cols))
         self.last_sqp: SqpReport | None = None  # how the last feedback's iterations went
         self.build_time_s = compile_s  # the Backend protocol's meaning: C generation + gcc
+        self.compiled_time_s = 0.0
         self.setup_time_s = time.perf_counter() - t0
 
     # -- the split ----------------------------------------------------------------------------
@@ -184,7 +187,10 @@ class RtiBackend:
         np.copyto(lin.ins["w"], guess.w)
         np.copyto(lin.ins["p"], p)
         self._ready = False
-        if lin() != 0:
+        t1 = time.perf_counter()
+        status = lin()
+        self.compiled_time_s += time.perf_counter() - t1
+        if status != 0:
             raise RuntimeError("rti: evaluating the linearisation failed")
         if self._exact is not None:
             self._qp.ins["h"][:] = self._convexified(guess.w, p, guess.lam_g)
@@ -235,17 +241,23 @@ class RtiBackend:
             return self._compiled_feedback(lbw, ubw, t0)
         qp, w = self._qp, self._lin.ins["w"]
         if self._riccati:  # bounds, QP, step and clip in one call into C
+            t1 = time.perf_counter()
             w_next = qp.feedback(lbw, ubw)
+            self.compiled_time_s += time.perf_counter() - t1
             if w_next is not None:
                 return self._solved(w_next.copy(), qp.outs, t0)
         else:
             np.subtract(lbw, w, out=qp.ins["lbx"])
             np.subtract(ubw, w, out=qp.ins["ubx"])
+            t1 = time.perf_counter()
             qp()  # in place, no DM (see buffers.Evaluator's ``rebind``)
+            self.compiled_time_s += time.perf_counter() - t1
         stats = qp.stats()
         if not stats.get("success", False) and stats.get("retryable") and self._rescue is not None:
             qp = self._rescue  # reads the same arrays
+            t1 = time.perf_counter()
             qp()
+            self.compiled_time_s += time.perf_counter() - t1
             stats = qp.stats()
             self.rescued += bool(stats.get("success", False))
         dw = qp.outs["x"]
@@ -274,7 +286,9 @@ class RtiBackend:
 
     # -- helpers ------------------------------------------------------------------------------
     def _compiled_feedback(self, lbw: np.ndarray, ubw: np.ndarray, t0: float) -> SolveResult:
+        t1 = time.perf_counter()
         fb = self._fast(lbw, ubw)
+        self.compiled_time_s += time.perf_counter() - t1
         if not fb.ok:
             return self._failed(self._lin.ins["w"], "hpipm status ≠ 0 (compiled)", t0)
         # On the bounds exactly, as in _qp_step.
