@@ -3,9 +3,8 @@
  * The NumPy code it replaces (tasks/spline.py PoseSpline.poses, then
  * ocp/transcription.py reference_rows), operation for operation and in the same order, built
  * with -ffp-contract=off (no fused multiply-adds) so that the rows are the same bits
- * (tests/control/test_control_reference_rows.py). In NumPy the N rows of a step cost ~70 us
- * of NumPy calls (more when a real-time loop's measured times miss the controller's cache);
- * here one call does the arithmetic.
+ * (tests/control/test_control_reference_rows.py). In NumPy the N rows of a step are a few
+ * dozen NumPy calls of a microsecond or more; here one call does the arithmetic.
  */
 
 /* The piece of s: the last knot <= s (np.searchsorted(knots, s, "right") - 1), clipped to

@@ -3,9 +3,11 @@
 
 Every step the OCP needs the reference poses of stages 1..N at ``t + k·Ts``, packed as
 :func:`~cnmpc.ocp.transcription.reference_rows` packs them. Through the spline's NumPy code
-(:meth:`~cnmpc.tasks.spline.PoseSpline.poses`) that is ~70 µs of NumPy calls, so the controller
-caches rows by time; a real-time loop that passes measured times misses that cache at every
-stage. Here the rows cost one call of a few µs whatever the times. Built on first use with the
+(:meth:`~cnmpc.tasks.spline.PoseSpline.poses`) that is a few dozen NumPy calls, so the
+controller caches rows by time; a real-time loop that passes measured times misses that cache
+at every stage. Here the rows cost one call whatever the times: on
+mobile-trajectory-constrained 1.7 µs a step, against 16.5 µs through the cache on the
+samples and 43.7 µs with ±1 ms of jitter (docs/solvers.md). Built on first use with the
 C compiler (cached, :mod:`cnmpc.native_build`); without one the controller's cached NumPy path
 runs, with the same rows.
 """
@@ -56,7 +58,7 @@ class SplineRows:
 
     def __init__(self, spline: PoseSpline, N: int, Ts: float, lib: ctypes.CDLL) -> None:
         knots, coeffs = spline.pieces
-        # C-ready copies, kept alive here; their addresses taken once (3 µs each).
+        # C-ready copies, kept alive here; their addresses taken once (~1 µs each).
         self._knots = np.ascontiguousarray(knots, dtype=float)
         self._coeffs = np.ascontiguousarray(coeffs, dtype=float)
         self._out = np.zeros((N, 12))

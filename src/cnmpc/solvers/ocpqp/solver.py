@@ -268,9 +268,10 @@ class OcpQp:
         )
         data = tuple(_ptr(self.ins[n]) for n in INPUTS)
         b = _ptr(self._bounds)
+        outs = tuple(_ptr(self.outs[n]) for n in OUTPUTS)
         self._feedback_args = (
-            *data, _ptr(self._point), b, b + 8 * self._bounds.shape[1],
-            *(_ptr(self.outs[n]) for n in OUTPUTS), _ptr(self._w_next), ctypes.addressof(self._finite),
+            *data, _ptr(self._point), b, b + 8 * self._bounds.shape[1], *outs,
+            _ptr(self._w_next), ctypes.addressof(self._finite),
         )  # fmt: skip
 
     def bind_point(self, w: np.ndarray) -> None:
