@@ -28,6 +28,12 @@ real servo, MuJoCo's arm) eats the room the rule left, so every clearance is che
 the last command should have taken the robot (``expected``), the shortfall measured now
 (:func:`tracking_shortfall`) if that is larger. Measured in the same kinematics call as the
 rest of the check: apart, it cost 40 µs a step.
+
+The usual step, every pair clear now and along the unscaled command's motion, is decided by
+one call into C (:func:`~cnmpc.ocp.point_distances.guard_first_clear`) on the same numbers,
+the same margin to the bit; anything else (a pair inside, moving points, a cloud the screen
+thins, no compiler) goes through the NumPy checks. On fixed-pose-obstacles that took a step
+from 0.198 to 0.179 ms (docs/solvers.md).
 """
 
 from __future__ import annotations
@@ -38,6 +44,7 @@ from typing import NamedTuple
 import numpy as np
 
 from cnmpc.control import point_screen
+from cnmpc.ocp import point_distances
 from cnmpc.ocp.obstacles import Obstacles
 from cnmpc.ocp.point_distances import pair_clearances
 
@@ -146,6 +153,9 @@ def guard_velocity(
     # call; the points' clearances now set which of them the checks need
     # (control/point_screen.py).
     tau_1, Q_1 = motion(family(1.0))
+    quick = _clear_first(positions, d_min, obstacles, extra, margin, q, Q_1, expected)
+    if quick is not None:  # the usual step: every pair clear now and along the motion
+        return Guarded(v, 1.0, quick)
     checks = _Checks(positions, d_min, obstacles, extra, margin, q, tau_1, Q_1, expected)
     margin, now, clear = checks.margin, checks.now, checks.now >= 0.0
     depth_now = 0.0 if clear.all() else -now[~clear].sum()
@@ -179,6 +189,47 @@ def guard_velocity(
         mid = 0.5 * (lo + hi)
         lo, hi = (mid, hi) if admissible(mid) else (lo, mid)
     return Guarded(family(lo), lo, margin)
+
+
+def _clear_first(
+    positions: Positions,
+    d_min: np.ndarray,
+    obstacles: Obstacles,
+    extra: Clearances | None,
+    margin: float,
+    q: np.ndarray,
+    Q_1: np.ndarray,
+    expected: np.ndarray | None,
+) -> float | None:
+    """The margin if every pair is clear now and along the unscaled command's motion Q_1
+    (the usual step), from one call into C (``point_distances.guard_first_clear``) with the
+    numbers :class:`_Checks` and ``within`` compute; ``None`` if not, and where that call does
+    not apply: moving or many obstacle points (the screen), or pairs few enough for NumPy's
+    own distances (:data:`~cnmpc.ocp.point_distances.C_PAIRS`), or no compiler. Then
+    :class:`_Checks` decides."""
+    points = len(obstacles) > 0 and len(d_min) > 0
+    if points and (obstacles.velocities is not None or len(obstacles) >= point_screen.SCREEN_FROM):
+        return None
+    head = (q[None, :],) if expected is None else (q[None, :], expected[None, :])
+    n_configs = len(head) + len(Q_1)
+    if points and n_configs * len(d_min) * len(obstacles) < point_distances.C_PAIRS:
+        return None
+    if point_distances.library() is None:
+        return None
+    Q = np.concatenate([*head, Q_1])
+    P = positions(Q) if points else None
+    E = _raw_extra(extra, Q)
+    return point_distances.guard_first_clear(
+        P, d_min, obstacles.points, E, len(head), TOLERANCE, margin
+    )
+
+
+def _raw_extra(extra: Clearances | None, Q: np.ndarray) -> np.ndarray:
+    """The extra pairs' clearances (m, k) [m] at configurations Q (m, n); (m, 0) without
+    them."""
+    if extra is None:
+        return np.zeros((len(Q), 0))
+    return np.asarray(extra(Q), dtype=float).reshape(len(Q), -1)
 
 
 #: A screen's reach is the travel it was built for times this (plus REACH_PAD): the scaled
@@ -289,6 +340,4 @@ class _Checks:
 
     def _raw_extra(self, Q: np.ndarray) -> np.ndarray:
         """The extra pairs' clearances (m, k) [m]; (m, 0) without them."""
-        if self._extra is None:
-            return np.zeros((len(Q), 0))
-        return np.asarray(self._extra(Q), dtype=float).reshape(len(Q), -1)
+        return _raw_extra(self._extra, Q)

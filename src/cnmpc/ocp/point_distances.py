@@ -45,6 +45,10 @@ _SIGNATURES: native_build.Signatures = {
     "cnmpc_min_sq_distances": (_I, [_I, _I, _I, _P, _P, _P, ctypes.c_double, _P]),
     "cnmpc_pair_clearances": (_I, [_I, _I, _I, _P, _P, _P, _I, _P]),
     "cnmpc_smallest_k": (None, [_I, _I, _I, _P, _P]),
+    "cnmpc_guard_first": (
+        _I,
+        [_I, _I, _I, _I, _P, _P, _P, _P, _I, ctypes.c_double, ctypes.POINTER(ctypes.c_double)],
+    ),
 }
 
 
@@ -115,6 +119,48 @@ def pair_clearances(P: np.ndarray, d_min: np.ndarray, obstacle_points: np.ndarra
     if lib is not None and P.ndim in (2, 3) and obstacle_points.ndim in (2, P.ndim):
         return _c_pair_clearances(lib, P, d_min, obstacle_points)
     return _numpy_pair_clearances(P, d_min, obstacle_points, pairs)
+
+
+def guard_first_clear(
+    P: np.ndarray | None,
+    d_min: np.ndarray,
+    obstacle_points: np.ndarray,
+    E: np.ndarray,
+    h: int,
+    tol: float,
+    margin: float,
+) -> float | None:
+    """The clearance guard's usual step in C (``cnmpc_guard_first``): the margin, raised to the
+    tracking shortfall when ``h = 2``, if every clearance less it is ≥ 0 now and ≥ −``tol``
+    along the motion; else ``None`` (also without a compiler).
+
+    Args:
+        P: test points (c, nR, 3) [m] at the c configurations (now, where expected if
+            ``h = 2``, the motion's), or ``None`` without obstacle points.
+        d_min: their minimum distances (nR,) [m].
+        obstacle_points: static points (m, 3) [m].
+        E: extra clearances (c, k) [m].
+        h: rows before the motion's (1, or 2 with the expected configuration).
+        tol: what the motion may go inside by [m].
+        margin: the room kept for the plant's tracking [m].
+    """
+    lib = library()
+    if lib is None:
+        return None
+    E = np.ascontiguousarray(E, dtype=float)
+    c, k = E.shape
+    out = ctypes.c_double(margin)
+    if P is None:
+        args = (c, 0, 0, k, None, None, None)
+    else:
+        P = np.ascontiguousarray(P, dtype=float)
+        d = np.ascontiguousarray(d_min, dtype=float)
+        pts = np.ascontiguousarray(obstacle_points, dtype=float)
+        args = (c, P.shape[1], len(pts), k, P.ctypes.data, d.ctypes.data, pts.ctypes.data)
+    ok = lib.cnmpc_guard_first(*args, E.ctypes.data, h, tol, ctypes.byref(out))
+    if ok < 0:
+        raise MemoryError("point distances: out of memory")
+    return out.value if ok else None
 
 
 def _c_pair_clearances(

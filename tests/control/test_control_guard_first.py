@@ -1,0 +1,113 @@
+"""The guard's usual step in C (every pair clear now and along the unscaled motion) decides as
+the NumPy checks do, with the same margin to the bit: static points and extra clearances,
+with and without the expected configuration, near the boundaries; it leaves moving points,
+dense clouds and few pairs to the NumPy checks."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from cnmpc.control import clearance_guard as guard
+from cnmpc.ocp import point_distances
+from cnmpc.ocp.obstacles import Obstacles
+
+pytestmark = pytest.mark.skipif(point_distances.library() is None, reason="needs a C compiler")
+
+N_JOINTS, N_POINTS = 3, 4
+
+
+def _geometry(seed: int):
+    """Test points linear in q (a stand-in for the kinematics), q, a motion and obstacle points
+    placed about the test points' minimum distances, so that clearances lie near 0."""
+    rng = np.random.default_rng(seed)
+    A = rng.normal(scale=0.3, size=(N_JOINTS, 3 * N_POINTS))
+    b = rng.normal(scale=0.5, size=3 * N_POINTS)
+
+    def positions(Q: np.ndarray) -> np.ndarray:
+        return (Q @ A + b).reshape(len(Q), N_POINTS, 3)
+
+    q = rng.normal(size=N_JOINTS)
+    Q_1 = q + np.cumsum(rng.normal(scale=0.01, size=(int(rng.integers(8, 30)), N_JOINTS)), 0)
+    return rng, positions, q, Q_1
+
+
+def _reference(positions, d_min, obstacles, extra, margin, q, Q_1, expected):
+    """The NumPy checks' decision on the usual step: clear now and along the motion, and the
+    margin they keep."""
+    tau = np.linspace(0.01, 0.1, len(Q_1))
+    checks = guard._Checks(positions, d_min, obstacles, extra, margin, q, tau, Q_1, expected)
+    after, clear = checks.first
+    ok = bool(clear.all()) and bool(after.min(initial=np.inf) >= -guard.TOLERANCE)
+    return ok, checks.margin
+
+
+def _case(seed: int) -> tuple[bool, float | None, tuple[bool, float]]:
+    """One random case: whether the C check applies, its result and the NumPy checks'."""
+    rng, positions, q, Q_1 = _geometry(seed)
+    n_obstacles = int(rng.integers(1, 13))
+    margin = float(rng.choice([0.0, 1e-4, 3e-3]))
+    spread = float(rng.choice([0.0, 1e-3, 2e-2]))
+    pts = positions(q[None])[0][rng.integers(0, N_POINTS, n_obstacles)]
+    pts = pts + rng.normal(scale=0.1, size=pts.shape)
+    # Minimum distances about the nearest point's distance now, some pairs just clear, some
+    # just inside, by up to `spread`; or, with room, clear over the whole motion.
+    room = float(rng.choice([0.0, 0.0, 0.2]))
+    now = np.linalg.norm(positions(q[None])[0][:, None] - pts[None], axis=-1).min(axis=1)
+    d_min = np.maximum(now + rng.uniform(-spread, spread, N_POINTS) - margin - room, 1e-3)
+    obstacles = Obstacles(pts)
+    expected = q + rng.normal(scale=1e-3, size=N_JOINTS) if rng.random() < 0.5 else None
+    W = rng.normal(size=(N_JOINTS, 2))
+    shift = rng.uniform(-spread, spread) - (q @ W).min() + room  # about 0 now, or room
+
+    def clearances(Q: np.ndarray) -> np.ndarray:
+        return Q @ W + shift
+
+    extra = clearances if rng.random() < 0.5 else None
+    c = (1 if expected is None else 2) + len(Q_1)
+    applies = c * N_POINTS * n_obstacles >= point_distances.C_PAIRS
+    got = guard._clear_first(positions, d_min, obstacles, extra, margin, q, Q_1, expected)
+    return applies, got, _reference(positions, d_min, obstacles, extra, margin, q, Q_1, expected)
+
+
+def test_the_usual_step_decides_as_the_numpy_checks() -> None:
+    """400 random cases near the boundaries: where the C check applies it passes exactly when
+    the NumPy checks find every pair clear, with their margin to the bit."""
+    outcomes = {"clear": 0, "not clear": 0, "left to NumPy": 0}
+    for seed in range(400):
+        applies, got, (ok, kept) = _case(seed)
+        if not applies:
+            assert got is None
+            outcomes["left to NumPy"] += 1
+        elif ok:
+            assert got is not None and got == kept
+            outcomes["clear"] += 1
+        else:
+            assert got is None
+            outcomes["not clear"] += 1
+    assert min(outcomes.values()) >= 20, outcomes  # every branch is exercised
+
+
+def test_extra_clearances_alone_and_what_is_left_to_numpy() -> None:
+    """Without obstacle points the extra clearances alone decide; moving points, a cloud the
+    screen takes and few pairs are left to the NumPy checks."""
+    _, positions, q, Q_1 = _geometry(7)
+    d_min = np.full(N_POINTS, 0.05)
+    none = Obstacles(np.zeros((0, 3)))
+    for offset, want in [(0.01, True), (-1e-7, False)]:
+
+        def extra(Q: np.ndarray, offset: float = offset) -> np.ndarray:
+            return np.abs(Q[:, :2] - q[:2]) + offset
+
+        got = guard._clear_first(positions, d_min, none, extra, 0.0, q, Q_1, None)
+        ok, kept = _reference(positions, d_min, none, extra, 0.0, q, Q_1, None)
+        assert ok is want and (got is not None) is want
+        assert got is None or got == kept
+    far = positions(q[None])[0] + 10.0
+    moving = Obstacles(far, velocities=np.zeros_like(far))
+    cloud = Obstacles(np.repeat(far, 20, axis=0))
+    few = Obstacles(far[:1])
+    for obstacles, Q in [(moving, Q_1), (cloud, Q_1), (few, Q_1[:2])]:
+        assert guard._clear_first(positions, d_min, obstacles, None, 0.0, q, Q, None) is None
+    static = Obstacles(far)
+    assert guard._clear_first(positions, d_min, static, None, 0.0, q, Q_1, None) == 0.0
