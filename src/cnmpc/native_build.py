@@ -26,6 +26,10 @@ _log = logging.getLogger("cnmpc")
 
 #: ``name -> (restype, argtypes)`` of the functions a library exports.
 Signatures = Mapping[str, tuple[object, list[object]]]
+#: Flags for C that must give the bits of the NumPy code it replaces: no fused multiply-adds
+#: (``-ffp-contract=off``) and no fast math, so that each operation rounds as NumPy's does
+#: (the controller's kernels, the reference rows).
+SAME_BITS_FLAGS: tuple[str, ...] = ("-O2", "-ffp-contract=off", "-fPIC", "-shared")
 
 
 def library_path(

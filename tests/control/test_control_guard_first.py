@@ -32,11 +32,22 @@ def _geometry(seed: int):
     return rng, positions, q, Q_1
 
 
+def _clear_first(positions, d_min, obstacles, extra, margin, q, Q_1, expected):
+    """The C check on the guard's batch (``_batch``) of these configurations."""
+    batch = guard._batch(positions, d_min, obstacles, extra, q, Q_1, expected)
+    return guard._clear_first(batch, d_min, obstacles, margin)
+
+
 def _reference(positions, d_min, obstacles, extra, margin, q, Q_1, expected):
     """The NumPy checks' decision on the usual step: clear now and along the motion, and the
-    margin they keep."""
+    margin they keep; on configurations, test points and extra clearances made here."""
     tau = np.linspace(0.01, 0.1, len(Q_1))
-    checks = guard._Checks(positions, d_min, obstacles, extra, margin, q, tau, Q_1, expected)
+    head = [q] if expected is None else [q, expected]
+    Q = np.vstack([*head, Q_1])
+    P = positions(Q) if len(obstacles) else None
+    E = np.zeros((len(Q), 0)) if extra is None else extra(Q)
+    batch = guard._Batch(Q, len(head), P, E)
+    checks = guard._Checks(positions, d_min, obstacles, extra, margin, tau, batch)
     after, clear = checks.first
     ok = bool(clear.all()) and bool(after.min(initial=np.inf) >= -guard.TOLERANCE)
     return ok, checks.margin
@@ -66,7 +77,7 @@ def _case(seed: int) -> tuple[bool, float | None, tuple[bool, float]]:
     extra = clearances if rng.random() < 0.5 else None
     c = (1 if expected is None else 2) + len(Q_1)
     applies = c * N_POINTS * n_obstacles >= point_distances.C_PAIRS
-    got = guard._clear_first(positions, d_min, obstacles, extra, margin, q, Q_1, expected)
+    got = _clear_first(positions, d_min, obstacles, extra, margin, q, Q_1, expected)
     return applies, got, _reference(positions, d_min, obstacles, extra, margin, q, Q_1, expected)
 
 
@@ -99,7 +110,7 @@ def test_extra_clearances_alone_and_what_is_left_to_numpy() -> None:
         def extra(Q: np.ndarray, offset: float = offset) -> np.ndarray:
             return np.abs(Q[:, :2] - q[:2]) + offset
 
-        got = guard._clear_first(positions, d_min, none, extra, 0.0, q, Q_1, None)
+        got = _clear_first(positions, d_min, none, extra, 0.0, q, Q_1, None)
         ok, kept = _reference(positions, d_min, none, extra, 0.0, q, Q_1, None)
         assert ok is want and (got is not None) is want
         assert got is None or got == kept
@@ -108,6 +119,6 @@ def test_extra_clearances_alone_and_what_is_left_to_numpy() -> None:
     cloud = Obstacles(np.repeat(far, 20, axis=0))
     few = Obstacles(far[:1])
     for obstacles, Q in [(moving, Q_1), (cloud, Q_1), (few, Q_1[:2])]:
-        assert guard._clear_first(positions, d_min, obstacles, None, 0.0, q, Q, None) is None
+        assert _clear_first(positions, d_min, obstacles, None, 0.0, q, Q, None) is None
     static = Obstacles(far)
-    assert guard._clear_first(positions, d_min, static, None, 0.0, q, Q_1, None) == 0.0
+    assert _clear_first(positions, d_min, static, None, 0.0, q, Q_1, None) == 0.0

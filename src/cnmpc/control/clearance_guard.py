@@ -153,10 +153,11 @@ def guard_velocity(
     # call; the points' clearances now set which of them the checks need
     # (control/point_screen.py).
     tau_1, Q_1 = motion(family(1.0))
-    quick = _clear_first(positions, d_min, obstacles, extra, margin, q, Q_1, expected)
+    batch = _batch(positions, d_min, obstacles, extra, q, Q_1, expected)
+    quick = _clear_first(batch, d_min, obstacles, margin)
     if quick is not None:  # the usual step: every pair clear now and along the motion
         return Guarded(v, 1.0, quick)
-    checks = _Checks(positions, d_min, obstacles, extra, margin, q, tau_1, Q_1, expected)
+    checks = _Checks(positions, d_min, obstacles, extra, margin, tau_1, batch)
     margin, now, clear = checks.margin, checks.now, checks.now >= 0.0
     depth_now = 0.0 if clear.all() else -now[~clear].sum()
     # Pairs inside by no more than TOLERANCE in total stay within it: with "no deeper than now
@@ -191,36 +192,57 @@ def guard_velocity(
     return Guarded(family(lo), lo, margin)
 
 
-def _clear_first(
+class _Batch(NamedTuple):
+    """The configurations the guard checks first and their kinematics, in one call.
+
+    Attributes:
+        Q: now, where the robot was expected (if known), then the unscaled motion's (c, n).
+        h: rows before the motion's (1, or 2 with the expected configuration).
+        P: the test points at Q (c, nR, 3) [m], or ``None`` without obstacle points.
+        E: the extra pairs' clearances at Q (c, k) [m].
+    """
+
+    Q: np.ndarray
+    h: int
+    P: np.ndarray | None
+    E: np.ndarray
+
+
+def _batch(
     positions: Positions,
     d_min: np.ndarray,
     obstacles: Obstacles,
     extra: Clearances | None,
-    margin: float,
     q: np.ndarray,
     Q_1: np.ndarray,
     expected: np.ndarray | None,
-) -> float | None:
-    """The margin if every pair is clear now and along the unscaled command's motion Q_1
-    (the usual step), from one call into C (``point_distances.guard_first_clear``) with the
-    numbers :class:`_Checks` and ``within`` compute; ``None`` if not, and where that call does
-    not apply: moving or many obstacle points (the screen), or pairs few enough for NumPy's
-    own distances (:data:`~cnmpc.ocp.point_distances.C_PAIRS`), or no compiler. Then
-    :class:`_Checks` decides."""
-    points = len(obstacles) > 0 and len(d_min) > 0
-    if points and (obstacles.velocities is not None or len(obstacles) >= point_screen.SCREEN_FROM):
-        return None
+) -> _Batch:
+    """Now, where expected and the motion Q_1, with their test points and extra clearances."""
     head = (q[None, :],) if expected is None else (q[None, :], expected[None, :])
-    n_configs = len(head) + len(Q_1)
-    if points and n_configs * len(d_min) * len(obstacles) < point_distances.C_PAIRS:
+    Q = np.concatenate([*head, Q_1])
+    points = len(obstacles) > 0 and len(d_min) > 0
+    return _Batch(Q, len(head), positions(Q) if points else None, _raw_extra(extra, Q))
+
+
+def _clear_first(
+    batch: _Batch, d_min: np.ndarray, obstacles: Obstacles, margin: float
+) -> float | None:
+    """The margin if every pair is clear now and along the unscaled motion (the usual step),
+    from one call into C (``point_distances.guard_first_clear``) with the numbers
+    :class:`_Checks` and ``within`` compute; ``None`` if not, and where that call does not
+    apply: moving or many obstacle points (the screen), or pairs few enough for NumPy's own
+    distances (:data:`~cnmpc.ocp.point_distances.C_PAIRS`), or no compiler. Then
+    :class:`_Checks` decides."""
+    if batch.P is not None and (
+        obstacles.velocities is not None
+        or len(obstacles) >= point_screen.SCREEN_FROM
+        or batch.P.size // 3 * len(obstacles) < point_distances.C_PAIRS
+    ):
         return None
     if point_distances.library() is None:
         return None
-    Q = np.concatenate([*head, Q_1])
-    P = positions(Q) if points else None
-    E = _raw_extra(extra, Q)
     return point_distances.guard_first_clear(
-        P, d_min, obstacles.points, E, len(head), TOLERANCE, margin
+        batch.P, d_min, obstacles.points, batch.E, batch.h, TOLERANCE, margin
     )
 
 
@@ -251,20 +273,13 @@ class _Checks:
         obstacles: Obstacles,
         extra: Clearances | None,
         margin: float,
-        q: np.ndarray,
         tau_1: np.ndarray,
-        Q_1: np.ndarray,
-        expected: np.ndarray | None,
+        batch: _Batch,
     ) -> None:
         self._positions, self._d_min, self._obstacles = positions, d_min, obstacles
         self._extra = extra
         self._points = len(obstacles) > 0 and len(d_min) > 0
-        # Configurations: now, where expected (if known), then the motion's.
-        head = (q[None, :],) if expected is None else (q[None, :], expected[None, :])
-        h = len(head)
-        Q = np.concatenate([*head, Q_1])
-        P = positions(Q) if self._points else None
-        E = self._raw_extra(Q)
+        Q, h, P, E = batch  # now, where expected (if known), then the motion's
         n_pairs = len(d_min) * len(obstacles) if self._points else 0
         # Few static points: every pair, now and along the motion, in one call.
         whole = (
@@ -280,7 +295,7 @@ class _Checks:
             pairs = np.zeros((h, 0))
         # Rows: now, expected, (whole: the motion's); the points' pairs, then the extra ones.
         C = pairs if not E.shape[1] else np.concatenate([pairs, E[: len(pairs)]], axis=1)
-        if expected is not None:  # the tracking's shortfall now
+        if h == 2:  # the tracking's shortfall now, against where the robot was expected
             margin = max(margin, tracking_shortfall(C[1], C[0]))
         if margin:
             C = C - margin

@@ -26,9 +26,8 @@ from cnmpc.ocp.transcription import BRAKE_SLACK, Transcription
 from cnmpc.servo.ramp import RampTimes
 
 SOURCE = Path(__file__).with_name("kernels.c")
-#: No fused multiply-adds (``-ffp-contract=off``) and no fast math: each operation rounds as
-#: NumPy's does, so the kernels give the same bits.
-FLAGS: tuple[str, ...] = ("-O2", "-ffp-contract=off", "-fPIC", "-shared")
+#: The kernels give the NumPy code's bits.
+FLAGS = native_build.SAME_BITS_FLAGS
 
 _P = ctypes.c_void_p
 _I = ctypes.c_int

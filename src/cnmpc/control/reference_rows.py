@@ -24,8 +24,8 @@ from cnmpc import native_build
 from cnmpc.tasks.spline import PoseSpline
 
 SOURCE = Path(__file__).with_name("reference_rows.c")
-#: No fused multiply-adds and no fast math: each operation rounds as NumPy's does.
-FLAGS: tuple[str, ...] = ("-O2", "-ffp-contract=off", "-fPIC", "-shared")
+#: The rows are the NumPy code's bits.
+FLAGS = native_build.SAME_BITS_FLAGS
 
 _P = ctypes.c_void_p
 _I = ctypes.c_int
