@@ -1,7 +1,7 @@
 """The guard's usual step in C (every pair clear now and along the unscaled motion) decides as
 the NumPy checks do, with the same margin to the bit: static points and extra clearances,
-with and without the expected configuration, near the boundaries; it leaves moving points,
-dense clouds and few pairs to the NumPy checks."""
+with and without the expected configuration, few points and clouds, near the boundaries; it
+leaves moving points and few pairs to the NumPy checks."""
 
 from __future__ import annotations
 
@@ -9,6 +9,7 @@ import numpy as np
 import pytest
 
 from cnmpc.control import clearance_guard as guard
+from cnmpc.control import point_screen
 from cnmpc.ocp import point_distances
 from cnmpc.ocp.obstacles import Obstacles
 
@@ -53,10 +54,11 @@ def _reference(positions, d_min, obstacles, extra, margin, q, Q_1, expected):
     return ok, checks.margin
 
 
-def _case(seed: int) -> tuple[bool, float | None, tuple[bool, float]]:
-    """One random case: whether the C check applies, its result and the NumPy checks'."""
+def _case(seed: int) -> tuple[bool, float | None, tuple[bool, float], int]:
+    """One random case: whether the C check applies, its result and the NumPy checks', and
+    the number of obstacle points."""
     rng, positions, q, Q_1 = _geometry(seed)
-    n_obstacles = int(rng.integers(1, 13))
+    n_obstacles = int(rng.integers(1, 13) if rng.random() < 0.75 else rng.integers(64, 300))
     margin = float(rng.choice([0.0, 1e-4, 3e-3]))
     spread = float(rng.choice([0.0, 1e-3, 2e-2]))
     pts = positions(q[None])[0][rng.integers(0, N_POINTS, n_obstacles)]
@@ -78,30 +80,34 @@ def _case(seed: int) -> tuple[bool, float | None, tuple[bool, float]]:
     c = (1 if expected is None else 2) + len(Q_1)
     applies = c * N_POINTS * n_obstacles >= point_distances.C_PAIRS
     got = _clear_first(positions, d_min, obstacles, extra, margin, q, Q_1, expected)
-    return applies, got, _reference(positions, d_min, obstacles, extra, margin, q, Q_1, expected)
+    ref = _reference(positions, d_min, obstacles, extra, margin, q, Q_1, expected)
+    return applies, got, ref, n_obstacles
 
 
 def test_the_usual_step_decides_as_the_numpy_checks() -> None:
-    """400 random cases near the boundaries: where the C check applies it passes exactly when
-    the NumPy checks find every pair clear, with their margin to the bit."""
-    outcomes = {"clear": 0, "not clear": 0, "left to NumPy": 0}
+    """400 random cases near the boundaries, a quarter of them clouds that the NumPy checks
+    screen: where the C check applies it passes exactly when the NumPy checks find every pair
+    clear, with their margin to the bit."""
+    outcomes = {"clear": 0, "not clear": 0, "left to NumPy": 0, "cloud clear": 0}
+    outcomes["cloud not clear"] = 0
     for seed in range(400):
-        applies, got, (ok, kept) = _case(seed)
+        applies, got, (ok, kept), n_obstacles = _case(seed)
+        cloud = "cloud " if n_obstacles >= point_screen.SCREEN_FROM else ""
         if not applies:
             assert got is None
             outcomes["left to NumPy"] += 1
         elif ok:
             assert got is not None and got == kept
-            outcomes["clear"] += 1
+            outcomes[cloud + "clear"] += 1
         else:
             assert got is None
-            outcomes["not clear"] += 1
+            outcomes[cloud + "not clear"] += 1
     assert min(outcomes.values()) >= 20, outcomes  # every branch is exercised
 
 
 def test_extra_clearances_alone_and_what_is_left_to_numpy() -> None:
-    """Without obstacle points the extra clearances alone decide; moving points, a cloud the
-    screen takes and few pairs are left to the NumPy checks."""
+    """Without obstacle points the extra clearances alone decide; moving points and few pairs
+    are left to the NumPy checks; a cloud far away is clear."""
     _, positions, q, Q_1 = _geometry(7)
     d_min = np.full(N_POINTS, 0.05)
     none = Obstacles(np.zeros((0, 3)))
@@ -118,7 +124,7 @@ def test_extra_clearances_alone_and_what_is_left_to_numpy() -> None:
     moving = Obstacles(far, velocities=np.zeros_like(far))
     cloud = Obstacles(np.repeat(far, 20, axis=0))
     few = Obstacles(far[:1])
-    for obstacles, Q in [(moving, Q_1), (cloud, Q_1), (few, Q_1[:2])]:
+    for obstacles, Q in [(moving, Q_1), (few, Q_1[:2])]:
         assert _clear_first(positions, d_min, obstacles, None, 0.0, q, Q, None) is None
-    static = Obstacles(far)
-    assert _clear_first(positions, d_min, static, None, 0.0, q, Q_1, None) == 0.0
+    for static in (Obstacles(far), cloud):
+        assert _clear_first(positions, d_min, static, None, 0.0, q, Q_1, None) == 0.0

@@ -140,6 +140,54 @@ def test_smallest_k_is_a_stable_sorts_first_k(path: str, rows: int, m: int, k: i
     np.testing.assert_array_equal(got, np.argsort(values, axis=1, kind="stable")[:, :k])
 
 
+def _clustered_case(rng: np.random.Generator) -> tuple[np.ndarray, Obstacles, float, int]:
+    """Test points moving a little over h stages and a cloud of m points: uniform, clustered
+    (as the bench's) or on a 0.1 m grid with the test points on it too (ties), static or
+    moving."""
+    h, n_r, m = int(rng.integers(1, 30)), int(rng.integers(1, 15)), int(rng.integers(200, 1500))
+    k = int(rng.integers(1, min(m, 12) + 1))
+    kind = int(rng.integers(0, 3))
+    if kind == 0:
+        pts = rng.uniform(-1.5, 1.5, (m, 3))
+    else:
+        centres = rng.uniform(-1.5, 1.5, (int(rng.integers(1, 8)), 3))
+        pts = centres[rng.integers(0, len(centres), m)] + 0.03 * rng.normal(size=(m, 3))
+    step = rng.choice([0.0, 0.01, 0.1])
+    P = rng.uniform(-1, 1, (1, n_r, 3)) + np.cumsum(step * rng.normal(size=(h, n_r, 3)), axis=0)
+    if kind == 2:
+        pts, P = np.round(pts, 1), np.round(P, 1)
+    vel = rng.normal(size=(m, 3)) * rng.choice([0.0, 0.1, 1.0]) if rng.random() < 0.7 else None
+    return P, Obstacles(pts, vel), float(rng.choice([0.0, 0.05, 0.1])), k
+
+
+@needs_c
+def test_nearest_k_chooses_what_all_the_distances_choose() -> None:
+    """The C pruning (bounds from the balls of the motions) leaves the choice as it was: the
+    same indices as the k smallest of every pair's distance, on 300 random clouds, ties
+    included."""
+    rng = np.random.default_rng(11)
+    for _ in range(300):
+        P, obs, dt, k = _clustered_case(rng)
+        want = pd.smallest_k(pd.min_squared_distances(P, obs, dt), k)
+        np.testing.assert_array_equal(pd.nearest_k(P, obs, dt, k), want)
+
+
+def test_nearest_k_without_the_c_kernels_or_stages(monkeypatch) -> None:
+    """NumPy's choice (no compiler) and no stages (every point as far: the first k)."""
+    rng = np.random.default_rng(12)
+    P, obs, dt, k = _clustered_case(rng)
+    monkeypatch.setattr(pd, "library", lambda compiler="gcc": None)
+    want = np.argsort(pd.min_squared_distances(P, obs, dt), axis=1, kind="stable")[:, :k]
+    np.testing.assert_array_equal(pd.nearest_k(P, obs, dt, k), want)
+    none = pd.nearest_k(np.zeros((0, 3, 3)), obs, dt, k)
+    np.testing.assert_array_equal(none, np.tile(np.arange(k), (3, 1)))
+
+
+def test_nearest_k_names_a_bad_k() -> None:
+    with pytest.raises(ValueError, match="0 < k ≤ 4, got k = 0"):
+        pd.nearest_k(np.zeros((2, 3, 3)), Obstacles(np.ones((4, 3))), 0.1, 0)
+
+
 def test_smallest_k_names_a_bad_k() -> None:
     with pytest.raises(ValueError, match="0 < k ≤ 5, got k = 6"):
         pd.smallest_k(np.zeros((2, 5)), 6)

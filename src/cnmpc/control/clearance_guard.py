@@ -31,9 +31,9 @@ rest of the check: apart, it cost 40 µs a step.
 
 The usual step, every pair clear now and along the unscaled command's motion, is decided by
 one call into C (:func:`~cnmpc.ocp.point_distances.guard_first_clear`) on the same numbers,
-the same margin to the bit; anything else (a pair inside, moving points, a cloud the screen
-thins, no compiler) goes through the NumPy checks. On fixed-pose-obstacles that took a step
-from 0.198 to 0.179 ms (docs/solvers.md).
+the same margin to the bit; anything else (a pair inside, moving points, no compiler) goes
+through the NumPy checks. On fixed-pose-obstacles that took a step from 0.198 to 0.179 ms,
+and with a 1000-point cloud the guard from 144 to 73 µs (docs/solvers.md).
 """
 
 from __future__ import annotations
@@ -230,12 +230,12 @@ def _clear_first(
     """The margin if every pair is clear now and along the unscaled motion (the usual step),
     from one call into C (``point_distances.guard_first_clear``) with the numbers
     :class:`_Checks` and ``within`` compute; ``None`` if not, and where that call does not
-    apply: moving or many obstacle points (the screen), or pairs few enough for NumPy's own
-    distances (:data:`~cnmpc.ocp.point_distances.C_PAIRS`), or no compiler. Then
-    :class:`_Checks` decides."""
+    apply: moving obstacle points, or pairs few enough for NumPy's own distances
+    (:data:`~cnmpc.ocp.point_distances.C_PAIRS`), or no compiler. Then :class:`_Checks`
+    decides. A dense cloud goes to C too: there, as the screen does, only the pairs that the
+    motion's travel could take inside are differenced along it."""
     if batch.P is not None and (
         obstacles.velocities is not None
-        or len(obstacles) >= point_screen.SCREEN_FROM
         or batch.P.size // 3 * len(obstacles) < point_distances.C_PAIRS
     ):
         return None

@@ -10,7 +10,7 @@ import numpy as np
 from cnmpc import limits
 from cnmpc._validate import as_array, in_range, int_in_range
 from cnmpc.errors import InputError
-from cnmpc.ocp.point_distances import min_squared_distances, smallest_k
+from cnmpc.ocp.point_distances import nearest_k
 from cnmpc.robot.test_point import TestPoint
 
 #: Extra distances kept around the robot's spheres (self_margin, scene_d_min) [m].
@@ -195,9 +195,9 @@ def nearest_slots(
     stage 0 is the measurement); the choice is made again every step, from the new measurement
     and plan, so a plan that swerves towards a left-out point has it chosen next step.
 
-    Cost: O(h·nR·m), every pair differenced at every stage (in C for clouds,
-    :mod:`cnmpc.ocp.point_distances`); the NumPy products were measured faster than a
-    ``scipy.spatial.cKDTree`` up to ~1000 points and h ≈ 80 (docs/benchmarks.md).
+    Cost: O(h·nR·m) in NumPy, every pair differenced at every stage (measured faster than a
+    ``scipy.spatial.cKDTree`` up to ~1000 points and h ≈ 80, docs/benchmarks.md); O(nR·m)
+    plus the pairs that can be chosen in C, for clouds (:func:`nearest_k`).
 
     Args:
         robot_points: test-point positions (h, nR, 3) [m] over the predicted horizon, stage 0
@@ -227,8 +227,7 @@ def nearest_slots(
         return pos, vel, active
     if robot_points is None:
         raise ValueError(f"{m} obstacle points for {k} slots: robot_points are needed to choose")
-    d2 = min_squared_distances(np.asarray(robot_points, dtype=float), obstacles, dt)
-    idx = smallest_k(d2, k)  # nearest first, ties by index
+    idx = nearest_k(np.asarray(robot_points, dtype=float), obstacles, dt, k)  # nearest first
     pos[:] = obstacles.points[idx]
     vel[:] = v_all[idx]
     active[:] = 1.0

@@ -9,37 +9,193 @@
 #include <math.h>
 #include <stdlib.h>
 
+/* Scratch memory of at least n bytes, kept for the thread between calls (each entry point
+ * below uses it alone, never two at once). A 1000-point cloud's arrays are ~100 kB, and
+ * memory of that size freed and taken again every call came back by page faults. NULL if
+ * out of memory. */
+static void *scratch(size_t n) {
+  static _Thread_local void *buf;
+  static _Thread_local size_t cap;
+  if (n > cap) {
+    void *b = realloc(buf, n);
+    if (!b) return NULL;
+    buf = b;
+    cap = n;
+  }
+  return buf;
+}
+
+/* Obstacle points as coordinate arrays (x, y, z, then the velocities' vx, vy, vz; these 0 for
+ * static points): 6 n doubles. */
+static void to_columns(int n, const double *O, const double *V, const int *pick, double *c) {
+  for (int e = 0; e < n; e++) {
+    int j = pick ? pick[e] : e;
+    for (int a = 0; a < 3; a++) {
+      c[a * n + e] = O[3 * j + a];
+      c[(3 + a) * n + e] = V ? V[3 * j + a] : 0.0;
+    }
+  }
+}
+
+/* row[e] = min over stages s < h of |P[s, i] - (o_e + s dt v_e)|^2 for the n points in columns
+ * c (to_columns). Not inlined, so that its callers run the same instructions and get the same
+ * bits: a point's value does not depend on which others are in the columns with it. The row
+ * (8 n bytes) stays in the L1 cache over the stages. */
+__attribute__((noinline)) static void min_sq_row(int h, int nr, int i, const double *P, int n,
+                                                 const double *c, double dt, double *row) {
+  const double *ox = c, *oy = c + n, *oz = c + 2 * n;
+  const double *vx = c + 3 * n, *vy = c + 4 * n, *vz = c + 5 * n;
+  for (int e = 0; e < n; e++) row[e] = INFINITY;
+  for (int s = 0; s < h; s++) {
+    const double *p = P + 3 * (s * nr + i);
+    double px = p[0], py = p[1], pz = p[2], ts = s * dt;
+    for (int e = 0; e < n; e++) {
+      double dx = px - (ox[e] + ts * vx[e]), dy = py - (oy[e] + ts * vy[e]);
+      double dz = pz - (oz[e] + ts * vz[e]);
+      double d2 = dx * dx + dy * dy + dz * dz;
+      row[e] = d2 < row[e] ? d2 : row[e];
+    }
+  }
+}
+
 /* out (nr x m) = min over stages s < h of |P[s, i] - (O[j] + s dt V[j])|^2, with P (h, nr, 3),
  * O and V (m, 3) row-major; V may be NULL (static points). Returns 1 if out of memory. */
 int cnmpc_min_sq_distances(int h, int nr, int m, const double *P, const double *O,
                            const double *V, double dt, double *out) {
-  double *ox = (double *)malloc(sizeof(double) * 3 * (m > 0 ? m : 1));
-  if (!ox) return 1;
-  double *oy = ox + m, *oz = oy + m;
-  for (int e = 0; e < nr * m; e++) out[e] = INFINITY;
-  for (int s = 0; s < h; s++) {
-    double ts = s * dt;
-    for (int j = 0; j < m; j++) {
-      ox[j] = O[3 * j];
-      oy[j] = O[3 * j + 1];
-      oz[j] = O[3 * j + 2];
-      if (V) {
-        ox[j] += ts * V[3 * j];
-        oy[j] += ts * V[3 * j + 1];
-        oz[j] += ts * V[3 * j + 2];
-      }
+  double *c = (double *)scratch(sizeof(double) * 6 * (m > 0 ? m : 1));
+  if (!c) return 1;
+  to_columns(m, O, V, NULL, c);
+  for (int i = 0; i < nr; i++) min_sq_row(h, nr, i, P, m, c, dt, out + (long long)i * m);
+  return 0;
+}
+
+/* Insert value v of index j into the sorted list (vals, best) of n <= k entries: in order of
+ * value, ties by arrival (the caller goes by increasing index). The new count. */
+static int insert_k(int k, int n, double v, int j, double *vals, int *best) {
+  if (n == k && !(v < vals[k - 1])) return n; /* not below the k-th: a tie keeps it */
+  int pos = n < k ? n++ : k - 1;
+  while (pos > 0 && v < vals[pos - 1]) {
+    vals[pos] = vals[pos - 1];
+    best[pos] = best[pos - 1];
+    pos--;
+  }
+  vals[pos] = v;
+  best[pos] = j;
+  return n;
+}
+
+/* Slack [m] on the bounds below, far above their rounding (~1e-15 m at metre scale). */
+#define BOUND_SLACK 1e-6
+#define CHUNK 8
+
+/* Whether any of q[0..n) is below lim, and whether any q[e] <= (reach + r[e])^2 (as b^2 - q
+ * >= 0, the same test): a whole chunk's tests at once, as a min or max reduction (gcc
+ * vectorises those, not a reduction of comparisons), so that the scalar work goes to the few
+ * chunks that have something in them. */
+static int chunk_below(const double *q, int n, double lim) {
+  double low = q[0];
+  if (n == CHUNK) {
+    for (int e = 1; e < CHUNK; e++) low = q[e] < low ? q[e] : low;
+  } else {
+    for (int e = 1; e < n; e++) low = q[e] < low ? q[e] : low;
+  }
+  return low < lim;
+}
+static int chunk_within(const double *q, const double *r, int n, double reach) {
+  double most = -INFINITY;
+  if (n == CHUNK) {
+    for (int e = 0; e < CHUNK; e++) {
+      double room = (reach + r[e]) * (reach + r[e]) - q[e];
+      most = room > most ? room : most;
     }
-    for (int i = 0; i < nr; i++) {
-      const double *p = P + 3 * (s * nr + i);
-      double px = p[0], py = p[1], pz = p[2], *row = out + i * m;
-      for (int j = 0; j < m; j++) {
-        double dx = px - ox[j], dy = py - oy[j], dz = pz - oz[j];
-        double d2 = dx * dx + dy * dy + dz * dz;
-        row[j] = d2 < row[j] ? d2 : row[j];
-      }
+  } else {
+    for (int e = 0; e < n; e++) {
+      double room = (reach + r[e]) * (reach + r[e]) - q[e];
+      most = room > most ? room : most;
     }
   }
-  free(ox);
+  return most >= 0.0;
+}
+
+/* idx (nr x k) = for each test point i, the k obstacle points of smallest min_s |P[s, i] -
+ * o_j(s)|^2 (as cnmpc_min_sq_distances, the same bits), in order of value, ties by index:
+ * what cnmpc_smallest_k gives on cnmpc_min_sq_distances's out, without differencing every pair
+ * at every stage. The test point's stages lie in a ball (centre c_i, radius r_i) and point j's
+ * motion in one (c_j = o_j + (h-1) dt v_j / 2, r_j = (h-1) dt |v_j| / 2), so at every stage
+ * the pair is at least |c_i - c_j| - r_i - r_j apart. tau, the largest distance of the k points
+ * of nearest centres, is at least the k-th smallest; a point whose bound exceeds it (by
+ * BOUND_SLACK) is farther than k others at every stage and cannot be chosen. Only the others
+ * are differenced (3 % of a 1000-point cloud at the median of the bench's loop). 0 < k <= m,
+ * h >= 1. Returns 1 if out of memory. */
+int cnmpc_nearest_k(int h, int nr, int m, int k, const double *P, const double *O,
+                    const double *V, double dt, long long *idx) {
+  /* centres and radii of the points' motions, q, a row of values, columns, the k smallest */
+  size_t nd = 12 * (size_t)m + (size_t)k;
+  double *buf = (double *)scratch(sizeof(double) * nd + sizeof(int) * ((size_t)m + 2 * (size_t)k));
+  if (!buf) return 1;
+  int *ibuf = (int *)(buf + nd);
+  double *cx = buf, *cy = cx + m, *cz = cy + m, *rj = cz + m, *q = rj + m, *row = q + m;
+  double *cols = row + m, *vals = cols + 6 * m;
+  int *pick = ibuf, *best = ibuf + m, *first = best + k;
+  double half = 0.5 * (h - 1) * dt;
+  for (int j = 0; j < m; j++) {
+    double vx = V ? V[3 * j] : 0.0, vy = V ? V[3 * j + 1] : 0.0, vz = V ? V[3 * j + 2] : 0.0;
+    cx[j] = O[3 * j] + half * vx;
+    cy[j] = O[3 * j + 1] + half * vy;
+    cz[j] = O[3 * j + 2] + half * vz;
+    rj[j] = fabs(half) * sqrt(vx * vx + vy * vy + vz * vz);
+  }
+  for (int i = 0; i < nr; i++) {
+    double lo[3], hi[3], ci[3], ri2 = 0.0;
+    for (int a = 0; a < 3; a++) lo[a] = hi[a] = P[3 * i + a];
+    for (int s = 1; s < h; s++)
+      for (int a = 0; a < 3; a++) {
+        double x = P[3 * (s * nr + i) + a];
+        lo[a] = x < lo[a] ? x : lo[a];
+        hi[a] = x > hi[a] ? x : hi[a];
+      }
+    for (int a = 0; a < 3; a++) ci[a] = 0.5 * (lo[a] + hi[a]);
+    for (int s = 0; s < h; s++) {
+      const double *p = P + 3 * (s * nr + i);
+      double dx = p[0] - ci[0], dy = p[1] - ci[1], dz = p[2] - ci[2];
+      double d2 = dx * dx + dy * dy + dz * dz;
+      ri2 = d2 > ri2 ? d2 : ri2;
+    }
+    double ri = sqrt(ri2);
+    for (int j = 0; j < m; j++) {
+      double dx = ci[0] - cx[j], dy = ci[1] - cy[j], dz = ci[2] - cz[j];
+      q[j] = dx * dx + dy * dy + dz * dz;
+    }
+    /* tau: the largest true distance of the k points of nearest centres. The passes go by
+     * chunks, each first asked (vectorised, no branch) whether it holds anything to do. */
+    int n = 0;
+    for (int j0 = 0; j0 < m; j0 += CHUNK) {
+      int end = j0 + CHUNK < m ? j0 + CHUNK : m;
+      if (n == k && !chunk_below(q + j0, end - j0, vals[k - 1])) continue;
+      for (int j = j0; j < end; j++) n = insert_k(k, n, q[j], j, vals, first);
+    }
+    to_columns(k, O, V, first, cols);
+    min_sq_row(h, nr, i, P, k, cols, dt, row);
+    double tau2 = 0.0;
+    for (int e = 0; e < k; e++) tau2 = row[e] > tau2 ? row[e] : tau2;
+    double reach = sqrt(tau2) + ri + BOUND_SLACK;
+    /* the candidates, in order of index: those whose bound does not exceed tau */
+    int nc = 0;
+    for (int j0 = 0; j0 < m; j0 += CHUNK) {
+      int end = j0 + CHUNK < m ? j0 + CHUNK : m;
+      if (!chunk_within(q + j0, rj + j0, end - j0, reach)) continue;
+      for (int j = j0; j < end; j++) {
+        double b = reach + rj[j];
+        pick[nc] = j;
+        nc += q[j] <= b * b;
+      }
+    }
+    to_columns(nc, O, V, pick, cols);
+    min_sq_row(h, nr, i, P, nc, cols, dt, row);
+    n = 0;
+    for (int e = 0; e < nc; e++) n = insert_k(k, n, row[e], e, vals, best);
+    for (int e = 0; e < k; e++) idx[(long long)i * k + e] = pick[best[e]];
+  }
   return 0;
 }
 
@@ -60,7 +216,7 @@ __attribute__((noinline)) static void clearance_row(int m, const double *p, doub
  * if out of memory. */
 int cnmpc_pair_clearances(int c, int nr, int m, const double *P, const double *d_min,
                           const double *O, int per_config, double *out) {
-  double *ox = (double *)malloc(sizeof(double) * 3 * (m > 0 ? m : 1));
+  double *ox = (double *)scratch(sizeof(double) * 3 * (m > 0 ? m : 1));
   if (!ox) return 1;
   double *oy = ox + m, *oz = oy + m;
   for (int a = 0; a < c; a++) {
@@ -75,7 +231,6 @@ int cnmpc_pair_clearances(int c, int nr, int m, const double *P, const double *d
     for (int i = 0; i < nr; i++)
       clearance_row(m, P + 3 * (a * nr + i), d_min[i], ox, oy, oz, out + (a * nr + i) * m);
   }
-  free(ox);
   return 0;
 }
 
@@ -89,21 +244,28 @@ static void guard_row(int a, int nr, int m, int k, const double *P, const double
   for (int e = 0; e < k; e++) row[nr * m + e] = E[a * k + e];
 }
 
+/* Slack [m] of the guard's bound below, far above its rounding (~1e-15 m at metre scale). */
+#define GUARD_SLACK 1e-9
+
 /* The clearance guard's usual step in one call: whether every pair is clear now and along
  * the unscaled command's motion. The c configurations are now, where the robot was expected
  * (h = 2) and the motion's (rows h..c-1); each row holds the nr x m pairs of test points
  * P (c, nr, 3) and static points O (m, 3) less d_min, then E's k extra clearances. As
  * _Checks and guard_velocity's within() do it: with h = 2 *margin is raised to the tracking
  * shortfall max(row 1 - row 0) if that is larger (Python's max, 0 at least), then every
- * clearance less *margin must be >= 0 now and >= -tol along the motion. Returns 1 if so,
- * 0 if not or if a value is not a number (the NumPy check then decides), -1 if out of
- * memory. */
+ * clearance less *margin must be >= 0 now and >= -tol along the motion. Along the motion
+ * only the pairs that could fail are differenced: test point i moves at most r_i from where
+ * it is now, so a pair with clearance now - margin - r_i >= -tol (by GUARD_SLACK) passes at
+ * every instant (the triangle inequality); in a 1000-point cloud that leaves a few. Returns
+ * 1 if so, 0 if not or if a value is not a number (the NumPy check then decides), -1 if out
+ * of memory. */
 int cnmpc_guard_first(int c, int nr, int m, int k, const double *P, const double *d_min,
                       const double *O, const double *E, int h, double tol, double *margin) {
-  int cols = nr * m + k;
-  double *buf = (double *)malloc(sizeof(double) * (3 * (m > 0 ? m : 1) + 2 * cols + 1));
+  int cols = nr * m + k, m1 = m > 0 ? m : 1;
+  double *buf = (double *)scratch(sizeof(double) * (7 * (size_t)m1 + 2 * (size_t)cols + 1));
   if (!buf) return -1;
-  double *ox = buf, *oy = ox + m, *oz = oy + m, *now = oz + (m > 0 ? m : 1), *row = now + cols;
+  double *ox = buf, *oy = ox + m1, *oz = oy + m1, *now = oz + m1, *row = now + cols;
+  double *cx = row + cols, *cy = cx + m1, *cz = cy + m1, *val = cz + m1;
   for (int j = 0; j < m; j++) {
     ox[j] = O[3 * j];
     oy[j] = O[3 * j + 1];
@@ -124,11 +286,32 @@ int cnmpc_guard_first(int c, int nr, int m, int k, const double *P, const double
     mg = shortfall > mg ? shortfall : mg;
   }
   for (int j = 0; j < cols && ok; j++) ok = now[j] - mg >= 0.0;
-  for (int a = h; a < c && ok; a++) {
-    guard_row(a, nr, m, k, P, d_min, ox, oy, oz, E, row);
-    for (int j = 0; j < cols && ok; j++) ok = row[j] - mg >= -tol;
+  for (int i = 0; i < nr && ok && c > h; i++) {
+    const double *p0 = P + 3 * i;
+    double r2 = 0.0;
+    for (int a = h; a < c; a++) {
+      const double *p = P + 3 * (a * nr + i);
+      double dx = p[0] - p0[0], dy = p[1] - p0[1], dz = p[2] - p0[2];
+      double d2 = dx * dx + dy * dy + dz * dz;
+      if (!isfinite(d2)) ok = 0;
+      r2 = d2 > r2 ? d2 : r2;
+    }
+    double limit = mg + sqrt(r2) - tol + GUARD_SLACK; /* pairs clear now by less: checked */
+    const double *ni = now + (size_t)i * m;
+    int n = 0;
+    for (int j = 0; j < m; j++) {
+      cx[n] = ox[j];
+      cy[n] = oy[j];
+      cz[n] = oz[j];
+      n += ni[j] < limit;
+    }
+    for (int a = h; a < c && ok && n; a++) {
+      clearance_row(n, P + 3 * (a * nr + i), d_min[i], cx, cy, cz, val);
+      for (int e = 0; e < n && ok; e++) ok = val[e] - mg >= -tol;
+    }
   }
-  free(buf);
+  for (int a = h; a < c && ok; a++)
+    for (int e = 0; e < k && ok; e++) ok = E[a * k + e] - mg >= -tol;
   *margin = mg;
   return ok;
 }

@@ -1,7 +1,7 @@
 """Distances between test points and obstacle points, in C for dense clouds (``point_distances.c``).
 
 Two questions are asked of every obstacle point each step: which are nearest over the predicted
-motion (the OCP's slots, :func:`min_squared_distances`) and how far each is from each test point
+motion (the OCP's slots, :func:`nearest_k`) and how far each is from each test point
 now and along the guard's checked motions (:func:`pair_clearances`). With a 1000-point cloud
 NumPy answers them through matrix products at 0.2–0.35 ms a call (docs/solvers.md); the C
 kernels difference each pair in registers, exactly to rounding, at a third to a sixth of that.
@@ -45,6 +45,7 @@ _SIGNATURES: native_build.Signatures = {
     "cnmpc_min_sq_distances": (_I, [_I, _I, _I, _P, _P, _P, ctypes.c_double, _P]),
     "cnmpc_pair_clearances": (_I, [_I, _I, _I, _P, _P, _P, _I, _P]),
     "cnmpc_smallest_k": (None, [_I, _I, _I, _P, _P]),
+    "cnmpc_nearest_k": (_I, [_I, _I, _I, _I, _P, _P, _P, ctypes.c_double, _P]),
     "cnmpc_guard_first": (
         _I,
         [_I, _I, _I, _I, _P, _P, _P, _P, _I, ctypes.c_double, ctypes.POINTER(ctypes.c_double)],
@@ -82,6 +83,40 @@ def min_squared_distances(robot_points: np.ndarray, obstacles: Obstacles, dt: fl
     if lib.cnmpc_min_sq_distances(
         h, n_r, m, P.ctypes.data, pts.ctypes.data, vp, dt, out.ctypes.data
     ):
+        raise MemoryError("point distances: out of memory")
+    return out
+
+
+def nearest_k(robot_points: np.ndarray, obstacles: Obstacles, dt: float, k: int) -> np.ndarray:
+    """The indices (nR, k) of each test point's k obstacle points of smallest
+    :func:`min_squared_distances`, nearest first, ties by index: ``smallest_k`` of those
+    distances, the same indices.
+
+    In C (for many pairs) only the points that can be among the k are differenced at every
+    stage: the others are ruled out by a bound from the balls that hold the test point's
+    stages and each point's motion (``cnmpc_nearest_k``). On the bench's 1000-point loop that
+    leaves 3 % of the points at the median step and 9 % on average.
+
+    Args:
+        robot_points: test-point positions (h, nR, 3) [m] over the stages, h ≥ 1.
+        obstacles: the points, moved by ``s·dt`` times their velocities at stage s.
+        dt: time between stages [s].
+        k: points per test point, 0 < k ≤ m.
+    """
+    h, n_r, _ = robot_points.shape
+    m = len(obstacles)
+    if not 0 < k <= m:
+        raise ValueError(f"nearest_k needs 0 < k ≤ {m}, got k = {k}")
+    lib = library() if h * n_r * m > DIFFERENCE_PAIRS and h > 0 else None
+    if lib is None:
+        return smallest_k(min_squared_distances(robot_points, obstacles, dt), k)
+    P = np.ascontiguousarray(robot_points, dtype=float)
+    pts = np.ascontiguousarray(obstacles.points, dtype=float)
+    moving = obstacles.velocities is not None and dt != 0.0
+    vel = np.ascontiguousarray(obstacles.velocities, dtype=float) if moving else None
+    out = np.empty((n_r, k), dtype=np.int64)
+    vp = None if vel is None else vel.ctypes.data
+    if lib.cnmpc_nearest_k(h, n_r, m, k, P.ctypes.data, pts.ctypes.data, vp, dt, out.ctypes.data):
         raise MemoryError("point distances: out of memory")
     return out
 
