@@ -147,3 +147,50 @@ void cnmpc_bounds(int N, int n, int n_w, const double *lb_t, const double *ub_t,
     }
   }
 }
+
+/* One pointer per call instead of ten to twenty arguments: ctypes converts each argument of a
+ * call (~0.1 us apiece, 2.2 us for twenty), while the arguments here are fixed addresses set
+ * once but for theta0. Each struct holds its function's arguments in order; kernels.py
+ * declares the same fields (ctypes.Structure: the compiler's layout). */
+typedef struct {
+  int n;
+  const double *v, *q, *q_min, *q_max, *v_max;
+  double Ts;
+  const double *v_last, *dv_max;
+  double *out;
+} clamp_call_t;
+void cnmpc_clamp_call(const clamp_call_t *a) {
+  cnmpc_clamp(a->n, a->v, a->q, a->q_min, a->q_max, a->v_max, a->Ts, a->v_last, a->dv_max,
+              a->out);
+}
+
+typedef struct {
+  int n, samples, m;
+  const double *q, *v_last, *v, *dv, *v_max;
+  double Ts;
+  const double *j, *cap, *j_Ts, *j_Ts2, *four_j, *t, *t3, *r, *r3, *after;
+  const unsigned char *held;
+  double *V, *Q;
+} ramp_brake_call_t;
+int cnmpc_ramp_brake_call(const ramp_brake_call_t *a) {
+  return cnmpc_ramp_brake(a->n, a->samples, a->m, a->q, a->v_last, a->v, a->dv, a->v_max,
+                          a->Ts, a->j, a->cap, a->j_Ts, a->j_Ts2, a->four_j, a->t, a->t3,
+                          a->r, a->r3, a->after, a->held, a->V, a->Q);
+}
+
+typedef struct {
+  int N, n, n_w;
+  const double *lb_t, *ub_t;
+  const int *qi, *vi;
+  int ti;
+  const double *q0, *v0;
+  double theta0;
+  const double *steps, *half, *q_min, *q_max;
+  double slack, Ts;
+  double *lbw, *ubw;
+} bounds_call_t;
+void cnmpc_bounds_call(const bounds_call_t *a) {
+  cnmpc_bounds(a->N, a->n, a->n_w, a->lb_t, a->ub_t, a->qi, a->vi, a->ti, a->q0, a->v0,
+               a->theta0, a->steps, a->half, a->q_min, a->q_max, a->slack, a->Ts, a->lbw,
+               a->ubw);
+}

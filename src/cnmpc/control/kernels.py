@@ -6,8 +6,9 @@ In NumPy each is dozens of calls of 1–3 µs on arrays of a few dozen numbers: 
 90–95 µs per evaluation, and the guard evaluates it once per step and 14 times when it
 scales a command (docs/solvers.md). Built on first use with the C compiler (~0.3 s, cached,
 :mod:`cnmpc.native_build`); without one the NumPy code runs instead, with the same results.
-Each wrapper keeps its constants and buffers in C-ready arrays, made once: taking an array's
-address costs ~3 µs here, more than most kernels.
+Each wrapper keeps its constants and buffers in C-ready arrays, made once (taking an array's
+address costs ~3 µs here, more than most kernels), and their addresses in one struct passed
+by pointer (ctypes converts each argument of a call: twenty cost 2.2 µs, one 0.5).
 """
 
 from __future__ import annotations
@@ -32,10 +33,44 @@ FLAGS = native_build.SAME_BITS_FLAGS
 _P = ctypes.c_void_p
 _I = ctypes.c_int
 _D = ctypes.c_double
+
+_fields = native_build.struct_fields
+
+
+# Each kernel's arguments as one struct (kernels.c, ``*_call_t``; the same fields in the same
+# order): a call then converts one pointer, where twenty arguments cost ctypes 2.2 µs.
+class _ClampCall(ctypes.Structure):
+    _fields_ = _fields(
+        (_I, "n"), (_P, "v q q_min q_max v_max"), (_D, "Ts"), (_P, "v_last dv_max out")
+    )
+
+
+class _RampBrakeCall(ctypes.Structure):
+    _fields_ = _fields(
+        (_I, "n samples m"),
+        (_P, "q v_last v dv v_max"),
+        (_D, "Ts"),
+        (_P, "j cap j_Ts j_Ts2 four_j t t3 r r3 after held V Q"),
+    )
+
+
+class _BoundsCall(ctypes.Structure):
+    _fields_ = _fields(
+        (_I, "N n n_w"),
+        (_P, "lb_t ub_t qi vi"),
+        (_I, "ti"),
+        (_P, "q0 v0"),
+        (_D, "theta0"),
+        (_P, "steps half q_min q_max"),
+        (_D, "slack Ts"),
+        (_P, "lbw ubw"),
+    )
+
+
 _SIGNATURES: native_build.Signatures = {
-    "cnmpc_clamp": (None, [_I, _P, _P, _P, _P, _P, _D, _P, _P, _P]),
-    "cnmpc_ramp_brake": (_I, [_I, _I, _I, _P, _P, _P, _P, _P, _D, *[_P] * 11, _P, _P]),
-    "cnmpc_bounds": (None, [_I, _I, _I, _P, _P, _P, _P, _I, _P, _P, _D, *[_P] * 4, _D, _D, _P, _P]),
+    "cnmpc_clamp_call": (None, [ctypes.POINTER(_ClampCall)]),
+    "cnmpc_ramp_brake_call": (_I, [ctypes.POINTER(_RampBrakeCall)]),
+    "cnmpc_bounds_call": (None, [ctypes.POINTER(_BoundsCall)]),
 }
 
 
@@ -77,9 +112,10 @@ class Clamp:
         self._out = np.zeros(n)
         (lo, hi, vm, dv), base = (p for _, p in self._keep), self._in.ctypes.data
         step = 8 * n
-        self._args = (n, base, base + step, lo, hi, vm, float(Ts), base + 2 * step, dv,
-                      self._out.ctypes.data)  # fmt: skip
-        self._fn = lib.cnmpc_clamp
+        self._call = _ClampCall(n, base, base + step, lo, hi, vm, float(Ts), base + 2 * step,
+                                dv, self._out.ctypes.data)  # fmt: skip
+        self._ref = ctypes.byref(self._call)
+        self._fn = lib.cnmpc_clamp_call
 
     def __call__(self, v: np.ndarray, q: np.ndarray, v_last: np.ndarray) -> np.ndarray:
         if self._lib is None:
@@ -87,7 +123,7 @@ class Clamp:
             return clamp_velocity(v, q, q_min, q_max, v_max, Ts, v_last, dv_max)
         buf = self._in
         buf[0], buf[1], buf[2] = v, q, v_last
-        self._fn(*self._args)
+        self._fn(self._ref)
         return self._out.copy()
 
 
@@ -120,22 +156,25 @@ class RampBrake:
         self._Q = np.zeros((samples * m, n))
         ptr = [p for _, p in self._keep]
         base = self._in.ctypes.data
-        self._args = (n, samples - 1, m, base, base + 8 * n, base + 16 * n, ptr[0], ptr[1],
-                      float(ramp.Ts), *ptr[2:], self._V.ctypes.data, self._Q.ctypes.data)  # fmt: skip
-        self._fn = lib.cnmpc_ramp_brake
+        self._call = _RampBrakeCall(
+            n, samples - 1, m, base, base + 8 * n, base + 16 * n, ptr[0], ptr[1],
+            float(ramp.Ts), *ptr[2:], self._V.ctypes.data, self._Q.ctypes.data,
+        )  # fmt: skip
+        self._ref = ctypes.byref(self._call)
+        self._fn = lib.cnmpc_ramp_brake_call
 
     def motion(self, q: np.ndarray, v_last: np.ndarray) -> Motion:
         """The motion from ``q`` [rad or m] after the command ``v_last`` [rad/s or m/s]."""
         if self._lib is None:
             ramp, dv, v_max, times = self._fixed
             return ramp_and_brake(q, v_last, ramp, dv, v_max, times)
-        buf, fn, args, m = self._in, self._fn, self._args, self._m
+        buf, fn, ref, m = self._in, self._fn, self._ref, self._m
         start = np.stack([q, v_last])  # the buffer is shared: each call writes its own
 
         def motion(v: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
             buf[:2] = start
             buf[2] = v
-            used = fn(*args)
+            used = fn(ref)
             return self._times[:used].reshape(-1), self._Q[: used * m].copy()
 
         return motion
@@ -170,10 +209,12 @@ class Bounds:
         self._out = np.zeros((2, tr.n_w))
         lb, ub, qp, vp, steps, half, q_min, q_max = (p for _, p in self._keep)
         base, out = self._in.ctypes.data, self._out.ctypes.data
-        self._head = (tr.N, n, tr.n_w, lb, ub, qp, vp, ti, base, base + 8 * n)
-        self._tail = (steps, half, q_min, q_max, BRAKE_SLACK, float(tr.problem.Ts), out,
-                      out + 8 * tr.n_w)  # fmt: skip
-        self._fn = lib.cnmpc_bounds
+        self._call = _BoundsCall(
+            tr.N, n, tr.n_w, lb, ub, qp, vp, ti, base, base + 8 * n, 0.0, steps, half, q_min,
+            q_max, BRAKE_SLACK, float(tr.problem.Ts), out, out + 8 * tr.n_w,
+        )  # fmt: skip
+        self._ref = ctypes.byref(self._call)
+        self._fn = lib.cnmpc_bounds_call
 
     def __call__(
         self, q0: np.ndarray, theta0: float, v0: np.ndarray
@@ -181,5 +222,6 @@ class Bounds:
         if self._lib is None:
             return self._tr.bounds(q0, theta0, v0)
         self._in[0], self._in[1] = q0, v0
-        self._fn(*self._head, float(theta0), *self._tail)
+        self._call.theta0 = theta0
+        self._fn(self._ref)
         return self._out[0].copy(), self._out[1].copy()

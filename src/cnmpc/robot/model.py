@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import math
 import os
 from collections.abc import Sequence
 from dataclasses import dataclass, field, replace
@@ -381,7 +382,13 @@ class RobotModel:
             ) from None
 
     def check_q(self, q: object, name: str = "q") -> np.ndarray:
-        """``q`` as a finite vector of length n, or an :class:`InputError` naming it."""
+        """``q`` as a finite vector of length n (a copy), or an :class:`InputError` naming it."""
+        if type(q) is np.ndarray and q.dtype == np.float64 and q.shape == (self.n_joints,):
+            # A control step's usual input, at half as_array's cost (1.5 against 2.8 µs): a
+            # finite q·q means every entry is finite; else (or if it overflows) as_array says.
+            copy = q.copy()
+            if math.isfinite(copy @ copy):
+                return copy
         return as_array(name, q, (self.n_joints,))
 
     # -- kinematics -----------------------------------------------------------------------------

@@ -990,3 +990,18 @@ int cnmpc_ocpqp_feedback(void *p, const double *h, const double *g, const double
     }
   return status;
 }
+
+/* cnmpc_ocpqp_feedback's arguments as one struct (solver.py declares the same fields): ctypes
+ * converts each argument of a call, sixteen for 1.7 us; the addresses here are fixed. */
+typedef struct {
+  void *p;
+  const double *h, *g, *a, *lba, *uba;
+  double *lbx, *ubx;
+  const double *w_lin, *lbw, *ubw;
+  double *x, *lam_x, *lam_a, *w_next;
+  int *finite;
+} feedback_call_t;
+int cnmpc_ocpqp_feedback_call(const feedback_call_t *c) {
+  return cnmpc_ocpqp_feedback(c->p, c->h, c->g, c->a, c->lba, c->uba, c->lbx, c->ubx, c->w_lin,
+                              c->lbw, c->ubw, c->x, c->lam_x, c->lam_a, c->w_next, c->finite);
+}

@@ -32,8 +32,17 @@ _SIGNATURES: dict[str, tuple[object, list[object]]] = {
     "cnmpc_ocpqp_solve": (_I, [_P] * 11),
     "cnmpc_ocpqp_iterations": (_I, [_P]),
     "cnmpc_ocpqp_residuals": (None, [_P, _P]),
-    "cnmpc_ocpqp_feedback": (_I, [_P] * 16),
+    "cnmpc_ocpqp_feedback_call": (_I, [_P]),
 }
+
+
+class FeedbackCall(ctypes.Structure):
+    """``cnmpc_ocpqp_feedback``'s arguments, passed by one pointer (``feedback_call_t`` in
+    ``ipm.c``, the same fields): ctypes converts each argument of a call, 16 for 1.7 µs."""
+
+    _fields_ = native_build.struct_fields(
+        (_P, "p h g a lba uba lbx ubx w_lin lbw ubw x lam_x lam_a w_next finite")
+    )
 
 
 def library_path(compiler: str = "gcc", shape: tuple[int, int] | None = None) -> Path:

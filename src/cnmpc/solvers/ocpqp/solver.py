@@ -251,7 +251,7 @@ class OcpQp:
             s.acceptable_stat, s.acceptable_comp, int(s.guess_active_set),
         )  # fmt: skip
         self._solve = self._lib.cnmpc_ocpqp_solve
-        self._feedback = self._lib.cnmpc_ocpqp_feedback
+        self._feedback = self._lib.cnmpc_ocpqp_feedback_call
         self._args: tuple[int, ...] = ()
         # feedback(): the linearisation point, the variable bounds and the step (n_w each),
         # and whether the step is finite; w is the caller's (bind_point), the rest ours.
@@ -269,10 +269,11 @@ class OcpQp:
         data = tuple(_ptr(self.ins[n]) for n in INPUTS)
         b = _ptr(self._bounds)
         outs = tuple(_ptr(self.outs[n]) for n in OUTPUTS)
-        self._feedback_args = (
-            *data, _ptr(self._point), b, b + 8 * self._bounds.shape[1], *outs,
-            _ptr(self._w_next), ctypes.addressof(self._finite),
+        self._feedback_call = native.FeedbackCall(
+            self._handle.value, *data, _ptr(self._point), b, b + 8 * self._bounds.shape[1],
+            *outs, _ptr(self._w_next), ctypes.addressof(self._finite),
         )  # fmt: skip
+        self._feedback_ref = ctypes.byref(self._feedback_call)
 
     def bind_point(self, w: np.ndarray) -> None:
         """Read :meth:`feedback`'s linearisation point from ``w`` (owned by the caller)."""
@@ -298,7 +299,7 @@ class OcpQp:
         or ``None`` if the QP was not solved or its step is not finite (then :meth:`stats`
         says which, and the QP's data and bounds are in place for another solver)."""
         self._bounds[0], self._bounds[1] = lbw, ubw
-        self.status = int(self._feedback(self._handle, *self._feedback_args))
+        self.status = int(self._feedback(self._feedback_ref))
         return self._w_next if self._finite.value else None
 
     @property
