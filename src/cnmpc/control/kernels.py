@@ -169,11 +169,10 @@ class RampBrake:
             ramp, dv, v_max, times = self._fixed
             return ramp_and_brake(q, v_last, ramp, dv, v_max, times)
         buf, fn, ref, m = self._in, self._fn, self._ref, self._m
-        start = np.stack([q, v_last])  # the buffer is shared: each call writes its own
+        q, v_last = q.copy(), v_last.copy()  # the buffer is shared: each call writes its own
 
         def motion(v: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-            buf[:2] = start
-            buf[2] = v
+            buf[0], buf[1], buf[2] = q, v_last, v
             used = fn(ref)
             return self._times[:used].reshape(-1), self._Q[: used * m].copy()
 

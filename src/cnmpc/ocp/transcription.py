@@ -181,11 +181,11 @@ class Transcription:
     def nu(self) -> int:
         return len(self.u_idx[0])
 
-    @property
+    @cached_property
     def n_w(self) -> int:
-        return self.w.numel()
+        return self.w.numel()  # a CasADi call (~1 µs), asked every control step
 
-    @property
+    @cached_property
     def n_g(self) -> int:
         return self.g.numel()
 
