@@ -53,3 +53,24 @@ void cnmpc_screen(int N, int m, int M, int nx, const int *con_rows, const int *r
     uba_out[i] = uba[rows[i]];
   }
 }
+
+/* cnmpc_screen's arguments as one struct (screen_kernel.py declares the same fields), all fixed
+ * for the kernel's life: ctypes converts each argument of a call, and 22 cost 2.4 us. */
+typedef struct {
+  int N, m, M, nx;
+  const int *con_rows, *rows0;
+  int n_rows;
+  const int *slots, *gap_src, *gap_dst;
+  int n_gap;
+  const int *c_src, *c_dst;
+  const double *a;
+  int n_a;
+  const double *lba, *uba;
+  int *keep, *rows;
+  double *a_out, *lba_out, *uba_out;
+} screen_call_t;
+void cnmpc_screen_call(const screen_call_t *c) {
+  cnmpc_screen(c->N, c->m, c->M, c->nx, c->con_rows, c->rows0, c->n_rows, c->slots, c->gap_src,
+               c->gap_dst, c->n_gap, c->c_src, c->c_dst, c->a, c->n_a, c->lba, c->uba, c->keep,
+               c->rows, c->a_out, c->lba_out, c->uba_out);
+}

@@ -25,10 +25,26 @@ FLAGS: tuple[str, ...] = ("-O2", "-fPIC", "-shared")
 
 _P = ctypes.c_void_p
 _I = ctypes.c_int
-# sizes N, m, M, nx; the screen's maps; the full QP's nonzeros and bounds; the outputs
-_SIGNATURES: native_build.Signatures = {
-    "cnmpc_screen": (None, [*[_I] * 4, _P, _P, _I, _P, _P, _P, _I, _P, _P, _P, _I, *[_P] * 7]),
-}
+
+
+class _ScreenCall(ctypes.Structure):
+    """``cnmpc_screen``'s arguments (``screen_call_t``, the same fields), fixed for the
+    kernel's life and passed by one pointer: sizes N, m, M, nx; the screen's maps; the full
+    QP's nonzeros and bounds; the outputs."""
+
+    _fields_ = native_build.struct_fields(
+        (_I, "N m M nx"),
+        (_P, "con_rows rows0"),
+        (_I, "n_rows"),
+        (_P, "slots gap_src gap_dst"),
+        (_I, "n_gap"),
+        (_P, "c_src c_dst a"),
+        (_I, "n_a"),
+        (_P, "lba uba keep rows a_out lba_out uba_out"),
+    )
+
+
+_SIGNATURES: native_build.Signatures = {"cnmpc_screen_call": (None, [_P])}
 
 
 @functools.cache
@@ -64,16 +80,18 @@ class ScreenKernel:
         con, rows0, slots, gsrc, gdst, csrc, cdst = (a.ctypes.data for a in self._keep)
         self._kept = np.zeros((N, M), dtype=np.intc)
         a = lin_outs["a"]
-        self._args = (N, m, M, nx, con, rows0, len(screen.rows), slots, gsrc, gdst,
-                      len(screen.gap_src), csrc, cdst, a.ctypes.data, a.size,
-                      lin_outs["lba"].ctypes.data, lin_outs["uba"].ctypes.data,
-                      self._kept.ctypes.data, self._rows.ctypes.data, qp_ins["a"].ctypes.data,
-                      qp_ins["lba"].ctypes.data, qp_ins["uba"].ctypes.data)  # fmt: skip
-        self._fn = lib.cnmpc_screen
+        self._call = _ScreenCall(N, m, M, nx, con, rows0, len(screen.rows), slots, gsrc, gdst,
+                                 len(screen.gap_src), csrc, cdst, a.ctypes.data, a.size,
+                                 lin_outs["lba"].ctypes.data, lin_outs["uba"].ctypes.data,
+                                 self._kept.ctypes.data, self._rows.ctypes.data,
+                                 qp_ins["a"].ctypes.data, qp_ins["lba"].ctypes.data,
+                                 qp_ins["uba"].ctypes.data)  # fmt: skip
+        self._ref = ctypes.byref(self._call)
+        self._fn = lib.cnmpc_screen_call
 
     def __call__(self) -> np.ndarray:
         if self._lib is not None:
-            self._fn(*self._args)
+            self._fn(self._ref)
             return self._rows
         sc, out, qp_in = self._screen, self._lin, self._qp
         rows, keep = sc.select(out["lba"])
