@@ -373,8 +373,9 @@ class Transcription:
             pos, vel, active = nearest_slots(
                 predicted_points, obs, lay.slots, lay.n_points, dt=self.problem.Ts
             )
-            pos[active == 0] = FAR_AWAY
-            out[lay.obstacles] = np.concatenate([pos, vel, active[..., None]], axis=-1).ravel()
+            slots = out[lay.obstacles].reshape(*active.shape, 7)  # of a 1-D out: a view
+            slots[..., 0:3], slots[..., 3:6], slots[..., 6] = pos, vel, active
+            slots[active == 0, 0:3] = FAR_AWAY
             out[lay.times] = self.stage_times
         if self.collision is not None:
             out[lay.collision] = self.collision.pack(out[lay.collision], predicted_clearances)
