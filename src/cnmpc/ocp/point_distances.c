@@ -9,10 +9,10 @@
 #include <math.h>
 #include <stdlib.h>
 
-/* Scratch memory of at least n bytes, kept for the thread between calls (each entry point
- * below uses it alone, never two at once). A 1000-point cloud's arrays are ~100 kB, and
- * memory of that size freed and taken again every call came back by page faults. NULL if
- * out of memory. */
+/* Scratch memory of at least n bytes, kept for the thread between calls and never freed
+ * (each entry point below uses it alone, never two at once). A 1000-point cloud's arrays are
+ * ~100 kB: freed every call, memory of that size can go back to the system and fault in
+ * again at the next. NULL if out of memory. */
 static void *scratch(size_t n) {
   static _Thread_local void *buf;
   static _Thread_local size_t cap;
@@ -125,7 +125,7 @@ static int chunk_within(const double *q, const double *r, int n, double reach) {
  * the pair is at least |c_i - c_j| - r_i - r_j apart. tau, the largest distance of the k points
  * of nearest centres, is at least the k-th smallest; a point whose bound exceeds it (by
  * BOUND_SLACK) is farther than k others at every stage and cannot be chosen. Only the others
- * are differenced (3 % of a 1000-point cloud at the median of the bench's loop). 0 < k <= m,
+ * are differenced (2 % of a 1000-point cloud at the median of the bench's loop). 0 < k <= m,
  * h >= 1. Returns 1 if out of memory. */
 int cnmpc_nearest_k(int h, int nr, int m, int k, const double *P, const double *O,
                     const double *V, double dt, long long *idx) {

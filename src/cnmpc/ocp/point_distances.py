@@ -95,7 +95,7 @@ def nearest_k(robot_points: np.ndarray, obstacles: Obstacles, dt: float, k: int)
     In C (for many pairs) only the points that can be among the k are differenced at every
     stage: the others are ruled out by a bound from the balls that hold the test point's
     stages and each point's motion (``cnmpc_nearest_k``). On the bench's 1000-point loop that
-    leaves 3 % of the points at the median step and 9 % on average.
+    leaves 2 % of the points at the median call and 6 % on average.
 
     Args:
         robot_points: test-point positions (h, nR, 3) [m] over the stages, h ≥ 1.

@@ -991,8 +991,9 @@ int cnmpc_ocpqp_feedback(void *p, const double *h, const double *g, const double
   return status;
 }
 
-/* cnmpc_ocpqp_feedback's arguments as one struct (solver.py declares the same fields): ctypes
- * converts each argument of a call, sixteen for 1.7 us; the addresses here are fixed. */
+/* cnmpc_ocpqp_feedback's arguments as one struct (native.py's FeedbackCall declares the same
+ * fields), fixed while the arrays are bound: ctypes converts each argument of a call (twenty
+ * cost 2.2 us), one pointer 0.5 us. */
 typedef struct {
   void *p;
   const double *h, *g, *a, *lba, *uba;

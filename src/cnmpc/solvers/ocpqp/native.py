@@ -38,7 +38,8 @@ _SIGNATURES: dict[str, tuple[object, list[object]]] = {
 
 class FeedbackCall(ctypes.Structure):
     """``cnmpc_ocpqp_feedback``'s arguments, passed by one pointer (``feedback_call_t`` in
-    ``ipm.c``, the same fields): ctypes converts each argument of a call, 16 for 1.7 µs."""
+    ``ipm.c``, the same fields): ctypes converts each argument of a call (twenty cost
+    2.2 µs), one pointer 0.5 µs."""
 
     _fields_ = native_build.struct_fields(
         (_P, "p h g a lba uba lbx ubx w_lin lbw ubw x lam_x lam_a w_next finite")
