@@ -296,8 +296,8 @@ class Controller:
             self._plan = V[1:].copy()  # v_pred (the same V) is the caller's
             status, v = StepStatus.SOLVED, V[0]
             if pb.is_path:  # IPOPT may overshoot a bound by its relaxation (1e-8)
-                v_theta = float(
-                    np.clip(w[self._ui[0, tr.stage.v_theta]], pb.v_theta_min, pb.v_theta_max)
+                v_theta = _clip(
+                    float(w[self._ui[0, tr.stage.v_theta]]), pb.v_theta_min, pb.v_theta_max
                 )
         else:
             # A late or failed solve still starts the next one warm (and so within the time
@@ -347,9 +347,7 @@ class Controller:
         theta_now = self._theta
         if pb.is_path:
             task = pb.task
-            self._theta = float(
-                np.clip(theta_now + pb.Ts * v_theta, task.theta_min, task.theta_max)
-            )
+            self._theta = _clip(theta_now + pb.Ts * v_theta, task.theta_min, task.theta_max)
         X = w[self._qi] if finite else np.tile(q, (N + 1, 1))
         t_end = time.perf_counter()
         return Command(
@@ -558,6 +556,11 @@ def _spline_rows(problem: Problem) -> SplineRows | None:
         return None
     lib = reference_rows_c.library()
     return None if lib is None else SplineRows(task.spline, problem.horizon, problem.Ts, lib)
+
+
+def _clip(x: float, lo: float, hi: float) -> float:
+    """``float(np.clip(x, lo, hi))`` of a finite number, without NumPy's ~3 µs on a scalar."""
+    return float(min(max(x, lo), hi))
 
 
 def as_pose(value: object) -> Pose:
