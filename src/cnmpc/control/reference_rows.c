@@ -55,3 +55,16 @@ void cnmpc_reference_rows(int N, double t, double Ts, int m, const double *knots
       for (int r = 0; r < 3; ++r) row[3 + 3 * c + r] = R[r][c] / n2;
   }
 }
+
+/* cnmpc_reference_rows's arguments as one struct (reference_rows.py declares the same
+ * fields), fixed but for t: ctypes converts each argument of a call, one pointer costs least. */
+typedef struct {
+  int N;
+  double t, Ts;
+  int m;
+  const double *knots, *coeffs;
+  double *out;
+} reference_rows_call_t;
+void cnmpc_reference_rows_call(const reference_rows_call_t *c) {
+  cnmpc_reference_rows(c->N, c->t, c->Ts, c->m, c->knots, c->coeffs, c->out);
+}

@@ -30,8 +30,19 @@ FLAGS = native_build.SAME_BITS_FLAGS
 _P = ctypes.c_void_p
 _I = ctypes.c_int
 _D = ctypes.c_double
+
+
+class _RowsCall(ctypes.Structure):
+    """``cnmpc_reference_rows``'s arguments (``reference_rows_call_t``, the same fields),
+    passed by one pointer: fixed but for ``t``."""
+
+    _fields_ = native_build.struct_fields(
+        (_I, "N"), (_D, "t Ts"), (_I, "m"), (_P, "knots coeffs out")
+    )
+
+
 _SIGNATURES: native_build.Signatures = {
-    "cnmpc_reference_rows": (None, [_I, _D, _D, _I, _P, _P, _P]),
+    "cnmpc_reference_rows_call": (None, [_P]),
 }
 
 
@@ -62,12 +73,13 @@ class SplineRows:
         self._knots = np.ascontiguousarray(knots, dtype=float)
         self._coeffs = np.ascontiguousarray(coeffs, dtype=float)
         self._out = np.zeros((N, 12))
-        self._fn = lib.cnmpc_reference_rows
-        self._head = (int(N),)
-        self._tail = (float(Ts), len(self._knots), self._knots.ctypes.data,
-                      self._coeffs.ctypes.data, self._out.ctypes.data)  # fmt: skip
+        self._fn = lib.cnmpc_reference_rows_call
+        self._call = _RowsCall(int(N), 0.0, float(Ts), len(self._knots), self._knots.ctypes.data,
+                               self._coeffs.ctypes.data, self._out.ctypes.data)  # fmt: skip
+        self._ref = ctypes.byref(self._call)
 
     def __call__(self, t: float) -> np.ndarray:
         """The rows at ``t`` [s] (a new array)."""
-        self._fn(*self._head, t, *self._tail)
+        self._call.t = t
+        self._fn(self._ref)
         return self._out.copy()
