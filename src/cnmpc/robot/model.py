@@ -385,7 +385,8 @@ class RobotModel:
         """``q`` as a finite vector of length n (a copy), or an :class:`InputError` naming it."""
         if type(q) is np.ndarray and q.dtype == np.float64 and q.shape == (self.n_joints,):
             # A control step's usual input, at half as_array's cost (1.5 against 2.8 µs): a
-            # finite q·q means every entry is finite; else (or if it overflows) as_array says.
+            # finite q·q means every entry is finite; else (or if it overflows, which NumPy
+            # warns of, as in all_finite) as_array says.
             copy = q.copy()
             if math.isfinite(copy @ copy):
                 return copy
