@@ -273,7 +273,7 @@ class RtiBackend:
         return SolveResult(
             w=w,
             lam_w=outs["lam_x"].copy(),
-            lam_g=self.layout.to_nlp(self._full_rows(outs["lam_a"])),
+            lam_g=self._nlp_multipliers(outs["lam_a"]),
             success=True,
             status="qp_solved",
             iterations=1,
@@ -299,12 +299,14 @@ class RtiBackend:
         """Write the QP's constraint data with only the kept rows (see :mod:`.screening`)."""
         self._rows = self._fill()
 
-    def _full_rows(self, lam: np.ndarray) -> np.ndarray:
-        """Multipliers of the QP's rows on the full rows (0 on rows left out by screening)."""
+    def _nlp_multipliers(self, lam: np.ndarray) -> np.ndarray:
+        """The multipliers of the QP's rows as the NLP constraints' (0 on rows left out by
+        screening), a new array."""
         if self._screen is None:
-            return lam
+            return self.layout.to_nlp(lam)
         full = np.zeros(self.transcription.n_g)
         full[self._rows] = lam
+        full *= self.layout.sign  # to_nlp, in place
         return full
 
     def _failed(self, w: np.ndarray, why: str, t0: float) -> SolveResult:

@@ -22,7 +22,7 @@ static int before(double va, int a, double vb, int b) {
 void cnmpc_screen(int N, int m, int M, int nx, const int *con_rows, const int *rows0,
                   int n_rows, const int *slots, const int *gap_src, const int *gap_dst,
                   int n_gap, const int *c_src, const int *c_dst, const double *a, int n_a,
-                  const double *lba, const double *uba, int *keep, int *rows, double *a_out,
+                  const double *lba, const double *uba, int *keep, long long *rows, double *a_out,
                   double *lba_out, double *uba_out) {
   double kv[M > 0 ? M : 1];
   for (int i = 0; i < n_rows; i++) rows[i] = rows0[i];
@@ -66,7 +66,8 @@ typedef struct {
   const double *a;
   int n_a;
   const double *lba, *uba;
-  int *keep, *rows;
+  int *keep;
+  long long *rows;
   double *a_out, *lba_out, *uba_out;
 } screen_call_t;
 void cnmpc_screen_call(const screen_call_t *c) {

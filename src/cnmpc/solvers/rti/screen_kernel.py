@@ -69,7 +69,8 @@ class ScreenKernel:
         lib: ctypes.CDLL | None,
     ) -> None:
         self._screen, self._lin, self._qp, self._lib = screen, lin_outs, qp_ins, lib
-        self._rows = np.zeros(len(screen.rows), dtype=np.intc)
+        # int64 (the C kernel's long long): NumPy indexes by it without a conversion
+        self._rows = np.zeros(len(screen.rows), dtype=np.int64)
         if lib is None:
             return
         N, m = screen.con_rows.shape
