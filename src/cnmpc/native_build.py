@@ -4,7 +4,8 @@ Each library is kept under the cache directory (``$CNMPC_CACHE_DIR`` or ``~/.cac
 keyed by the source, the compiler's version, the flags and the host CPU (``-march=native``),
 so that a changed source, another machine or other flags get their own build (~1 s with gcc).
 Used by the riccati QP solver (``solvers/ocpqp``), the controller's kernels
-(``control/kernels.c``) and the point distances (``ocp/point_distances.c``).
+(``control/kernels.c``, ``control/guard_first.c``) and the point distances
+(``ocp/point_distances.c``).
 """
 
 from __future__ import annotations

@@ -100,7 +100,7 @@ def _commands(pb, steps: int = 6) -> np.ndarray:
 
 
 #: Builds of the package's own C sources, made once per machine whatever $CNMPC_CODEGEN says.
-_HANDWRITTEN = ("ocpqp-", "kernels-", "point_distances-", "screen_kernel-")
+_HANDWRITTEN = ("ocpqp-", "kernels-", "point_distances-", "screen_kernel-", "guard_first-")
 
 
 def _generated(cache: Path) -> list[Path]:

@@ -87,6 +87,23 @@ def test_the_clamp_is_bit_for_bit_the_numpy_one() -> None:
         np.testing.assert_array_equal(fast(v, q, last), ref)
 
 
+def test_a_clamped_command_clamps_to_itself() -> None:
+    """The guard's family at α = 1 is the command itself (``guard_velocity`` checks the motion
+    of ``v``, the controller's family is the clamp of ``α·v``): each limit is a clip, and a
+    clip of the last clip's result selects it again, whether the limits overlap or not."""
+    robot, dv, _, _ = _setup()
+    rng = np.random.default_rng(5)
+    span = robot.q_max - robot.q_min
+    for lib in (kernels.library(), None):
+        clamp = kernels.Clamp(robot.q_min, robot.q_max, robot.v_max, TS, dv, lib)
+        for _ in range(300):
+            # Near and beyond the joint limits (where the position and rate limits disagree).
+            q = robot.q_min + span * rng.choice([0.0, 1.0], 7) + span * rng.uniform(-0.03, 0.03, 7)
+            last = np.clip(rng.normal(size=7) * robot.v_max, -robot.v_max, robot.v_max)
+            v = clamp(rng.normal(size=7) * robot.v_max * 1.5, q, last)
+            np.testing.assert_array_equal(clamp(1.0 * v, q, last), v)
+
+
 def test_without_a_compiler_the_numpy_code_runs() -> None:
     robot, dv, times, ramp = _setup()
     q, last, v = np.zeros(7), np.zeros(7), np.full(7, 0.05)

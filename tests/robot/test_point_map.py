@@ -19,7 +19,7 @@ from cnmpc.toolchain import compiler_works
 @pytest.mark.parametrize("m", [1, 4, 36])
 def test_point_map_matches_one_call_per_configuration(name: str, m: int) -> None:
     pb = get_scenario(name).problem
-    funs = [_points_at(pb, None), collision_bodies(pb).centres_fun]
+    funs = [_points_at(pb, None)[0], collision_bodies(pb).centres_fun]
     rng = np.random.default_rng(m)
     for fun in funs:
         if fun.size2_out(0) == 0:
@@ -40,8 +40,8 @@ def test_the_compiled_test_points_give_the_interpreted_positions(tmp_path) -> No
     """The generated C of the test points' positions (the controller's, with codegen on)
     gives the interpreted ones to 1e-12 m, at the guard's 38 configurations."""
     pb = get_scenario("mobile-trajectory-constrained").problem
-    compiled = _points_at(pb, CodegenOptions(cache_dir=tmp_path))
-    assert compiled.class_name() == "External"
+    compiled, entry = _points_at(pb, CodegenOptions(cache_dir=tmp_path))
+    assert compiled.class_name() == "External" and entry is not None
     Q = np.random.default_rng(3).uniform(-2.0, 2.0, (38, pb.robot.n_joints))
-    got, want = PointMap(compiled)(Q), PointMap(_points_at(pb, None))(Q)
+    got, want = PointMap(compiled)(Q), PointMap(_points_at(pb, None)[0])(Q)
     np.testing.assert_allclose(got, want, rtol=0, atol=1e-12)

@@ -132,7 +132,8 @@ def guard_velocity(
         Ts: sample time [s].
         motion: the configurations passed through when commanded a velocity; default the
             velocity held over the sample, checked at its end.
-        family: the command for a scale α; default ``α·v``.
+        family: the command for a scale α, ``v`` itself at α = 1 (the controller's clamp
+            of ``α·v`` is, for a clamped ``v``); default ``α·v``.
         extra: clearances of further static pairs at configurations (sphere pairs of the
             robot, spheres against scene primitives); the same rule holds for them, together
             with the points.
@@ -152,7 +153,7 @@ def guard_velocity(
     # Now, where the robot was expected and the unscaled command's motion in one kinematics
     # call; the points' clearances now set which of them the checks need
     # (control/point_screen.py).
-    tau_1, Q_1 = motion(family(1.0))
+    tau_1, Q_1 = motion(v)  # family(1.0) is v itself
     batch = _batch(positions, d_min, obstacles, extra, q, Q_1, expected)
     quick = _clear_first(batch, d_min, obstacles, margin)
     if quick is not None:  # the usual step: every pair clear now and along the motion

@@ -17,6 +17,7 @@ from cnmpc.control.budget import as_budget
 from cnmpc.control.clearance_guard import TOLERANCE, Motion, guard_velocity
 from cnmpc.control.collision_guard import collision_clearances, sphere_clearances
 from cnmpc.control.command import Command, StepStatus
+from cnmpc.control.guard_first import guard_first
 from cnmpc.control.guard_motion import brake_times
 from cnmpc.control.reference_rows import SplineRows
 from cnmpc.control.safety import brake_within_limits, decelerate
@@ -32,6 +33,7 @@ from cnmpc.servo.ramp import RampTimes
 from cnmpc.solvers import Backend, Guess, SolveResult, available_backends, make_backend
 from cnmpc.solvers.base import SplitBackend
 from cnmpc.solvers.codegen import CodegenOptions, codegen_choice, compile_library
+from cnmpc.solvers.codegen_entry import CodegenEntry, codegen_entry
 from cnmpc.tasks import Path, Trajectory
 from cnmpc.tasks.pose import Pose
 from cnmpc.tasks.pose_target import PoseTarget
@@ -128,7 +130,8 @@ class Controller:
         self._split = isinstance(self.backend, SplitBackend)  # real-time iteration: see step()
         self._p = np.zeros(self.transcription.params.size)
         codegen = codegen_choice(None)
-        self._positions = PointMap(_points_at(problem, codegen))  # Q (m, n) -> (m, nR, 3) [m]
+        points_at, points_entry = _points_at(problem, codegen)
+        self._positions = PointMap(points_at)  # Q (m, n) -> (m, nR, 3) [m]
         self._d_min = np.array([tp.d_min for tp in problem.test_points])
         # Sphere clearances (slot choice and guard, ~5 calls per step), compiled where generated
         # code is on by default ($CNMPC_CODEGEN, a working compiler), else interpreted.
@@ -156,6 +159,14 @@ class Controller:
             robot.q_min, robot.q_max, robot.v_max, problem.Ts, self._dv_max, lib
         )
         self._bounds = kernels.Bounds(self.transcription, lib)
+        # The guard's usual step (static points, no extra pairs) in one C call, where the
+        # kinematics are compiled: the same decision, 13 of its 18 µs saved on
+        # fixed-pose-obstacles (docs/solvers.md).
+        self._guard_first = (
+            guard_first(self._ramp_brake.entry, points_entry, self._d_min)
+            if problem.obstacles.mode.constraint and self._collision_clearances is None
+            else None
+        )
         self._spline_rows = _spline_rows(problem)
         self.reset()
 
@@ -319,28 +330,9 @@ class Controller:
             )
 
         last = self._last_v
-        v = self._clamp(v, q, last)
-        extra = self._collision_clearances
-        # The braking stop too: α = 0 is the hardest braking.
-        if pb.obstacles.mode.constraint or extra is not None:
-            v_cmd = v
-            checked = obs if pb.obstacles.mode.constraint else self._no_obstacles
-            guarded = guard_velocity(
-                self._positions,
-                self._d_min,
-                checked,
-                q,
-                v,
-                pb.Ts,
-                motion=self._motion(q, last),
-                family=lambda a: self._clamp(a * v_cmd, q, last),
-                extra=extra,
-                margin=TRACKING_DECAY * self._track_margin,
-                expected=self._expected_q(t),
-            )
-            v, self._track_margin = guarded.v, guarded.margin
-            if guarded.scale < 1.0:
-                status = StepStatus.GUARDED if status is StepStatus.SOLVED else status
+        v, scale = self._guarded(self._clamp(v, q, last), q, last, obs, t)
+        if scale < 1.0:
+            status = StepStatus.GUARDED if status is StepStatus.SOLVED else status
         self._last_v = v
         q_next = q + 0.5 * pb.Ts * (last + v)  # the ramp's end
         self._expected = (t + pb.Ts, q_next)
@@ -369,6 +361,40 @@ class Controller:
         )
 
     # -- helpers ------------------------------------------------------------------------------
+    def _guarded(
+        self, v: np.ndarray, q: np.ndarray, last: np.ndarray, obs: Obstacles, t: float
+    ) -> tuple[np.ndarray, float]:
+        """The clamped command ``v`` [rad/s or m/s] through the clearance guard (constraint
+        modes; self-collision and primitives whenever the OCP has them), and the scale it
+        applied; keeps the guard's tracking margin. The braking stop too: α = 0 is the
+        hardest braking."""
+        extra = self._collision_clearances
+        margin, expected = TRACKING_DECAY * self._track_margin, self._expected_q(t)
+        first = self._guard_first  # only in a constraint mode without extra pairs
+        if first is not None and len(obs) and obs.velocities is None:
+            quick = first(q, last, v, expected, obs.points, margin)
+            if quick is not None:  # the usual step: every pair clear now and along the motion
+                self._track_margin = quick
+                return v, 1.0
+        constraint = self.problem.obstacles.mode.constraint
+        if not constraint and extra is None:
+            return v, 1.0
+        guarded = guard_velocity(
+            self._positions,
+            self._d_min,
+            obs if constraint else self._no_obstacles,
+            q,
+            v,
+            self.problem.Ts,
+            motion=self._motion(q, last),
+            family=lambda a: self._clamp(a * v, q, last),
+            extra=extra,
+            margin=margin,
+            expected=expected,
+        )
+        self._track_margin = guarded.margin
+        return guarded.v, guarded.scale
+
     def _resolve_if_slots_change(
         self,
         res: SolveResult,
@@ -530,10 +556,13 @@ class Controller:
         return self._positions(w[self._qi])
 
 
-def _points_at(problem: Problem, codegen: CodegenOptions | None) -> cs.Function:
+def _points_at(
+    problem: Problem, codegen: CodegenOptions | None
+) -> tuple[cs.Function, CodegenEntry | None]:
     """``q -> P (3 × nR)``: every test point's world position [m]; on generated C when
     ``codegen`` is given (compiled once, cached on disk: 0.1 s the first time; then the
-    guard's 38 configurations take 11 µs instead of 35, the same values)."""
+    guard's 38 configurations take 11 µs instead of 35, the same values), with its C entry
+    point (else ``None``)."""
     robot, points = problem.robot, problem.test_points
     q = cs.SX.sym("q", robot.n_joints)
     frames = robot.link_frames_sym(q)
@@ -544,8 +573,9 @@ def _points_at(problem: Problem, codegen: CodegenOptions | None) -> cs.Function:
     P = cs.horzcat(*cols) if cols else cs.SX(3, 0)
     fun = cs.Function("test_points", [q], [P])
     if codegen is None:
-        return fun
-    return compile_library(fun.name(), [fun], codegen).functions[fun.name()]
+        return fun, None
+    lib = compile_library(fun.name(), [fun], codegen)
+    return lib.functions[fun.name()], codegen_entry(lib.path, fun.name())
 
 
 def _spline_rows(problem: Problem) -> SplineRows | None:

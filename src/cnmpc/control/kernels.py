@@ -16,6 +16,7 @@ from __future__ import annotations
 import ctypes
 import functools
 from pathlib import Path
+from typing import NamedTuple
 
 import numpy as np
 
@@ -127,6 +128,25 @@ class Clamp:
         return self._out.copy()
 
 
+class RampEntry(NamedTuple):
+    """:class:`RampBrake`'s kernel as C code calls it.
+
+    Attributes:
+        fn: ``int cnmpc_ramp_brake_call(const ramp_brake_call_t *)`` [address]: the samples
+            of motion used.
+        call: its argument [address].
+        inputs: the rows it reads, (3, n): q [rad or m], v_last and v [rad/s or m/s].
+        Q: where it writes the configurations, (samples · per_sample, n) [rad or m].
+        per_sample: instants per sample.
+    """
+
+    fn: int
+    call: int
+    inputs: np.ndarray
+    Q: np.ndarray
+    per_sample: int
+
+
 class RampBrake:
     """The guard's motions (:func:`~cnmpc.control.guard_motion.ramp_and_brake`) for fixed
     ramps, changes per sample ``dv`` and limits ``v_max`` [rad/s or m/s] and instants
@@ -162,6 +182,15 @@ class RampBrake:
         )  # fmt: skip
         self._ref = ctypes.byref(self._call)
         self._fn = lib.cnmpc_ramp_brake_call
+
+    @property
+    def entry(self) -> RampEntry | None:
+        """The compiled kernel for a caller in C (``control/guard_first.c``), or ``None``
+        without a compiler."""
+        if self._lib is None:
+            return None
+        fn = ctypes.cast(self._fn, ctypes.c_void_p).value or 0
+        return RampEntry(fn, ctypes.addressof(self._call), self._in, self._Q, self._m)
 
     def motion(self, q: np.ndarray, v_last: np.ndarray) -> Motion:
         """The motion from ``q`` [rad or m] after the command ``v_last`` [rad/s or m/s]."""

@@ -1,0 +1,48 @@
+/* The clearance guard's usual step in one call (control/guard_first.py): the unscaled
+ * command's motion (kernels.c, cnmpc_ramp_brake_call), the test points' kinematics at now,
+ * where the robot was expected and the motion's instants (generated CasADi code), and the
+ * check that every pair is clear now and along it (point_distances.c, cnmpc_guard_first).
+ * The three come in as function pointers to the libraries that own them; this file only
+ * chains them, so each keeps its own tests and its own bits. */
+#include <stddef.h>
+
+typedef int (*casadi_fun_t)(const double **arg, double **res, long long *iw, double *w, int mem);
+typedef int (*ramp_fun_t)(const void *call);
+typedef int (*first_fun_t)(int c, int nr, int m, int k, const double *P, const double *d_min,
+                           const double *O, const double *E, int h, double tol, double *margin);
+
+typedef struct {
+  ramp_fun_t ramp;      /* the motion: returns the samples used; rows = samples x per_sample */
+  const void *ramp_call; /* its arguments (q, v_last and v set by the caller) */
+  const double *Q1;     /* where it writes the motion's configurations (rows, n) */
+  int per_sample;       /* instants per sample */
+  casadi_fun_t fk;      /* q (n) -> test points (3 x nr, by column) */
+  const double **arg;
+  double **res;
+  long long *iw;
+  double *w;
+  first_fun_t first;
+  int n, nr, m, h;      /* joints, test points, obstacle points, 1 (or 2 with expected) */
+  const double *q, *expected, *d_min, *O;
+  double *P;            /* out: the test points (h + rows, nr, 3) [m] */
+  double tol, margin;   /* in: what the motion may go inside by, the margin; out: the margin */
+  int rows;             /* out: the motion's configurations */
+} guard_first_call_t;
+
+/* 1 if every pair is clear (s->margin is then the margin kept), 0 if not or if a value is
+ * not a number, -1 out of memory, -2 if the kinematics failed. */
+int cnmpc_guard_first_call(guard_first_call_t *s) {
+  int rows = s->ramp(s->ramp_call) * s->per_sample;
+  int c = s->h + rows;
+  s->rows = rows;
+  for (int a = 0; a < c; a++) {
+    const double *qa = a == 0 ? s->q : a < s->h ? s->expected : s->Q1 + (size_t)(a - s->h) * s->n;
+    s->arg[0] = qa;
+    s->res[0] = s->P + (size_t)3 * s->nr * a;
+    if (s->fk(s->arg, s->res, s->iw, s->w, 0)) return -2;
+  }
+  double mg = s->margin;
+  int ok = s->first(c, s->nr, s->m, 0, s->P, s->d_min, s->O, NULL, s->h, s->tol, &mg);
+  s->margin = mg;
+  return ok;
+}

@@ -1,0 +1,140 @@
+"""The guard's usual step in one C call (``control/guard_first.py``: the motion, the compiled
+kinematics and the first check chained) decides as ``guard_velocity``'s Python steps do, with
+the same test points and margin to the bit; a controller with it commands the same bits as
+without it; it is off where it does not apply."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from cnmpc.control import clearance_guard as guard
+from cnmpc.control import controller as controller_module
+from cnmpc.control import kernels
+from cnmpc.control.controller import BRAKE_SAMPLES, GUARD_INSTANTS, Controller
+from cnmpc.control.guard_first import guard_first
+from cnmpc.control.guard_motion import brake_times
+from cnmpc.ocp.obstacles import Obstacles
+from cnmpc.robot.point_map import PointMap
+from cnmpc.scenarios import get_scenario
+from cnmpc.servo import max_velocity_change
+from cnmpc.servo.ramp import RampTimes
+from cnmpc.solvers.codegen import CODEGEN_ENV, CodegenOptions
+from cnmpc.toolchain import compiler_works
+
+pytestmark = pytest.mark.skipif(
+    not compiler_works("gcc") or kernels.library() is None, reason="needs a C compiler"
+)
+
+
+@pytest.fixture(scope="module")
+def parts(tmp_path_factory: pytest.TempPathFactory):
+    """fixed-pose-obstacles' arm and test points: their compiled kinematics, the guard's
+    motion kernel and the chained first check."""
+    pb = get_scenario("fixed-pose-obstacles").problem
+    cache = tmp_path_factory.mktemp("codegen")
+    fun, entry = controller_module._points_at(pb, CodegenOptions(cache_dir=cache))
+    robot, Ts = pb.robot, pb.Ts
+    dv = max_velocity_change(robot.a_max, robot.j_max, Ts)
+    times = brake_times(Ts, GUARD_INSTANTS, BRAKE_SAMPLES)
+    ramp = RampTimes.at(robot.j_max, Ts, times[0])
+    motion = kernels.RampBrake(ramp, dv, robot.v_max, times, kernels.library())
+    clamp = kernels.Clamp(robot.q_min, robot.q_max, robot.v_max, Ts, dv, kernels.library())
+    d_min = np.array([tp.d_min for tp in pb.test_points])
+    first = guard_first(motion.entry, entry, d_min)
+    assert first is not None
+    return robot, dv, PointMap(fun), motion, clamp, first
+
+
+def _reference(positions, d_min, obstacles, margin, q, tau, Q_1, expected):
+    """``guard_velocity``'s usual step in Python: its batch and the NumPy checks' decision
+    (every pair clear now and along the motion) and margin."""
+    batch = guard._batch(positions, d_min, obstacles, None, q, Q_1, expected)
+    checks = guard._Checks(positions, d_min, obstacles, None, margin, tau, batch)
+    after, clear = checks.first
+    ok = bool(clear.all()) and bool(after.min(initial=np.inf) >= -guard.TOLERANCE)
+    return ok, checks.margin, batch.P
+
+
+def test_it_decides_as_the_guards_python_steps(parts) -> None:
+    robot, dv, positions, motion, clamp, first = parts
+    rng = np.random.default_rng(11)
+    outcomes = {True: 0, False: 0}
+    for _ in range(300):
+        q = rng.uniform(robot.q_min, robot.q_max)
+        last = np.clip(rng.normal(size=7) * robot.v_max * 0.3, -robot.v_max, robot.v_max)
+        v = clamp(last + rng.uniform(-1, 1, 7) * dv, q, last)
+        expected = q + rng.normal(scale=1e-3, size=7) if rng.random() < 0.5 else None
+        margin = float(rng.choice([0.0, 1e-4, 3e-3]))
+        # Obstacle points about the test points, a few or a cloud; minimum distances about
+        # the nearest one's distance now (some pairs just clear, some just inside), or with
+        # room to spare along the whole motion.
+        now = positions(q[None])[0]
+        n_points = int(rng.integers(1, 13) if rng.random() < 0.75 else rng.integers(64, 300))
+        pts = now[rng.integers(0, len(now), n_points)] + rng.normal(scale=0.1, size=(n_points, 3))
+        nearest = np.linalg.norm(now[:, None] - pts[None], axis=-1).min(axis=1)
+        spread, room = float(rng.choice([1e-3, 2e-2])), float(rng.choice([0.0, 0.0, 0.2]))
+        d_min = np.maximum(nearest + rng.uniform(-spread, spread, len(now)) - margin - room, 1e-3)
+        first._d_min[:] = d_min  # the same check for other minimum distances
+        tau, Q_1 = motion.motion(q, last)(v)
+        ok, ref_margin, P = _reference(
+            positions, d_min, Obstacles(pts), margin, q, tau, Q_1, expected
+        )
+        got = first(q, last, v, expected, pts, margin)
+        np.testing.assert_array_equal(first.points, P)
+        assert (got is not None) == ok
+        if ok:
+            assert got == ref_margin  # to the bit
+        outcomes[ok] += 1
+    assert min(outcomes.values()) >= 30  # both decisions, many times
+
+
+def _commands(monkeypatch: pytest.MonkeyPatch, chained: bool, steps: int = 40) -> np.ndarray:
+    """fixed-pose-obstacles' closed loop (kinematic plant), with or without the chained check."""
+    monkeypatch.setenv(CODEGEN_ENV, "1")
+    sc = get_scenario("fixed-pose-obstacles")
+    ctl = Controller(sc.problem, solver="rti")
+    assert ctl._guard_first is not None
+    if not chained:
+        ctl._guard_first = None
+    calls = []
+    if chained:
+        inner = ctl._guard_first
+
+        def counted(*args):
+            out = inner(*args)
+            calls.append(out is not None)
+            return out
+
+        ctl._guard_first = counted
+    q, out = sc.q0.copy(), []
+    ctl.warm_up(q, 0.0, sc.obstacles(0.0))
+    for k in range(steps):
+        t = k * sc.problem.Ts
+        cmd = ctl.step(q, t, sc.obstacles(t))
+        out.append(np.concatenate([cmd.v, [ctl._track_margin]]))
+        q = cmd.q_next
+    if chained:
+        assert sum(calls) >= steps // 2  # it decided most steps
+    return np.array(out)
+
+
+def test_a_controller_commands_the_same_bits_with_it(
+    monkeypatch: pytest.MonkeyPatch, tmp_path: Path
+) -> None:
+    monkeypatch.setenv("CNMPC_CACHE_DIR", str(tmp_path))
+    np.testing.assert_array_equal(
+        _commands(monkeypatch, chained=True), _commands(monkeypatch, chained=False)
+    )
+
+
+def test_it_is_off_where_it_does_not_apply(monkeypatch: pytest.MonkeyPatch) -> None:
+    d_min = np.array([0.1])
+    assert guard_first(None, None, d_min) is None  # no compiler
+    monkeypatch.setenv(CODEGEN_ENV, "0")  # the kinematics interpreted
+    assert Controller(get_scenario("fixed-pose-obstacles").problem, "rti")._guard_first is None
+    monkeypatch.setenv(CODEGEN_ENV, "1")
+    # The cost mode has no guard on points.
+    assert Controller(get_scenario("mobile-trajectory-cost").problem, "rti")._guard_first is None
