@@ -7,7 +7,7 @@ import pytest
 
 from cnmpc import ObstacleMode, Obstacles, ObstacleSettings, PoseTarget, Problem
 from cnmpc.errors import InputError
-from cnmpc.ocp.obstacles import nearest_slots, slot_clearances
+from cnmpc.ocp.obstacles import nearest_slots, slot_clearances, write_slots
 from cnmpc.ocp.transcription import FAR_AWAY, transcribe
 from cnmpc.robots import lwr4
 from cnmpc.tasks import Pose
@@ -138,6 +138,29 @@ def test_nearest_slots_exactly_k_obstacles():
     np.testing.assert_array_equal(active, 1.0)
     for i in range(2):
         assert {tuple(p) for p in pos[i]} == {tuple(p) for p in points}
+
+
+@pytest.mark.parametrize("m", [0, 2, 4, 25])
+@pytest.mark.parametrize("moving", [False, True])
+def test_write_slots_fills_every_field_in_place(m: int, moving: bool) -> None:
+    """Every field written (the block starts as NaN): the k nearest points over the horizon
+    (all of them when m ≤ k, in order), their velocities, 1.0; unused slots parked at
+    ``far``, static and inactive."""
+    rng = np.random.default_rng(m + moving)
+    k, robot_points = 4, rng.normal(size=(3, 5, 3))
+    points, vel = rng.normal(size=(m, 3)) * 2, rng.normal(size=(m, 3))
+    block = np.full((5, k, 7), np.nan)
+    write_slots(block, robot_points, Obstacles(points, vel if moving else None), far=FAR_AWAY)
+    used = min(m, k)
+    np.testing.assert_array_equal(block[:, :used, 6], 1.0)
+    np.testing.assert_array_equal(block[:, used:, 6], 0.0)
+    np.testing.assert_array_equal(block[:, used:, 0:3], FAR_AWAY)
+    np.testing.assert_array_equal(block[:, used:, 3:6], 0.0)
+    nearest = _brute_force(robot_points, points, k) if m > k else [np.arange(m)] * 5
+    for i, idx in enumerate(nearest):
+        assert {tuple(p) for p in block[i, :used, :3]} == {tuple(points[j]) for j in idx}
+        order = [int(np.flatnonzero((points == p).all(axis=1))[0]) for p in block[i, :used, :3]]
+        np.testing.assert_array_equal(block[i, :used, 3:6], vel[order] if moving else 0.0)
 
 
 # -- pack_params ---------------------------------------------------------------------------------

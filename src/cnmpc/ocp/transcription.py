@@ -53,7 +53,7 @@ import numpy as np
 from cnmpc.ocp.barrier import barrier_residual
 from cnmpc.ocp.collision_bodies import SphereClearances
 from cnmpc.ocp.collision_slots import CollisionSlots, collision_slots
-from cnmpc.ocp.obstacles import Obstacles, nearest_slots
+from cnmpc.ocp.obstacles import Obstacles, write_slots
 from cnmpc.ocp.problem import Problem
 from cnmpc.servo.ramp import max_velocity_change
 from cnmpc.tasks.pose import Pose
@@ -370,12 +370,8 @@ class Transcription:
             out[lay.refs] = np.concatenate([reference_row(ref) for ref in refs])
         if lay.n_points:
             obs = obstacles if obstacles is not None else Obstacles(np.zeros((0, 3)))
-            pos, vel, active = nearest_slots(
-                predicted_points, obs, lay.slots, lay.n_points, dt=self.problem.Ts
-            )
-            slots = out[lay.obstacles].reshape(*active.shape, 7)  # of a 1-D out: a view
-            slots[..., 0:3], slots[..., 3:6], slots[..., 6] = pos, vel, active
-            slots[active == 0, 0:3] = FAR_AWAY
+            slots = out[lay.obstacles].reshape(lay.n_points, lay.slots, 7)  # of a 1-D out: a view
+            write_slots(slots, predicted_points, obs, self.problem.Ts, far=FAR_AWAY)
             out[lay.times] = self.stage_times
         if self.collision is not None:
             out[lay.collision] = self.collision.pack(out[lay.collision], predicted_clearances)
