@@ -9,7 +9,7 @@ import pytest
 
 from cnmpc.control import Controller
 from cnmpc.control.clearance_guard import guard_velocity
-from cnmpc.control.collision_guard import collision_clearances, sphere_clearances
+from cnmpc.control.collision_guard import checked_columns, collision_clearances, sphere_clearances
 from cnmpc.ocp import transcribe
 from cnmpc.ocp.obstacles import Obstacles
 from cnmpc.scene import signed_distance
@@ -86,6 +86,23 @@ def test_compiled_sphere_clearances_equal_the_interpreted_ones(
         np.testing.assert_allclose(got.own, want.own, rtol=0, atol=1e-12)
         np.testing.assert_allclose(got.scene, want.scene, rtol=0, atol=1e-12)
         np.testing.assert_allclose(guard(Q), reference(Q), rtol=0, atol=1e-12)
+
+
+@pytest.mark.parametrize(("mode", "self_slots"), [("constraint", 2), ("none", 2), ("cost", 1)])
+def test_the_checked_columns_are_the_guards_clearances(
+    collision_problem, mode: str, self_slots: int
+) -> None:
+    """The guard's clearances are those columns of every sphere pair's and sphere's (what its
+    check in C gathers from the generated function), in the same order."""
+    pb = collision_problem(mode=mode, self_slots=self_slots)
+    tr = transcribe(pb)
+    columns, guard = checked_columns(tr), collision_clearances(tr)
+    if guard is None:
+        assert columns is None
+        return
+    Q = np.random.default_rng(6).uniform(-2.5, 2.5, (7, 3))
+    every = np.array([np.asarray(tr.collision.bodies.clearances_fun(q)).ravel() for q in Q])
+    np.testing.assert_array_equal(every[:, columns], guard(Q))
 
 
 def _commands(pb, steps: int = 6) -> np.ndarray:

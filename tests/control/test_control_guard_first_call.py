@@ -13,11 +13,18 @@ import pytest
 from cnmpc.control import clearance_guard as guard
 from cnmpc.control import controller as controller_module
 from cnmpc.control import kernels
+from cnmpc.control.collision_guard import (
+    checked_columns,
+    collision_clearances,
+    compiled_sphere_clearances,
+)
 from cnmpc.control.controller import BRAKE_SAMPLES, GUARD_INSTANTS, Controller
-from cnmpc.control.guard_first import guard_first
+from cnmpc.control.guard_first import Extra, guard_first
 from cnmpc.control.guard_motion import brake_times
+from cnmpc.ocp import transcribe
 from cnmpc.ocp.obstacles import Obstacles
 from cnmpc.robot.point_map import PointMap
+from cnmpc.robot.test_point import TestPoint
 from cnmpc.scenarios import get_scenario
 from cnmpc.servo import max_velocity_change
 from cnmpc.servo.ramp import RampTimes
@@ -29,13 +36,11 @@ pytestmark = pytest.mark.skipif(
 )
 
 
-@pytest.fixture(scope="module")
-def parts(tmp_path_factory: pytest.TempPathFactory):
-    """fixed-pose-obstacles' arm and test points: their compiled kinematics, the guard's
-    motion kernel and the chained first check."""
-    pb = get_scenario("fixed-pose-obstacles").problem
-    cache = tmp_path_factory.mktemp("codegen")
-    fun, entry = controller_module._points_at(pb, CodegenOptions(cache_dir=cache))
+def _parts(pb, cache: Path, with_points: bool = True, with_extra: bool = False):
+    """``pb``'s compiled test points (and sphere clearances), the guard's motion kernel and
+    the chained first check."""
+    opts = CodegenOptions(cache_dir=cache)
+    fun, entry = controller_module._points_at(pb, opts)
     robot, Ts = pb.robot, pb.Ts
     dv = max_velocity_change(robot.a_max, robot.j_max, Ts)
     times = brake_times(Ts, GUARD_INSTANTS, BRAKE_SAMPLES)
@@ -43,58 +48,100 @@ def parts(tmp_path_factory: pytest.TempPathFactory):
     motion = kernels.RampBrake(ramp, dv, robot.v_max, times, kernels.library())
     clamp = kernels.Clamp(robot.q_min, robot.q_max, robot.v_max, Ts, dv, kernels.library())
     d_min = np.array([tp.d_min for tp in pb.test_points])
-    first = guard_first(motion.entry, entry, d_min)
+    extra, clearances = None, None
+    if with_extra:
+        tr = transcribe(pb)
+        spheres, spheres_entry = compiled_sphere_clearances(tr, opts)
+        size = tr.collision.bodies.clearances_fun.nnz_out(0)
+        extra = Extra(spheres_entry, size, checked_columns(tr))
+        clearances = collision_clearances(tr, spheres)
+    first = guard_first(motion.entry, entry if with_points else None, d_min, extra)
     assert first is not None
-    return robot, dv, PointMap(fun), motion, clamp, first
+    return robot, dv, PointMap(fun), motion, clamp, first, clearances
 
 
-def _reference(positions, d_min, obstacles, margin, q, tau, Q_1, expected):
+@pytest.fixture(scope="module")
+def parts(tmp_path_factory: pytest.TempPathFactory):
+    """fixed-pose-obstacles' arm and test points."""
+    pb = get_scenario("fixed-pose-obstacles").problem
+    return _parts(pb, tmp_path_factory.mktemp("codegen"))
+
+
+def _reference(positions, d_min, obstacles, extra, margin, q, tau, Q_1, expected):
     """``guard_velocity``'s usual step in Python: its batch and the NumPy checks' decision
     (every pair clear now and along the motion) and margin."""
-    batch = guard._batch(positions, d_min, obstacles, None, q, Q_1, expected)
-    checks = guard._Checks(positions, d_min, obstacles, None, margin, tau, batch)
+    batch = guard._batch(positions, d_min, obstacles, extra, q, Q_1, expected)
+    checks = guard._Checks(positions, d_min, obstacles, extra, margin, tau, batch)
     after, clear = checks.first
     ok = bool(clear.all()) and bool(after.min(initial=np.inf) >= -guard.TOLERANCE)
-    return ok, checks.margin, batch.P
+    return ok, checks.margin, batch
 
 
-def test_it_decides_as_the_guards_python_steps(parts) -> None:
-    robot, dv, positions, motion, clamp, first = parts
-    rng = np.random.default_rng(11)
+def _decisions(parts, rng, cases: int, with_points: bool = True) -> dict[bool, int]:
+    """Random cases, each decided by the chained check and by the Python steps: the same
+    decision, margin, test points and extra clearances, to the bit; how many of each."""
+    robot, dv, positions, motion, clamp, first, clearances = parts
+    n = robot.n_joints
     outcomes = {True: 0, False: 0}
-    for _ in range(300):
-        q = rng.uniform(robot.q_min, robot.q_max)
-        last = np.clip(rng.normal(size=7) * robot.v_max * 0.3, -robot.v_max, robot.v_max)
-        v = clamp(last + rng.uniform(-1, 1, 7) * dv, q, last)
-        expected = q + rng.normal(scale=1e-3, size=7) if rng.random() < 0.5 else None
+    for _ in range(cases):
+        q = rng.uniform(np.maximum(robot.q_min, -2.5), np.minimum(robot.q_max, 2.5))
+        last = np.clip(rng.normal(size=n) * robot.v_max * 0.3, -robot.v_max, robot.v_max)
+        v = clamp(last + rng.uniform(-1, 1, n) * dv, q, last)
+        expected = q + rng.normal(scale=1e-3, size=n) if rng.random() < 0.5 else None
         margin = float(rng.choice([0.0, 1e-4, 3e-3]))
-        # Obstacle points about the test points, a few or a cloud; minimum distances about
-        # the nearest one's distance now (some pairs just clear, some just inside), or with
-        # room to spare along the whole motion.
-        now = positions(q[None])[0]
-        n_points = int(rng.integers(1, 13) if rng.random() < 0.75 else rng.integers(64, 300))
-        pts = now[rng.integers(0, len(now), n_points)] + rng.normal(scale=0.1, size=(n_points, 3))
-        nearest = np.linalg.norm(now[:, None] - pts[None], axis=-1).min(axis=1)
-        spread, room = float(rng.choice([1e-3, 2e-2])), float(rng.choice([0.0, 0.0, 0.2]))
-        d_min = np.maximum(nearest + rng.uniform(-spread, spread, len(now)) - margin - room, 1e-3)
-        first._d_min[:] = d_min  # the same check for other minimum distances
+        d_min, pts = np.array(first._d_min), np.zeros((0, 3))
+        if with_points:
+            # Obstacle points about the test points, a few or a cloud; minimum distances
+            # about the nearest one's distance now (some pairs just clear, some just
+            # inside), or with room to spare along the whole motion.
+            now = positions(q[None])[0]
+            m = int(rng.integers(1, 13) if rng.random() < 0.75 else rng.integers(64, 300))
+            pts = now[rng.integers(0, len(now), m)] + rng.normal(scale=0.1, size=(m, 3))
+            nearest = np.linalg.norm(now[:, None] - pts[None], axis=-1).min(axis=1)
+            spread, room = float(rng.choice([1e-3, 2e-2])), float(rng.choice([0.0, 0.0, 0.2]))
+            d_min = nearest + rng.uniform(-spread, spread, len(now)) - margin - room
+            d_min = np.maximum(d_min, 1e-3)
+            first._d_min[:] = d_min  # the same check for other minimum distances
         tau, Q_1 = motion.motion(q, last)(v)
-        ok, ref_margin, P = _reference(
-            positions, d_min, Obstacles(pts), margin, q, tau, Q_1, expected
+        ok, ref_margin, batch = _reference(
+            positions, d_min, Obstacles(pts), clearances, margin, q, tau, Q_1, expected
         )
         got = first(q, last, v, expected, pts, margin)
-        np.testing.assert_array_equal(first.points, P)
+        if with_points:
+            np.testing.assert_array_equal(first.points, batch.P)
+        np.testing.assert_array_equal(first.extra, batch.E)
         assert (got is not None) == ok
         if ok:
             assert got == ref_margin  # to the bit
         outcomes[ok] += 1
+    return outcomes
+
+
+def test_it_decides_as_the_guards_python_steps(parts) -> None:
+    outcomes = _decisions(parts, np.random.default_rng(11), 300)
     assert min(outcomes.values()) >= 30  # both decisions, many times
 
 
-def _commands(monkeypatch: pytest.MonkeyPatch, chained: bool, steps: int = 40) -> np.ndarray:
-    """fixed-pose-obstacles' closed loop (kinematic plant), with or without the chained check."""
+@pytest.mark.parametrize("with_points", [True, False])
+def test_it_decides_on_extra_pairs_as_the_guards_python_steps(
+    collision_problem, tmp_path: Path, with_points: bool
+) -> None:
+    """A planar arm folding onto itself near the scene's primitives: its sphere pairs and
+    spheres against primitives, with and without obstacle points."""
+    arm = collision_problem().robot
+    points = tuple(TestPoint(name, np.zeros(3), 0.05) for name in arm.link_names[1:])
+    pb = collision_problem(mode="constraint", self_slots=2, test_points=points)
+    parts = _parts(pb, tmp_path, with_points=with_points, with_extra=True)
+    outcomes = _decisions(parts, np.random.default_rng(12), 200, with_points=with_points)
+    assert min(outcomes.values()) >= 20
+
+
+def _commands(
+    monkeypatch: pytest.MonkeyPatch, name: str, chained: bool, steps: int = 40
+) -> np.ndarray:
+    """A scenario's closed loop (kinematic plant), with or without the chained check."""
     monkeypatch.setenv(CODEGEN_ENV, "1")
-    sc = get_scenario("fixed-pose-obstacles")
+    sc = get_scenario(name)
     ctl = Controller(sc.problem, solver="rti")
     assert ctl._guard_first is not None
     if not chained:
@@ -110,10 +157,11 @@ def _commands(monkeypatch: pytest.MonkeyPatch, chained: bool, steps: int = 40) -
 
         ctl._guard_first = counted
     q, out = sc.q0.copy(), []
-    ctl.warm_up(q, 0.0, sc.obstacles(0.0))
+    obstacles = sc.obstacles or (lambda t: None)
+    ctl.warm_up(q, 0.0, obstacles(0.0))
     for k in range(steps):
         t = k * sc.problem.Ts
-        cmd = ctl.step(q, t, sc.obstacles(t))
+        cmd = ctl.step(q, t, obstacles(t))
         out.append(np.concatenate([cmd.v, [ctl._track_margin]]))
         q = cmd.q_next
     if chained:
@@ -121,12 +169,15 @@ def _commands(monkeypatch: pytest.MonkeyPatch, chained: bool, steps: int = 40) -
     return np.array(out)
 
 
+@pytest.mark.parametrize("name", ["fixed-pose-obstacles", "panda-self-collision"])
 def test_a_controller_commands_the_same_bits_with_it(
-    monkeypatch: pytest.MonkeyPatch, tmp_path: Path
+    monkeypatch: pytest.MonkeyPatch, tmp_path: Path, name: str
 ) -> None:
+    """Points (fixed-pose-obstacles), and the robot's sphere pairs and spheres against a
+    table (panda-self-collision)."""
     monkeypatch.setenv("CNMPC_CACHE_DIR", str(tmp_path))
     np.testing.assert_array_equal(
-        _commands(monkeypatch, chained=True), _commands(monkeypatch, chained=False)
+        _commands(monkeypatch, name, chained=True), _commands(monkeypatch, name, chained=False)
     )
 
 

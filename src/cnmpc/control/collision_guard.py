@@ -9,6 +9,7 @@ from cnmpc.control.clearance_guard import Clearances
 from cnmpc.ocp.collision_bodies import ClearanceMap
 from cnmpc.ocp.transcription import Transcription
 from cnmpc.solvers.codegen import CodegenOptions, compile_library
+from cnmpc.solvers.codegen_entry import CodegenEntry, codegen_entry
 
 
 def sphere_clearances(tr: Transcription, codegen: CodegenOptions | None) -> ClearanceMap | None:
@@ -17,13 +18,39 @@ def sphere_clearances(tr: Transcription, codegen: CodegenOptions | None) -> Clea
     ``Bodies.clearances_fun`` when ``codegen`` is given (compiled once, cached on disk: ~0.6 s
     the first time; then 5× faster per call on panda-self-collision, the same values), else
     interpreted. ``None`` when the step needs no sphere clearances."""
+    return compiled_sphere_clearances(tr, codegen)[0]
+
+
+def compiled_sphere_clearances(
+    tr: Transcription, codegen: CodegenOptions | None
+) -> tuple[ClearanceMap | None, CodegenEntry | None]:
+    """:func:`sphere_clearances` and, when compiled, its generated function's C entry point
+    (for the guard's first check in C, ``control/guard_first.py``)."""
     col = tr.collision
     if col is None or not (col.needs_prediction or col.has_constraints):
-        return None
+        return None, None
     fun = col.bodies.clearances_fun
-    if codegen is not None:
-        fun = compile_library(fun.name(), [fun], codegen).functions[fun.name()]
-    return ClearanceMap(col.bodies, fun)
+    if codegen is None:
+        return ClearanceMap(col.bodies, fun), None
+    lib = compile_library(fun.name(), [fun], codegen)
+    compiled = ClearanceMap(col.bodies, lib.functions[fun.name()])
+    return compiled, codegen_entry(lib.path, fun.name())
+
+
+def checked_columns(tr: Transcription) -> np.ndarray | None:
+    """Which of the sphere clearances (``Bodies.clearances_fun``'s result) the guard checks,
+    in the order :func:`collision_clearances` gives them; ``None`` if none."""
+    col = tr.collision
+    if col is None or not col.has_constraints:
+        return None
+    n_pairs = len(col.bodies.pairs)
+    n_all = col.bodies.clearances_fun.nnz_out(0)
+    parts = []
+    if col.self_constraint and col.n_self:
+        parts.append(np.arange(n_pairs))
+    if col.scene_constraint and col.n_prims:
+        parts.append(np.arange(n_pairs, n_all))
+    return np.concatenate(parts) if parts else np.zeros(0, dtype=int)
 
 
 def collision_clearances(tr: Transcription, along: ClearanceMap | None = None) -> Clearances | None:

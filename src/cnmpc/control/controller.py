@@ -15,9 +15,13 @@ from cnmpc.control import kernels
 from cnmpc.control import reference_rows as reference_rows_c
 from cnmpc.control.budget import as_budget
 from cnmpc.control.clearance_guard import TOLERANCE, Motion, guard_velocity
-from cnmpc.control.collision_guard import collision_clearances, sphere_clearances
+from cnmpc.control.collision_guard import (
+    checked_columns,
+    collision_clearances,
+    compiled_sphere_clearances,
+)
 from cnmpc.control.command import Command, StepStatus
-from cnmpc.control.guard_first import guard_first
+from cnmpc.control.guard_first import Extra, GuardFirst, guard_first
 from cnmpc.control.guard_motion import brake_times
 from cnmpc.control.reference_rows import SplineRows
 from cnmpc.control.safety import brake_within_limits, decelerate
@@ -135,7 +139,7 @@ class Controller:
         self._d_min = np.array([tp.d_min for tp in problem.test_points])
         # Sphere clearances (slot choice and guard, ~5 calls per step), compiled where generated
         # code is on by default ($CNMPC_CODEGEN, a working compiler), else interpreted.
-        self._spheres = sphere_clearances(self.transcription, codegen)
+        self._spheres, spheres_entry = compiled_sphere_clearances(self.transcription, codegen)
         self._collision_clearances = collision_clearances(self.transcription, self._spheres)
         self._dv_max = self.transcription.dv_max
         # Stage index blocks (N+1, nx) and (N, nu), stacked once: step() is sub-millisecond.
@@ -159,16 +163,29 @@ class Controller:
             robot.q_min, robot.q_max, robot.v_max, problem.Ts, self._dv_max, lib
         )
         self._bounds = kernels.Bounds(self.transcription, lib)
-        # The guard's usual step (static points, no extra pairs) in one C call, where the
-        # kinematics are compiled: the same decision, 13 of its 18 µs saved on
-        # fixed-pose-obstacles (docs/solvers.md).
-        self._guard_first = (
-            guard_first(self._ramp_brake.entry, points_entry, self._d_min)
-            if problem.obstacles.mode.constraint and self._collision_clearances is None
-            else None
-        )
+        self._guard_first = self._compiled_guard(points_entry, spheres_entry)
         self._spline_rows = _spline_rows(problem)
         self.reset()
+
+    def _compiled_guard(
+        self, points: CodegenEntry | None, spheres: CodegenEntry | None
+    ) -> GuardFirst | None:
+        """The guard's usual step in one C call, where what it checks is compiled (the test
+        points' kinematics in the constraint modes, the sphere clearances with self-collision
+        or primitives): the same decision, on fixed-pose-obstacles 13 of its 18 µs saved
+        (docs/solvers.md). ``None`` where not."""
+        points_checked = self.problem.obstacles.mode.constraint and len(self._d_min) > 0
+        if points_checked and points is None:
+            return None
+        columns = checked_columns(self.transcription)
+        extra = None
+        if columns is not None:
+            if spheres is None:
+                return None
+            size = self.transcription.collision.bodies.clearances_fun.nnz_out(0)
+            extra = Extra(spheres, size, columns)
+        entry = self._ramp_brake.entry
+        return guard_first(entry, points if points_checked else None, self._d_min, extra)
 
     @property
     def robot(self):
@@ -370,15 +387,17 @@ class Controller:
         hardest braking."""
         extra = self._collision_clearances
         margin, expected = TRACKING_DECAY * self._track_margin, self._expected_q(t)
-        first = self._guard_first  # only in a constraint mode without extra pairs
-        if first is not None and len(obs) and obs.velocities is None:
-            quick = first(q, last, v, expected, obs.points, margin)
+        constraint = self.problem.obstacles.mode.constraint
+        if extra is None and not (constraint and len(obs)):  # nothing to check
+            self._track_margin = margin
+            return v, 1.0
+        first = self._guard_first
+        if first is not None and (obs.velocities is None or not constraint):
+            points = obs.points if constraint else self._no_obstacles.points
+            quick = first(q, last, v, expected, points, margin)
             if quick is not None:  # the usual step: every pair clear now and along the motion
                 self._track_margin = quick
                 return v, 1.0
-        constraint = self.problem.obstacles.mode.constraint
-        if not constraint and extra is None:
-            return v, 1.0
         guarded = guard_velocity(
             self._positions,
             self._d_min,

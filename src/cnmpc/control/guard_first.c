@@ -2,8 +2,10 @@
  * command's motion (kernels.c, cnmpc_ramp_brake_call), the test points' kinematics at now,
  * where the robot was expected and the motion's instants (generated CasADi code), and the
  * check that every pair is clear now and along it (point_distances.c, cnmpc_guard_first).
- * The three come in as function pointers to the libraries that own them; this file only
- * chains them, so each keeps its own tests and its own bits. */
+ * With extra pairs (the robot's sphere pairs, its spheres against the scene's primitives)
+ * their generated clearances are evaluated at the same configurations and checked too. The
+ * pieces come in as function pointers to the libraries that own them; this file only chains
+ * them, so each keeps its own tests and its own bits. */
 #include <stddef.h>
 
 typedef int (*casadi_fun_t)(const double **arg, double **res, long long *iw, double *w, int mem);
@@ -21,10 +23,19 @@ typedef struct {
   double **res;
   long long *iw;
   double *w;
+  casadi_fun_t ex;      /* q (n) -> every sphere pair's and sphere's clearance (n_ex) [m] */
+  const double **ex_arg;
+  double **ex_res;
+  long long *ex_iw;
+  double *ex_w;
+  double *ex_out;       /* (n_ex): one configuration's, of which k columns are checked */
+  const long long *cols;
+  int k;
+  double *E;            /* out: the checked ones (h + rows, k) [m] */
   first_fun_t first;
   int n, nr, m, h;      /* joints, test points, obstacle points, 1 (or 2 with expected) */
   const double *q, *expected, *d_min, *O;
-  double *P;            /* out: the test points (h + rows, nr, 3) [m] */
+  double *P;            /* out: the test points (h + rows, nr, 3) [m], when m > 0 */
   double tol, margin;   /* in: what the motion may go inside by, the margin; out: the margin */
   int rows;             /* out: the motion's configurations */
 } guard_first_call_t;
@@ -35,14 +46,23 @@ int cnmpc_guard_first_call(guard_first_call_t *s) {
   int rows = s->ramp(s->ramp_call) * s->per_sample;
   int c = s->h + rows;
   s->rows = rows;
+  int nr = s->m > 0 ? s->nr : 0; /* no obstacle points: no kinematics needed */
   for (int a = 0; a < c; a++) {
     const double *qa = a == 0 ? s->q : a < s->h ? s->expected : s->Q1 + (size_t)(a - s->h) * s->n;
-    s->arg[0] = qa;
-    s->res[0] = s->P + (size_t)3 * s->nr * a;
-    if (s->fk(s->arg, s->res, s->iw, s->w, 0)) return -2;
+    if (nr) {
+      s->arg[0] = qa;
+      s->res[0] = s->P + (size_t)3 * nr * a;
+      if (s->fk(s->arg, s->res, s->iw, s->w, 0)) return -2;
+    }
+    if (s->k) {
+      s->ex_arg[0] = qa;
+      s->ex_res[0] = s->ex_out;
+      if (s->ex(s->ex_arg, s->ex_res, s->ex_iw, s->ex_w, 0)) return -2;
+      for (int e = 0; e < s->k; e++) s->E[(size_t)a * s->k + e] = s->ex_out[s->cols[e]];
+    }
   }
   double mg = s->margin;
-  int ok = s->first(c, s->nr, s->m, 0, s->P, s->d_min, s->O, NULL, s->h, s->tol, &mg);
+  int ok = s->first(c, nr, s->m, s->k, s->P, s->d_min, s->O, s->E, s->h, s->tol, &mg);
   s->margin = mg;
   return ok;
 }

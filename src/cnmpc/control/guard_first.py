@@ -6,9 +6,11 @@ along it.
 from Python (the motion, the configurations stacked, their kinematics, the check), each a
 call of 1–7 µs: on fixed-pose-obstacles 13 µs of its 18 (docs/solvers.md). Here the motion's
 kernel (``kernels.c``), the generated kinematics and the check (``point_distances.c``) are
-chained in C on buffers made once, with the same inputs and so the same bits. It applies to
-static obstacle points without extra pairs (sphere pairs, primitives); when it finds a pair
-that is not clear, or does not apply, ``guard_velocity`` decides as before.
+chained in C on buffers made once, with the same inputs and so the same bits, and so are the
+extra pairs' clearances (the robot's sphere pairs, its spheres against primitives) from their
+generated code. It applies to static obstacle points; when it finds a pair that is not clear,
+or does not apply (moving points, interpreted kinematics), ``guard_velocity`` decides as
+before.
 """
 
 from __future__ import annotations
@@ -16,6 +18,7 @@ from __future__ import annotations
 import ctypes
 import functools
 from pathlib import Path
+from typing import NamedTuple
 
 import numpy as np
 
@@ -35,7 +38,10 @@ class _Call(ctypes.Structure):  # guard_first_call_t: the same fields in the sam
     _fields_ = native_build.struct_fields(
         (_P, "ramp ramp_call Q1"),
         (_I, "per_sample"),
-        (_P, "fk arg res iw w first"),
+        (_P, "fk arg res iw w"),
+        (_P, "ex ex_arg ex_res ex_iw ex_w ex_out cols"),
+        (_I, "k"),
+        (_P, "E first"),
         (_I, "n nr m h"),
         (_P, "q expected d_min O P"),
         (_D, "tol margin"),
@@ -54,32 +60,65 @@ def library(compiler: str = "gcc") -> ctypes.CDLL | None:
     )
 
 
+class Extra(NamedTuple):
+    """The extra pairs the guard checks, as generated code gives them.
+
+    Attributes:
+        entry: ``q -> (n_ex,)`` every sphere pair's and sphere's clearance [m]
+            (``Bodies.clearances_fun``, compiled).
+        size: n_ex, the length of its result.
+        columns: the ones checked, in the guard's order
+            (:func:`~cnmpc.control.collision_guard.checked_columns`).
+    """
+
+    entry: CodegenEntry
+    size: int
+    columns: np.ndarray
+
+
 class GuardFirst:
     """``(q, v_last, v, expected, points, margin) -> margin | None``: the margin if every pair
-    of test point and static obstacle point is clear now and along the motion that ``v``
-    starts (the decision of ``guard_velocity``'s usual step, the same margin), else ``None``.
+    of test point and static obstacle point, and every extra pair, is clear now and along the
+    motion that ``v`` starts (the decision of ``guard_velocity``'s usual step, the same
+    margin), else ``None``.
 
     Built by :func:`guard_first` (``None`` where it cannot be).
     """
 
     def __init__(
-        self, ramp: RampEntry, fk: CodegenEntry, d_min: np.ndarray, lib: ctypes.CDLL
+        self,
+        ramp: RampEntry,
+        fk: CodegenEntry | None,
+        d_min: np.ndarray,
+        extra: Extra | None,
+        lib: ctypes.CDLL,
     ) -> None:
-        n, nr = ramp.inputs.shape[1], len(d_min)
+        n, nr = ramp.inputs.shape[1], len(d_min) if fk is not None else 0
         first = point_distances.library()
         if first is None:
             raise ValueError("the guard's first check needs the point-distance kernels")
-        self._ramp, self._fk = ramp, fk  # kept alive: C holds their addresses
+        self._keep = (ramp, fk, extra)  # alive while C holds their addresses
+        self._ramp = ramp
         self._d_min = np.ascontiguousarray(d_min, dtype=float).copy()
         self._expected = np.zeros(n)
-        self._P = np.zeros((2 + len(ramp.Q), nr, 3))
+        c = 2 + len(ramp.Q)  # now, expected, the longest motion
+        self._P = np.zeros((c, nr, 3))
         self._O = np.zeros((0, 3))
-        fk_fn, arg, res, iw, w = fk.addresses
+        fk_fields = fk.addresses if fk is not None else (None,) * 5
+        if extra is not None:
+            self._cols = np.ascontiguousarray(extra.columns, dtype=np.int64).copy()
+            self._ex_out = np.zeros(extra.size)
+            ex_fields = (*extra.entry.addresses, self._ex_out.ctypes.data, self._cols.ctypes.data)
+            k = len(self._cols)
+        else:
+            ex_fields, k = (None,) * 7, 0
+        self._E = np.zeros((c, k))
         first_fn = ctypes.cast(first.cnmpc_guard_first, ctypes.c_void_p).value
         self._call = _Call(
-            ramp.fn, ramp.call, ramp.Q.ctypes.data, ramp.per_sample, fk_fn, arg, res, iw, w,
-            first_fn, n, nr, 0, 1, ramp.inputs.ctypes.data, self._expected.ctypes.data,
-            self._d_min.ctypes.data, None, self._P.ctypes.data, TOLERANCE, 0.0, 0,
+            ramp.fn, ramp.call, ramp.Q.ctypes.data, ramp.per_sample, *fk_fields, *ex_fields, k,
+            self._E.ctypes.data, first_fn, n, nr, 0, 1, ramp.inputs.ctypes.data,
+            self._expected.ctypes.data, self._d_min.ctypes.data, None, self._P.ctypes.data,
+            TOLERANCE, 0.0, 0,
         )  # fmt: skip
         self._ref = ctypes.byref(self._call)
         self._fn = lib.cnmpc_guard_first_call
@@ -112,6 +151,8 @@ class GuardFirst:
             self._expected[:] = expected
             call.h = 2
         m = len(points)
+        if m and not self._P.shape[1]:
+            raise ValueError(f"{m} obstacle points for a check built without test points")
         if m > len(self._O):  # grown once to the largest cloud seen
             self._O = np.zeros((m, 3))
             call.O = self._O.ctypes.data
@@ -124,19 +165,29 @@ class GuardFirst:
 
     @property
     def points(self) -> np.ndarray:
-        """The test points (c, nR, 3) [m] of the last call: now, where expected, then the
-        motion's."""
+        """The test points (c, nR, 3) [m] of the last call with obstacle points: now, where
+        expected, then the motion's."""
         return self._P[: self._call.h + self._call.rows].copy()
+
+    @property
+    def extra(self) -> np.ndarray:
+        """The extra pairs' clearances (c, k) [m] of the last call, at the same
+        configurations."""
+        return self._E[: self._call.h + self._call.rows].copy()
 
 
 def guard_first(
-    ramp: RampEntry | None, fk: CodegenEntry | None, d_min: np.ndarray
+    ramp: RampEntry | None,
+    fk: CodegenEntry | None,
+    d_min: np.ndarray,
+    extra: Extra | None = None,
 ) -> GuardFirst | None:
-    """The compiled first check, or ``None`` without the pieces it chains (no compiler, the
-    kinematics interpreted, no test points)."""
+    """The compiled first check of obstacle points (with their kinematics ``fk``) and extra
+    pairs, either or both; ``None`` without the pieces it chains (no compiler, nothing to
+    check)."""
     lib = library()
-    if ramp is None or fk is None or not len(d_min) or lib is None:
+    if ramp is None or lib is None or point_distances.library() is None:
         return None
-    if point_distances.library() is None:
+    if (fk is None or not len(d_min)) and extra is None:
         return None
-    return GuardFirst(ramp, fk, d_min, lib)
+    return GuardFirst(ramp, fk, d_min, extra, lib)
