@@ -4,8 +4,9 @@ from __future__ import annotations
 
 import dataclasses
 import os
-from collections.abc import Callable
+from collections.abc import Callable, Iterator
 from dataclasses import replace
+from pathlib import Path
 from typing import NamedTuple
 
 import numpy as np
@@ -13,10 +14,15 @@ import pytest
 
 from cnmpc import ObstacleSettings, Pose, PoseTarget, Problem, RobotModel
 from cnmpc.collision import CollisionModel, CollisionSphere
+from cnmpc.control import guard_first, kernels, reference_rows
+from cnmpc.ocp import point_distances
 from cnmpc.ocp.transcription import Transcription, transcribe
 from cnmpc.scenarios import get_scenario
 from cnmpc.scene import Box, HalfSpace, Scene, SphereObstacle
 from cnmpc.solvers.codegen import CODEGEN_ENV
+from cnmpc.solvers.ocpqp import native
+from cnmpc.solvers.rti import screen_kernel
+from cnmpc.toolchain import compiler_works
 
 
 def pytest_configure(config: pytest.Config) -> None:
@@ -139,3 +145,19 @@ def collision_scene() -> Scene:
 def sphere_centres() -> Callable[[RobotModel, np.ndarray], np.ndarray]:
     """``f(robot, q) -> (m, 3)``: collision-sphere centres from the numeric frames [m]."""
     return _centres
+
+
+@pytest.fixture
+def no_compiler(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> Iterator[None]:
+    """A machine without gcc: PATH without it, the default left on, and the compiler probe
+    and every library of the package's own C (each loaded once per process) forgotten before
+    and after, so that the test sees no compiler whatever ran before it in its worker."""
+    monkeypatch.setenv("PATH", str(tmp_path))
+    monkeypatch.delenv(CODEGEN_ENV, raising=False)
+    caches = (compiler_works, native.load, kernels.library, point_distances.library,
+              screen_kernel.library, guard_first.library, reference_rows.library)  # fmt: skip
+    for cache in caches:
+        cache.cache_clear()
+    yield
+    for cache in caches:
+        cache.cache_clear()

@@ -150,13 +150,9 @@ def test_the_controller_compiles_its_sphere_clearances_when_codegen_is_on(
 
 
 def test_without_a_compiler_the_controller_keeps_the_interpreted_clearances(
-    collision_problem, tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+    collision_problem, no_compiler: None, monkeypatch: pytest.MonkeyPatch
 ) -> None:
-    monkeypatch.setenv("PATH", str(tmp_path))  # no gcc
     monkeypatch.setenv(CODEGEN_ENV, "1")
-    compiler_works.cache_clear()
-    try:
-        ctl = Controller(collision_problem(mode="constraint"), "rti", {"codegen": False})
-    finally:
-        compiler_works.cache_clear()
+    ctl = Controller(collision_problem(mode="constraint"), "rti", {"codegen": False})
     assert ctl._spheres.fun is ctl.transcription.collision.bodies.clearances_fun
+    assert ctl._guard_first is None  # the guard decides in Python

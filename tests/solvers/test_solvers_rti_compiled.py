@@ -9,16 +9,13 @@ from __future__ import annotations
 import dataclasses
 import logging
 import math
-from collections.abc import Iterator
 from pathlib import Path
 
 import numpy as np
 import pytest
 
-from cnmpc.control import kernels
 from cnmpc.control.controller import Controller
 from cnmpc.errors import BackendUnavailableError, CnmpcError, InputError
-from cnmpc.ocp import point_distances
 from cnmpc.ocp.transcription import Transcription, transcribe
 from cnmpc.scenarios import get_scenario
 from cnmpc.solvers.base import Guess
@@ -29,8 +26,8 @@ from cnmpc.solvers.codegen import (
     codegen_default_on,
     compiler_works,
 )
-from cnmpc.solvers.ocpqp import native, riccati_available
-from cnmpc.solvers.rti import RtiBackend, compiled, screen_kernel
+from cnmpc.solvers.ocpqp import riccati_available
+from cnmpc.solvers.rti import RtiBackend, compiled
 from cnmpc.solvers.rti.compiled import small_enough_to_compile
 from cnmpc.solvers.rti.layout import qp_layout
 from cnmpc.solvers.rti.linearise import gauss_newton_qp
@@ -44,22 +41,6 @@ H = 2  # horizon of the compiled test problems
 def cg(tmp_path_factory: pytest.TempPathFactory) -> CodegenOptions:
     """One cache for the module: each problem is compiled once."""
     return CodegenOptions(cache_dir=tmp_path_factory.mktemp("rti-cache"))
-
-
-@pytest.fixture
-def no_compiler(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> Iterator[None]:
-    """PATH without gcc, the default left on, and the compiler probe, the riccati solver and
-    the controller's kernels (loaded once per process) forgotten before and after: the same
-    with any test order."""
-    monkeypatch.setenv("PATH", str(tmp_path))
-    monkeypatch.delenv(CODEGEN_ENV, raising=False)
-    caches = (compiler_works, native.load, kernels.library, point_distances.library,
-              screen_kernel.library)  # fmt: skip
-    for cache in caches:
-        cache.cache_clear()
-    yield
-    for cache in caches:
-        cache.cache_clear()
 
 
 def _problem(name: str, **weights: float) -> Transcription:

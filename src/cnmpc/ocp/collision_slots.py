@@ -152,39 +152,22 @@ class CollisionSlots:
                 candidates than slots) the ones nearest at the robot's home configuration are
                 chosen (the controller always passes its prediction).
         """
-        b, S = self.bodies, self.sphere_width
+        b = self.bodies
         if predicted is None and self.needs_prediction:
             predicted = b.clearances_along(self.home[None])
         if self.n_self:
             block = out[: self.n_self * self.self_width].reshape(self.n_self, self.self_width)
-            block[:] = 0.0
-            block[:, S] = _PARK_R
-            chosen = _nearest(
-                len(b.pairs),
-                self.n_self,
-                None if predicted is None else predicted.own,
-            )
-            rows = self.sphere_rows
-            k = len(chosen)
-            block[:k, :S] = rows[b.pairs[chosen, 0]] - rows[b.pairs[chosen, 1]]
-            block[:k, S] = b.pair_R[chosen]
-            block[:k, S + 1] = 1.0
+            own = None if predicted is None else predicted.own
+            _fill(block, self.pair_table, _nearest(len(b.pairs), self.n_self, own))
         if self.n_prims:
             start = self.n_self * self.self_width
             block = out[start : start + self.n_prims * self.n_scene * self.scene_width]
             block = block.reshape(self.n_prims, self.n_scene, self.scene_width)
-            block[:] = 0.0
-            block[..., S] = _PARK_R
             cl = None if predicted is None else predicted.scene  # (h, n_prim, ms)
+            ms = len(b.scene_bodies)
             for j in range(self.n_prims):
-                ms = len(b.scene_bodies)
-                chosen = b.scene_bodies[
-                    _nearest(ms, self.n_scene, None if cl is None else cl[:, j])
-                ]
-                k = len(chosen)
-                block[j, :k, :S] = self.sphere_rows[chosen]
-                block[j, :k, S] = b.scene_R[chosen]
-                block[j, :k, S + 1] = 1.0
+                chosen = _nearest(ms, self.n_scene, None if cl is None else cl[:, j])
+                _fill(block[j], self.scene_table, b.scene_bodies[chosen])
         return out
 
     def missed(self, packed: np.ndarray, predicted: SphereClearances, tol: float = 1e-6) -> bool:
@@ -193,23 +176,21 @@ class CollisionSlots:
         as :meth:`pack` takes them): only then does a plan need solving again with the slots
         chosen anew."""
         b = self.bodies
-        if self.n_self and len(b.pairs) > self.n_self:
+        # Every pair clear everywhere (the usual step): one reduction, not a search.
+        own, scene = predicted.own, predicted.scene
+        if self.n_self and len(b.pairs) > self.n_self and own.min(initial=np.inf) < -tol:
             block = packed[: self.n_self * self.self_width].reshape(self.n_self, -1)
-            worst = predicted.own.min(axis=0)
-            for i in np.nonzero(worst < -tol)[0]:
-                a, c = b.pairs[i]
-                rows = self.sphere_rows
-                row = np.concatenate([rows[a] - rows[c], [b.pair_R[i], 1.0]])
-                if not np.any(np.all(np.isclose(block, row), axis=1)):
+            for i in np.nonzero(own.min(axis=0) < -tol)[0]:
+                if not np.any(np.all(np.isclose(block, self.pair_table[i]), axis=1)):
                     return True
-        if self.n_prims and len(b.scene_bodies) > self.n_scene:
+        many = len(b.scene_bodies) > self.n_scene
+        if self.n_prims and many and scene.min(initial=np.inf) < -tol:
             start = self.n_self * self.self_width
             block = packed[start : start + self.n_prims * self.n_scene * self.scene_width]
             block = block.reshape(self.n_prims, self.n_scene, self.scene_width)
-            worst = predicted.scene.min(axis=0)  # (n_prim, ms)
+            worst = scene.min(axis=0)  # (n_prim, ms)
             for j, i in zip(*np.nonzero(worst < -tol), strict=True):
-                i = b.scene_bodies[i]
-                row = np.concatenate([self.sphere_rows[i], [b.scene_R[i], 1.0]])
+                row = self.scene_table[b.scene_bodies[i]]
                 if not np.any(np.all(np.isclose(block[j], row), axis=1)):
                     return True
         return False
@@ -218,6 +199,21 @@ class CollisionSlots:
     def sphere_width(self) -> int:
         """Parameters of one sphere in a slot: ``(o, 1)`` in its link's block of 4."""
         return 4 * self.n_links
+
+    @cached_property
+    def pair_table(self) -> np.ndarray:
+        """Each sphere pair's slot parameters (P, self_width): the difference of its spheres'
+        rows, its distance R [m] and 1.0 (active); :meth:`pack` copies the chosen ones."""
+        b, rows = self.bodies, self.sphere_rows
+        diff = rows[b.pairs[:, 0]] - rows[b.pairs[:, 1]]
+        return np.column_stack([diff, b.pair_R, np.ones(len(b.pairs))])
+
+    @cached_property
+    def scene_table(self) -> np.ndarray:
+        """Each sphere's slot parameters against a primitive (m, scene_width): its row, its
+        distance R [m] and 1.0 (active)."""
+        b = self.bodies
+        return np.column_stack([self.sphere_rows, b.scene_R, np.ones(b.n)])
 
     @cached_property
     def sphere_rows(self) -> np.ndarray:
@@ -229,6 +225,16 @@ class CollisionSlots:
         rows[np.arange(b.n), link, :3] = b.offsets
         rows[np.arange(b.n), link, 3] = 1.0
         return rows.reshape(b.n, -1)
+
+
+def _fill(block: np.ndarray, table: np.ndarray, chosen: np.ndarray) -> None:
+    """Slots ``block`` (k, width) from the rows ``chosen`` of ``table``, the rest parked
+    (zeros, radius ``_PARK_R``, inactive)."""
+    k = len(chosen)
+    block[:k] = table[chosen]
+    if k < len(block):
+        block[k:] = 0.0
+        block[k:, -2] = _PARK_R
 
 
 def _nearest(n: int, k: int, clearances: np.ndarray | None) -> np.ndarray:
