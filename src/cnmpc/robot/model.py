@@ -450,8 +450,10 @@ class RobotModel:
         """Platform velocity (v_x, v_y, v_yaw) in the platform frame, eq. (38); None if fixed."""
         if not self.n_platform:
             return None
-        c, s = np.cos(q[2]), np.sin(q[2])
-        return np.array([c * v[0] + s * v[1], -s * v[0] + c * v[1], v[2]])
+        # On floats: NumPy's scalar arithmetic costs ~1 µs an operation here, every step.
+        yaw, vx, vy = float(q[2]), float(v[0]), float(v[1])
+        c, s = math.cos(yaw), math.sin(yaw)
+        return np.array([c * vx + s * vy, -s * vx + c * vy, float(v[2])])
 
 
 def _with_joint_limits(
