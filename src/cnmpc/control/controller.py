@@ -172,8 +172,8 @@ class Controller:
     ) -> GuardFirst | None:
         """The guard's usual step in one C call, where what it checks is compiled (the test
         points' kinematics in the constraint modes, the sphere clearances with self-collision
-        or primitives): the same decision, on fixed-pose-obstacles 13 of its 18 µs saved
-        (docs/solvers.md). ``None`` where not."""
+        or primitives): the same decision, and fixed-pose-obstacles' Python per step
+        120 → 69 µs (docs/solvers.md, session 18). ``None`` where not."""
         points_checked = self.problem.obstacles.mode.constraint and len(self._d_min) > 0
         if points_checked and points is None:
             return None

@@ -4,7 +4,7 @@ along it.
 
 :func:`~cnmpc.control.clearance_guard.guard_velocity` makes the same decision in four steps
 from Python (the motion, the configurations stacked, their kinematics, the check), each a
-call of 1–7 µs: on fixed-pose-obstacles 13 µs of its 18 (docs/solvers.md). Here the motion's
+call of 2–7 µs: 18 µs on fixed-pose-obstacles (docs/solvers.md, session 18). Here the motion's
 kernel (``kernels.c``), the generated kinematics and the check (``point_distances.c``) are
 chained in C on buffers made once, with the same inputs and so the same bits, and so are the
 extra pairs' clearances (the robot's sphere pairs, its spheres against primitives) from their
