@@ -1,7 +1,7 @@
 """The guard's usual step in C (every pair clear now and along the unscaled motion) decides as
 the NumPy checks do, with the same margin to the bit: static points and extra clearances,
 with and without the expected configuration, few points and clouds, near the boundaries; it
-leaves moving points and few pairs to the NumPy checks."""
+leaves moving points to the NumPy checks."""
 
 from __future__ import annotations
 
@@ -77,26 +77,21 @@ def _case(seed: int) -> tuple[bool, float | None, tuple[bool, float], int]:
         return Q @ W + shift
 
     extra = clearances if rng.random() < 0.5 else None
-    c = (1 if expected is None else 2) + len(Q_1)
-    applies = c * N_POINTS * n_obstacles >= point_distances.C_PAIRS
     got = _clear_first(positions, d_min, obstacles, extra, margin, q, Q_1, expected)
     ref = _reference(positions, d_min, obstacles, extra, margin, q, Q_1, expected)
-    return applies, got, ref, n_obstacles
+    return got, ref, n_obstacles
 
 
 def test_the_usual_step_decides_as_the_numpy_checks() -> None:
     """400 random cases near the boundaries, a quarter of them clouds that the NumPy checks
-    screen: where the C check applies it passes exactly when the NumPy checks find every pair
-    clear, with their margin to the bit."""
-    outcomes = {"clear": 0, "not clear": 0, "left to NumPy": 0, "cloud clear": 0}
-    outcomes["cloud not clear"] = 0
+    screen, the others 1-12 points (few pairs: NumPy would take its own distances, the guard
+    takes C's): the C check passes exactly when the NumPy checks find every pair clear, with
+    their margin to the bit."""
+    outcomes = {"clear": 0, "not clear": 0, "cloud clear": 0, "cloud not clear": 0}
     for seed in range(400):
-        applies, got, (ok, kept), n_obstacles = _case(seed)
+        got, (ok, kept), n_obstacles = _case(seed)
         cloud = "cloud " if n_obstacles >= point_screen.SCREEN_FROM else ""
-        if not applies:
-            assert got is None
-            outcomes["left to NumPy"] += 1
-        elif ok:
+        if ok:
             assert got is not None and got == kept
             outcomes[cloud + "clear"] += 1
         else:
@@ -106,8 +101,8 @@ def test_the_usual_step_decides_as_the_numpy_checks() -> None:
 
 
 def test_extra_clearances_alone_and_what_is_left_to_numpy() -> None:
-    """Without obstacle points the extra clearances alone decide; moving points and few pairs
-    are left to the NumPy checks; a cloud far away is clear."""
+    """Without obstacle points the extra clearances alone decide; moving points are left to
+    the NumPy checks; a point, a few pairs and a cloud far away are clear."""
     _, positions, q, Q_1 = _geometry(7)
     d_min = np.full(N_POINTS, 0.05)
     none = Obstacles(np.zeros((0, 3)))
@@ -124,7 +119,7 @@ def test_extra_clearances_alone_and_what_is_left_to_numpy() -> None:
     moving = Obstacles(far, velocities=np.zeros_like(far))
     cloud = Obstacles(np.repeat(far, 20, axis=0))
     few = Obstacles(far[:1])
-    for obstacles, Q in [(moving, Q_1), (few, Q_1[:2])]:
-        assert _clear_first(positions, d_min, obstacles, None, 0.0, q, Q, None) is None
+    assert _clear_first(positions, d_min, moving, None, 0.0, q, Q_1, None) is None
+    assert _clear_first(positions, d_min, few, None, 0.0, q, Q_1[:2], None) == 0.0
     for static in (Obstacles(far), cloud):
         assert _clear_first(positions, d_min, static, None, 0.0, q, Q_1, None) == 0.0

@@ -1,7 +1,7 @@
 """The guard's usual step in one C call (``control/guard_first.py``: the motion, the compiled
-kinematics and the first check chained) decides as ``guard_velocity``'s Python steps do, with
-the same test points and margin to the bit; a controller with it commands the same bits as
-without it; it is off where it does not apply."""
+kinematics and the first check chained) decides as ``guard_velocity``'s Python steps do, for
+static and moving points, with the same test points and margin to the bit; a controller with
+it commands the same bits as without it; it is off where it does not apply."""
 
 from __future__ import annotations
 
@@ -79,7 +79,8 @@ def _reference(positions, d_min, obstacles, extra, margin, q, tau, Q_1, expected
 
 def _decisions(parts, rng, cases: int, with_points: bool = True) -> dict[bool, int]:
     """Random cases, each decided by the chained check and by the Python steps: the same
-    decision, margin, test points and extra clearances, to the bit; how many of each."""
+    decision, margin, test points and extra clearances, to the bit; how many of each. Half
+    the obstacle clouds move."""
     robot, dv, positions, motion, clamp, first, clearances = parts
     n = robot.n_joints
     outcomes = {True: 0, False: 0}
@@ -89,7 +90,7 @@ def _decisions(parts, rng, cases: int, with_points: bool = True) -> dict[bool, i
         v = clamp(last + rng.uniform(-1, 1, n) * dv, q, last)
         expected = q + rng.normal(scale=1e-3, size=n) if rng.random() < 0.5 else None
         margin = float(rng.choice([0.0, 1e-4, 3e-3]))
-        d_min, pts = np.array(first._d_min), np.zeros((0, 3))
+        d_min, pts, vel = np.array(first._d_min), np.zeros((0, 3)), None
         if with_points:
             # Obstacle points about the test points, a few or a cloud; minimum distances
             # about the nearest one's distance now (some pairs just clear, some just
@@ -102,11 +103,13 @@ def _decisions(parts, rng, cases: int, with_points: bool = True) -> dict[bool, i
             d_min = nearest + rng.uniform(-spread, spread, len(now)) - margin - room
             d_min = np.maximum(d_min, 1e-3)
             first._d_min[:] = d_min  # the same check for other minimum distances
+            if rng.random() < 0.5:  # people walking: up to ~1 m/s
+                vel = rng.normal(scale=0.4, size=(m, 3))
         tau, Q_1 = motion.motion(q, last)(v)
         ok, ref_margin, batch = _reference(
-            positions, d_min, Obstacles(pts), clearances, margin, q, tau, Q_1, expected
+            positions, d_min, Obstacles(pts, vel), clearances, margin, q, tau, Q_1, expected
         )
-        got = first(q, last, v, expected, pts, margin)
+        got = first(q, last, v, expected, pts, margin, vel)
         if with_points:
             np.testing.assert_array_equal(first.points, batch.P)
         np.testing.assert_array_equal(first.extra, batch.E)
@@ -118,8 +121,8 @@ def _decisions(parts, rng, cases: int, with_points: bool = True) -> dict[bool, i
 
 
 def test_it_decides_as_the_guards_python_steps(parts) -> None:
-    outcomes = _decisions(parts, np.random.default_rng(11), 300)
-    assert min(outcomes.values()) >= 30  # both decisions, many times
+    outcomes = _decisions(parts, np.random.default_rng(11), 400)
+    assert min(outcomes.values()) >= 40  # both decisions, many times
 
 
 @pytest.mark.parametrize("with_points", [True, False])
@@ -169,12 +172,14 @@ def _commands(
     return np.array(out)
 
 
-@pytest.mark.parametrize("name", ["fixed-pose-obstacles", "panda-self-collision"])
+@pytest.mark.parametrize(
+    "name", ["fixed-pose-obstacles", "panda-self-collision", "mobile-panda-trajectory"]
+)
 def test_a_controller_commands_the_same_bits_with_it(
     monkeypatch: pytest.MonkeyPatch, tmp_path: Path, name: str
 ) -> None:
-    """Points (fixed-pose-obstacles), and the robot's sphere pairs and spheres against a
-    table (panda-self-collision)."""
+    """Points (fixed-pose-obstacles), the robot's sphere pairs and spheres against a table
+    (panda-self-collision), a moving point (mobile-panda-trajectory)."""
     monkeypatch.setenv("CNMPC_CACHE_DIR", str(tmp_path))
     np.testing.assert_array_equal(
         _commands(monkeypatch, name, chained=True), _commands(monkeypatch, name, chained=False)

@@ -231,20 +231,23 @@ def _clear_first(
     """The margin if every pair is clear now and along the unscaled motion (the usual step),
     from one call into C (``point_distances.guard_first_clear``) with the numbers
     :class:`_Checks` and ``within`` compute; ``None`` if not, and where that call does not
-    apply: moving obstacle points, or pairs few enough for NumPy's own distances
-    (:data:`~cnmpc.ocp.point_distances.C_PAIRS`), or no compiler. Then :class:`_Checks`
-    decides. A dense cloud goes to C too: there, as the screen does, only the pairs that the
+    apply: moving obstacle points (``control/guard_first.py`` takes them), or no compiler.
+    Then :class:`_Checks` decides. A dense cloud goes to C too: there, as the screen does, only the pairs that the
     motion's travel could take inside are differenced along it."""
-    if batch.P is not None and (
-        obstacles.velocities is not None
-        or batch.P.size // 3 * len(obstacles) < point_distances.C_PAIRS
-    ):
+    if batch.P is not None and obstacles.velocities is not None:
         return None
     if point_distances.library() is None:
         return None
     return point_distances.guard_first_clear(
         batch.P, d_min, obstacles.points, batch.E, batch.h, TOLERANCE, margin
     )
+
+
+def _pairs(P: np.ndarray, d_min: np.ndarray, points: np.ndarray) -> np.ndarray:
+    """The pairs' clearances, in C whenever it is built (whatever their number): the same bits
+    as the checks in C (``_clear_first``, ``control/guard_first.py``), whose decisions and
+    margins they must reproduce."""
+    return pair_clearances(P, d_min, points, c_from=0)
 
 
 def _raw_extra(extra: Clearances | None, Q: np.ndarray) -> np.ndarray:
@@ -289,9 +292,9 @@ class _Checks:
             and len(obstacles) < point_screen.SCREEN_FROM
         )
         if whole:
-            pairs = pair_clearances(P, d_min, obstacles.points).reshape(len(Q), -1)
+            pairs = _pairs(P, d_min, obstacles.points).reshape(len(Q), -1)
         elif self._points:
-            pairs = pair_clearances(P[:h], d_min, obstacles.points).reshape(h, -1)
+            pairs = _pairs(P[:h], d_min, obstacles.points).reshape(h, -1)
         else:
             pairs = np.zeros((h, 0))
         # Rows: now, expected, (whole: the motion's); the points' pairs, then the extra ones.
@@ -335,7 +338,7 @@ class _Checks:
         later = obs.points[keep]  # (k, 3): the same at every instant
         if obs.velocities is not None:
             later = later[None] + tau[:, None, None] * obs.velocities[keep][None]
-        pairs = pair_clearances(P, self._d_min, later).reshape(len(tau), -1)
+        pairs = _pairs(P, self._d_min, later).reshape(len(tau), -1)
         pairs -= self.margin
         return np.concatenate([pairs, E], axis=1), self._clear
 

@@ -392,9 +392,9 @@ class Controller:
             self._track_margin = margin
             return v, 1.0
         first = self._guard_first
-        if first is not None and (obs.velocities is None or not constraint):
-            points = obs.points if constraint else self._no_obstacles.points
-            quick = first(q, last, v, expected, points, margin)
+        if first is not None:
+            checked = obs if constraint else self._no_obstacles
+            quick = first(q, last, v, expected, checked.points, margin, checked.velocities)
             if quick is not None:  # the usual step: every pair clear now and along the motion
                 self._track_margin = quick
                 return v, 1.0

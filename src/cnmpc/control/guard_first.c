@@ -1,7 +1,8 @@
 /* The clearance guard's usual step in one call (control/guard_first.py): the unscaled
  * command's motion (kernels.c, cnmpc_ramp_brake_call), the test points' kinematics at now,
  * where the robot was expected and the motion's instants (generated CasADi code), and the
- * check that every pair is clear now and along it (point_distances.c, cnmpc_guard_first).
+ * check that every pair is clear now and along it (point_distances.c,
+ * cnmpc_guard_first_moving: obstacle points static or moving).
  * With extra pairs (the robot's sphere pairs, its spheres against the scene's primitives)
  * their generated clearances are evaluated at the same configurations and checked too. The
  * pieces come in as function pointers to the libraries that own them; this file only chains
@@ -11,12 +12,14 @@
 typedef int (*casadi_fun_t)(const double **arg, double **res, long long *iw, double *w, int mem);
 typedef int (*ramp_fun_t)(const void *call);
 typedef int (*first_fun_t)(int c, int nr, int m, int k, const double *P, const double *d_min,
-                           const double *O, const double *E, int h, double tol, double *margin);
+                           const double *O, const double *V, const double *tau, const double *E,
+                           int h, double tol, double *margin);
 
 typedef struct {
   ramp_fun_t ramp;      /* the motion: returns the samples used; rows = samples x per_sample */
   const void *ramp_call; /* its arguments (q, v_last and v set by the caller) */
   const double *Q1;     /* where it writes the motion's configurations (rows, n) */
+  const double *tau;    /* and their instants after now (rows) [s] */
   int per_sample;       /* instants per sample */
   casadi_fun_t fk;      /* q (n) -> test points (3 x nr, by column) */
   const double **arg;
@@ -34,7 +37,7 @@ typedef struct {
   double *E;            /* out: the checked ones (h + rows, k) [m] */
   first_fun_t first;
   int n, nr, m, h;      /* joints, test points, obstacle points, 1 (or 2 with expected) */
-  const double *q, *expected, *d_min, *O;
+  const double *q, *expected, *d_min, *O, *V; /* V: the points' velocities, NULL if static */
   double *P;            /* out: the test points (h + rows, nr, 3) [m], when m > 0 */
   double tol, margin;   /* in: what the motion may go inside by, the margin; out: the margin */
   int rows;             /* out: the motion's configurations */
@@ -62,7 +65,8 @@ int cnmpc_guard_first_call(guard_first_call_t *s) {
     }
   }
   double mg = s->margin;
-  int ok = s->first(c, nr, s->m, s->k, s->P, s->d_min, s->O, s->E, s->h, s->tol, &mg);
+  int ok = s->first(c, nr, s->m, s->k, s->P, s->d_min, s->O, s->V, s->tau, s->E, s->h, s->tol,
+                    &mg);
   s->margin = mg;
   return ok;
 }

@@ -8,9 +8,9 @@ call of 2–7 µs: 18 µs on fixed-pose-obstacles (docs/solvers.md, session 18).
 kernel (``kernels.c``), the generated kinematics and the check (``point_distances.c``) are
 chained in C on buffers made once, with the same inputs and so the same bits, and so are the
 extra pairs' clearances (the robot's sphere pairs, its spheres against primitives) from their
-generated code. It applies to static obstacle points; when it finds a pair that is not clear,
-or does not apply (moving points, interpreted kinematics), ``guard_velocity`` decides as
-before.
+generated code. Obstacle points may move (at their velocities over the motion's instants).
+When it finds a pair that is not clear, or does not apply (interpreted kinematics, no
+compiler), ``guard_velocity`` decides as before.
 """
 
 from __future__ import annotations
@@ -36,14 +36,14 @@ _P, _I, _D = ctypes.c_void_p, ctypes.c_int, ctypes.c_double
 
 class _Call(ctypes.Structure):  # guard_first_call_t: the same fields in the same order
     _fields_ = native_build.struct_fields(
-        (_P, "ramp ramp_call Q1"),
+        (_P, "ramp ramp_call Q1 tau"),
         (_I, "per_sample"),
         (_P, "fk arg res iw w"),
         (_P, "ex ex_arg ex_res ex_iw ex_w ex_out cols"),
         (_I, "k"),
         (_P, "E first"),
         (_I, "n nr m h"),
-        (_P, "q expected d_min O P"),
+        (_P, "q expected d_min O V P"),
         (_D, "tol margin"),
         (_I, "rows"),
     )
@@ -77,8 +77,8 @@ class Extra(NamedTuple):
 
 
 class GuardFirst:
-    """``(q, v_last, v, expected, points, margin) -> margin | None``: the margin if every pair
-    of test point and static obstacle point, and every extra pair, is clear now and along the
+    """``(q, v_last, v, expected, points, margin, velocities) -> margin | None``: the margin if
+    every pair of test point and obstacle point, and every extra pair, is clear now and along the
     motion that ``v`` starts (the decision of ``guard_velocity``'s usual step, the same
     margin), else ``None``.
 
@@ -104,6 +104,7 @@ class GuardFirst:
         c = 2 + len(ramp.Q)  # now, expected, the longest motion
         self._P = np.zeros((c, nr, 3))
         self._O = np.zeros((0, 3))
+        self._V = np.zeros((0, 3))
         fk_fields = fk.addresses if fk is not None else (None,) * 5
         if extra is not None:
             self._cols = np.ascontiguousarray(extra.columns, dtype=np.int64).copy()
@@ -113,12 +114,12 @@ class GuardFirst:
         else:
             ex_fields, k = (None,) * 7, 0
         self._E = np.zeros((c, k))
-        first_fn = ctypes.cast(first.cnmpc_guard_first, ctypes.c_void_p).value
+        first_fn = ctypes.cast(first.cnmpc_guard_first_moving, ctypes.c_void_p).value
         self._call = _Call(
-            ramp.fn, ramp.call, ramp.Q.ctypes.data, ramp.per_sample, *fk_fields, *ex_fields, k,
-            self._E.ctypes.data, first_fn, n, nr, 0, 1, ramp.inputs.ctypes.data,
-            self._expected.ctypes.data, self._d_min.ctypes.data, None, self._P.ctypes.data,
-            TOLERANCE, 0.0, 0,
+            ramp.fn, ramp.call, ramp.Q.ctypes.data, ramp.tau.ctypes.data, ramp.per_sample,
+            *fk_fields, *ex_fields, k, self._E.ctypes.data, first_fn, n, nr, 0, 1,
+            ramp.inputs.ctypes.data, self._expected.ctypes.data, self._d_min.ctypes.data, None,
+            None, self._P.ctypes.data, TOLERANCE, 0.0, 0,
         )  # fmt: skip
         self._ref = ctypes.byref(self._call)
         self._fn = lib.cnmpc_guard_first_call
@@ -131,6 +132,7 @@ class GuardFirst:
         expected: np.ndarray | None,
         points: np.ndarray,
         margin: float,
+        velocities: np.ndarray | None = None,
     ) -> float | None:
         """The decision.
 
@@ -140,8 +142,9 @@ class GuardFirst:
             v: the command [rad/s or m/s] (where it ends).
             expected: where the last command should have taken the robot [rad or m], or
                 ``None``.
-            points: static obstacle points (m, 3) [m].
+            points: obstacle points now (m, 3) [m].
             margin: the room kept for the plant's tracking [m].
+            velocities: theirs (m, 3) [m/s], or ``None`` for static points.
         """
         inputs, call = self._ramp.inputs, self._call
         inputs[0], inputs[1], inputs[2] = q, v_last, v
@@ -154,9 +157,14 @@ class GuardFirst:
         if m and not self._P.shape[1]:
             raise ValueError(f"{m} obstacle points for a check built without test points")
         if m > len(self._O):  # grown once to the largest cloud seen
-            self._O = np.zeros((m, 3))
-            call.O = self._O.ctypes.data
+            self._O, self._V = np.zeros((m, 3)), np.zeros((m, 3))
+            call.O, call.V = self._O.ctypes.data, None
         self._O[:m] = points
+        if velocities is None:
+            call.V = None
+        else:
+            self._V[:m] = velocities
+            call.V = self._V.ctypes.data
         call.m, call.margin = m, margin
         ok = self._fn(self._ref)
         if ok == -1:

@@ -137,6 +137,7 @@ class RampEntry(NamedTuple):
         call: its argument [address].
         inputs: the rows it reads, (3, n): q [rad or m], v_last and v [rad/s or m/s].
         Q: where it writes the configurations, (samples · per_sample, n) [rad or m].
+        tau: their instants after now (samples · per_sample,) [s].
         per_sample: instants per sample.
     """
 
@@ -144,6 +145,7 @@ class RampEntry(NamedTuple):
     call: int
     inputs: np.ndarray
     Q: np.ndarray
+    tau: np.ndarray
     per_sample: int
 
 
@@ -190,7 +192,8 @@ class RampBrake:
         if self._lib is None:
             return None
         fn = ctypes.cast(self._fn, ctypes.c_void_p).value or 0
-        return RampEntry(fn, ctypes.addressof(self._call), self._in, self._Q, self._m)
+        tau = np.ascontiguousarray(self._times, dtype=float).reshape(-1)
+        return RampEntry(fn, ctypes.addressof(self._call), self._in, self._Q, tau, self._m)
 
     def motion(self, q: np.ndarray, v_last: np.ndarray) -> Motion:
         """The motion from ``q`` [rad or m] after the command ``v_last`` [rad/s or m/s]."""

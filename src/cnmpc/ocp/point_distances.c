@@ -247,29 +247,53 @@ static void guard_row(int a, int nr, int m, int k, const double *P, const double
 /* Slack [m] of the guard's bound below, far above its rounding (~1e-15 m at metre scale). */
 #define GUARD_SLACK 1e-9
 
+/* The n points in columns c, `stride` apart (x, y, z, vx, vy, vz), moved by t: o + t v, each
+ * product and sum rounded apart, as NumPy's `points + tau * velocities` (no fused
+ * multiply-add, whatever -march allows). */
+__attribute__((noinline, optimize("fp-contract=off"))) static void moved(int n, int stride,
+                                                                        const double *c, double t,
+                                                                        double *x, double *y,
+                                                                        double *z) {
+  for (int e = 0; e < n; e++) {
+    x[e] = c[e] + t * c[3 * stride + e];
+    y[e] = c[stride + e] + t * c[4 * stride + e];
+    z[e] = c[2 * stride + e] + t * c[5 * stride + e];
+  }
+}
+
 /* The clearance guard's usual step in one call: whether every pair is clear now and along
  * the unscaled command's motion. The c configurations are now, where the robot was expected
  * (h = 2) and the motion's (rows h..c-1); each row holds the nr x m pairs of test points
- * P (c, nr, 3) and static points O (m, 3) less d_min, then E's k extra clearances. As
+ * P (c, nr, 3) and obstacle points O (m, 3) less d_min, then E's k extra clearances. As
  * _Checks and guard_velocity's within() do it: with h = 2 *margin is raised to the tracking
  * shortfall max(row 1 - row 0) if that is larger (Python's max, 0 at least), then every
- * clearance less *margin must be >= 0 now and >= -tol along the motion. Along the motion
- * only the pairs that could fail are differenced: test point i moves at most r_i from where
- * it is now, so a pair with clearance now - margin - r_i >= -tol (by GUARD_SLACK) passes at
- * every instant (the triangle inequality); in a 1000-point cloud that leaves a few. Returns
- * 1 if so, 0 if not or if a value is not a number (the NumPy check then decides), -1 if out
- * of memory. */
-int cnmpc_guard_first(int c, int nr, int m, int k, const double *P, const double *d_min,
-                      const double *O, const double *E, int h, double tol, double *margin) {
+ * clearance less *margin must be >= 0 now and >= -tol along the motion. Moving points
+ * (velocities V (m, 3), NULL for static ones) are at O + tau[a - h] V at the motion's row a,
+ * and at O now and where expected. Along the motion only the pairs that could fail are
+ * differenced: test point i moves at most r_i from where it is now and point j at most
+ * drift_j = max tau |v_j|, so a pair with clearance now - margin - r_i - drift_j >= -tol (by
+ * GUARD_SLACK) passes at every instant (the triangle inequality); in a 1000-point cloud that
+ * leaves a few. Returns 1 if so, 0 if not or if a value is not a number (the NumPy check then
+ * decides), -1 if out of memory. */
+int cnmpc_guard_first_moving(int c, int nr, int m, int k, const double *P, const double *d_min,
+                             const double *O, const double *V, const double *tau, const double *E,
+                             int h, double tol, double *margin) {
   int cols = nr * m + k, m1 = m > 0 ? m : 1;
-  double *buf = (double *)scratch(sizeof(double) * (7 * (size_t)m1 + 2 * (size_t)cols + 1));
+  double *buf = (double *)scratch(sizeof(double) * (14 * (size_t)m1 + 2 * (size_t)cols + 1));
   if (!buf) return -1;
   double *ox = buf, *oy = ox + m1, *oz = oy + m1, *now = oz + m1, *row = now + cols;
   double *cx = row + cols, *cy = cx + m1, *cz = cy + m1, *val = cz + m1;
+  double *cand = val + m1, *drift = cand + 6 * (size_t)m1; /* candidates' columns, drifts */
   for (int j = 0; j < m; j++) {
     ox[j] = O[3 * j];
     oy[j] = O[3 * j + 1];
     oz[j] = O[3 * j + 2];
+  }
+  double t_max = 0.0;
+  for (int a = h; a < c && V; a++) t_max = tau[a - h] > t_max ? tau[a - h] : t_max;
+  for (int j = 0; j < m; j++) {
+    const double *v = V ? V + 3 * j : NULL;
+    drift[j] = v ? t_max * sqrt(v[0] * v[0] + v[1] * v[1] + v[2] * v[2]) : 0.0;
   }
   int ok = 1;
   guard_row(0, nr, m, k, P, d_min, ox, oy, oz, E, now);
@@ -286,6 +310,7 @@ int cnmpc_guard_first(int c, int nr, int m, int k, const double *P, const double
     mg = shortfall > mg ? shortfall : mg;
   }
   for (int j = 0; j < cols && ok; j++) ok = now[j] - mg >= 0.0;
+  for (int j = 0; j < m && ok; j++) ok = isfinite(drift[j]);
   for (int i = 0; i < nr && ok && c > h; i++) {
     const double *p0 = P + 3 * i;
     double r2 = 0.0;
@@ -300,12 +325,22 @@ int cnmpc_guard_first(int c, int nr, int m, int k, const double *P, const double
     const double *ni = now + (size_t)i * m;
     int n = 0;
     for (int j = 0; j < m; j++) {
+      if (!(ni[j] < limit + drift[j])) continue;
+      if (V) { /* the candidates' positions and velocities, moved per instant below */
+        cand[n] = ox[j];
+        cand[m1 + n] = oy[j];
+        cand[2 * m1 + n] = oz[j];
+        cand[3 * m1 + n] = V[3 * j];
+        cand[4 * m1 + n] = V[3 * j + 1];
+        cand[5 * m1 + n] = V[3 * j + 2];
+      }
       cx[n] = ox[j];
       cy[n] = oy[j];
       cz[n] = oz[j];
-      n += ni[j] < limit;
+      n++;
     }
     for (int a = h; a < c && ok && n; a++) {
+      if (V) moved(n, m1, cand, tau[a - h], cx, cy, cz);
       clearance_row(n, P + 3 * (a * nr + i), d_min[i], cx, cy, cz, val);
       for (int e = 0; e < n && ok; e++) ok = val[e] - mg >= -tol;
     }
@@ -314,6 +349,12 @@ int cnmpc_guard_first(int c, int nr, int m, int k, const double *P, const double
     for (int e = 0; e < k && ok; e++) ok = E[a * k + e] - mg >= -tol;
   *margin = mg;
   return ok;
+}
+
+/* cnmpc_guard_first_moving for static points. */
+int cnmpc_guard_first(int c, int nr, int m, int k, const double *P, const double *d_min,
+                      const double *O, const double *E, int h, double tol, double *margin) {
+  return cnmpc_guard_first_moving(c, nr, m, k, P, d_min, O, NULL, NULL, E, h, tol, margin);
 }
 
 /* idx (nr x k) = for each row i of d2 (nr x m), the indices of its k smallest entries in order

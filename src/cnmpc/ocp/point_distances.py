@@ -50,6 +50,10 @@ _SIGNATURES: native_build.Signatures = {
         _I,
         [_I, _I, _I, _I, _P, _P, _P, _P, _I, ctypes.c_double, ctypes.POINTER(ctypes.c_double)],
     ),
+    "cnmpc_guard_first_moving": (
+        _I,
+        [_I, _I, _I, _I, *(_P,) * 6, _I, ctypes.c_double, ctypes.POINTER(ctypes.c_double)],
+    ),
 }
 
 
@@ -138,19 +142,23 @@ def smallest_k(values: np.ndarray, k: int) -> np.ndarray:
     return out
 
 
-def pair_clearances(P: np.ndarray, d_min: np.ndarray, obstacle_points: np.ndarray) -> np.ndarray:
+def pair_clearances(
+    P: np.ndarray, d_min: np.ndarray, obstacle_points: np.ndarray, c_from: int = C_PAIRS
+) -> np.ndarray:
     """``d_ij − d_min,i`` (..., nR, m) [m] for test points at ``P`` (..., nR, 3) [m] with minimum
     distances ``d_min`` (nR,) [m] and obstacle points (..., m, 3) [m] (broadcast over leading
     axes).
 
-    Below :data:`C_PAIRS` pairs, and for leading axes other than one of configurations, NumPy;
-    else C. NumPy's many pairs go as ``‖p − o‖² = ‖p‖² + ‖o‖² − 2p·o``, one matrix
+    Below ``c_from`` pairs (default :data:`C_PAIRS`), and for leading axes other than one of
+    configurations, NumPy; else C. The two round differently in the last bits (C's sums of
+    squares fuse their multiply-adds): the clearance guard takes C for any number of pairs
+    (``c_from=0``), as its checks in C do. NumPy's many pairs go as ``‖p − o‖² = ‖p‖² + ‖o‖² − 2p·o``, one matrix
     product about the test points' centre: its rounding (~1e-15 m² at metre scale) moves a
     distance by ~1e-14 m at the minimum distances (d ≥ 0.05 m) and by at most ~3e-8 m at
     d → 0, where a pair is centimetres inside anyway; both are far below the guard's tolerance.
     """
     pairs = P.size // 3 * obstacle_points.shape[-2]
-    lib = library() if pairs >= C_PAIRS else None
+    lib = library() if pairs >= c_from else None
     if lib is not None and P.ndim in (2, 3) and obstacle_points.ndim in (2, P.ndim):
         return _c_pair_clearances(lib, P, d_min, obstacle_points)
     return _numpy_pair_clearances(P, d_min, obstacle_points, pairs)
