@@ -249,11 +249,12 @@ static void guard_row(int a, int nr, int m, int k, const double *P, const double
 
 /* The n points in columns c, `stride` apart (x, y, z, vx, vy, vz), moved by t: o + t v, each
  * product and sum rounded apart, as NumPy's `points + tau * velocities` (no fused
- * multiply-add, whatever -march allows). */
+ * multiply-add, whatever -march allows: gcc by the attribute, others by the pragma). */
 __attribute__((noinline, optimize("fp-contract=off"))) static void moved(int n, int stride,
                                                                         const double *c, double t,
                                                                         double *x, double *y,
                                                                         double *z) {
+#pragma STDC FP_CONTRACT OFF /* the same for compilers without gcc's optimize attribute */
   for (int e = 0; e < n; e++) {
     x[e] = c[e] + t * c[3 * stride + e];
     y[e] = c[stride + e] + t * c[4 * stride + e];
