@@ -105,6 +105,7 @@ class GuardFirst:
         self._P = np.zeros((c, nr, 3))
         self._O = np.zeros((0, 3))
         self._V = np.zeros((0, 3))
+        self._V_at = 0  # its address (taking one costs a microsecond or more)
         fk_fields = fk.addresses if fk is not None else (None,) * 5
         if extra is not None:
             self._cols = np.ascontiguousarray(extra.columns, dtype=np.int64).copy()
@@ -158,13 +159,13 @@ class GuardFirst:
             raise ValueError(f"{m} obstacle points for a check built without test points")
         if m > len(self._O):  # grown once to the largest cloud seen
             self._O, self._V = np.zeros((m, 3)), np.zeros((m, 3))
-            call.O, call.V = self._O.ctypes.data, None
+            call.O, self._V_at = self._O.ctypes.data, self._V.ctypes.data
         self._O[:m] = points
         if velocities is None:
             call.V = None
         else:
             self._V[:m] = velocities
-            call.V = self._V.ctypes.data
+            call.V = self._V_at
         call.m, call.margin = m, margin
         ok = self._fn(self._ref)
         if ok == -1:
