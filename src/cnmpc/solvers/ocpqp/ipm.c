@@ -322,6 +322,20 @@ static void mv(int r, int c, const double *M, const double *x, double *y) {
     y[i] = s;
   }
 }
+/* y = P x for a symmetric P (n x n, row-major), as the sum of x_i times row i of P: whole
+ * rows, which vectorise, where mv's short dot products end in horizontal sums. With the
+ * vectorised P_k update in factorise: 11-13 % less time per QP on the captured closed loops of
+ * fixed-pose, fixed-pose-obstacles and panda-self-collision, 3 % on
+ * mobile-trajectory-constrained (docs/solvers.md, session 19). */
+static void symv(int n, const double *restrict P, const double *restrict x, double *restrict y) {
+  for (int j = 0; j < n; j++) y[j] = 0.0;
+  for (int i = 0; i < n; i++) {
+    double xi = x[i];
+    const double *restrict row = P + i * n;
+    PRAGMA_(omp simd)
+    for (int j = 0; j < n; j++) y[j] += row[j] * xi;
+  }
+}
 /* y += M' x, M (r x c) row-major */
 static void mtv_add(int r, int c, const double *M, const double *x, double *y) {
   for (int i = 0; i < r; i++) {
@@ -516,13 +530,15 @@ static int factorise(ws_t *w) {
     for (int i = 0; i < nx; i++)
       for (int j = 0; j < nx; j++) Pk[i * nx + j] = PB[i * nzx + j];
     /* P_k = G_xx - M'M: whole rows (twice the products of the lower triangle, but of a
-     * constant length, which vectorises), then the lower triangle mirrored, so that P_k is
+     * constant length, which vectorises: restrict and omp simd, without which gcc unrolls
+     * the row and leaves it scalar), then the lower triangle mirrored, so that P_k is
      * exactly symmetric */
     for (int l = 0; l < nu; l++) {
-      const double *ml = M + l * nx;
+      const double *restrict ml = M + l * nx;
       for (int i = 0; i < nx; i++) {
         double a = ml[i];
-        double *pi = Pk + i * nx;
+        double *restrict pi = Pk + i * nx;
+        PRAGMA_(omp simd)
         for (int j = 0; j < nx; j++) pi[j] -= a * ml[j];
       }
     }
@@ -540,7 +556,7 @@ static void riccati_solve(ws_t *w) {
   for (int k = N - 1; k >= 0; k--) {
     const double *P = w->P + (k + 1) * nx * nx;
     const double *c = w->rp + k * nx, *pn = w->p + (k + 1) * nx;
-    mv(nx, nx, P, c, h);
+    symv(nx, P, c, h);
     for (int i = 0; i < nx; i++) h[i] += pn[i];
     /* [A B]' h */
     double *abh = w->tmp1;
@@ -571,7 +587,7 @@ static void riccati_solve(ws_t *w) {
     ab_mv(w, k, dzk, dxn);
     for (int i = 0; i < nx; i++) dxn[i] += w->rp[k * nx + i];
     double *dp = w->dpi + (k + 1) * nx;
-    mv(nx, nx, w->P + (k + 1) * nx * nx, dxn, dp);
+    symv(nx, w->P + (k + 1) * nx * nx, dxn, dp);
     for (int i = 0; i < nx; i++) dp[i] += w->p[(k + 1) * nx + i];
   }
 }
