@@ -16,7 +16,7 @@ from cnmpc.experiment import run_scenario
 from cnmpc.ocp.transcription import Transcription, transcribe
 from cnmpc.scenarios import get_scenario
 from cnmpc.solvers import Guess, make_backend
-from cnmpc.solvers.ocpqp import riccati_available
+from cnmpc.solvers.ocpqp import OcpQp, OcpQpSettings, riccati_available
 from cnmpc.solvers.rti import RtiBackend
 from cnmpc.solvers.rti.options import DEFAULT_DAMPING, DEFAULT_MAX_FIRST_STEP
 from cnmpc.solvers.rti.sqp import DAMPING_DOWN, DAMPING_MAX, DAMPING_MIN, DAMPING_UP, Damping, Merit
@@ -89,6 +89,33 @@ def test_full_sqp_reaches_ipopts_optimum(name: str, perturbation: float | None) 
     gf, jg = (np.asarray(v.full()) for v in grad(res.w, p))
     kkt = gf.ravel() + jg.T @ res.lam_g + res.lam_w
     assert np.abs(kkt).max() < 1e-4 * max(1.0, np.abs(gf).max())
+
+
+@pytest.mark.skipif(not riccati_available(), reason="riccati's own guessed solutions")
+def test_the_full_sqps_qp_steps_keep_their_variable_bounds(monkeypatch) -> None:
+    """Every QP of a full SQP near IPOPT's optimum ends within a thousandth of tol_ineq of
+    its variable bounds. The step is clipped onto them, and a variable outside by e breaks
+    its dynamics row by e once clipped: 8.6e-10 of that, weighed in the merit at that row's
+    multiplier, stalled the line search of ``test_full_sqp_reaches_ipopts_optimum``
+    (fixed-pose-obstacles) when the active set's solves left the bounds to tol_ineq."""
+    tr, p, lbw, ubw, guess = _cold("fixed-pose-obstacles")
+    opt = _ipopt(tr, p, lbw, ubw, guess)
+    w0 = opt.w + 0.1 * np.random.default_rng(0).standard_normal(tr.n_w)
+    outside: list[float] = []
+    feedback = OcpQp.feedback
+
+    def recorded(self: OcpQp, lbw: np.ndarray, ubw: np.ndarray) -> np.ndarray | None:
+        w_next = feedback(self, lbw, ubw)
+        x, lbx, ubx = self.outs["x"], self.ins["lbx"], self.ins["ubx"]
+        outside.append(float(np.maximum(np.maximum(lbx - x, x - ubx), 0.0).max()))
+        return w_next
+
+    monkeypatch.setattr(OcpQp, "feedback", recorded)
+    opts = {"max_iterations": 200, "tol": 1e-6, "max_first_step": math.inf, **TIGHT_QP}
+    rti = RtiBackend(tr, opts)
+    assert rti.solve(p, lbw, ubw, Guess(np.clip(w0, lbw, ubw))).success
+    assert len(outside) > 10
+    assert max(outside) <= 1e-3 * OcpQpSettings().tol_ineq
 
 
 @pytest.mark.slow

@@ -67,6 +67,11 @@ typedef struct {
    * last's (see guessed_solution) */
   double *last1, *last2;
   int kept, alternations;
+  /* those solutions' multipliers (lam1 the last's), and the ones equality_lq starts its
+   * estimates from: of the set guessed first, or of the other once guessed_solution turns
+   * to it */
+  double *lam1, *lam2;
+  const double *lam_guess;
   /* work */
   double *P, *L, *M, *p, *m, *dz, *dpi, *dt, *dlam, *rd, *rp, *ri, *qt, *Cz, *v;
   double *tmp1, *tmp2, *tmp3;
@@ -119,7 +124,7 @@ void cnmpc_ocpqp_free(void *p) {
   double *dp[] = {w->H, w->AB, w->b, w->C, w->lg, w->ug, w->lb, w->ub, w->z, w->pi, w->t,
                   w->lam, w->mask, w->P, w->L, w->M, w->p, w->m, w->dz, w->dpi,
                   w->dt, w->dlam, w->rd, w->rp, w->ri, w->qt, w->Cz, w->v, w->tmp1,
-                  w->tmp2, w->tmp3, w->rc, w->act, w->last1, w->last2};
+                  w->tmp2, w->tmp3, w->rc, w->act, w->last1, w->last2, w->lam1, w->lam2};
   for (unsigned i = 0; i < sizeof(dp) / sizeof(dp[0]); i++) free(dp[i]);
   free(w);
 }
@@ -226,6 +231,7 @@ void *cnmpc_ocpqp_new(int N, int nx, int nu, const int *ng, int n_w, int n_a, co
   w->pi = dalloc((N + 1) * nx); w->dpi = dalloc((N + 1) * nx); w->rp = dalloc(N * nx);
   w->t = dalloc(ns); w->lam = dalloc(ns); w->mask = dalloc(ns); w->dt = dalloc(ns);
   w->act = dalloc(ns); w->last1 = dalloc(ns); w->last2 = dalloc(ns);
+  w->lam1 = dalloc(ns); w->lam2 = dalloc(ns); w->lam_guess = w->lam1;
   w->dlam = dalloc(ns); w->ri = dalloc(ns); w->v = dalloc(ns);
   w->rc = dalloc(ns);
   w->Cz = dalloc(ngt);
@@ -800,8 +806,19 @@ static int ipm_iterate(ws_t *w, const double *g) {
  * multipliers' estimates updated after each solve, which shrinks the equalities' residual
  * by about the ratio of the Hessian's scale to rho each time. The update lam -= rho * value
  * carries value's rounding (eps times the bound) times rho into the stationarity, hence
- * rho = 1e13 tol_stat, at most 1e8 (guess_rho). With nothing flagged it is one solve. */
+ * rho = 1e13 tol_stat, at most 1e8 (guess_rho). With nothing flagged it is one solve.
+ * The estimates start from the multipliers of the solution whose set is tried (lam_guess,
+ * 0 off it): in closed loop they are near this QP's, so fewer solves meet the equalities
+ * (fixed-pose-obstacles' settled QPs: a fifth less time). Solved means (GUESS_FIRST_PASS):
+ * - after the first solve, every equality within a thousandth of tol_ineq: on random QPs
+ *   first solves ending just inside tol_ineq were up to 1.8e-8 from qpOASES's solution;
+ * - after the others, every equality within tol_ineq and the bounds' within a thousandth of
+ *   it. The backend clips the step onto the variable bounds, so a variable left outside its
+ *   bound by e breaks its dynamics row by e once clipped; in a full SQP, 8.6e-10 of that,
+ *   times that row's multiplier (3.4e3) in the merit, outweighed the cost the step saved,
+ *   and the line search stalled (docs/solvers.md). */
 #define GUESS_PASSES 4
+#define GUESS_FIRST_PASS 1e-3
 static int equality_lq(ws_t *w, const double *g, const double *lbx) {
   int N = w->N, nx = NX_(w), ns = w->ns, nzs = w->zoff[N + 1];
   const double *act = w->act;
@@ -812,7 +829,7 @@ static int equality_lq(ws_t *w, const double *g, const double *lbx) {
   if (factorise(w)) return 0;
   /* From here lam holds the multipliers' estimates and t = 0, so that residuals() gives the
    * Lagrangian's gradient in rd and the slots' values in ri. */
-  for (int i = 0; i < ns; i++) { w->t[i] = 0.0; w->lam[i] = 0.0; }
+  for (int i = 0; i < ns; i++) { w->t[i] = 0.0; w->lam[i] = act[i] * w->lam_guess[i]; }
   memcpy(w->qt, g, sizeof(double) * nzs);
   residuals(w);
   double last = INFINITY;
@@ -829,15 +846,22 @@ static int equality_lq(ws_t *w, const double *g, const double *lbx) {
     for (int i = nx; i < (N + 1) * nx; i++) w->pi[i] += w->dpi[i];
     if (!all_finite(w->z, nzs) || !all_finite(w->pi, (N + 1) * nx)) return 0;
     slot_values(w);
-    double viol = 0.0;
-    for (int i = 0; i < ns; i++) {
-      w->lam[i] -= act[i] * w->rho * w->ri[i];
-      double a = act[i] * fabs(w->ri[i]);
-      if (a > viol) viol = a;
+    double viol = 0.0, viol_box = 0.0;
+    for (int k = 0; k <= N; k++) {
+      int s0 = w->soff[k], s1 = w->soff[k + 1], box_end = s0 + 2 * nz_of(w, k);
+      for (int i = s0; i < s1; i++) {
+        w->lam[i] -= act[i] * w->rho * w->ri[i];
+        double a = act[i] * fabs(w->ri[i]);
+        if (a > viol) viol = a;
+        if (i < box_end && a > viol_box) viol_box = a;
+      }
     }
     memcpy(w->qt, g, sizeof(double) * nzs);
     residuals(w);
-    if (viol <= w->tol_ineq && w->res[1] <= w->tol_eq) return 1;
+    double tight = GUESS_FIRST_PASS * w->tol_ineq;
+    if ((pass == 0 ? viol <= tight : viol <= w->tol_ineq && viol_box <= tight) &&
+        w->res[1] <= w->tol_eq)
+      return 1;
     if (viol > 0.1 * last) return 0;
     last = viol;
   }
@@ -874,6 +898,7 @@ static int guessed_solution(ws_t *w, const double *g, const double *lbx) {
   const double *first = cycling ? w->last2 : w->last1;
   const double *other = cycling ? w->last1 : w->last2;
   memcpy(act, first, sizeof(double) * ns);
+  w->lam_guess = cycling ? w->lam2 : w->lam1;
   int alternative = w->kept == 2 && memcmp(first, other, sizeof(double) * ns) != 0;
   for (int tries = 0; tries < GUESS_TRIES; tries++) {
     w->iter = tries + 1;
@@ -888,6 +913,7 @@ static int guessed_solution(ws_t *w, const double *g, const double *lbx) {
       }
       if (towards > 0 && 2 * towards >= differ) {
         memcpy(act, other, sizeof(double) * ns);
+        w->lam_guess = cycling ? w->lam1 : w->lam2;
         continue;
       }
     }
@@ -924,12 +950,18 @@ static int guessed_solution(ws_t *w, const double *g, const double *lbx) {
 static void keep_active_set(ws_t *w, int solved) {
   size_t size = sizeof(double) * w->ns;
   double *now = w->act; /* the set tried last is spent: reused for the solution's */
-  for (int i = 0; i < w->ns; i++)
-    now[i] = solved && w->mask[i] != 0.0 && w->lam[i] > w->t[i] ? 1.0 : 0.0;
+  double *lam_now = w->lam2; /* and the multipliers go with their set (0 off it) */
+  for (int i = 0; i < w->ns; i++) {
+    int on = solved && w->mask[i] != 0.0 && w->lam[i] > w->t[i];
+    now[i] = on ? 1.0 : 0.0;
+    lam_now[i] = on ? w->lam[i] : 0.0;
+  }
   int alternated = w->kept == 2 && memcmp(now, w->last2, size) == 0 &&
                    memcmp(now, w->last1, size) != 0;
   w->alternations = solved && alternated ? w->alternations + 1 : 0;
   w->kept = !solved ? 0 : (w->kept < 2 ? w->kept + 1 : 2);
+  w->lam2 = w->lam1;
+  w->lam1 = lam_now;
   double *spare = w->last2;
   w->last2 = w->last1;
   w->last1 = now;
