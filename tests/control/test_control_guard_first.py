@@ -123,3 +123,58 @@ def test_extra_clearances_alone_and_what_is_left_to_numpy() -> None:
     assert _clear_first(positions, d_min, few, None, 0.0, q, Q_1[:2], None) == 0.0
     for static in (Obstacles(far), cloud):
         assert _clear_first(positions, d_min, static, None, 0.0, q, Q_1, None) == 0.0
+
+
+def _scaling_case(seed: int) -> tuple[guard.Guarded, guard.Guarded, bool]:
+    """One random case for the bisection: every pair clear now, obstacle points ahead along
+    the command's motion. Returns ``guard_velocity`` with the NumPy checks, with the C check
+    as ``check``, and whether the points are a cloud that the NumPy checks screen."""
+    Ts, instants = 0.1, np.linspace(0.02, 0.1, 5)
+    rng, positions, q, _ = _geometry(seed)
+    n_obstacles = int(rng.integers(1, 13) if rng.random() < 0.7 else rng.integers(64, 200))
+    margin = float(rng.choice([0.0, 1e-4, 3e-3]))
+    v = rng.normal(scale=1.0, size=N_JOINTS)
+    P_now = positions(q[None])[0]
+    ahead = positions((q + Ts * v)[None])[0]
+    pts = ahead[rng.integers(0, N_POINTS, n_obstacles)] + rng.normal(
+        scale=0.02, size=(n_obstacles, 3)
+    )
+    now = np.linalg.norm(P_now[:, None] - pts[None], axis=-1).min(axis=1)
+    d_min = np.maximum(now - margin - rng.uniform(1e-3, 1e-2, N_POINTS), 1e-3)
+    obstacles = Obstacles(pts)
+    expected = q + rng.normal(scale=1e-4, size=N_JOINTS) if rng.random() < 0.5 else None
+    W = rng.normal(size=(N_JOINTS, 2))
+    shift = 0.05 - (q @ W).min()  # the extra pairs clear now by 5 cm
+
+    def clearances(Q: np.ndarray) -> np.ndarray:
+        return Q @ W + shift
+
+    extra = clearances if rng.random() < 0.5 else None
+
+    def motion(u: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        return instants, q + instants[:, None] * u[None]
+
+    def check(u: np.ndarray) -> bool:  # what the controller's compiled chain decides
+        batch = guard._batch(positions, d_min, obstacles, extra, q, motion(u)[1], expected)
+        return guard._clear_first(batch, d_min, obstacles, margin) is not None
+
+    common = {"motion": motion, "extra": extra, "margin": margin, "expected": expected}
+    ref = guard.guard_velocity(positions, d_min, obstacles, q, v, Ts, **common)
+    got = guard.guard_velocity(positions, d_min, obstacles, q, v, Ts, check=check, **common)
+    return ref, got, n_obstacles >= point_screen.SCREEN_FROM
+
+
+def test_the_bisection_scales_as_with_the_numpy_checks() -> None:
+    """``guard_velocity``'s bisection asking the C check (``check``) for each scale, as the
+    controller does with its compiled chain, ends at the same command, scale and margin, to
+    the bit, as with the NumPy checks: 120 random cases with every pair clear now and a
+    command whose motion would go inside, few points and clouds, extra clearances or not."""
+    scaled = clouds = 0
+    for seed in range(120):
+        ref, got, cloud = _scaling_case(seed)
+        assert got.scale == ref.scale and got.margin == ref.margin
+        np.testing.assert_array_equal(got.v, ref.v)
+        if 0.0 < ref.scale < 1.0:
+            scaled += 1
+            clouds += cloud
+    assert scaled >= 40 and clouds >= 10, (scaled, clouds)  # the bisection ran, on clouds too

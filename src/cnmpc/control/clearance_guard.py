@@ -63,6 +63,9 @@ Family = Callable[[float], np.ndarray]
 #: ``Q (m, n) -> (m, k)``: clearances [m] of static pairs at m configurations (robot sphere
 #: pairs, spheres and primitives).
 Clearances = Callable[[np.ndarray], np.ndarray]
+#: ``v -> bool``: whether the motion that the command v starts keeps every pair clear, now and
+#: at each instant along it (less the margin; :func:`guard_velocity`'s ``check``).
+Check = Callable[[np.ndarray], bool]
 
 
 class Guarded(NamedTuple):
@@ -120,6 +123,7 @@ def guard_velocity(
     extra: Clearances | None = None,
     margin: float = 0.0,
     expected: np.ndarray | None = None,
+    check: Check | None = None,
 ) -> Guarded:
     """The command scaled so that no test point enters (or goes deeper into) a minimum
     distance during one sample of ``Ts`` [s], with the scale α applied and the margin kept.
@@ -143,6 +147,12 @@ def guard_velocity(
         expected: the configuration [rad or m] the last command should have taken the robot
             to by now (``None``: not known); the margin is at least how much nearer than
             there any pair is at ``q``, against the same obstacles.
+        check: whether a command's motion keeps every pair clear now and along it, on the
+            same numbers and so with the same decision as the checks here (the controller's
+            compiled chain, :mod:`cnmpc.control.guard_first`, given the same ``margin`` and
+            ``expected``). When every pair is clear now, that is the rule, and the bisection
+            asks it for each scale, without the checks' NumPy set-up: fixed-pose-obstacles'
+            guarded step took half the time (docs/solvers.md, session 20).
     """
     use_points = len(obstacles) > 0 and len(d_min) > 0
     if not use_points and extra is None:
@@ -176,8 +186,13 @@ def guard_velocity(
         depth = np.maximum(-after[:, ~clear], 0.0).sum(axis=-1)
         return bool(np.all(depth <= depth_max))
 
+    fast = check is not None and bool(clear.all())
+
     def admissible(alpha: float) -> bool:
-        return within(*checks.along(*motion(family(alpha))))
+        u = family(alpha)
+        if fast and check is not None:
+            return check(u)
+        return within(*checks.along(*motion(u)))
 
     if within(*checks.first):
         return Guarded(v, 1.0, margin)

@@ -14,7 +14,7 @@ from cnmpc._validate import all_finite, as_array, finite_time
 from cnmpc.control import kernels
 from cnmpc.control import reference_rows as reference_rows_c
 from cnmpc.control.budget import as_budget
-from cnmpc.control.clearance_guard import TOLERANCE, Motion, guard_velocity
+from cnmpc.control.clearance_guard import TOLERANCE, Check, Motion, guard_velocity
 from cnmpc.control.collision_guard import (
     checked_columns,
     collision_clearances,
@@ -391,17 +391,18 @@ class Controller:
         if extra is None and not (constraint and len(obs)):  # nothing to check
             self._track_margin = margin
             return v, 1.0
-        first = self._guard_first
+        first, checked = self._guard_first, obs if constraint else self._no_obstacles
+        check: Check | None = None
         if first is not None:
-            checked = obs if constraint else self._no_obstacles
             quick = first(q, last, v, expected, checked.points, margin, checked.velocities)
             if quick is not None:  # the usual step: every pair clear now and along the motion
                 self._track_margin = quick
                 return v, 1.0
+            check = _scaled_check(first, q, last, expected, checked, margin)
         guarded = guard_velocity(
             self._positions,
             self._d_min,
-            obs if constraint else self._no_obstacles,
+            checked,
             q,
             v,
             self.problem.Ts,
@@ -410,6 +411,7 @@ class Controller:
             extra=extra,
             margin=margin,
             expected=expected,
+            check=check,
         )
         self._track_margin = guarded.margin
         return guarded.v, guarded.scale
@@ -605,6 +607,25 @@ def _spline_rows(problem: Problem) -> SplineRows | None:
         return None
     lib = reference_rows_c.library()
     return None if lib is None else SplineRows(task.spline, problem.horizon, problem.Ts, lib)
+
+
+def _scaled_check(
+    first: GuardFirst,
+    q: np.ndarray,
+    last: np.ndarray,
+    expected: np.ndarray | None,
+    checked: Obstacles,
+    margin: float,
+) -> Check:
+    """The guard's compiled first check as ``guard_velocity``'s ``check``: whether a scaled
+    command's motion keeps every pair clear, from the same state (q, the last command, where
+    the robot was expected, the points and the margin [m])."""
+    points, velocities = checked.points, checked.velocities
+
+    def check(u: np.ndarray) -> bool:
+        return first(q, last, u, expected, points, margin, velocities) is not None
+
+    return check
 
 
 def _clip(x: float, lo: float, hi: float) -> float:
