@@ -33,7 +33,9 @@ The usual step, every pair clear now and along the unscaled command's motion, is
 one call into C (:func:`~cnmpc.ocp.point_distances.guard_first_clear`) on the same numbers,
 the same margin to the bit; anything else (a pair inside, moving points, no compiler) goes
 through the NumPy checks. On fixed-pose-obstacles that took a step from 0.198 to 0.179 ms,
-and with a 1000-point cloud the guard from 144 to 73 µs (docs/solvers.md).
+and with a 1000-point cloud the guard from 144 to 73 µs (docs/solvers.md). When every pair
+is clear now, the bisection's scales can be decided by the controller's compiled chain too
+(``check``).
 """
 
 from __future__ import annotations
