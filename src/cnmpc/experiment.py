@@ -13,7 +13,7 @@ from cnmpc._validate import positive_int
 from cnmpc.control import Command, Controller
 from cnmpc.control.budget import as_budget
 from cnmpc.scenarios.scenario import Scenario
-from cnmpc.sim import Plant, RunLog, simulate
+from cnmpc.sim import Plant, RunLog, plants, simulate
 from cnmpc.sim.metrics import compute_metrics
 from cnmpc.sim.plants import PlantSpec, make_plant, plant_label
 from cnmpc.sim.realtime import DelayCompensatedController
@@ -44,6 +44,7 @@ def run_scenario(
     source: str | None = None,
     servo_rate: float | None = None,
     max_solve_time: float | None = None,
+    tracking_margin: float | None = None,
 ) -> RunResult:
     """Simulate ``scenario`` in closed loop.
 
@@ -68,6 +69,9 @@ def run_scenario(
         "max_solve_time", scenario.max_solve_time if max_solve_time is None else max_solve_time
     )
     n_steps = scenario.steps if steps is None else positive_int("steps", steps)
+    spec = plant if isinstance(plant, PlantSpec | str) else None
+    driven = make_plant(spec, scenario.problem.robot) if spec is not None else plant
+    margin = plants.tracking_margin(driven) if tracking_margin is None else tracking_margin
     t_build = time.perf_counter()
     if compensate_delay:
         controller: Controller = DelayCompensatedController(
@@ -77,14 +81,17 @@ def run_scenario(
             delay=compensate_delay,
             servo_rate=rate,
             max_solve_time=budget,
+            tracking_margin=margin,
         )
     else:
         controller = Controller(
-            scenario.problem, solver=name, solver_options=opts, max_solve_time=budget
+            scenario.problem,
+            solver=name,
+            solver_options=opts,
+            max_solve_time=budget,
+            tracking_margin=margin,
         )
     build_time_s = time.perf_counter() - t_build
-    spec = plant if isinstance(plant, PlantSpec | str) else None
-    driven = make_plant(spec, scenario.problem.robot) if spec is not None else plant
     log = simulate(
         controller,
         scenario.q0,
@@ -98,6 +105,7 @@ def run_scenario(
     metrics = compute_metrics(log, scenario, name)
     metrics["plant"] = plant_label(plant)
     metrics["delay_compensation"] = compensate_delay
+    metrics["tracking_margin_m"] = controller.tracking_margin  # the room planned for the plant
     metrics["servo_rate_hz"] = float(rate) if log.has_stream else None
     return RunResult(scenario, log, metrics, controller, build_time_s)
 

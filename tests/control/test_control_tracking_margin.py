@@ -8,6 +8,7 @@ import pytest
 
 from cnmpc.control import Controller
 from cnmpc.control.clearance_guard import TOLERANCE, guard_velocity, tracking_shortfall
+from cnmpc.errors import InputError
 from cnmpc.ocp.collision_bodies import collision_bodies
 from cnmpc.ocp.obstacles import Obstacles
 from cnmpc.scenarios import get_scenario
@@ -67,11 +68,15 @@ def test_the_guard_measures_the_shortfall_against_where_the_robot_was_expected()
     np.testing.assert_array_equal(farther.v, plain.v)
 
 
-def _overshooting_run(gain: float, margin_on: bool) -> tuple[float, float]:
+def _overshooting_run(
+    gain: float, margin_on: bool, tracking_margin: float = 0.0
+) -> tuple[float, float]:
     """panda-self-collision with rti, on a plant that moves ``gain`` times as far as each
     command takes it: the smallest self clearance [m] over 40 steps and the largest margin."""
     sc = get_scenario("panda-self-collision")
-    ctl = Controller(sc.problem, solver="rti", solver_options={"codegen": False})
+    ctl = Controller(
+        sc.problem, solver="rti", solver_options={"codegen": False}, tracking_margin=tracking_margin
+    )
     if not margin_on:
         ctl._expected_q = lambda t: None  # the guard as without it
     bodies = collision_bodies(sc.problem)
@@ -101,3 +106,31 @@ def test_a_plant_that_follows_the_stream_gets_no_margin() -> None:
     worst, largest = _overshooting_run(1.0, margin_on=True)
     assert largest == 0.0
     assert worst >= -1e-6
+
+
+def test_a_tracking_margin_keeps_that_much_room_from_the_first_step() -> None:
+    """2 mm of room on the kinematic plant: the Panda's spheres stay 2 mm further apart than
+    the problem's self_margin, where without it they come nearer (the OCP's rows end at 0);
+    nothing falls short, so the guard learns no margin of its own."""
+    room = 2e-3
+    without, _ = _overshooting_run(1.0, margin_on=True)
+    with_room, learned = _overshooting_run(1.0, margin_on=True, tracking_margin=room)
+    assert without < room - 1e-4
+    assert with_room >= room - TOLERANCE
+    assert learned == 0.0
+
+
+def test_the_room_alone_keeps_a_plant_that_overshoots_out_of_itself() -> None:
+    """30 % further than commanded, with the learned margin off: the spheres cut into each
+    other without room (−1.35 mm measured) and stay apart with 2 mm of it (+4.3 mm)."""
+    without, _ = _overshooting_run(1.3, margin_on=False)
+    with_room, _ = _overshooting_run(1.3, margin_on=False, tracking_margin=2e-3)
+    assert without < -1e-3
+    assert with_room >= -TOLERANCE
+
+
+@pytest.mark.parametrize("bad", [-1e-3, float("nan"), float("inf"), "1 mm", None])
+def test_a_tracking_margin_that_is_no_length_is_refused(bad: object) -> None:
+    sc = get_scenario("fixed-pose")
+    with pytest.raises(InputError, match=r"tracking_margin must be a finite number ≥ 0, got"):
+        Controller(sc.problem, solver="rti", tracking_margin=bad)  # type: ignore[arg-type]

@@ -17,7 +17,14 @@ from cnmpc.scenarios import get_scenario
 from cnmpc.scenarios.paper import MOBILE_Q0
 from cnmpc.sim import KinematicPlant
 from cnmpc.sim.mujoco_plant import MujocoPlant
-from cnmpc.sim.plants import ImperfectPlant, PlantSpec, available_plants, make_plant, plant_label
+from cnmpc.sim.plants import (
+    ImperfectPlant,
+    PlantSpec,
+    available_plants,
+    make_plant,
+    plant_label,
+    tracking_margin,
+)
 
 
 def test_registry_names_and_specs() -> None:
@@ -74,6 +81,30 @@ def test_mujoco_plant_tracks_a_held_velocity_like_the_kinematic_model() -> None:
     np.testing.assert_allclose(mj.velocity(), v, atol=1e-3)
 
 
+def test_each_plant_says_how_much_room_the_guard_keeps_for_its_tracking() -> None:
+    robot = robots.lwr4()
+    assert tracking_margin(None) == tracking_margin(KinematicPlant()) == 0.0
+    physics = make_plant("mujoco", robot)
+    assert tracking_margin(physics) == MujocoPlant.tracking_margin == 1e-3
+    # Noise and delay wrap the plant, whose tracking it still is.
+    assert tracking_margin(make_plant(PlantSpec("mujoco", noise=1e-4, delay=1), robot)) == 1e-3
+
+
+class _SlackPlant(KinematicPlant):
+    tracking_margin = 4e-3  # [m]
+
+
+@pytest.mark.parametrize(
+    ("plant", "given", "kept"),
+    [("mujoco", None, 1e-3), (_SlackPlant(), None, 4e-3), ("mujoco", 0.0, 0.0), (None, 2e-3, 2e-3)],
+)
+def test_a_run_gives_the_controller_the_plants_tracking_margin_unless_told(
+    plant: object, given: float | None, kept: float
+) -> None:
+    res = run_scenario(get_scenario("fixed-pose"), steps=2, plant=plant, tracking_margin=given)
+    assert res.controller.tracking_margin == res.metrics["tracking_margin_m"] == kept
+
+
 def test_fixed_pose_reaches_its_target_with_physics() -> None:
     sc = get_scenario("fixed-pose")
     res = run_scenario(sc, plant="mujoco")
@@ -92,6 +123,7 @@ def test_cli_runs_with_the_mujoco_plant(tmp_path: Path) -> None:
     m = json.loads((tmp_path / "metrics.json").read_text())
     assert m["plant"] == "mujoco, noise 0.0001, delay 1" and m["steps"] == 5
     assert m["delay_compensation"] == 1
+    assert m["tracking_margin_m"] == MujocoPlant.tracking_margin  # the plant's, planned for
 
 
 @pytest.mark.parametrize(

@@ -10,7 +10,7 @@ from typing import Any
 import casadi as cs
 import numpy as np
 
-from cnmpc._validate import all_finite, as_array, finite_time
+from cnmpc._validate import all_finite, as_array, finite_time, nonneg
 from cnmpc.control import kernels
 from cnmpc.control import reference_rows as reference_rows_c
 from cnmpc.control.budget import as_budget
@@ -30,7 +30,7 @@ from cnmpc.errors import InputError
 from cnmpc.ocp import point_distances
 from cnmpc.ocp.collision_bodies import SphereClearances
 from cnmpc.ocp.obstacles import Obstacles, slot_clearances
-from cnmpc.ocp.problem import Problem
+from cnmpc.ocp.problem import Problem, with_room
 from cnmpc.ocp.transcription import reference_row, reference_rows, transcribe
 from cnmpc.robot.point_map import PointMap
 from cnmpc.servo.ramp import RampTimes
@@ -93,6 +93,13 @@ class Controller:
             and is reached from ipopt's first solution). It makes the first :meth:`warm_up`
             build that backend too (ipopt: about 5 s at Np = 40, 11 s at Np = 80).
             ``solver``'s own name turns it off.
+        tracking_margin: how much nearer than the servo stream the robot may end up (its
+            tracking error) [m]: the OCP and the clearance guard work with every minimum
+            distance larger by it (:func:`~cnmpc.ocp.problem.with_room`), so that the robot
+            keeps ``problem``'s. The guard's own margin, learned from the shortfalls it
+            measures, comes on top. Default 0: the kinematic plant follows the stream exactly.
+            A real robot's largest position error under the stream's ramps, or
+            ``MujocoPlant.tracking_margin``.
     """
 
     def __init__(
@@ -102,6 +109,7 @@ class Controller:
         solver_options: Mapping[str, Any] | None = None,
         max_solve_time: float | None = None,
         warm_up_solver: str | None = None,
+        tracking_margin: float = 0.0,
     ) -> None:
         if not isinstance(problem, Problem):
             raise InputError(f"problem must be a cnmpc.Problem, got {type(problem).__name__}")
@@ -111,8 +119,11 @@ class Controller:
                 f"got {warm_up_solver!r}"
             )
         self.problem = problem
+        self.tracking_margin = nonneg("tracking_margin", tracking_margin)  # [m]
         self.max_solve_time = as_budget("max_solve_time", max_solve_time)
-        self.transcription = transcribe(problem)
+        # What is planned and guarded: the minimum distances with the room for the tracking.
+        planned = with_room(problem, self.tracking_margin)
+        self.transcription = transcribe(planned)
         if (
             solver in ("ipopt", "fatrop")
             and self.max_solve_time is not None
@@ -136,7 +147,7 @@ class Controller:
         codegen = codegen_choice(None)
         points_at, points_entry = _points_at(problem, codegen)
         self._positions = PointMap(points_at)  # Q (m, n) -> (m, nR, 3) [m]
-        self._d_min = np.array([tp.d_min for tp in problem.test_points])
+        self._d_min = np.array([tp.d_min for tp in planned.test_points])
         # Sphere clearances (slot choice and guard, ~5 calls per step), compiled where generated
         # code is on by default ($CNMPC_CODEGEN, a working compiler), else interpreted.
         self._spheres, spheres_entry = compiled_sphere_clearances(self.transcription, codegen)

@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 
 from cnmpc import limits
 from cnmpc._validate import in_range, int_in_range
@@ -88,3 +88,25 @@ class Problem:
         """The test points in use: the obstacle settings' or the robot's defaults."""
         tp = self.obstacles.test_points
         return self.robot.test_points if tp is None else tp
+
+
+def with_room(problem: Problem, room: float) -> Problem:
+    """``problem`` with every minimum distance larger by ``room`` [m]: each test point's d_min,
+    the spheres' distance to the scene's primitives (``scene_d_min``) and the gap between the
+    spheres of a pair (``self_margin``). ``problem`` itself when ``room`` is 0.
+
+    A controller plans and guards with these for a robot that may end up to ``room`` nearer
+    than its commands take it (``Controller(tracking_margin=…)``), so that the robot keeps
+    the original ones.
+    """
+    if room == 0.0:
+        return problem
+    points = tuple(replace(tp, d_min=tp.d_min + room) for tp in problem.test_points)
+    settings = problem.obstacles
+    wider = replace(
+        settings,
+        test_points=points,
+        scene_d_min=settings.scene_d_min + room,
+        self_margin=settings.self_margin + room,
+    )
+    return replace(problem, obstacles=wider)

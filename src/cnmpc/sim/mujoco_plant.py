@@ -21,6 +21,12 @@ from cnmpc.sim.mjcf import (
 #: The servo's integral term is updated every 5 MuJoCo steps (200 Hz, 50× its corner frequency),
 #: so that stepping runs in MuJoCo's C loop; the P term and the physics run at 1 kHz.
 INTEGRAL_STEPS = 5
+#: How much nearer than the servo stream the simulated arm may end up [m]: the controller plans
+#: and guards with every minimum distance larger by this (``Controller(tracking_margin=…)``).
+#: Braking hard after a fast start, the Panda ended 0.30 mm nearer an obstacle than the stream
+#: took it, before the guard had measured any shortfall (panda-pose-obstacles, fatrop; one
+#: such run went 0.011 mm inside d_min). 1 mm is three times that (docs/physics.md).
+TRACKING_MARGIN = 1e-3
 
 
 class MujocoPlant:
@@ -42,6 +48,7 @@ class MujocoPlant:
         peak_effort: largest servo effort per joint since :meth:`reset` [N·m or N].
         saturated_steps: MuJoCo steps with some servo at its effort limit (sampled every
             ``INTEGRAL_STEPS``); ``steps``: all MuJoCo steps since :meth:`reset`.
+        tracking_margin: :data:`TRACKING_MARGIN` [m], for the controller.
     """
 
     def __init__(
@@ -72,6 +79,7 @@ class MujocoPlant:
         self.reset(robot.home)
 
     label = "mujoco"  # the plant's name in metrics.json
+    tracking_margin = TRACKING_MARGIN  # [m]
 
     @property
     def timestep(self) -> float:

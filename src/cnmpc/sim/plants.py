@@ -117,6 +117,11 @@ class ImperfectPlant:
             parts.append(f"delay {self.delay}")
         return ", ".join(parts)
 
+    @property
+    def tracking_margin(self) -> float:
+        """The wrapped plant's (:func:`tracking_margin`) [m]."""
+        return tracking_margin(self.plant)
+
     def true_q(self) -> np.ndarray:
         """The joint positions without measurement noise [rad or m]."""
         return self.plant.read()
@@ -153,6 +158,13 @@ def plant_label(plant: Plant | PlantSpec | str | None) -> str:
     if isinstance(plant, KinematicPlant):
         return "kinematic"
     return str(getattr(plant, "label", type(plant).__name__))
+
+
+def tracking_margin(plant: Plant | None) -> float:
+    """How much nearer than the servo stream ``plant`` may end up [m]: its
+    ``tracking_margin`` attribute if it has one (the physics plant's), else 0 (the kinematic
+    plant follows the stream exactly; ``None`` is the kinematic plant)."""
+    return float(getattr(plant, "tracking_margin", 0.0))
 
 
 def _at_rest(like: ServoSegment) -> ServoSegment:
