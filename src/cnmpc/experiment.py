@@ -59,6 +59,10 @@ def run_scenario(
     ``max_solve_time``: time budget per step [ms] (a later solution is discarded for the
     previous plan, as on a real robot); the scenario's by default (none unless its file sets
     ``[controller] max_solve_time``); ``math.inf``: none (:mod:`cnmpc.control.budget`).
+    ``tracking_margin``: the room the controller keeps for the plant's tracking [m]
+    (``Controller(tracking_margin=…)``); by default the scenario's (a file's ``[controller]
+    tracking_margin``), else the plant's own (:func:`cnmpc.sim.plants.tracking_margin`: 1 mm
+    for MuJoCo, 0 for the kinematic plant).
     """
     name = solver or scenario.solver
     # The scenario's own options are for its own solver only.
@@ -71,7 +75,9 @@ def run_scenario(
     n_steps = scenario.steps if steps is None else positive_int("steps", steps)
     spec = plant if isinstance(plant, PlantSpec | str) else None
     driven = make_plant(spec, scenario.problem.robot) if spec is not None else plant
-    margin = plants.tracking_margin(driven) if tracking_margin is None else tracking_margin
+    margin = scenario.tracking_margin if tracking_margin is None else tracking_margin
+    if margin is None:
+        margin = plants.tracking_margin(driven)
     t_build = time.perf_counter()
     if compensate_delay:
         controller: Controller = DelayCompensatedController(

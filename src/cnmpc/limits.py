@@ -51,6 +51,8 @@ class Range(NamedTuple):
 COORDINATE = Range(-1e4, 1e4, "m or rad")
 #: Minimum distances of test points [m]; the barrier divides by barrier_margin·d_min².
 D_MIN = Range(1e-4, 100.0, "m")
+#: Room for a plant's tracking error added to every minimum distance (``tracking_margin``).
+ROOM = Range(0.0, 1.0, "m")
 #: Cost weights, barrier weights and penalty weights (≥ 0).
 WEIGHT = Range(0.0, 1e12)
 #: Weights that must be > 0 (the barrier weight c, the slack penalty).

@@ -129,8 +129,10 @@ def test_the_room_alone_keeps_a_plant_that_overshoots_out_of_itself() -> None:
     assert with_room >= -TOLERANCE
 
 
-@pytest.mark.parametrize("bad", [-1e-3, float("nan"), float("inf"), "1 mm", None])
-def test_a_tracking_margin_that_is_no_length_is_refused(bad: object) -> None:
+@pytest.mark.parametrize("bad", [-1e-3, 2.0, float("nan"), float("inf"), "1 mm", None])
+def test_a_tracking_margin_that_is_no_room_is_refused(bad: object) -> None:
     sc = get_scenario("fixed-pose")
-    with pytest.raises(InputError, match=r"tracking_margin must be a finite number ≥ 0, got"):
+    with pytest.raises(
+        InputError, match=r"tracking_margin must be a finite number in \[0, 1\] m, got"
+    ):
         Controller(sc.problem, solver="rti", tracking_margin=bad)  # type: ignore[arg-type]

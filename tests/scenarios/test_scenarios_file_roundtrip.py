@@ -12,6 +12,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from cnmpc.errors import InputError
 from cnmpc.ocp import ObstacleMode, Obstacles, ObstacleSettings
 from cnmpc.robot import RobotModel
 from cnmpc.robot.urdf import bundled_urdf
@@ -166,3 +167,29 @@ def test_a_time_budget_is_loaded_dumped_and_given_to_the_controller() -> None:
     assert unbudgeted.build_controller().max_solve_time is None
     assert loads_scenario(dump_scenario(unbudgeted)).controller.max_solve_time == math.inf
     assert run_scenario(sc, steps=1, max_solve_time=math.inf).controller.max_solve_time is None
+
+
+def test_a_tracking_margin_is_loaded_dumped_and_given_to_the_controller() -> None:
+    """``[controller] tracking_margin`` [m] reaches the Controller through the file, the dump
+    and run_scenario, over the plant's own (which an argument overrides in turn); without it
+    run_scenario takes the plant's, and a controller built from the file none."""
+    from cnmpc.experiment import run_scenario
+
+    loaded = loads_scenario(SMALL.replace("Np = 4", "Np = 4\ntracking_margin = 0.002"))
+    assert loaded.controller.tracking_margin == 0.002
+    assert loaded.build_controller().tracking_margin == 0.002
+    sc = loads_scenario(dump_scenario(loaded)).scenario()
+    assert sc.tracking_margin == 0.002
+    assert run_scenario(sc, steps=1).metrics["tracking_margin_m"] == 0.002
+    assert run_scenario(sc, steps=1, tracking_margin=0.0).controller.tracking_margin == 0.0
+    plain = loads_scenario(SMALL)
+    assert plain.scenario().tracking_margin is None
+    assert "tracking_margin" not in tomllib.loads(dump_scenario(plain))["controller"]
+    assert plain.build_controller().tracking_margin == 0.0
+    assert run_scenario(plain.scenario(), steps=1).controller.tracking_margin == 0.0
+
+
+def test_a_tracking_margin_beyond_a_metre_is_refused_with_its_place() -> None:
+    where = r"\[controller\] key 'tracking_margin' \(line \d+\)"
+    with pytest.raises(InputError, match=where + r": expected a finite number in \[0, 1\] m"):
+        loads_scenario(SMALL.replace("Np = 4", "Np = 4\ntracking_margin = 5.0"))

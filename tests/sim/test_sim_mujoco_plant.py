@@ -124,6 +124,8 @@ def test_cli_runs_with_the_mujoco_plant(tmp_path: Path) -> None:
     assert m["plant"] == "mujoco, noise 0.0001, delay 1" and m["steps"] == 5
     assert m["delay_compensation"] == 1
     assert m["tracking_margin_m"] == MujocoPlant.tracking_margin  # the plant's, planned for
+    assert main([*argv, "--steps", "2", "--tracking-margin", "0.003", "--out", str(tmp_path)]) == 0
+    assert json.loads((tmp_path / "metrics.json").read_text())["tracking_margin_m"] == 0.003
 
 
 @pytest.mark.parametrize(
@@ -133,6 +135,7 @@ def test_cli_runs_with_the_mujoco_plant(tmp_path: Path) -> None:
         (["--noise", "-1"], "noise must be a finite number ≥ 0"),
         (["--delay", "-2"], "delay must be an integer ≥ 0"),
         (["--compensate"], "--compensate needs a command delay"),
+        (["--tracking-margin", "-0.001"], "--tracking-margin must be a finite number in [0, 1] m"),
     ],
 )
 def test_cli_plant_errors(argv: list[str], message: str, capsys: pytest.CaptureFixture) -> None:

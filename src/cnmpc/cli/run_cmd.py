@@ -64,6 +64,14 @@ def register(sub: argparse._SubParsersAction) -> argparse.ArgumentParser:
         help="time budget per step [ms]: a later solution is discarded for the previous plan, "
         "as on a robot; inf: none [the scenario's, none]",
     )
+    run.add_argument(
+        "--tracking-margin",
+        type=float,
+        default=None,
+        metavar="M",
+        help="room for the plant's tracking error [m]: every minimum distance is planned and "
+        "guarded larger by it [the scenario's, else the plant's: mujoco 0.001, kinematic 0]",
+    )
     run.add_argument("--view", action="store_true", help="show the run live in a 3-D viewer")
     run.add_argument("--view-host", default="127.0.0.1", help="address of the viewer [127.0.0.1]")
     run.add_argument(
@@ -97,6 +105,8 @@ def run(args: argparse.Namespace) -> int:
     servo_samples(scenario.problem.Ts, servo_rate)
     if args.max_solve_time is not None:
         in_range("--max-solve-time", args.max_solve_time, limits.SOLVE_BUDGET)
+    if args.tracking_margin is not None:
+        in_range("--tracking-margin", args.tracking_margin, limits.ROOM)
     view = None
     if args.view:
         from cnmpc.viz.live import view_scenario
@@ -119,6 +129,7 @@ def run(args: argparse.Namespace) -> int:
             compensate_delay=args.delay if args.compensate else 0,
             servo_rate=servo_rate,
             max_solve_time=args.max_solve_time,
+            tracking_margin=args.tracking_margin,
             # A file's path, so that `cnmpc replay` finds the file again (not just its name).
             source=str(Path(args.name).resolve()) if args.name.endswith(".toml") else None,
         )

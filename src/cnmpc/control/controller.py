@@ -10,7 +10,8 @@ from typing import Any
 import casadi as cs
 import numpy as np
 
-from cnmpc._validate import all_finite, as_array, finite_time, nonneg
+from cnmpc import limits
+from cnmpc._validate import all_finite, as_array, finite_time, in_range
 from cnmpc.control import kernels
 from cnmpc.control import reference_rows as reference_rows_c
 from cnmpc.control.budget import as_budget
@@ -119,7 +120,7 @@ class Controller:
                 f"got {warm_up_solver!r}"
             )
         self.problem = problem
-        self.tracking_margin = nonneg("tracking_margin", tracking_margin)  # [m]
+        self.tracking_margin = in_range("tracking_margin", tracking_margin, limits.ROOM)  # [m]
         self.max_solve_time = as_budget("max_solve_time", max_solve_time)
         # What is planned and guarded: the minimum distances with the room for the tracking.
         planned = with_room(problem, self.tracking_margin)

@@ -31,6 +31,8 @@ class Scenario:
         max_solve_time: time budget per step [ms] for the controller; ``None`` or
             ``math.inf``: none (:mod:`cnmpc.control.budget`).
         servo_rate: rate of the set-point stream that carries each command to the plant [Hz].
+        tracking_margin: room for the plant's tracking error [m] for the controller
+            (``Controller(tracking_margin=…)``); ``None``: the plant's own.
         paper: what the paper reports for it (for ``cnmpc reproduce``).
     """
 
@@ -48,6 +50,7 @@ class Scenario:
     paper: str = ""
     notes: tuple[str, ...] = field(default_factory=tuple)
     servo_rate: float = SERVO_RATE
+    tracking_margin: float | None = None
 
     @property
     def steps(self) -> int:

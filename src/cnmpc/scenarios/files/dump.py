@@ -113,6 +113,7 @@ def scenario_document(sc: LoadedScenario, base_dir: Path | None = None) -> dict[
             "v_theta_max": c.v_theta_max,
             "solver_options": dict(c.solver_options),
             **({} if c.max_solve_time is None else {"max_solve_time": c.max_solve_time}),
+            **({} if c.tracking_margin is None else {"tracking_margin": c.tracking_margin}),
         },
         "run": {
             "duration": r.duration,

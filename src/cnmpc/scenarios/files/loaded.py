@@ -93,6 +93,7 @@ class LoadedScenario:
             solver=c.solver,
             solver_options=dict(c.solver_options),
             max_solve_time=c.max_solve_time,
+            tracking_margin=c.tracking_margin or 0.0,
         )
 
     def scenario(self) -> Scenario:
@@ -110,5 +111,6 @@ class LoadedScenario:
             solver=self.controller.solver,
             solver_options=dict(self.controller.solver_options),
             max_solve_time=self.controller.max_solve_time,
+            tracking_margin=self.controller.tracking_margin,
             paper=self.paper,
         )

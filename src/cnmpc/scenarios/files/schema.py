@@ -559,6 +559,13 @@ CONTROLLER = {
         "time budget per step: the solver stops in time, a later solution is discarded for the "
         "previous plan; none by default (`inf`: none)",
     ),
+    "tracking_margin": Key(
+        Number(limits.ROOM),
+        None,
+        "m",
+        "room planned for the plant's tracking error: every minimum distance larger by it; "
+        "the plant's own by default (MuJoCo 1 mm, kinematic 0)",
+    ),
 }
 RUN = {
     "duration": Key(Number(limits.DURATION), REQUIRED, "s", "simulated time"),

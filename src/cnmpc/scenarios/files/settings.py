@@ -25,6 +25,9 @@ class ControllerSettings:
         v_theta_min, v_theta_max: path speed bounds [m/s] (path tasks).
         max_solve_time: time budget per step [ms] (``Controller(max_solve_time=…)``); ``None``
             or ``inf``: none.
+        tracking_margin: room for the plant's tracking error [m]
+            (``Controller(tracking_margin=…)``); ``None``: the plant's own (0 for a robot
+            built by :meth:`~cnmpc.scenarios.files.loaded.LoadedScenario.build_controller`).
     """
 
     Ts: float = 0.1
@@ -34,6 +37,7 @@ class ControllerSettings:
     v_theta_min: float = 0.0
     v_theta_max: float = 0.5
     max_solve_time: float | None = None
+    tracking_margin: float | None = None
 
     def __post_init__(self) -> None:
         in_range("controller.Ts", self.Ts, limits.SAMPLE_TIME)
@@ -44,6 +48,8 @@ class ControllerSettings:
         in_range("controller.v_theta_max", self.v_theta_max, limits.VELOCITY)
         if self.max_solve_time is not None:
             in_range("controller.max_solve_time", self.max_solve_time, limits.SOLVE_BUDGET)
+        if self.tracking_margin is not None:
+            in_range("controller.tracking_margin", self.tracking_margin, limits.ROOM)
         object.__setattr__(self, "solver_options", MappingProxyType(dict(self.solver_options)))
 
 
