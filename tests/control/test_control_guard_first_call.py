@@ -116,6 +116,10 @@ def _decisions(parts, rng, cases: int, with_points: bool = True) -> dict[bool, i
         assert (got is not None) == ok
         if ok:
             assert got == ref_margin  # to the bit
+        # The search's form: the same decision, whichever configuration it tries first.
+        assert first.admits(q, last, v, expected, pts, margin, vel) == ok
+        first._call.hint = int(rng.integers(-1, 40))
+        assert first.admits(q, last, v, expected, pts, margin, vel) == ok
         outcomes[ok] += 1
     return outcomes
 
@@ -153,12 +157,15 @@ def _commands(
     if chained:
         inner = ctl._guard_first
 
-        def counted(*args):
-            out = inner(*args)
-            calls.append(out is not None)
-            return out
+        class Counted:  # the usual step's calls counted; the bisection's go through
+            def __call__(self, *args):
+                out = inner(*args)
+                calls.append(out is not None)
+                return out
 
-        ctl._guard_first = counted
+            admits = inner.admits
+
+        ctl._guard_first = Counted()
     q, out = sc.q0.copy(), []
     obstacles = sc.obstacles or (lambda t: None)
     ctl.warm_up(q, 0.0, obstacles(0.0))

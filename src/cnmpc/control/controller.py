@@ -635,7 +635,7 @@ def _scaled_check(
     points, velocities = checked.points, checked.velocities
 
     def check(u: np.ndarray) -> bool:
-        return first(q, last, u, expected, points, margin, velocities) is not None
+        return first.admits(q, last, u, expected, points, margin, velocities)
 
     return check
 

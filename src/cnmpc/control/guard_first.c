@@ -41,27 +41,62 @@ typedef struct {
   double *P;            /* out: the test points (h + rows, nr, 3) [m], when m > 0 */
   double tol, margin;   /* in: what the motion may go inside by, the margin; out: the margin */
   int rows;             /* out: the motion's configurations */
+  int early;            /* in: 1 to stop at the first extra clearance inside (a "no" sooner) */
+  int hint;             /* in/out: the motion's row to try first; the one that stopped it */
 } guard_first_call_t;
 
+/* Configuration a's test points and extra clearances into P and E; 0, or -2 if the kinematics
+ * failed. */
+static int evaluate(guard_first_call_t *s, int a, int nr) {
+  const double *qa = a == 0 ? s->q : a < s->h ? s->expected : s->Q1 + (size_t)(a - s->h) * s->n;
+  if (nr) {
+    s->arg[0] = qa;
+    s->res[0] = s->P + (size_t)3 * nr * a;
+    if (s->fk(s->arg, s->res, s->iw, s->w, 0)) return -2;
+  }
+  if (s->k) {
+    s->ex_arg[0] = qa;
+    s->ex_res[0] = s->ex_out;
+    if (s->ex(s->ex_arg, s->ex_res, s->ex_iw, s->ex_w, 0)) return -2;
+    for (int e = 0; e < s->k; e++) s->E[(size_t)a * s->k + e] = s->ex_out[s->cols[e]];
+  }
+  return 0;
+}
+
+/* Whether an extra clearance of row a is inside by more than tol less the caller's margin.
+ * The check's own margin is at least that one and subtraction rounds monotonically, so such
+ * a row fails the check too (E - margin >= -tol); a value that is not a number does too. */
+static int extra_inside(const guard_first_call_t *s, int a) {
+  const double *row = s->E + (size_t)a * s->k;
+  for (int e = 0; e < s->k; e++)
+    if (!(row[e] - s->margin >= -s->tol)) return 1;
+  return 0;
+}
+
 /* 1 if every pair is clear (s->margin is then the margin kept), 0 if not or if a value is
- * not a number, -1 out of memory, -2 if the kinematics failed. */
+ * not a number, -1 out of memory, -2 if the kinematics failed. With s->early the motion's
+ * rows are evaluated from s->hint on (then from the first) and a row with an extra clearance
+ * inside ends the call with 0 at once (P and E then hold only the rows evaluated): the same
+ * decision, and a bisection's "no" after one row where the last "no" was. */
 int cnmpc_guard_first_call(guard_first_call_t *s) {
   int rows = s->ramp(s->ramp_call) * s->per_sample;
   int c = s->h + rows;
   s->rows = rows;
   int nr = s->m > 0 ? s->nr : 0; /* no obstacle points: no kinematics needed */
-  for (int a = 0; a < c; a++) {
-    const double *qa = a == 0 ? s->q : a < s->h ? s->expected : s->Q1 + (size_t)(a - s->h) * s->n;
-    if (nr) {
-      s->arg[0] = qa;
-      s->res[0] = s->P + (size_t)3 * nr * a;
-      if (s->fk(s->arg, s->res, s->iw, s->w, 0)) return -2;
-    }
-    if (s->k) {
-      s->ex_arg[0] = qa;
-      s->ex_res[0] = s->ex_out;
-      if (s->ex(s->ex_arg, s->ex_res, s->ex_iw, s->ex_w, 0)) return -2;
-      for (int e = 0; e < s->k; e++) s->E[(size_t)a * s->k + e] = s->ex_out[s->cols[e]];
+  int early = s->early && s->k > 0;
+  int first_row = early && s->hint >= s->h && s->hint < c ? s->hint : -1;
+  for (int a = 0; a < s->h; a++)
+    if (evaluate(s, a, nr)) return -2;
+  if (first_row >= 0) {
+    if (evaluate(s, first_row, nr)) return -2;
+    if (extra_inside(s, first_row)) return 0;
+  }
+  for (int a = s->h; a < c; a++) {
+    if (a == first_row) continue;
+    if (evaluate(s, a, nr)) return -2;
+    if (early && extra_inside(s, a)) {
+      s->hint = a;
+      return 0;
     }
   }
   double mg = s->margin;

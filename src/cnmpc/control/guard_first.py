@@ -45,7 +45,7 @@ class _Call(ctypes.Structure):  # guard_first_call_t: the same fields in the sam
         (_I, "n nr m h"),
         (_P, "q expected d_min O V P"),
         (_D, "tol margin"),
-        (_I, "rows"),
+        (_I, "rows early hint"),
     )
 
 
@@ -120,7 +120,7 @@ class GuardFirst:
             ramp.fn, ramp.call, ramp.Q.ctypes.data, ramp.tau.ctypes.data, ramp.per_sample,
             *fk_fields, *ex_fields, k, self._E.ctypes.data, first_fn, n, nr, 0, 1,
             ramp.inputs.ctypes.data, self._expected.ctypes.data, self._d_min.ctypes.data, None,
-            None, self._P.ctypes.data, TOLERANCE, 0.0, 0,
+            None, self._P.ctypes.data, TOLERANCE, 0.0, 0, 0, -1,
         )  # fmt: skip
         self._ref = ctypes.byref(self._call)
         self._fn = lib.cnmpc_guard_first_call
@@ -147,6 +147,42 @@ class GuardFirst:
             margin: the room kept for the plant's tracking [m].
             velocities: theirs (m, 3) [m/s], or ``None`` for static points.
         """
+        ok = self._run(q, v_last, v, expected, points, margin, velocities)
+        return self._call.margin if ok == 1 else None
+
+    def admits(
+        self,
+        q: np.ndarray,
+        v_last: np.ndarray,
+        v: np.ndarray,
+        expected: np.ndarray | None,
+        points: np.ndarray,
+        margin: float,
+        velocities: np.ndarray | None = None,
+    ) -> bool:
+        """The same decision as a call (``is not None``), for a search that needs no margin
+        and no :attr:`points` or :attr:`extra` afterwards: a command whose motion takes an
+        extra pair inside is refused at the first such configuration, tried from the one
+        that refused the last. A bisection's refused scales then cost one configuration's
+        kinematics instead of the whole motion's (docs/solvers.md, session 21)."""
+        call = self._call
+        call.early = 1
+        try:
+            return self._run(q, v_last, v, expected, points, margin, velocities) == 1
+        finally:
+            call.early = 0
+
+    def _run(
+        self,
+        q: np.ndarray,
+        v_last: np.ndarray,
+        v: np.ndarray,
+        expected: np.ndarray | None,
+        points: np.ndarray,
+        margin: float,
+        velocities: np.ndarray | None,
+    ) -> int:
+        """The C call on these inputs: 1 clear, 0 not, -2 the kinematics failed."""
         inputs, call = self._ramp.inputs, self._call
         inputs[0], inputs[1], inputs[2] = q, v_last, v
         if expected is None:
@@ -170,7 +206,7 @@ class GuardFirst:
         ok = self._fn(self._ref)
         if ok == -1:
             raise MemoryError("the guard's first check: out of memory")
-        return call.margin if ok == 1 else None
+        return ok
 
     @property
     def points(self) -> np.ndarray:
