@@ -161,13 +161,25 @@ def _scaling_case(seed: int) -> tuple[guard.Guarded, guard.Guarded, bool]:
     common = {"motion": motion, "extra": extra, "margin": margin, "expected": expected}
     ref = guard.guard_velocity(positions, d_min, obstacles, q, v, Ts, **common)
     got = guard.guard_velocity(positions, d_min, obstacles, q, v, Ts, check=check, **common)
+    # The controller's way where every pair is clear now (its compiled check says so) and the
+    # command is scaled: the bisection by the check alone, or None where even braking breaks
+    # the rule (then guard_velocity takes the last resort).
+    batch = guard._batch(positions, d_min, obstacles, extra, q, motion(v)[1], expected)
+    checks = guard._Checks(positions, d_min, obstacles, extra, margin, instants, batch)
+    if bool((checks.now >= 0.0).all()) and ref.scale < 1.0:
+        alone = guard.scale_by_check(lambda a: a * v, check, checks.margin)
+        if alone is None:
+            assert not check(0.0 * v) and ref.scale in guard.LAST_RESORT
+        else:
+            assert alone.scale == ref.scale and alone.margin == ref.margin
+            np.testing.assert_array_equal(alone.v, ref.v)
     return ref, got, n_obstacles >= point_screen.SCREEN_FROM
 
 
 def test_the_bisection_scales_as_with_the_numpy_checks() -> None:
-    """``guard_velocity``'s bisection asking the C check (``check``) for each scale, as the
-    controller does with its compiled chain, ends at the same command, scale and margin, to
-    the bit, as with the NumPy checks: 120 random cases with every pair clear now and a
+    """``guard_velocity``'s bisection asking the C check (``check``) for each scale, and
+    ``scale_by_check`` alone, as the controller does with its compiled chain, end at the same
+    command, scale and margin, to the bit, as with the NumPy checks: 120 random cases with every pair clear now and a
     command whose motion would go inside, few points and clouds, extra clearances or not."""
     scaled = clouds = 0
     for seed in range(120):

@@ -74,7 +74,7 @@ def _reference(positions, d_min, obstacles, extra, margin, q, tau, Q_1, expected
     checks = guard._Checks(positions, d_min, obstacles, extra, margin, tau, batch)
     after, clear = checks.first
     ok = bool(clear.all()) and bool(after.min(initial=np.inf) >= -guard.TOLERANCE)
-    return ok, checks.margin, batch
+    return ok, bool(clear.all()), checks.margin, batch
 
 
 def _decisions(parts, rng, cases: int, with_points: bool = True) -> dict[bool, int]:
@@ -106,7 +106,7 @@ def _decisions(parts, rng, cases: int, with_points: bool = True) -> dict[bool, i
             if rng.random() < 0.5:  # people walking: up to ~1 m/s
                 vel = rng.normal(scale=0.4, size=(m, 3))
         tau, Q_1 = motion.motion(q, last)(v)
-        ok, ref_margin, batch = _reference(
+        ok, clear_now, ref_margin, batch = _reference(
             positions, d_min, Obstacles(pts, vel), clearances, margin, q, tau, Q_1, expected
         )
         got = first(q, last, v, expected, pts, margin, vel)
@@ -116,6 +116,10 @@ def _decisions(parts, rng, cases: int, with_points: bool = True) -> dict[bool, i
         assert (got is not None) == ok
         if ok:
             assert got == ref_margin  # to the bit
+        # Every pair clear now, whatever the motion does: the margin too, to the bit.
+        assert (first.clear_now is not None) == clear_now
+        if clear_now:
+            assert first.clear_now == ref_margin
         # The search's form: the same decision, whichever configuration it tries first.
         assert first.admits(q, last, v, expected, pts, margin, vel) == ok
         first._call.hint = int(rng.integers(-1, 40))
@@ -164,6 +168,10 @@ def _commands(
                 return out
 
             admits = inner.admits
+
+            @property
+            def clear_now(self):
+                return inner.clear_now
 
         ctl._guard_first = Counted()
     q, out = sc.q0.copy(), []

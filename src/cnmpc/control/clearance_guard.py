@@ -35,7 +35,8 @@ the same margin to the bit; anything else (a pair inside, moving points, no comp
 through the NumPy checks. On fixed-pose-obstacles that took a step from 0.198 to 0.179 ms,
 and with a 1000-point cloud the guard from 144 to 73 µs (docs/solvers.md). When every pair
 is clear now, the bisection's scales can be decided by the controller's compiled chain too
-(``check``).
+(``check``); the controller then runs the bisection by it alone (:func:`scale_by_check`),
+without the NumPy checks.
 """
 
 from __future__ import annotations
@@ -198,6 +199,10 @@ def guard_velocity(
 
     if within(*checks.first):
         return Guarded(v, 1.0, margin)
+    if fast and check is not None:
+        scaled = scale_by_check(family, check, margin)
+        if scaled is not None:
+            return scaled
     if not admissible(0.0):  # no scale keeps the rule: the one that breaks it least
         excess = [rule_excess(*checks.along(*motion(family(a))), depth_max) for a in LAST_RESORT]
         best = max(range(len(LAST_RESORT)), key=lambda i: (-excess[i], LAST_RESORT[i]))
@@ -207,6 +212,22 @@ def guard_velocity(
     for _ in range(BISECTIONS):
         mid = 0.5 * (lo + hi)
         lo, hi = (mid, hi) if admissible(mid) else (lo, mid)
+    return Guarded(family(lo), lo, margin)
+
+
+def scale_by_check(family: Family, check: Check, margin: float) -> Guarded | None:
+    """:func:`guard_velocity`'s scale when every pair is clear now and the unscaled command's
+    motion is not, by ``check`` alone: the same bisection on ``family`` (α → command), the
+    margin [m] the caller's check kept. ``None`` when not even the hardest braking (α = 0) is
+    admissible: then :func:`guard_velocity` chooses among :data:`LAST_RESORT` with its own
+    checks. The controller calls it straight after its compiled first check, without the
+    NumPy checks' set-up (a third of a guarded step on panda-self-collision)."""
+    if not check(family(0.0)):
+        return None
+    lo, hi = 0.0, 1.0
+    for _ in range(BISECTIONS):
+        mid = 0.5 * (lo + hi)
+        lo, hi = (mid, hi) if check(family(mid)) else (lo, mid)
     return Guarded(family(lo), lo, margin)
 
 

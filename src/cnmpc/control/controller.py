@@ -15,7 +15,13 @@ from cnmpc._validate import all_finite, as_array, finite_time, in_range
 from cnmpc.control import kernels
 from cnmpc.control import reference_rows as reference_rows_c
 from cnmpc.control.budget import as_budget
-from cnmpc.control.clearance_guard import TOLERANCE, Check, Motion, guard_velocity
+from cnmpc.control.clearance_guard import (
+    TOLERANCE,
+    Check,
+    Motion,
+    guard_velocity,
+    scale_by_check,
+)
 from cnmpc.control.collision_guard import (
     checked_columns,
     collision_clearances,
@@ -405,12 +411,22 @@ class Controller:
             return v, 1.0
         first, checked = self._guard_first, obs if constraint else self._no_obstacles
         check: Check | None = None
+
+        def family(alpha: float) -> np.ndarray:  # the scaled command, clamped
+            return self._clamp(alpha * v, q, last)
+
         if first is not None:
             quick = first(q, last, v, expected, checked.points, margin, checked.velocities)
             if quick is not None:  # the usual step: every pair clear now and along the motion
                 self._track_margin = quick
                 return v, 1.0
             check = _scaled_check(first, q, last, expected, checked, margin)
+            clear_margin = first.clear_now
+            if clear_margin is not None:  # clear now, not along v's motion: scale by C alone
+                scaled = scale_by_check(family, check, clear_margin)
+                if scaled is not None:
+                    self._track_margin = scaled.margin
+                    return scaled.v, scaled.scale
         guarded = guard_velocity(
             self._positions,
             self._d_min,
@@ -419,7 +435,7 @@ class Controller:
             v,
             self.problem.Ts,
             motion=self._motion(q, last),
-            family=lambda a: self._clamp(a * v, q, last),
+            family=family,
             extra=extra,
             margin=margin,
             expected=expected,

@@ -43,6 +43,7 @@ typedef struct {
   int rows;             /* out: the motion's configurations */
   int early;            /* in: 1 to stop at the first extra clearance inside (a "no" sooner) */
   int hint;             /* in/out: the motion's row to try first; the one that stopped it */
+  int clear_now;        /* out: 1 if every pair is clear now (whatever the motion does) */
 } guard_first_call_t;
 
 /* Configuration a's test points and extra clearances into P and E; 0, or -2 if the kinematics
@@ -99,9 +100,12 @@ int cnmpc_guard_first_call(guard_first_call_t *s) {
       return 0;
     }
   }
-  double mg = s->margin;
+  double mg = s->margin, mg_now = s->margin;
   int ok = s->first(c, nr, s->m, s->k, s->P, s->d_min, s->O, s->V, s->tau, s->E, s->h, s->tol,
                     &mg);
+  /* Refused: was it the motion? The same check on now (and where expected) alone. */
+  s->clear_now = ok == 1 || (!s->early && ok == 0 && s->first(s->h, nr, s->m, s->k, s->P, s->d_min, s->O, s->V,
+                                                 s->tau, s->E, s->h, s->tol, &mg_now) == 1);
   s->margin = mg;
   return ok;
 }

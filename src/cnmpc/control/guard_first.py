@@ -45,7 +45,7 @@ class _Call(ctypes.Structure):  # guard_first_call_t: the same fields in the sam
         (_I, "n nr m h"),
         (_P, "q expected d_min O V P"),
         (_D, "tol margin"),
-        (_I, "rows early hint"),
+        (_I, "rows early hint clear_now"),
     )
 
 
@@ -120,10 +120,11 @@ class GuardFirst:
             ramp.fn, ramp.call, ramp.Q.ctypes.data, ramp.tau.ctypes.data, ramp.per_sample,
             *fk_fields, *ex_fields, k, self._E.ctypes.data, first_fn, n, nr, 0, 1,
             ramp.inputs.ctypes.data, self._expected.ctypes.data, self._d_min.ctypes.data, None,
-            None, self._P.ctypes.data, TOLERANCE, 0.0, 0, 0, -1,
+            None, self._P.ctypes.data, TOLERANCE, 0.0, 0, 0, -1, 0,
         )  # fmt: skip
         self._ref = ctypes.byref(self._call)
         self._fn = lib.cnmpc_guard_first_call
+        self._clear_now: float | None = None
 
     def __call__(
         self,
@@ -148,7 +149,16 @@ class GuardFirst:
             velocities: theirs (m, 3) [m/s], or ``None`` for static points.
         """
         ok = self._run(q, v_last, v, expected, points, margin, velocities)
-        return self._call.margin if ok == 1 else None
+        call = self._call
+        self._clear_now = call.margin if ok == 1 or (ok == 0 and call.clear_now) else None
+        return call.margin if ok == 1 else None
+
+    @property
+    def clear_now(self) -> float | None:
+        """The margin [m] if the last call found every pair clear now, whether or not along
+        the motion, else ``None``. Then the guard's scale is the bisection by :meth:`admits`
+        alone (:func:`~cnmpc.control.clearance_guard.scale_by_check`)."""
+        return self._clear_now
 
     def admits(
         self,
