@@ -121,9 +121,9 @@ def _decisions(parts, rng, cases: int, with_points: bool = True) -> dict[bool, i
         if clear_now:
             assert first.clear_now == ref_margin
         # The search's form: the same decision, whichever configuration it tries first.
-        assert first.admits(q, last, v, expected, pts, margin, vel) == ok
+        assert (first(q, last, v, expected, pts, margin, vel, stop_early=True) is not None) == ok
         first._call.hint = int(rng.integers(-1, 40))
-        assert first.admits(q, last, v, expected, pts, margin, vel) == ok
+        assert (first(q, last, v, expected, pts, margin, vel, stop_early=True) is not None) == ok
         outcomes[ok] += 1
     return outcomes
 
@@ -162,12 +162,11 @@ def _commands(
         inner = ctl._guard_first
 
         class Counted:  # the usual step's calls counted; the bisection's go through
-            def __call__(self, *args):
-                out = inner(*args)
-                calls.append(out is not None)
+            def __call__(self, *args, **kwargs):
+                out = inner(*args, **kwargs)
+                if not kwargs:
+                    calls.append(out is not None)
                 return out
-
-            admits = inner.admits
 
             @property
             def clear_now(self):

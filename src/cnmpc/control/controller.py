@@ -651,7 +651,7 @@ def _scaled_check(
     points, velocities = checked.points, checked.velocities
 
     def check(u: np.ndarray) -> bool:
-        return first.admits(q, last, u, expected, points, margin, velocities)
+        return first(q, last, u, expected, points, margin, velocities, stop_early=True) is not None
 
     return check
 

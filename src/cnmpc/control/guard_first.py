@@ -135,6 +135,8 @@ class GuardFirst:
         points: np.ndarray,
         margin: float,
         velocities: np.ndarray | None = None,
+        *,
+        stop_early: bool = False,
     ) -> float | None:
         """The decision.
 
@@ -147,53 +149,16 @@ class GuardFirst:
             points: obstacle points now (m, 3) [m].
             margin: the room kept for the plant's tracking [m].
             velocities: theirs (m, 3) [m/s], or ``None`` for static points.
+            stop_early: for a search that needs only the decision: a command whose motion
+                takes an extra pair inside is refused at the first such configuration,
+                tried from the one that refused the last, so a bisection's refused scales
+                cost one configuration's kinematics instead of the whole motion's
+                (docs/solvers.md, session 21). The same decision; :attr:`points` and
+                :attr:`extra` then hold only the configurations evaluated, and
+                :attr:`clear_now` keeps the last full call's.
         """
-        ok = self._run(q, v_last, v, expected, points, margin, velocities)
         call = self._call
-        self._clear_now = call.margin if ok == 1 or (ok == 0 and call.clear_now) else None
-        return call.margin if ok == 1 else None
-
-    @property
-    def clear_now(self) -> float | None:
-        """The margin [m] if the last call found every pair clear now, whether or not along
-        the motion, else ``None``. Then the guard's scale is the bisection by :meth:`admits`
-        alone (:func:`~cnmpc.control.clearance_guard.scale_by_check`)."""
-        return self._clear_now
-
-    def admits(
-        self,
-        q: np.ndarray,
-        v_last: np.ndarray,
-        v: np.ndarray,
-        expected: np.ndarray | None,
-        points: np.ndarray,
-        margin: float,
-        velocities: np.ndarray | None = None,
-    ) -> bool:
-        """The same decision as a call (``is not None``), for a search that needs no margin
-        and no :attr:`points` or :attr:`extra` afterwards: a command whose motion takes an
-        extra pair inside is refused at the first such configuration, tried from the one
-        that refused the last. A bisection's refused scales then cost one configuration's
-        kinematics instead of the whole motion's (docs/solvers.md, session 21)."""
-        call = self._call
-        call.early = 1
-        try:
-            return self._run(q, v_last, v, expected, points, margin, velocities) == 1
-        finally:
-            call.early = 0
-
-    def _run(
-        self,
-        q: np.ndarray,
-        v_last: np.ndarray,
-        v: np.ndarray,
-        expected: np.ndarray | None,
-        points: np.ndarray,
-        margin: float,
-        velocities: np.ndarray | None,
-    ) -> int:
-        """The C call on these inputs: 1 clear, 0 not, -2 the kinematics failed."""
-        inputs, call = self._ramp.inputs, self._call
+        inputs = self._ramp.inputs
         inputs[0], inputs[1], inputs[2] = q, v_last, v
         if expected is None:
             call.h = 1
@@ -213,10 +178,21 @@ class GuardFirst:
             self._V[:m] = velocities
             call.V = self._V_at
         call.m, call.margin = m, margin
+        call.early = int(stop_early)
         ok = self._fn(self._ref)
+        call.early = 0
         if ok == -1:
             raise MemoryError("the guard's first check: out of memory")
-        return ok
+        if not stop_early:
+            self._clear_now = call.margin if ok == 1 or (ok == 0 and call.clear_now) else None
+        return call.margin if ok == 1 else None
+
+    @property
+    def clear_now(self) -> float | None:
+        """The margin [m] if the last full call found every pair clear now, whether or not
+        along the motion, else ``None``. Then the guard's scale is the bisection by this check
+        alone (:func:`~cnmpc.control.clearance_guard.scale_by_check`)."""
+        return self._clear_now
 
     @property
     def points(self) -> np.ndarray:
