@@ -96,12 +96,15 @@ def _spy_steps(monkeypatch, edit=None):
 
 def test_ratios_come_from_ipopt_in_the_same_run(tmp_path, slow_backend, monkeypatch):
     # The stand-in backend also reports a feedback time and its compiled calls' time, as
-    # rti does.
+    # rti does; the step's Python is what is left after those and the kernels.
     _spy_steps(
         monkeypatch,
         lambda solver, cmd: (
             dataclasses.replace(
-                cmd, feedback_time_ms=0.25, compiled_time_ms=cmd.solve_time_ms - 0.125
+                cmd,
+                feedback_time_ms=0.25,
+                compiled_time_ms=cmd.solve_time_ms - 0.125 - 0.0625,
+                kernel_time_ms=0.0625,
             )
             if solver == "slow"
             else cmd
@@ -120,6 +123,7 @@ def test_ratios_come_from_ipopt_in_the_same_run(tmp_path, slow_backend, monkeypa
     assert slow["feedback_ms_median"] == 0.25 and slow["feedback_ms_max"] == 0.25
     assert ip["feedback_ms_median"] is None
     assert slow["python_ms_median"] == pytest.approx(0.125) and ip["python_ms_median"] is None
+    assert slow["kernel_ms_median"] == pytest.approx(0.0625) and ip["kernel_ms_median"] is None
     # Same trajectory: the delay changes nothing but time.
     assert slow["position_error_final_m"] == pytest.approx(ip["position_error_final_m"], rel=1e-6)
 

@@ -43,6 +43,7 @@ PROMISED = {
     "collision_steps",
     "feedback_ms_median",
     "python_ms_median",
+    "kernel_ms_median",
 }
 
 

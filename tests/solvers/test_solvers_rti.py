@@ -4,6 +4,7 @@ closed loop on the paper's scenarios, and the exact-Hessian hazard on a barrier 
 from __future__ import annotations
 
 import dataclasses
+import time
 from functools import cache
 
 import casadi as cs
@@ -14,6 +15,7 @@ import cnmpc
 from cnmpc import robots
 from cnmpc.errors import InputError
 from cnmpc.experiment import RunResult, run_scenario
+from cnmpc.native_clock import timed
 from cnmpc.ocp import ObstacleSettings, Problem, Weights
 from cnmpc.ocp.transcription import Transcription, transcribe
 from cnmpc.scenarios import get_scenario, paper_scenario_names
@@ -299,3 +301,30 @@ def test_screen_select_and_nonzeros_match_take_along_axis(first_step) -> None:
     dense_full = cs.DM(sp_a, a_full).full()
     dense_red = cs.DM(sc.sparsity, sc.a_nonzeros(a_full, keep)).full()
     np.testing.assert_array_equal(dense_red, dense_full[rows])
+
+
+def test_controller_reports_its_kernels_time_apart() -> None:
+    """The step's time inside the small compiled kernels (bounds, clamp, the guard's chain, the
+    screening) is reported apart from the linearisation's and the QP's; together they stay
+    within the step. Each kernel call is timed: making the clamp's C call slower by a sleep
+    shows up in kernel_time_ms, not in compiled_time_ms."""
+    sc = get_scenario("fixed-pose-obstacles")
+    ctl = cnmpc.Controller(sc.problem, solver="rti")
+    q = sc.q0
+    for k in range(4):
+        cmd = ctl.step(q, 0.1 * k, sc.obstacles(0.1 * k))
+        assert cmd.kernel_time_ms > 0.0
+        assert cmd.compiled_time_ms + cmd.kernel_time_ms < cmd.solve_time_ms
+        q = cmd.q_next
+    clamp = ctl._clamp
+    fast = clamp._fn
+    clock = ctl._kernel_clock
+
+    def slowed(ref: object) -> object:
+        time.sleep(0.005)
+        return fast(ref)
+
+    clamp._fn = timed(slowed, clock)
+    cmd = ctl.step(q, 0.4, sc.obstacles(0.4))
+    assert cmd.kernel_time_ms >= 5.0
+    assert cmd.compiled_time_ms < 5.0

@@ -28,10 +28,12 @@ class BenchRow:
         feedback_ms_*: the same for ``Command.feedback_time_ms`` (measurement → command) when
             the backend reports it, else ``None``.
         ratio_to_ipopt: ``solve_ms_median`` over ipopt's for the same case, same run.
-        python_ms_median: median of the step less its time in the backend's compiled
-            linearisations and QPs (``Command.compiled_time_ms``): the controller's and the
-            backend's Python and their small compiled kernels, when the backend reports it,
-            else ``None``.
+        python_ms_median: median of the step less its time in compiled code: the backend's
+            linearisations and QPs (``Command.compiled_time_ms``) and the small kernels
+            around them (``Command.kernel_time_ms``: the bounds, the clamp, the guard's
+            chain, …). What the step spends in Python, when the backend reports its compiled
+            time, else ``None``. (Until 2026-12-25 the kernels counted as Python here.)
+        kernel_ms_median: median of ``Command.kernel_time_ms``, under the same condition.
         iterations_median, iterations_max: solver iterations per step (steps 2..).
         build_s: ``Controller(...)`` wall time [s] (transcription, solver build, compiling).
         backend_build_s, load_s: the backend's own ``build_time_s`` / ``load_time_s`` [s]
@@ -64,6 +66,7 @@ class BenchRow:
     feedback_ms_p99: float | None = None
     feedback_ms_max: float | None = None
     python_ms_median: float | None = None
+    kernel_ms_median: float | None = None
     iterations_median: float | None = None
     iterations_max: int | None = None
     build_s: float | None = None
@@ -106,7 +109,8 @@ def measure(case: BenchCase, on_step: Callable[[int, Command], None] | None = No
         "obstacle_points": case.obstacle_points,
     }
     feedback: list[float] = []
-    rest: list[float] = []  # the step less its compiled linearisations and QPs [ms]
+    rest: list[float] = []  # the step less its compiled code [ms]: its Python
+    kernel: list[float] = []  # its small compiled kernels [ms]
 
     def step(k: int, cmd: Command) -> None:
         fb = getattr(cmd, "feedback_time_ms", None)
@@ -114,7 +118,8 @@ def measure(case: BenchCase, on_step: Callable[[int, Command], None] | None = No
             feedback.append(float(fb))
         compiled = getattr(cmd, "compiled_time_ms", None)
         if compiled is not None:
-            rest.append(float(cmd.solve_time_ms - compiled))
+            kernel.append(float(cmd.kernel_time_ms))
+            rest.append(float(cmd.solve_time_ms - compiled - cmd.kernel_time_ms))
         if on_step is not None:
             on_step(k, cmd)
 
@@ -137,9 +142,10 @@ def measure(case: BenchCase, on_step: Callable[[int, Command], None] | None = No
                 strict=True,
             )
         )
-    python_ms = None
+    python_ms = kernel_ms = None
     if len(rest) == len(log.solve_ms):
         python_ms = float(np.median(_after_first(np.array(rest))))
+        kernel_ms = float(np.median(_after_first(np.array(kernel))))
     pe = m["position_error_m"]
     path = m.get("path_distance_m")
     return BenchRow(
@@ -152,6 +158,7 @@ def measure(case: BenchCase, on_step: Callable[[int, Command], None] | None = No
         solve_ms_first=float(log.solve_ms[0]),
         **fb,
         python_ms_median=python_ms,
+        kernel_ms_median=kernel_ms,
         iterations_median=float(np.median(it)),
         iterations_max=int(np.max(it)),
         build_s=result.build_time_s,

@@ -79,6 +79,7 @@ COLUMNS: tuple[Column, ...] = (
     Column("feedback_ms_median", "feedback median ms", _num(3)),
     Column("feedback_ms_p99", "feedback p99 ms", _num(3)),
     Column("python_ms_median", "Python median ms", _num(3)),
+    Column("kernel_ms_median", "kernels median ms", _num(3)),
     Column("iterations_median", "iter median", _num(1)),
     Column("iterations_max", "iter max", _int),
     Column("build_s", "build s", _num(2)),
@@ -91,7 +92,7 @@ COLUMNS: tuple[Column, ...] = (
     Column("reached", "reached", _yes, "quality"),
     Column("solver_failures", "failures", _int, "quality"),
 )
-FEEDBACK = {"feedback_ms_median", "feedback_ms_p99", "python_ms_median"}
+FEEDBACK = {"feedback_ms_median", "feedback_ms_p99", "python_ms_median", "kernel_ms_median"}
 
 
 def columns_for(rows: Sequence[BenchRow]) -> list[Column]:

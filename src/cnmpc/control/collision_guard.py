@@ -6,6 +6,7 @@ from __future__ import annotations
 import numpy as np
 
 from cnmpc.control.clearance_guard import Clearances
+from cnmpc.native_clock import NativeClock
 from cnmpc.ocp.collision_bodies import ClearanceMap
 from cnmpc.ocp.transcription import Transcription
 from cnmpc.solvers.codegen import CodegenOptions, compile_library
@@ -22,18 +23,19 @@ def sphere_clearances(tr: Transcription, codegen: CodegenOptions | None) -> Clea
 
 
 def compiled_sphere_clearances(
-    tr: Transcription, codegen: CodegenOptions | None
+    tr: Transcription, codegen: CodegenOptions | None, clock: NativeClock | None = None
 ) -> tuple[ClearanceMap | None, CodegenEntry | None]:
     """:func:`sphere_clearances` and, when compiled, its generated function's C entry point
-    (for the guard's first check in C, ``control/guard_first.py``)."""
+    (for the guard's first check in C, ``control/guard_first.py``); ``clock`` (optional) times
+    the evaluations."""
     col = tr.collision
     if col is None or not (col.needs_prediction or col.has_constraints):
         return None, None
     fun = col.bodies.clearances_fun
     if codegen is None:
-        return ClearanceMap(col.bodies, fun), None
+        return ClearanceMap(col.bodies, fun, clock), None
     lib = compile_library(fun.name(), [fun], codegen)
-    compiled = ClearanceMap(col.bodies, lib.functions[fun.name()])
+    compiled = ClearanceMap(col.bodies, lib.functions[fun.name()], clock)
     return compiled, codegen_entry(lib.path, fun.name())
 
 

@@ -40,9 +40,12 @@ class Command:
             the time and the obstacles, so a real-time loop runs it before the measurement:
             this is the measurement-to-command latency. ``None`` for other backends.
         compiled_time_ms: for ``rti``, the part of the step inside its linearisations' and
-            QPs' calls [ms]; the rest of ``solve_time_ms`` is the controller's and the
-            backend's Python and their small compiled kernels (the guard's motion, the
-            distances, …). ``None`` for other backends.
+            QPs' calls [ms]. ``None`` for other backends.
+        kernel_time_ms: the part inside the controller's and the backend's small compiled
+            kernels [ms]: the bounds, the clamp, the guard's chain and motions, the reference
+            rows, the kinematics along a plan, the obstacle-row screening. What is left of
+            ``solve_time_ms`` after both is Python (with a few C routines called among the
+            NumPy: the dense clouds' point distances).
     """
 
     v: np.ndarray
@@ -58,6 +61,7 @@ class Command:
     platform_velocity: np.ndarray | None = None
     feedback_time_ms: float | None = None
     compiled_time_ms: float | None = None
+    kernel_time_ms: float = 0.0
 
     @property
     def ok(self) -> bool:

@@ -34,6 +34,7 @@ from cnmpc.control.reference_rows import SplineRows
 from cnmpc.control.safety import brake_within_limits, decelerate
 from cnmpc.control.warm_start import Shift, shift_guess, shift_index
 from cnmpc.errors import InputError
+from cnmpc.native_clock import NativeClock
 from cnmpc.ocp import point_distances
 from cnmpc.ocp.collision_bodies import SphereClearances
 from cnmpc.ocp.obstacles import Obstacles, slot_clearances
@@ -151,13 +152,17 @@ class Controller:
         self._first: Backend | None = None  # warm_up_solver's, built at the first warm_up
         self._split = isinstance(self.backend, SplitBackend)  # real-time iteration: see step()
         self._p = np.zeros(self.transcription.params.size)
+        # The time of the step inside the compiled kernels below (Command.kernel_time_ms).
+        self._kernel_clock = clock = NativeClock()
         codegen = codegen_choice(None)
         points_at, points_entry = _points_at(problem, codegen)
-        self._positions = PointMap(points_at)  # Q (m, n) -> (m, nR, 3) [m]
+        self._positions = PointMap(points_at, clock)  # Q (m, n) -> (m, nR, 3) [m]
         self._d_min = np.array([tp.d_min for tp in planned.test_points])
         # Sphere clearances (slot choice and guard, ~5 calls per step), compiled where generated
         # code is on by default ($CNMPC_CODEGEN, a working compiler), else interpreted.
-        self._spheres, spheres_entry = compiled_sphere_clearances(self.transcription, codegen)
+        self._spheres, spheres_entry = compiled_sphere_clearances(
+            self.transcription, codegen, clock
+        )
         self._collision_clearances = collision_clearances(self.transcription, self._spheres)
         self._dv_max = self.transcription.dv_max
         # Stage index blocks (N+1, nx) and (N, nu), stacked once: step() is sub-millisecond.
@@ -175,14 +180,14 @@ class Controller:
         # the same bits).
         lib, robot = kernels.library(), problem.robot
         self._ramp_brake = kernels.RampBrake(
-            guard_ramp, self._dv_max, robot.v_max, self._guard_times, lib
+            guard_ramp, self._dv_max, robot.v_max, self._guard_times, lib, clock
         )
         self._clamp = kernels.Clamp(
-            robot.q_min, robot.q_max, robot.v_max, problem.Ts, self._dv_max, lib
+            robot.q_min, robot.q_max, robot.v_max, problem.Ts, self._dv_max, lib, clock
         )
-        self._bounds = kernels.Bounds(self.transcription, lib)
+        self._bounds = kernels.Bounds(self.transcription, lib, clock)
         self._guard_first = self._compiled_guard(points_entry, spheres_entry)
-        self._spline_rows = _spline_rows(problem)
+        self._spline_rows = _spline_rows(problem, clock)
         self.reset()
 
     def _compiled_guard(
@@ -203,7 +208,9 @@ class Controller:
             size = self.transcription.collision.bodies.clearances_fun.nnz_out(0)
             extra = Extra(spheres, size, columns)
         entry = self._ramp_brake.entry
-        return guard_first(entry, points if points_checked else None, self._d_min, extra)
+        return guard_first(
+            entry, points if points_checked else None, self._d_min, extra, self._kernel_clock
+        )
 
     @property
     def robot(self):
@@ -293,6 +300,7 @@ class Controller:
         """
         t_start = time.perf_counter()
         compiled_s = getattr(self.backend, "compiled_time_s", None)  # rti's running total [s]
+        kernel_s = self._kernel_time_s()
         robot, tr, pb = self.robot, self.transcription, self.problem
         q = robot.check_q(q)
         t = finite_time(t)
@@ -387,6 +395,7 @@ class Controller:
             compiled_time_ms=(
                 None if compiled_s is None else (self.backend.compiled_time_s - compiled_s) * 1e3
             ),
+            kernel_time_ms=(self._kernel_time_s() - kernel_s) * 1e3,
             iterations=res.iterations,
             q_pred=X,
             v_pred=V,
@@ -396,6 +405,11 @@ class Controller:
         )
 
     # -- helpers ------------------------------------------------------------------------------
+    def _kernel_time_s(self) -> float:
+        """The running total of the time inside the compiled kernels, the controller's and
+        the backend's (its obstacle-row screening) [s]."""
+        return self._kernel_clock.total_s + getattr(self.backend, "kernel_time_s", 0.0)
+
     def _guarded(
         self, v: np.ndarray, q: np.ndarray, last: np.ndarray, obs: Obstacles, t: float
     ) -> tuple[np.ndarray, float]:
@@ -627,14 +641,16 @@ def _points_at(
     return lib.functions[fun.name()], codegen_entry(lib.path, fun.name())
 
 
-def _spline_rows(problem: Problem) -> SplineRows | None:
-    """The reference rows in C for a trajectory of time-stamped poses (its spline), or
-    ``None`` (a pose target, a path, a callable trajectory, no C compiler)."""
+def _spline_rows(problem: Problem, clock: NativeClock | None = None) -> SplineRows | None:
+    """The reference rows in C for a trajectory of time-stamped poses (its spline), timed by
+    ``clock``, or ``None`` (a pose target, a path, a callable trajectory, no C compiler)."""
     task = problem.task
     if not isinstance(task, Trajectory) or task.spline is None:
         return None
     lib = reference_rows_c.library()
-    return None if lib is None else SplineRows(task.spline, problem.horizon, problem.Ts, lib)
+    if lib is None:
+        return None
+    return SplineRows(task.spline, problem.horizon, problem.Ts, lib, clock)
 
 
 def _scaled_check(

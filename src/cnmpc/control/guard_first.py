@@ -25,6 +25,7 @@ import numpy as np
 from cnmpc import native_build
 from cnmpc.control.clearance_guard import TOLERANCE
 from cnmpc.control.kernels import RampEntry
+from cnmpc.native_clock import NativeClock, timed
 from cnmpc.ocp import point_distances
 from cnmpc.solvers.codegen_entry import CodegenEntry
 
@@ -82,7 +83,8 @@ class GuardFirst:
     motion that ``v`` starts (the decision of ``guard_velocity``'s usual step, the same
     margin), else ``None``.
 
-    Built by :func:`guard_first` (``None`` where it cannot be).
+    Built by :func:`guard_first` (``None`` where it cannot be); ``clock`` (optional) times
+    the C calls.
     """
 
     def __init__(
@@ -92,6 +94,7 @@ class GuardFirst:
         d_min: np.ndarray,
         extra: Extra | None,
         lib: ctypes.CDLL,
+        clock: NativeClock | None = None,
     ) -> None:
         n, nr = ramp.inputs.shape[1], len(d_min) if fk is not None else 0
         first = point_distances.library()
@@ -123,7 +126,7 @@ class GuardFirst:
             None, self._P.ctypes.data, TOLERANCE, 0.0, 0, 0, -1, 0,
         )  # fmt: skip
         self._ref = ctypes.byref(self._call)
-        self._fn = lib.cnmpc_guard_first_call
+        self._fn = timed(lib.cnmpc_guard_first_call, clock)
         self._clear_now: float | None = None
 
     def __call__(
@@ -212,13 +215,14 @@ def guard_first(
     fk: CodegenEntry | None,
     d_min: np.ndarray,
     extra: Extra | None = None,
+    clock: NativeClock | None = None,
 ) -> GuardFirst | None:
     """The compiled first check of obstacle points (with their kinematics ``fk``) and extra
     pairs, either or both; ``None`` without the pieces it chains (no compiler, nothing to
-    check)."""
+    check); ``clock`` (optional) times its C calls."""
     lib = library()
     if ramp is None or lib is None or point_distances.library() is None:
         return None
     if (fk is None or not len(d_min)) and extra is None:
         return None
-    return GuardFirst(ramp, fk, d_min, extra, lib)
+    return GuardFirst(ramp, fk, d_min, extra, lib, clock)

@@ -24,6 +24,7 @@ from cnmpc import native_build
 from cnmpc.control.clearance_guard import Motion
 from cnmpc.control.guard_motion import ramp_and_brake
 from cnmpc.control.safety import clamp_velocity
+from cnmpc.native_clock import NativeClock, timed
 from cnmpc.ocp.transcription import BRAKE_SLACK, Transcription
 from cnmpc.servo.ramp import RampTimes
 
@@ -92,7 +93,8 @@ def _array(x: np.ndarray, dtype: type = float) -> tuple[np.ndarray, int]:
 class Clamp:
     """``(v, q, v_last) -> v``: :func:`~cnmpc.control.safety.clamp_velocity` with the
     acceleration limits, for fixed joint limits [rad or m], velocity limits and changes per
-    sample [rad/s or m/s] and sample time ``Ts`` [s]."""
+    sample [rad/s or m/s] and sample time ``Ts`` [s]; ``clock`` (optional) times the C
+    calls."""
 
     def __init__(
         self,
@@ -102,6 +104,7 @@ class Clamp:
         Ts: float,
         dv_max: np.ndarray,
         lib: ctypes.CDLL | None,
+        clock: NativeClock | None = None,
     ) -> None:
         self._limits = (q_min, q_max, v_max, Ts, dv_max)
         self._lib = lib
@@ -116,7 +119,7 @@ class Clamp:
         self._call = _ClampCall(n, base, base + step, lo, hi, vm, float(Ts), base + 2 * step,
                                 dv, self._out.ctypes.data)  # fmt: skip
         self._ref = ctypes.byref(self._call)
-        self._fn = lib.cnmpc_clamp_call
+        self._fn = timed(lib.cnmpc_clamp_call, clock)
 
     def __call__(self, v: np.ndarray, q: np.ndarray, v_last: np.ndarray) -> np.ndarray:
         if self._lib is None:
@@ -152,7 +155,8 @@ class RampEntry(NamedTuple):
 class RampBrake:
     """The guard's motions (:func:`~cnmpc.control.guard_motion.ramp_and_brake`) for fixed
     ramps, changes per sample ``dv`` and limits ``v_max`` [rad/s or m/s] and instants
-    ``times`` (samples + 1, instants) [s]; :meth:`motion` gives the one from a measurement."""
+    ``times`` (samples + 1, instants) [s]; :meth:`motion` gives the one from a measurement.
+    ``clock`` (optional) times the C calls made from Python."""
 
     def __init__(
         self,
@@ -161,6 +165,7 @@ class RampBrake:
         v_max: np.ndarray,
         times: np.ndarray,
         lib: ctypes.CDLL | None,
+        clock: NativeClock | None = None,
     ) -> None:
         self._fixed = (ramp, dv, v_max, times)
         self._lib = lib
@@ -183,7 +188,8 @@ class RampBrake:
             float(ramp.Ts), *ptr[2:], self._V.ctypes.data, self._Q.ctypes.data,
         )  # fmt: skip
         self._ref = ctypes.byref(self._call)
-        self._fn = lib.cnmpc_ramp_brake_call
+        self._raw = lib.cnmpc_ramp_brake_call  # its address goes to C callers (entry)
+        self._fn = timed(self._raw, clock)
 
     @property
     def entry(self) -> RampEntry | None:
@@ -191,7 +197,7 @@ class RampBrake:
         without a compiler."""
         if self._lib is None:
             return None
-        fn = ctypes.cast(self._fn, ctypes.c_void_p).value or 0
+        fn = ctypes.cast(self._raw, ctypes.c_void_p).value or 0
         tau = np.ascontiguousarray(self._times, dtype=float).reshape(-1)
         return RampEntry(fn, ctypes.addressof(self._call), self._in, self._Q, tau, self._m)
 
@@ -214,9 +220,11 @@ class RampBrake:
 class Bounds:
     """``(q0, theta0, v0) -> (lbw, ubw)``: :meth:`Transcription.bounds
     <cnmpc.ocp.transcription.Transcription.bounds>` of ``tr``, with the joints' return
-    trajectories, in one call."""
+    trajectories, in one call; ``clock`` (optional) times the C calls."""
 
-    def __init__(self, tr: Transcription, lib: ctypes.CDLL | None) -> None:
+    def __init__(
+        self, tr: Transcription, lib: ctypes.CDLL | None, clock: NativeClock | None = None
+    ) -> None:
         self._tr, self._lib = tr, lib
         if lib is None:
             return
@@ -245,7 +253,7 @@ class Bounds:
             q_max, BRAKE_SLACK, float(tr.problem.Ts), out, out + 8 * tr.n_w,
         )  # fmt: skip
         self._ref = ctypes.byref(self._call)
-        self._fn = lib.cnmpc_bounds_call
+        self._fn = timed(lib.cnmpc_bounds_call, clock)
 
     def __call__(
         self, q0: np.ndarray, theta0: float, v0: np.ndarray

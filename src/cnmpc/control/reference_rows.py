@@ -21,6 +21,7 @@ from pathlib import Path
 import numpy as np
 
 from cnmpc import native_build
+from cnmpc.native_clock import NativeClock, timed
 from cnmpc.tasks.spline import PoseSpline
 
 SOURCE = Path(__file__).with_name("reference_rows.c")
@@ -65,15 +66,23 @@ class SplineRows:
         N: stages of the horizon.
         Ts: sample time [s].
         lib: :func:`library`'s kernel (not ``None``).
+        clock: times the C calls (optional).
     """
 
-    def __init__(self, spline: PoseSpline, N: int, Ts: float, lib: ctypes.CDLL) -> None:
+    def __init__(
+        self,
+        spline: PoseSpline,
+        N: int,
+        Ts: float,
+        lib: ctypes.CDLL,
+        clock: NativeClock | None = None,
+    ) -> None:
         knots, coeffs = spline.pieces
         # C-ready copies, kept alive here; their addresses taken once (~1 µs each).
         self._knots = np.ascontiguousarray(knots, dtype=float)
         self._coeffs = np.ascontiguousarray(coeffs, dtype=float)
         self._out = np.zeros((N, 12))
-        self._fn = lib.cnmpc_reference_rows_call
+        self._fn = timed(lib.cnmpc_reference_rows_call, clock)
         self._call = _RowsCall(int(N), 0.0, float(Ts), len(self._knots), self._knots.ctypes.data,
                                self._coeffs.ctypes.data, self._out.ctypes.data)  # fmt: skip
         self._ref = ctypes.byref(self._call)

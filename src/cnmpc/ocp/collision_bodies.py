@@ -16,6 +16,7 @@ from typing import NamedTuple
 import casadi as cs
 import numpy as np
 
+from cnmpc.native_clock import NativeClock
 from cnmpc.ocp.problem import Problem
 from cnmpc.robot.point_map import ColumnMap, PointMap
 from cnmpc.scene import Scene, signed_distance
@@ -115,16 +116,19 @@ class ClearanceMap:
         bodies: the spheres whose clearances ``fun`` gives.
         fun: ``q -> (P + n_prim·ms) × 1`` as ``bodies.clearances_fun``; default that one
             (interpreted).
+        clock: times the evaluations (optional).
     """
 
-    def __init__(self, bodies: Bodies, fun: cs.Function | None = None) -> None:
+    def __init__(
+        self, bodies: Bodies, fun: cs.Function | None = None, clock: NativeClock | None = None
+    ) -> None:
         fun = bodies.clearances_fun if fun is None else fun
         ref = bodies.clearances_fun
         if fun.size_in(0) != ref.size_in(0) or fun.size_out(0) != ref.size_out(0):
             raise ValueError(f"{fun.name()}: not the signature of {ref.name()}")
         self.bodies = bodies
         self.fun = fun
-        self._map = ColumnMap(fun)
+        self._map = ColumnMap(fun, clock)
 
     def __call__(self, Q: np.ndarray) -> SphereClearances:
         b = self.bodies

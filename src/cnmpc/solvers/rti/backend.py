@@ -25,6 +25,7 @@ import numpy as np
 
 from cnmpc._validate import all_finite
 from cnmpc.errors import InputError
+from cnmpc.native_clock import NativeClock
 from cnmpc.ocp.transcription import Transcription
 from cnmpc.solvers.base import Guess, SolveResult
 from cnmpc.solvers.codegen import CodegenOptions, codegen_choice, compile_library
@@ -73,6 +74,8 @@ class RtiBackend:
         setup_time_s: the whole constructor: CasADi Functions, QP solver, any compiling [s].
         compiled_time_s: a running total of the time inside the linearisation's and the QPs'
             calls [s]; a caller takes differences (``Command.compiled_time_ms``).
+        kernel_time_s: the same for the backend's other compiled kernels (the obstacle-row
+            screening) [s] (``Command.kernel_time_ms``).
     """
 
     name = "rti"
@@ -155,10 +158,13 @@ class RtiBackend:
             self._rescue = Evaluator(hpipm, rebind=True)
             for name, array in self._qp.ins.items():
                 self._rescue.share(name, array)
+        self._kernel_clock = NativeClock()
         self._fill = (
             None
             if self._screen is None
-            else ScreenKernel(self._screen, self._lin.outs, self._qp.ins, screen_library())
+            else ScreenKernel(
+                self._screen, self._lin.outs, self._qp.ins, screen_library(), self._kernel_clock
+            )
         )
         self._fast = None if fb is None else CompiledFeedback(fb, self._qp.ins, self._lin.ins["w"])
         # The whole step in C: the generated linearisation, then HPIPM's generated feedback
@@ -178,6 +184,11 @@ class RtiBackend:
         self.build_time_s = compile_s  # the Backend protocol's meaning: C generation + gcc
         self.compiled_time_s = 0.0
         self.setup_time_s = time.perf_counter() - t0
+
+    @property
+    def kernel_time_s(self) -> float:
+        """A running total of the time inside the screening's C calls [s]."""
+        return self._kernel_clock.total_s
 
     # -- the split ----------------------------------------------------------------------------
     def prepare(self, p: np.ndarray, guess: Guess) -> None:

@@ -18,6 +18,7 @@ from pathlib import Path
 import numpy as np
 
 from cnmpc import native_build
+from cnmpc.native_clock import NativeClock, timed
 from cnmpc.solvers.rti.screening import Screen
 
 SOURCE = Path(__file__).with_name("screen_kernel.c")
@@ -59,7 +60,8 @@ class ScreenKernel:
     """``() -> rows``: this preparation's screened QP, from the linearisation's outputs
     ``lin_outs`` (``a``, ``lba``, ``uba`` of the full QP) into the QP's inputs ``qp_ins``
     (those of the screened one), both arrays fixed for the kernel's life. Returns each
-    screened row's full row (an array overwritten by the next call)."""
+    screened row's full row (an array overwritten by the next call). ``clock`` (optional)
+    times the C calls."""
 
     def __init__(
         self,
@@ -67,6 +69,7 @@ class ScreenKernel:
         lin_outs: Mapping[str, np.ndarray],
         qp_ins: Mapping[str, np.ndarray],
         lib: ctypes.CDLL | None,
+        clock: NativeClock | None = None,
     ) -> None:
         self._screen, self._lin, self._qp, self._lib = screen, lin_outs, qp_ins, lib
         # int64 (the C kernel's long long): NumPy indexes by it without a conversion
@@ -88,7 +91,7 @@ class ScreenKernel:
                                  qp_ins["a"].ctypes.data, qp_ins["lba"].ctypes.data,
                                  qp_ins["uba"].ctypes.data)  # fmt: skip
         self._ref = ctypes.byref(self._call)
-        self._fn = lib.cnmpc_screen_call
+        self._fn = timed(lib.cnmpc_screen_call, clock)
 
     def __call__(self) -> np.ndarray:
         if self._lib is not None:
