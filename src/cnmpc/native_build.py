@@ -18,6 +18,9 @@ import subprocess
 import tempfile
 from collections.abc import Mapping, Sequence
 from pathlib import Path
+from typing import NamedTuple
+
+import numpy as np
 
 from cnmpc.cache_dir import cache_dir
 from cnmpc.errors import CnmpcError
@@ -31,6 +34,28 @@ Signatures = Mapping[str, tuple[object, list[object]]]
 #: (``-ffp-contract=off``) and no fast math, so that each operation rounds as NumPy's does
 #: (the controller's kernels, the reference rows).
 SAME_BITS_FLAGS: tuple[str, ...] = ("-O2", "-ffp-contract=off", "-fPIC", "-shared")
+
+
+class KernelEntry(NamedTuple):
+    """A compiled kernel as other C code calls it: ``int fn(const void *call)`` on its
+    argument struct, and the arrays that struct points at (the wrapper keeps them alive).
+
+    Attributes:
+        fn: the function [address].
+        call: its argument [address].
+        inputs: what the caller writes before a call.
+        output: what the call writes.
+    """
+
+    fn: int
+    call: int
+    inputs: np.ndarray
+    output: np.ndarray
+
+
+def address(fn: object) -> int:
+    """A ctypes function's address."""
+    return ctypes.cast(fn, ctypes.c_void_p).value or 0
 
 
 def struct_fields(*groups: tuple[type, str]) -> list[tuple[str, type]]:

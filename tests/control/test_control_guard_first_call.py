@@ -155,6 +155,7 @@ def _commands(
     sc = get_scenario(name)
     ctl = Controller(sc.problem, solver="rti")
     assert ctl._guard_first is not None
+    ctl._usual = None  # the guard's own paths compared (the usual step: test_control_usual_step)
     if not chained:
         ctl._guard_first = None
     calls = []

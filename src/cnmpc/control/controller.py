@@ -12,7 +12,7 @@ import numpy as np
 
 from cnmpc import limits
 from cnmpc._validate import all_finite, as_array, finite_time, in_range
-from cnmpc.control import kernels
+from cnmpc.control import kernels, usual_step
 from cnmpc.control import reference_rows as reference_rows_c
 from cnmpc.control.budget import as_budget
 from cnmpc.control.clearance_guard import (
@@ -32,6 +32,7 @@ from cnmpc.control.guard_first import Extra, GuardFirst, guard_first
 from cnmpc.control.guard_motion import brake_times
 from cnmpc.control.reference_rows import SplineRows
 from cnmpc.control.safety import brake_within_limits, decelerate
+from cnmpc.control.usual_step import Stop, UsualStep
 from cnmpc.control.warm_start import Shift, shift_guess, shift_index
 from cnmpc.errors import InputError
 from cnmpc.native_clock import NativeClock
@@ -188,6 +189,7 @@ class Controller:
         self._bounds = kernels.Bounds(self.transcription, lib, clock)
         self._guard_first = self._compiled_guard(points_entry, spheres_entry)
         self._spline_rows = _spline_rows(problem, clock)
+        self._usual = self._build_usual()
         self.reset()
 
     def _compiled_guard(
@@ -315,31 +317,44 @@ class Controller:
             self._expected = None  # another command moved the robot
         N, n = pb.horizon, robot.n_joints
 
-        guess = self._warm_guess(q, t)
-        refs = None if pb.is_path else self._references(t)
-        predicted = None
-        if tr.params.n_points and len(obs) > tr.params.slots:
-            predicted = self._predicted_points(guess.w)
-        spheres = self._predicted_clearances(guess.w)
-        tr.pack_params(
-            self._p,
-            home=robot.home,
-            ref_rows=refs,
-            obstacles=obs,
-            predicted_points=predicted,
-            predicted_clearances=spheres,
-        )
-        if self._split:  # linearise at the shifted guess: needs no measurement (docs/solvers.md)
-            self._prepare(guess)
-        t_feedback = time.perf_counter()  # from here on the step needs the measured q
-        lbw, ubw = self._bounds(q, self._theta, self._last_v)
-        res = self._solve(lbw, ubw, guess)
+        res: SolveResult | None = None
+        predicted = spheres = None
+        if self._usual_applies(t, obs):  # the usual step in one C call, the same bits
+            refs = None if pb.is_path else self._references(t)
+            tr.pack_params(self._p, home=robot.home, ref_rows=refs, obstacles=obs)
+            stop, t_feedback = self._run_usual(q, t, obs)
+            if stop is Stop.DONE and not self._late(t_start):
+                return self._usual_command(q, t, t_start, t_feedback, compiled_s, kernel_s)
+            guess = Guess(self._usual.shifted.copy())
+            if stop is not Stop.LIN_FAILED:  # the QP ran: its result, as feedback() gives it
+                lbw, ubw = self._usual.bounds[0].copy(), self._usual.bounds[1].copy()
+                res = self.backend.usual_result(stop is not Stop.QP_FAILED, lbw, ubw, t_feedback)
+        else:
+            guess = self._warm_guess(q, t)
+            refs = None if pb.is_path else self._references(t)
+            if tr.params.n_points and len(obs) > tr.params.slots:
+                predicted = self._predicted_points(guess.w)
+            spheres = self._predicted_clearances(guess.w)
+            tr.pack_params(
+                self._p,
+                home=robot.home,
+                ref_rows=refs,
+                obstacles=obs,
+                predicted_points=predicted,
+                predicted_clearances=spheres,
+            )
+            # Linearise at the shifted guess: needs no measurement (docs/solvers.md).
+            if self._split:
+                self._prepare(guess)
+            t_feedback = time.perf_counter()  # from here on the step needs the measured q
+        if res is None:
+            lbw, ubw = self._bounds(q, self._theta, self._last_v)
+            res = self._solve(lbw, ubw, guess)
         slotted = predicted is not None or spheres is not None
         if slotted and res.success and all_finite(res.w) and self._time_for_another(t_start):
             res = self._resolve_if_slots_change(res, obs, refs, lbw, ubw, predicted is not None)
 
-        elapsed = (time.perf_counter() - t_start) * 1e3
-        late = self.max_solve_time is not None and elapsed > self.max_solve_time
+        late = self._late(t_start)
         w = res.w
         finite = all_finite(w)
         V = tr.velocities(w) if finite else np.zeros((N, n))
@@ -404,7 +419,115 @@ class Controller:
             platform_velocity=robot.platform_command(q, v),
         )
 
+    # -- the usual step in C -------------------------------------------------------------------
+    def _build_usual(self) -> UsualStep | None:
+        """The usual step in one C call (:mod:`.usual_step`) where this controller's steps can
+        take it: the ``rti`` backend at one riccati QP a step, everything it chains compiled,
+        no obstacle slots chosen along the plan (the dense clouds', the sphere pairs') and a
+        compiled first check wherever the guard checks anything."""
+        usual_parts = getattr(self.backend, "usual_parts", None)
+        col = self.transcription.collision
+        lib, casadi = usual_step.library(), usual_step.casadi_buffer_entry()
+        if not self._split or usual_parts is None or lib is None or casadi is None:
+            return None
+        if (col is not None and col.needs_prediction) or self._bounds.entry is None:
+            return None
+        guarded = self._collision_clearances is not None or (
+            self.problem.obstacles.mode.constraint and len(self._d_min) > 0
+        )
+        if guarded and self._guard_first is None:
+            return None
+        parts = usual_parts(self._bounds.entry.output)
+        if parts is None:
+            return None
+        return UsualStep(lib, casadi, parts, self.transcription, self._shifts[1], self._p,
+                         self._bounds, self._clamp, self._guard_first)  # fmt: skip
+
+    def _usual_applies(self, t: float, obs: Obstacles) -> bool:
+        """Whether this step is a usual one: warm from the last plan one sample ago, with no
+        more obstacle points than slots."""
+        if self._usual is None or self._guess is None:
+            return False
+        params = self.transcription.params
+        if params.n_points and len(obs) > params.slots:
+            return False
+        return round((t - self._guess_t) / self.problem.Ts) == 1
+
+    def _run_usual(self, q: np.ndarray, t: float, obs: Obstacles) -> tuple[Stop, float]:
+        """The C call of a usual step (the guard armed as :meth:`_guarded` would call it),
+        its time booked; where it stopped, and when its feedback began
+        (a ``perf_counter`` time [s])."""
+        check = self._guard_checks(obs)
+        if check:
+            checked = obs if self.problem.obstacles.mode.constraint else self._no_obstacles
+            margin = TRACKING_DECAY * self._track_margin
+            self._guard_first.arm(self._expected_q(t), checked.points, margin, checked.velocities)
+        u = self._usual
+        stop = u(q, self._last_v, self._guess.w, self._theta, check_guard=check)
+        t_feedback = time.perf_counter() - u.feedback_s
+        self.backend.took_usual(u.compiled_s, qp_ran=stop is not Stop.LIN_FAILED)
+        self._kernel_clock.total_s += u.kernel_s
+        return stop, t_feedback
+
+    def _usual_command(
+        self,
+        q: np.ndarray,
+        t: float,
+        t_start: float,
+        t_feedback: float,
+        compiled_s: float,
+        kernel_s: float,
+    ) -> Command:
+        """The command of a usual step the C call finished: what :meth:`step`'s Python path
+        does after a solved QP whose command the guard finds clear, on the call's results."""
+        u, tr, pb = self._usual, self.transcription, self.problem
+        w, V = u.w.copy(), u.V.copy()
+        self._guess_t = t
+        self._guess = Guess(w, u.lam_w.copy(), u.lam_g.copy())
+        self._plan = V[1:].copy()
+        v_theta = 0.0
+        if pb.is_path:  # IPOPT may overshoot a bound by its relaxation (1e-8)
+            u_theta = float(w[self._ui[0, tr.stage.v_theta]])
+            v_theta = _clip(u_theta, pb.v_theta_min, pb.v_theta_max)
+        margin = TRACKING_DECAY * self._track_margin
+        self._track_margin = self._guard_first.finish(u.guard_ok) if u.checked else margin
+        v = self._last_v = u.v.copy()
+        q_next = u.q_next.copy()
+        self._expected = (t + pb.Ts, q_next)
+        theta_now = self._theta
+        if pb.is_path:
+            task = pb.task
+            self._theta = _clip(theta_now + pb.Ts * v_theta, task.theta_min, task.theta_max)
+        t_end = time.perf_counter()
+        return Command(
+            v=v,
+            q_next=q_next.copy(),
+            status=StepStatus.SOLVED,
+            solver_status="qp_solved",
+            solve_time_ms=(t_end - t_start) * 1e3,
+            feedback_time_ms=(t_end - t_feedback) * 1e3,
+            compiled_time_ms=(self.backend.compiled_time_s - compiled_s) * 1e3,
+            kernel_time_ms=(self._kernel_time_s() - kernel_s) * 1e3,
+            iterations=1,
+            q_pred=u.X.copy(),
+            v_pred=V,
+            theta=theta_now if pb.is_path else None,
+            v_theta=v_theta if pb.is_path else None,
+            platform_velocity=self.robot.platform_command(q, v),
+        )
+
     # -- helpers ------------------------------------------------------------------------------
+    def _late(self, t_start: float) -> bool:
+        """Whether the step has run past ``max_solve_time`` since ``t_start`` [s]."""
+        if self.max_solve_time is None:
+            return False
+        return (time.perf_counter() - t_start) * 1e3 > self.max_solve_time
+
+    def _guard_checks(self, obs: Obstacles) -> bool:
+        """Whether the guard checks anything this step (else it passes the command)."""
+        constraint = self.problem.obstacles.mode.constraint
+        return self._collision_clearances is not None or bool(constraint and len(obs))
+
     def _kernel_time_s(self) -> float:
         """The running total of the time inside the compiled kernels, the controller's and
         the backend's (its obstacle-row screening) [s]."""
@@ -420,7 +543,7 @@ class Controller:
         extra = self._collision_clearances
         margin, expected = TRACKING_DECAY * self._track_margin, self._expected_q(t)
         constraint = self.problem.obstacles.mode.constraint
-        if extra is None and not (constraint and len(obs)):  # nothing to check
+        if not self._guard_checks(obs):  # nothing to check
             self._track_margin = margin
             return v, 1.0
         first, checked = self._guard_first, obs if constraint else self._no_obstacles

@@ -126,8 +126,59 @@ class GuardFirst:
             None, self._P.ctypes.data, TOLERANCE, 0.0, 0, 0, -1, 0,
         )  # fmt: skip
         self._ref = ctypes.byref(self._call)
-        self._fn = timed(lib.cnmpc_guard_first_call, clock)
+        self._raw = lib.cnmpc_guard_first_call
+        self._fn = timed(self._raw, clock)
         self._clear_now: float | None = None
+
+    @property
+    def entry(self) -> native_build.KernelEntry:
+        """The check for a caller in C: inputs the rows q, v_last, v; the rest of the call
+        from :meth:`arm`; its result is :meth:`finish`'s ``ok``."""
+        call = ctypes.addressof(self._call)
+        fn = native_build.address(self._raw)
+        return native_build.KernelEntry(fn, call, self._ramp.inputs, self._P)
+
+    def arm(
+        self,
+        expected: np.ndarray | None,
+        points: np.ndarray,
+        margin: float,
+        velocities: np.ndarray | None = None,
+        *,
+        stop_early: bool = False,
+    ) -> None:
+        """Everything of the next call but q, v_last and v (see :meth:`__call__`)."""
+        call = self._call
+        if expected is None:
+            call.h = 1
+        else:
+            self._expected[:] = expected
+            call.h = 2
+        m = len(points)
+        if m and not self._P.shape[1]:
+            raise ValueError(f"{m} obstacle points for a check built without test points")
+        if m > len(self._O):  # grown once to the largest cloud seen
+            self._O, self._V = np.zeros((m, 3)), np.zeros((m, 3))
+            call.O, self._V_at = self._O.ctypes.data, self._V.ctypes.data
+        self._O[:m] = points
+        if velocities is None:
+            call.V = None
+        else:
+            self._V[:m] = velocities
+            call.V = self._V_at
+        call.m, call.margin = m, margin
+        call.early = int(stop_early)
+
+    def finish(self, ok: int) -> float | None:
+        """The decision of a call that returned ``ok`` (after :meth:`arm`)."""
+        call = self._call
+        early = bool(call.early)
+        call.early = 0
+        if ok == -1:
+            raise MemoryError("the guard's first check: out of memory")
+        if not early:
+            self._clear_now = call.margin if ok == 1 or (ok == 0 and call.clear_now) else None
+        return call.margin if ok == 1 else None
 
     def __call__(
         self,
@@ -160,35 +211,10 @@ class GuardFirst:
                 :attr:`extra` then hold only the configurations evaluated, and
                 :attr:`clear_now` keeps the last full call's.
         """
-        call = self._call
         inputs = self._ramp.inputs
         inputs[0], inputs[1], inputs[2] = q, v_last, v
-        if expected is None:
-            call.h = 1
-        else:
-            self._expected[:] = expected
-            call.h = 2
-        m = len(points)
-        if m and not self._P.shape[1]:
-            raise ValueError(f"{m} obstacle points for a check built without test points")
-        if m > len(self._O):  # grown once to the largest cloud seen
-            self._O, self._V = np.zeros((m, 3)), np.zeros((m, 3))
-            call.O, self._V_at = self._O.ctypes.data, self._V.ctypes.data
-        self._O[:m] = points
-        if velocities is None:
-            call.V = None
-        else:
-            self._V[:m] = velocities
-            call.V = self._V_at
-        call.m, call.margin = m, margin
-        call.early = int(stop_early)
-        ok = self._fn(self._ref)
-        call.early = 0
-        if ok == -1:
-            raise MemoryError("the guard's first check: out of memory")
-        if not stop_early:
-            self._clear_now = call.margin if ok == 1 or (ok == 0 and call.clear_now) else None
-        return call.margin if ok == 1 else None
+        self.arm(expected, points, margin, velocities, stop_early=stop_early)
+        return self.finish(self._fn(self._ref))
 
     @property
     def clear_now(self) -> float | None:

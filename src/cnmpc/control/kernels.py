@@ -119,7 +119,17 @@ class Clamp:
         self._call = _ClampCall(n, base, base + step, lo, hi, vm, float(Ts), base + 2 * step,
                                 dv, self._out.ctypes.data)  # fmt: skip
         self._ref = ctypes.byref(self._call)
-        self._fn = timed(lib.cnmpc_clamp_call, clock)
+        self._raw = lib.cnmpc_clamp_call
+        self._fn = timed(self._raw, clock)
+
+    @property
+    def entry(self) -> native_build.KernelEntry | None:
+        """The compiled clamp for a caller in C (inputs: the rows v, q, v_last), or ``None``
+        without a compiler."""
+        if self._lib is None:
+            return None
+        call = ctypes.addressof(self._call)
+        return native_build.KernelEntry(native_build.address(self._raw), call, self._in, self._out)
 
     def __call__(self, v: np.ndarray, q: np.ndarray, v_last: np.ndarray) -> np.ndarray:
         if self._lib is None:
@@ -253,7 +263,21 @@ class Bounds:
             q_max, BRAKE_SLACK, float(tr.problem.Ts), out, out + 8 * tr.n_w,
         )  # fmt: skip
         self._ref = ctypes.byref(self._call)
-        self._fn = timed(lib.cnmpc_bounds_call, clock)
+        self._raw = lib.cnmpc_bounds_call
+        self._fn = timed(self._raw, clock)
+
+    @property
+    def entry(self) -> native_build.KernelEntry | None:
+        """The compiled bounds for a caller in C (inputs: the rows q0, v0; output: the rows
+        lbw, ubw; θ0 from :meth:`set_theta0`), or ``None`` without a compiler."""
+        if self._lib is None:
+            return None
+        call = ctypes.addressof(self._call)
+        return native_build.KernelEntry(native_build.address(self._raw), call, self._in, self._out)
+
+    def set_theta0(self, theta0: float) -> None:
+        """The path parameter the entry's next call pins (compiled only)."""
+        self._call.theta0 = theta0
 
     def __call__(
         self, q0: np.ndarray, theta0: float, v0: np.ndarray

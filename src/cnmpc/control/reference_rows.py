@@ -82,10 +82,22 @@ class SplineRows:
         self._knots = np.ascontiguousarray(knots, dtype=float)
         self._coeffs = np.ascontiguousarray(coeffs, dtype=float)
         self._out = np.zeros((N, 12))
-        self._fn = timed(lib.cnmpc_reference_rows_call, clock)
+        self._raw = lib.cnmpc_reference_rows_call
+        self._fn = timed(self._raw, clock)
         self._call = _RowsCall(int(N), 0.0, float(Ts), len(self._knots), self._knots.ctypes.data,
                                self._coeffs.ctypes.data, self._out.ctypes.data)  # fmt: skip
         self._ref = ctypes.byref(self._call)
+
+    @property
+    def entry(self) -> native_build.KernelEntry:
+        """The kernel for a caller in C (output: the rows (N, 12); the time from
+        :meth:`set_time`)."""
+        fn = native_build.address(self._raw)
+        return native_build.KernelEntry(fn, ctypes.addressof(self._call), self._out, self._out)
+
+    def set_time(self, t: float) -> None:
+        """The time [s] of the entry's next call."""
+        self._call.t = t
 
     def __call__(self, t: float) -> np.ndarray:
         """The rows at ``t`` [s] (a new array)."""

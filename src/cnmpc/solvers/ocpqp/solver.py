@@ -19,6 +19,7 @@ from typing import Any
 import casadi as cs
 import numpy as np
 
+from cnmpc import native_build
 from cnmpc.errors import BackendUnavailableError, CnmpcError, InputError
 from cnmpc.solvers.ocpqp import native
 from cnmpc.solvers.shared_arrays import check_shareable
@@ -274,6 +275,36 @@ class OcpQp:
             *outs, _ptr(self._w_next), ctypes.addressof(self._finite),
         )  # fmt: skip
         self._feedback_ref = ctypes.byref(self._feedback_call)
+
+    def feedback_entry(self, bounds: np.ndarray) -> tuple[native_build.KernelEntry, int, int]:
+        """:meth:`feedback` for a caller in C that writes the variable bounds into ``bounds``
+        (2, n_w) (``lbw``, ``ubw``; kept alive by the caller), once every array is bound
+        (:meth:`bind_point`, :meth:`share`): the entry (output: the step), and the addresses of
+        the flag "solved with a finite step" (int) and of the status (int) it writes. After a
+        call, :meth:`took` records its status as :meth:`feedback` does."""
+        check_shareable("bounds", bounds, np.zeros((2, self._bounds.shape[1])))
+        data = tuple(_ptr(self.ins[n]) for n in INPUTS)
+        outs = tuple(_ptr(self.outs[n]) for n in OUTPUTS)
+        b = _ptr(bounds)
+        self._entry_call = native.FeedbackCall(
+            self._handle.value, *data, _ptr(self._point), b, b + 8 * bounds.shape[1],
+            *outs, _ptr(self._w_next), ctypes.addressof(self._finite),
+        )  # fmt: skip
+        self._entry_status = ctypes.c_int(-1)
+        fn = native_build.address(self._feedback)
+        entry = native_build.KernelEntry(
+            fn, ctypes.addressof(self._entry_call), bounds, self._w_next
+        )
+        return entry, ctypes.addressof(self._finite), ctypes.addressof(self._entry_status)
+
+    @property
+    def step(self) -> np.ndarray:
+        """The last :meth:`feedback`'s step (a buffer the next call overwrites)."""
+        return self._w_next
+
+    def took(self) -> None:
+        """Record the status of the last call through :meth:`feedback_entry`."""
+        self.status = int(self._entry_status.value)
 
     def bind_point(self, w: np.ndarray) -> None:
         """Read :meth:`feedback`'s linearisation point from ``w`` (owned by the caller)."""

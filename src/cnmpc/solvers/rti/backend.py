@@ -18,13 +18,14 @@ import time
 from collections.abc import Mapping
 from dataclasses import replace
 from pathlib import Path
-from typing import Any
+from typing import Any, NamedTuple
 
 import casadi as cs
 import numpy as np
 
 from cnmpc._validate import all_finite
 from cnmpc.errors import InputError
+from cnmpc.native_build import KernelEntry
 from cnmpc.native_clock import NativeClock
 from cnmpc.ocp.transcription import Transcription
 from cnmpc.solvers.base import Guess, SolveResult
@@ -58,6 +59,37 @@ EXACT_FLOOR = 1e-6  # eigenvalue floor of the convexified exact Hessian (demonst
 #: mobile-trajectory-constrained against 0.126 ms at the library's default -O1, for a first
 #: build of 7.6 s against 3.0 s (-O3: 0.092 ms, 9.1 s; 2026-12-18, docs/solvers.md).
 STAGE_FLAGS: tuple[str, ...] = ("-O2", "-march=native")
+
+
+class UsualParts(NamedTuple):
+    """What a caller in C needs to run a one-QP step's preparation and feedback
+    (:meth:`RtiBackend.usual_parts`, the controller's ``control/usual_step.py``).
+
+    Attributes:
+        w, p: the linearisation's inputs (n_w,), (n_p,); ``w`` is the QP's linearisation
+            point.
+        lin_buffer: the linearisation's ``casadi::FunctionBuffer`` [address].
+        screen: the obstacle-row screening, or ``None`` (no screening).
+        qp: the riccati feedback, reading the variable bounds from the array given.
+        qp_finite, qp_status: where it writes "solved with a finite step" and its status
+            (int) [addresses].
+        lam_a, lam_x: the QP rows' and variables' multipliers it writes.
+        sign: the QP rows' signs against the NLP's (:class:`~.layout.QpLayout`).
+        rows: each QP row's NLP row (the screening's, overwritten by each call), or ``None``
+            without screening.
+    """
+
+    w: np.ndarray
+    p: np.ndarray
+    lin_buffer: int
+    screen: KernelEntry | None
+    qp: KernelEntry
+    qp_finite: int
+    qp_status: int
+    lam_a: np.ndarray
+    lam_x: np.ndarray
+    sign: np.ndarray
+    rows: np.ndarray | None
 
 
 class RtiBackend:
@@ -185,6 +217,44 @@ class RtiBackend:
         self.compiled_time_s = 0.0
         self.setup_time_s = time.perf_counter() - t0
 
+    def usual_parts(self, bounds: np.ndarray) -> UsualParts | None:
+        """The pieces of :meth:`prepare` and :meth:`feedback` for a caller that chains them in
+        C with the variable bounds in ``bounds`` (2, n_w), where a step is exactly one
+        linearisation and one riccati QP (no SQP iterations, no damping, the Gauss–Newton
+        Hessian, the riccati solver compiled, the screening compiled if any); else ``None``.
+        After such a call, :meth:`took_usual` does the bookkeeping."""
+        qp = self._qp
+        plain = self._merit is None and self._exact is None and self._damping.value == 0.0
+        if not (self._riccati and self._fast is None and plain):
+            return None
+        screen = None if self._fill is None else self._fill.entry
+        if self._fill is not None and screen is None:
+            return None
+        entry, finite, status = qp.feedback_entry(bounds)
+        lin = self._lin
+        rows = None if self._fill is None else self._fill.rows
+        return UsualParts(lin.ins["w"], lin.ins["p"], lin.buffer_address, screen, entry,
+                          finite, status, qp.outs["lam_a"], qp.outs["lam_x"], self.layout.sign,
+                          rows)  # fmt: skip
+
+    def took_usual(self, compiled_s: float, qp_ran: bool) -> None:
+        """After a C call through :meth:`usual_parts`: its time inside the linearisation and
+        the QP [s] (its caller counts the kernels'), and whether the QP ran."""
+        self.compiled_time_s += compiled_s
+        self._ready = False
+        if qp_ran:
+            self._qp.took()
+
+    def usual_result(
+        self, solved: bool, lbw: np.ndarray, ubw: np.ndarray, t0: float
+    ) -> SolveResult:
+        """The result of the QP a C call through :meth:`usual_parts` ran, as :meth:`feedback`
+        gives it: its step if ``solved`` (with a finite step), else a failure rescued by HPIPM
+        as there, for the bounds it used."""
+        if solved:
+            return self._solved(self._qp.step.copy(), self._qp.outs, t0)
+        return self._after_qp(lbw, ubw, t0)
+
     @property
     def kernel_time_s(self) -> float:
         """A running total of the time inside the screening's C calls [s]."""
@@ -263,6 +333,12 @@ class RtiBackend:
             t1 = time.perf_counter()
             qp()  # in place, no DM (see buffers.Evaluator's ``rebind``)
             self.compiled_time_s += time.perf_counter() - t1
+        return self._after_qp(lbw, ubw, t0)
+
+    def _after_qp(self, lbw: np.ndarray, ubw: np.ndarray, t0: float) -> SolveResult:
+        """The result of a QP that ran on the prepared data: riccati's failure rescued by
+        HPIPM, or another solver's step clipped to the bounds."""
+        qp, w = self._qp, self._lin.ins["w"]
         stats = qp.stats()
         if not stats.get("success", False) and stats.get("retryable") and self._rescue is not None:
             qp = self._rescue  # reads the same arrays

@@ -7,6 +7,8 @@ memory we own instead: inputs and outputs are the nonzeros of each argument, in 
 
 from __future__ import annotations
 
+import ctypes
+
 import casadi as cs
 import numpy as np
 
@@ -47,6 +49,14 @@ class Evaluator:
             self._bind_outputs()
         self._eval()
         return self._buf.ret()
+
+    @property
+    def buffer_address(self) -> int:
+        """The ``casadi::FunctionBuffer`` this evaluates through [address], for a caller in C
+        (``casadi::_function_buffer_eval`` on it, then ``FunctionBuffer::ret``)."""
+        get = ctypes.pythonapi.PyCapsule_GetPointer
+        get.restype, get.argtypes = ctypes.c_void_p, [ctypes.py_object, ctypes.c_char_p]
+        return int(get(self._buf._self(), None))
 
     def stats(self) -> dict:
         return self._buf.stats()

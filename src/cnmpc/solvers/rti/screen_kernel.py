@@ -91,7 +91,23 @@ class ScreenKernel:
                                  qp_ins["a"].ctypes.data, qp_ins["lba"].ctypes.data,
                                  qp_ins["uba"].ctypes.data)  # fmt: skip
         self._ref = ctypes.byref(self._call)
-        self._fn = timed(lib.cnmpc_screen_call, clock)
+        self._raw = lib.cnmpc_screen_call
+        self._fn = timed(self._raw, clock)
+
+    @property
+    def entry(self) -> native_build.KernelEntry | None:
+        """The kernel for a caller in C (it writes the QP's inputs and :attr:`rows`), or
+        ``None`` without a compiler."""
+        if self._lib is None:
+            return None
+        fn, call = native_build.address(self._raw), ctypes.addressof(self._call)
+        return native_build.KernelEntry(fn, call, self._rows, self._rows)
+
+    @property
+    def rows(self) -> np.ndarray:
+        """Each screened row's full row, as the last call chose them (overwritten by the
+        next)."""
+        return self._rows
 
     def __call__(self) -> np.ndarray:
         if self._lib is not None:

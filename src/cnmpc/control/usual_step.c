@@ -1,0 +1,153 @@
+/* The controller's usual real-time step in one call (control/usual_step.py): the warm start
+ * shifted, the parameters, the linearisation (CasADi's FunctionBuffer), the obstacle-row
+ * screening, the bounds from the measurement, the riccati QP's feedback, the command clamped,
+ * the guard's first check and what the step returns. The pieces come in as function pointers
+ * to the libraries that own them, with their own argument structs; this file only chains
+ * them, in the order and on the numbers of Controller.step's Python path, so each keeps its
+ * own tests and its own bits. Where the step leaves the usual (the linearisation or the QP
+ * fails, the guard refuses the command), it stops and says where: the Python path goes on
+ * from there with everything done so far in place. */
+#include <stddef.h>
+#include <string.h>
+#include <time.h>
+
+typedef int (*call_fn)(const void *call);
+typedef void (*eval_fn)(void *buffer);
+typedef int (*ret_fn)(void *buffer);
+
+enum { DONE = 0, LIN_FAILED = 1, QP_FAILED = 2, PYTHON_FINISHES = 3 };
+
+typedef struct {
+  int n, n_w, n_g, n_p, N;
+  /* in, each step: the measurement and the last command */
+  const double *q, *v_last;
+  /* the shift: w_lin[i] = prev_w[shift_w[i]], then x_0's q and v pinned */
+  const double *prev_w;
+  const long long *shift_w, *q0_at, *v0_at;
+  double *w_lin; /* the linearisation's input w (the QP's linearisation point) */
+  /* the parameters (packed by the caller) copied into the linearisation's input */
+  const double *p;
+  double *p_lin;
+  /* the linearisation */
+  eval_fn lin_eval;
+  ret_fn lin_ret;
+  void *lin_buffer;
+  /* the screening (NULL: none) */
+  call_fn screen;
+  const void *screen_call;
+  /* the bounds (their inputs q0, v0 are rows of bounds_in; theta set by the caller) */
+  call_fn bounds;
+  const void *bounds_call;
+  double *bounds_in;
+  /* the QP's feedback (reads the bounds' output) and what it writes */
+  call_fn qp;
+  const void *qp_call;
+  const int *qp_finite;
+  const double *w_next, *lam_a;
+  int *qp_status;
+  /* the command: v_0 = w_next[v_first], clamped (its inputs v, q, v_last are rows of
+   * clamp_in), then the guard's check when check_guard (its inputs q, v_last, v are rows of
+   * guard_in; the rest of its call set by the caller) */
+  const long long *v_first;
+  call_fn clamp;
+  const void *clamp_call;
+  double *clamp_in;
+  const double *clamp_out;
+  call_fn guard;
+  const void *guard_call;
+  double *guard_in;
+  int check_guard;
+  int *guard_ok;
+  /* what the step returns: the plan's velocities (N, n) and joints (N+1, n), the NLP
+   * multipliers, q_next = q + half_Ts (v_last + v) */
+  const long long *v_plan, *q_plan;
+  double *V, *X;
+  const double *sign;
+  const long long *rows; /* the screened rows' full rows (n_rows), or NULL */
+  int n_rows;
+  double *lam_g;
+  double half_Ts;
+  double *q_next;
+  /* out: seconds inside the linearisation and the QP, inside the kernels, and from the
+   * bounds (where the step first needs the measurement) to the end of the call */
+  double compiled_s, kernel_s, feedback_s;
+} usual_step_t;
+
+static double now(void) {
+  struct timespec ts;
+  clock_gettime(CLOCK_MONOTONIC, &ts);
+  return (double)ts.tv_sec + 1e-9 * (double)ts.tv_nsec;
+}
+
+static int all_finite(const double *x, int n) {
+  for (int i = 0; i < n; i++)
+    if (!(x[i] - x[i] == 0.0)) return 0;
+  return 1;
+}
+
+int cnmpc_usual_step(usual_step_t *s) {
+  int n = s->n;
+  double kernel = 0.0, compiled = 0.0, t1;
+  s->compiled_s = s->kernel_s = s->feedback_s = 0.0;
+  /* the warm start */
+  for (int i = 0; i < s->n_w; i++) s->w_lin[i] = s->prev_w[s->shift_w[i]];
+  for (int j = 0; j < n; j++) {
+    s->w_lin[s->q0_at[j]] = s->q[j];
+    s->w_lin[s->v0_at[j]] = s->v_last[j];
+  }
+  memcpy(s->p_lin, s->p, sizeof(double) * (size_t)s->n_p);
+  /* the linearisation */
+  t1 = now();
+  s->lin_eval(s->lin_buffer);
+  int lin_status = s->lin_ret(s->lin_buffer);
+  compiled += now() - t1;
+  if (lin_status != 0) {
+    s->compiled_s = compiled, s->kernel_s = kernel;
+    return LIN_FAILED;
+  }
+  t1 = now();
+  if (s->screen) s->screen(s->screen_call);
+  double t_feedback = now();
+  /* the bounds from the measurement */
+  memcpy(s->bounds_in, s->q, sizeof(double) * (size_t)n);
+  memcpy(s->bounds_in + n, s->v_last, sizeof(double) * (size_t)n);
+  s->bounds(s->bounds_call);
+  double t2 = now();
+  kernel += t2 - t1;
+  *s->qp_status = s->qp(s->qp_call);
+  compiled += now() - t2;
+  s->compiled_s = compiled, s->kernel_s = kernel, s->feedback_s = now() - t_feedback;
+  if (!*s->qp_finite) return QP_FAILED;
+  if (!all_finite(s->w_next, s->n_w)) return PYTHON_FINISHES;
+  /* the command */
+  t1 = now();
+  for (int j = 0; j < n; j++) s->clamp_in[j] = s->w_next[s->v_first[j]];
+  memcpy(s->clamp_in + n, s->q, sizeof(double) * (size_t)n);
+  memcpy(s->clamp_in + 2 * n, s->v_last, sizeof(double) * (size_t)n);
+  s->clamp(s->clamp_call);
+  *s->guard_ok = 1;
+  if (s->check_guard) {
+    memcpy(s->guard_in, s->q, sizeof(double) * (size_t)n);
+    memcpy(s->guard_in + n, s->v_last, sizeof(double) * (size_t)n);
+    memcpy(s->guard_in + 2 * n, s->clamp_out, sizeof(double) * (size_t)n);
+    *s->guard_ok = s->guard(s->guard_call);
+  }
+  kernel += now() - t1;
+  s->kernel_s = kernel, s->feedback_s = now() - t_feedback;
+  if (*s->guard_ok != 1) return PYTHON_FINISHES;
+  /* what the step returns */
+  int N = s->N;
+  for (int i = 0; i < N * n; i++) s->V[i] = s->w_next[s->v_plan[i]];
+  for (int i = 0; i < (N + 1) * n; i++) s->X[i] = s->w_next[s->q_plan[i]];
+  if (s->rows) {
+    for (int i = 0; i < s->n_g; i++) s->lam_g[i] = 0.0;
+    for (int i = 0; i < s->n_rows; i++) s->lam_g[s->rows[i]] = s->lam_a[i];
+    for (int i = 0; i < s->n_g; i++) s->lam_g[i] *= s->sign[i];
+  } else {
+    for (int i = 0; i < s->n_g; i++) s->lam_g[i] = s->sign[i] * s->lam_a[i];
+  }
+  for (int j = 0; j < n; j++)
+    s->q_next[j] = s->q[j] + s->half_Ts * (s->v_last[j] + s->clamp_out[j]);
+  s->feedback_s = now() - t_feedback;
+  return DONE;
+}

@@ -1,0 +1,170 @@
+"""The usual step in one C call (``control/usual_step.py``) commands what the controller's
+Python path commands, bit for bit, and leaves the same state behind; where it stops (the QP
+fails, the linearisation fails, the guard refuses), the Python path goes on as it would have;
+it is off where a step is more than it chains."""
+
+from __future__ import annotations
+
+import ctypes
+import ctypes.util
+import dataclasses
+
+import numpy as np
+import pytest
+
+from cnmpc.control import Command, StepStatus
+from cnmpc.control import usual_step as usual_module
+from cnmpc.control.controller import Controller
+from cnmpc.control.usual_step import Stop
+from cnmpc.experiment import run_scenario
+from cnmpc.scenarios import get_scenario
+from cnmpc.solvers.codegen import CODEGEN_ENV
+from cnmpc.solvers.rti.buffers import Evaluator
+
+pytestmark = pytest.mark.skipif(
+    usual_module.library() is None or usual_module.casadi_buffer_entry() is None,
+    reason="needs a C compiler and CasADi's buffer entry points",
+)
+
+FIELDS = ("v", "q_next", "q_pred", "v_pred", "platform_velocity")
+
+
+def _loop(name, off=False, steps=None, solver_options=None, codegen=False):
+    """A closed loop's commands, the stops the C call took and the controller; with generated
+    code (the guard's first check needs the compiled kinematics) or interpreted."""
+    stops: list[Stop] = []
+    real = Controller._run_usual
+
+    def run(self, *args):
+        out = real(self, *args)
+        stops.append(out[0])
+        return out
+
+    with pytest.MonkeyPatch.context() as mp:
+        mp.setattr(Controller, "_run_usual", run)
+        mp.setenv(CODEGEN_ENV, "1" if codegen else "0")
+        if off:  # as without a compiler for it: the Python path throughout
+            mp.setattr(usual_module, "library", lambda: None)
+        commands: list[Command] = []
+        res = run_scenario(
+            get_scenario(name),
+            "rti",
+            steps,
+            solver_options=solver_options,
+            on_step=lambda k, cmd: commands.append(cmd),
+        )
+    return commands, stops, res.controller
+
+
+def _same(a: list[Command], b: list[Command]) -> None:
+    assert len(a) == len(b)
+    for k, (x, y) in enumerate(zip(a, b, strict=True)):
+        assert x.status == y.status and x.solver_status == y.solver_status, k
+        assert x.theta == y.theta and x.v_theta == y.v_theta, k
+        for field in FIELDS:
+            u, w = getattr(x, field), getattr(y, field)
+            if u is None:
+                assert w is None, (k, field)
+            else:
+                assert np.array_equal(u, w), (k, field, np.abs(u - w).max())
+
+
+@pytest.mark.parametrize(
+    ("name", "codegen"),
+    [
+        ("fixed-pose", False),
+        ("mobile-trajectory", False),
+        ("mobile-path", False),
+        ("fixed-pose-obstacles", True),
+        ("mobile-trajectory-constrained", True),
+    ],
+)
+def test_the_usual_step_commands_the_python_paths_bits(name, codegen):
+    """A pose, a spline trajectory, a path and its θ (the linearisation interpreted), and
+    obstacle points the guard checks (generated code): every command's bits, and the state
+    the next step starts from."""
+    fast, stops, ctl = _loop(name, steps=60, codegen=codegen)
+    slow, none, ref = _loop(name, off=True, steps=60, codegen=codegen)
+    assert ctl._usual is not None and ref._usual is None and not none
+    assert stops.count(Stop.DONE) >= 50  # the C call made nearly every step
+    _same(fast, slow)
+    for attr in ("w", "lam_w", "lam_g"):
+        assert np.array_equal(getattr(ctl._guess, attr), getattr(ref._guess, attr)), attr
+    assert np.array_equal(ctl._plan, ref._plan)
+    assert ctl._track_margin == ref._track_margin and ctl._theta == ref._theta
+    assert np.array_equal(ctl._expected[1], ref._expected[1])
+
+
+def test_a_guarded_step_goes_on_in_python():
+    """fixed-pose-obstacles has a step whose command the guard scales: the C call stops with
+    the QP's step and the guard's search runs in Python, with the same result."""
+    fast, stops, _ = _loop("fixed-pose-obstacles", codegen=True)
+    slow, _, _ = _loop("fixed-pose-obstacles", off=True, codegen=True)
+    assert Stop.PYTHON_FINISHES in stops
+    assert any(c.status is StepStatus.GUARDED for c in fast)
+    _same(fast, slow)
+
+
+def test_a_failed_qp_is_rescued_as_in_python():
+    """With one interior-point iteration allowed, the loop's first QPs fail: the C call stops
+    there and HPIPM's rescue, or the fallback, follows as on the Python path."""
+    opts = {"qp_options": {"iter_max": 1}}
+    fast, stops, ctl = _loop("fixed-pose", steps=25, solver_options=opts)
+    slow, _, ref = _loop("fixed-pose", off=True, steps=25, solver_options=opts)
+    assert Stop.QP_FAILED in stops and Stop.DONE in stops
+    assert ctl.backend.rescued == ref.backend.rescued > 0
+    _same(fast, slow)
+
+
+def test_a_failed_linearisation_falls_back_as_in_python(monkeypatch):
+    """From step 5 on the linearisation reports a failure, in C (CasADi's return code
+    replaced) and in Python (the evaluator's): both fall back on the plan, then stop,
+    with the same commands."""
+    libc = ctypes.CDLL(ctypes.util.find_library("c"))
+    nonzero = ctypes.cast(libc.abs, ctypes.c_void_p).value  # abs(buffer address) != 0
+
+    def failing(off: bool) -> list[Command]:
+        sc = get_scenario("fixed-pose")
+        with pytest.MonkeyPatch.context() as mp:
+            if off:
+                mp.setattr(usual_module, "library", lambda: None)
+            ctl = Controller(sc.problem, solver="rti")
+        q, t, out = sc.q0, 0.0, []
+        ctl.warm_up(q, t)
+        for k in range(10):
+            if k == 5 and ctl._usual is not None:  # CasADi's ret() -> nonzero
+                ctl._usual._call.lin_ret = nonzero
+            if k == 5:
+                lin, real = ctl.backend._lin, Evaluator.__call__
+
+                def fails(self, lin=lin, real=real):
+                    return 1 if self is lin else real(self)
+
+                monkeypatch.setattr(Evaluator, "__call__", fails)
+            cmd = ctl.step(q, t)
+            out.append(cmd)
+            q, t = cmd.q_next, t + sc.problem.Ts
+        monkeypatch.undo()
+        return out
+
+    fast, slow = failing(False), failing(True)
+    assert [c.status for c in fast[5:]][:2] == [StepStatus.FALLBACK] * 2
+    _same(fast, slow)
+
+
+def test_it_is_off_where_a_step_is_more_than_one_qp_or_chooses_slots_along_the_plan():
+    """SQP iterations (Np = 40's default), and sphere pairs chosen along the plan
+    (panda-self-collision): the Python path."""
+    sc = get_scenario("mobile-path")
+    long = Controller(dataclasses.replace(sc.problem, horizon=40), solver="rti")
+    assert long.backend.max_iterations > 1 and long._usual is None
+    assert Controller(get_scenario("panda-self-collision").problem, solver="rti")._usual is None
+    assert Controller(sc.problem, solver="rti")._usual is not None
+    assert Controller(sc.problem, solver="ipopt")._usual is None
+
+
+def test_the_guard_is_refused_where_it_was_not_built():
+    ctl = Controller(get_scenario("fixed-pose").problem, solver="rti")
+    q = get_scenario("fixed-pose").q0
+    with pytest.raises(ValueError, match="without the guard"):
+        ctl._usual(q, np.zeros(len(q)), ctl.transcription.hold(q), 0.0, check_guard=True)
