@@ -176,6 +176,7 @@ class Controller:
             point_distances.library()
         self._guard_times = brake_times(problem.Ts, GUARD_INSTANTS, BRAKE_SAMPLES)
         self._no_obstacles = Obstacles.coerce(None)  # what the guard checks in cost modes
+        self._constraint = problem.obstacles.mode.constraint  # a property: read once
         guard_ramp = RampTimes.at(problem.robot.j_max, problem.Ts, self._guard_times[0])
         # The guard's motion, the clamp and the bounds, compiled (NumPy without a compiler:
         # the same bits).
@@ -459,7 +460,7 @@ class Controller:
         (a ``perf_counter`` time [s])."""
         check = self._guard_checks(obs)
         if check:
-            checked = obs if self.problem.obstacles.mode.constraint else self._no_obstacles
+            checked = obs if self._constraint else self._no_obstacles
             margin = TRACKING_DECAY * self._track_margin
             self._guard_first.arm(self._expected_q(t), checked.points, margin, checked.velocities)
         u = self._usual
@@ -525,8 +526,7 @@ class Controller:
 
     def _guard_checks(self, obs: Obstacles) -> bool:
         """Whether the guard checks anything this step (else it passes the command)."""
-        constraint = self.problem.obstacles.mode.constraint
-        return self._collision_clearances is not None or bool(constraint and len(obs))
+        return self._collision_clearances is not None or bool(self._constraint and len(obs))
 
     def _kernel_time_s(self) -> float:
         """The running total of the time inside the compiled kernels, the controller's and
@@ -542,7 +542,7 @@ class Controller:
         hardest braking."""
         extra = self._collision_clearances
         margin, expected = TRACKING_DECAY * self._track_margin, self._expected_q(t)
-        constraint = self.problem.obstacles.mode.constraint
+        constraint = self._constraint
         if not self._guard_checks(obs):  # nothing to check
             self._track_margin = margin
             return v, 1.0

@@ -68,6 +68,8 @@ class _Call(ctypes.Structure):  # usual_step_t: the same fields in the same orde
     )
 
 
+_STOPS = tuple(Stop)  # by code: indexing is a tenth of Stop(code)
+
 _SIGNATURES: native_build.Signatures = {"cnmpc_usual_step": (_I, [ctypes.POINTER(_Call)])}
 
 
@@ -190,7 +192,7 @@ class UsualStep:
         self._bounds.set_theta0(theta)
         self._call.check_guard = int(check_guard)
         self.checked = check_guard
-        return Stop(self._fn(self._ref))
+        return _STOPS[self._fn(self._ref)]
 
     @property
     def compiled_s(self) -> float:
