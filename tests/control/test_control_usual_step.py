@@ -1,7 +1,8 @@
 """The usual step in one C call (``control/usual_step.py``) commands what the controller's
 Python path commands, bit for bit, and leaves the same state behind; where it stops (the QP
-fails, the linearisation fails, the guard refuses), the Python path goes on as it would have;
-it is off where a step is more than it chains."""
+fails, the linearisation fails, the guard refuses, the slots chosen along the new plan
+change), the Python path goes on as it would have; it is off where a step is more than one
+QP."""
 
 from __future__ import annotations
 
@@ -12,6 +13,7 @@ import dataclasses
 import numpy as np
 import pytest
 
+from cnmpc.bench.cloud import with_cloud
 from cnmpc.control import Command, StepStatus
 from cnmpc.control import usual_step as usual_module
 from cnmpc.control.controller import Controller
@@ -29,7 +31,7 @@ pytestmark = pytest.mark.skipif(
 FIELDS = ("v", "q_next", "q_pred", "v_pred", "platform_velocity")
 
 
-def _loop(name, off=False, steps=None, solver_options=None, codegen=False):
+def _loop(name, off=False, steps=None, solver_options=None, codegen=False, cloud=0):
     """A closed loop's commands, the stops the C call took and the controller; with generated
     code (the guard's first check needs the compiled kinematics) or interpreted."""
     stops: list[Stop] = []
@@ -46,8 +48,9 @@ def _loop(name, off=False, steps=None, solver_options=None, codegen=False):
         if off:  # as without a compiler for it: the Python path throughout
             mp.setattr(usual_module, "library", lambda: None)
         commands: list[Command] = []
+        sc = get_scenario(name)
         res = run_scenario(
-            get_scenario(name),
+            with_cloud(sc, cloud) if cloud else sc,
             "rti",
             steps,
             solver_options=solver_options,
@@ -152,13 +155,26 @@ def test_a_failed_linearisation_falls_back_as_in_python(monkeypatch):
     _same(fast, slow)
 
 
-def test_it_is_off_where_a_step_is_more_than_one_qp_or_chooses_slots_along_the_plan():
-    """SQP iterations (Np = 40's default), and sphere pairs chosen along the plan
-    (panda-self-collision): the Python path."""
+@pytest.mark.parametrize(
+    ("name", "cloud"),
+    [("panda-self-collision", 0), ("panda-table", 0), ("mobile-trajectory-constrained", 100)],
+)
+def test_slots_chosen_along_the_plan_stay_pythons_with_the_same_bits(name, cloud):
+    """The sphere pairs (self-collision, a table's primitives) and a 100-point cloud's points
+    chosen along the shifted plan before the call and along the new one after it: the same
+    commands, with and without the call, and the steps whose slots changed solved again."""
+    fast, stops, ctl = _loop(name, steps=40, codegen=True, cloud=cloud)
+    slow, none, ref = _loop(name, off=True, steps=40, codegen=True, cloud=cloud)
+    assert ctl._usual is not None and not none and stops.count(Stop.DONE) >= 30
+    _same(fast, slow)
+    assert np.array_equal(ctl._guess.lam_g, ref._guess.lam_g)
+
+
+def test_it_is_off_where_a_step_is_more_than_one_qp():
+    """SQP iterations (Np = 40's default) and the NLP backends: the Python path."""
     sc = get_scenario("mobile-path")
     long = Controller(dataclasses.replace(sc.problem, horizon=40), solver="rti")
     assert long.backend.max_iterations > 1 and long._usual is None
-    assert Controller(get_scenario("panda-self-collision").problem, solver="rti")._usual is None
     assert Controller(sc.problem, solver="rti")._usual is not None
     assert Controller(sc.problem, solver="ipopt")._usual is None
 

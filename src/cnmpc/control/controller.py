@@ -177,6 +177,8 @@ class Controller:
         self._guard_times = brake_times(problem.Ts, GUARD_INSTANTS, BRAKE_SAMPLES)
         self._no_obstacles = Obstacles.coerce(None)  # what the guard checks in cost modes
         self._constraint = problem.obstacles.mode.constraint  # a property: read once
+        col = self.transcription.collision
+        self._predicts = col is not None and col.needs_prediction  # sphere pairs along the plan
         guard_ramp = RampTimes.at(problem.robot.j_max, problem.Ts, self._guard_times[0])
         # The guard's motion, the clamp and the bounds, compiled (NumPy without a compiler:
         # the same bits).
@@ -319,12 +321,24 @@ class Controller:
         N, n = pb.horizon, robot.n_joints
 
         res: SolveResult | None = None
-        predicted = spheres = None
-        if self._usual_applies(t, obs):  # the usual step in one C call, the same bits
+        stop: Stop | None = None  # where the usual step's C call ended, if it ran
+        points_slotted = bool(tr.params.n_points) and len(obs) > tr.params.slots
+        if self._usual_applies(t):  # the usual step in one C call, the same bits
             refs = None if pb.is_path else self._references(t)
-            tr.pack_params(self._p, home=robot.home, ref_rows=refs, obstacles=obs)
+            shifted = self._shifted_w(q) if points_slotted or self._predicts else None
+            predicted = self._predicted_points(shifted) if points_slotted else None
+            spheres = self._predicted_clearances(shifted) if self._predicts else None
+            tr.pack_params(
+                self._p,
+                home=robot.home,
+                ref_rows=refs,
+                obstacles=obs,
+                predicted_points=predicted,
+                predicted_clearances=spheres,
+            )
             stop, t_feedback = self._run_usual(q, t, obs)
-            if stop is Stop.DONE and not self._late(t_start):
+            slotted = predicted is not None or spheres is not None
+            if stop is Stop.DONE and not slotted and not self._late(t_start):
                 return self._usual_command(q, t, t_start, t_feedback, compiled_s, kernel_s)
             guess = Guess(self._usual.shifted.copy())
             if stop is not Stop.LIN_FAILED:  # the QP ran: its result, as feedback() gives it
@@ -333,8 +347,7 @@ class Controller:
         else:
             guess = self._warm_guess(q, t)
             refs = None if pb.is_path else self._references(t)
-            if tr.params.n_points and len(obs) > tr.params.slots:
-                predicted = self._predicted_points(guess.w)
+            predicted = self._predicted_points(guess.w) if points_slotted else None
             spheres = self._predicted_clearances(guess.w)
             tr.pack_params(
                 self._p,
@@ -353,7 +366,11 @@ class Controller:
             res = self._solve(lbw, ubw, guess)
         slotted = predicted is not None or spheres is not None
         if slotted and res.success and all_finite(res.w) and self._time_for_another(t_start):
-            res = self._resolve_if_slots_change(res, obs, refs, lbw, ubw, predicted is not None)
+            again = self._resolve_if_slots_change(res, obs, refs, lbw, ubw, predicted is not None)
+            if again is res and stop is Stop.DONE and not self._late(t_start):
+                # The slots stay: the C call's command stands (its arrays are still this step's).
+                return self._usual_command(q, t, t_start, t_feedback, compiled_s, kernel_s)
+            res = again
 
         late = self._late(t_start)
         w = res.w
@@ -424,14 +441,14 @@ class Controller:
     def _build_usual(self) -> UsualStep | None:
         """The usual step in one C call (:mod:`.usual_step`) where this controller's steps can
         take it: the ``rti`` backend at one riccati QP a step, everything it chains compiled,
-        no obstacle slots chosen along the plan (the dense clouds', the sphere pairs') and a
-        compiled first check wherever the guard checks anything."""
+        and a compiled first check wherever the guard checks anything. The slots chosen along
+        the plan (a dense cloud's points, the sphere pairs) stay Python's, before the call and
+        after it (:meth:`_resolve_if_slots_change`)."""
         usual_parts = getattr(self.backend, "usual_parts", None)
-        col = self.transcription.collision
         lib, casadi = usual_step.library(), usual_step.casadi_buffer_entry()
         if not self._split or usual_parts is None or lib is None or casadi is None:
             return None
-        if (col is not None and col.needs_prediction) or self._bounds.entry is None:
+        if self._bounds.entry is None:
             return None
         guarded = self._collision_clearances is not None or (
             self.problem.obstacles.mode.constraint and len(self._d_min) > 0
@@ -444,15 +461,17 @@ class Controller:
         return UsualStep(lib, casadi, parts, self.transcription, self._shifts[1], self._p,
                          self._bounds, self._clamp, self._guard_first)  # fmt: skip
 
-    def _usual_applies(self, t: float, obs: Obstacles) -> bool:
-        """Whether this step is a usual one: warm from the last plan one sample ago, with no
-        more obstacle points than slots."""
+    def _usual_applies(self, t: float) -> bool:
+        """Whether this step is a usual one: warm from the last plan one sample ago."""
         if self._usual is None or self._guess is None:
             return False
-        params = self.transcription.params
-        if params.n_points and len(obs) > params.slots:
-            return False
         return round((t - self._guess_t) / self.problem.Ts) == 1
+
+    def _shifted_w(self, q: np.ndarray) -> np.ndarray:
+        """The last plan shifted by one sample as the warm start shifts it (its ``w``), for
+        choosing slots along it."""
+        prev = Guess(self._guess.w)
+        return shift_guess(self.transcription, prev, q, self._last_v, 1, self._shifts[1]).w
 
     def _run_usual(self, q: np.ndarray, t: float, obs: Obstacles) -> tuple[Stop, float]:
         """The C call of a usual step (the guard armed as :meth:`_guarded` would call it),

@@ -242,6 +242,8 @@ class RtiBackend:
         the QP [s] (its caller counts the kernels'), and whether the QP ran."""
         self.compiled_time_s += compiled_s
         self._ready = False
+        if self._fill is not None:  # the call screened: its rows, as _screened keeps them
+            self._rows = self._fill.rows
         if qp_ran:
             self._qp.took()
 
