@@ -10,8 +10,11 @@ already read and write, with the same inputs and so the same bits, and what the 
 leaves the usual, the C call stops and says where (:class:`Stop`), and the controller's Python
 path goes on from there.
 
-Built on first use with the C compiler (``native_build``); ``None`` without one, without
-CasADi's buffer entry points, or where a step is more than one QP (:func:`usual_step`).
+Built on first use with the C compiler (``native_build``); the controller does without it
+(its Python path) where there is no compiler, where CasADi does not export its buffer's entry
+points, or where a step is more than one QP. CasADi's evaluation reports a failure by its
+return code, which the call checks; it is not wrapped for C++ exceptions, which numeric
+evaluation does not raise.
 """
 
 from __future__ import annotations
@@ -145,7 +148,7 @@ class UsualStep:
         v_plan = xi[1:, tr.stage.v]  # as Transcription.velocities reads them
         ints = [shift.w, shift.q0, shift.v0, v_plan[0], v_plan, xi[:, :n]]
         self._ints = [_index(a) for a in ints]
-        self._rows = None if parts.rows is None else parts.rows
+        self._rows = parts.rows
         self._sign = np.ascontiguousarray(parts.sign, dtype=float).copy()
         self._keep = (parts, p, bounds, clamp, guard)  # alive while C holds their addresses
         sw, q0, v0, vf, vp, qp_ = (a.ctypes.data for a in self._ints)
