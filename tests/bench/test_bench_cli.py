@@ -155,6 +155,8 @@ def test_first_step_is_reported_apart(tmp_path, monkeypatch):
         (["--solvers", "nope"], "unknown solver 'nope'"),
         (["--json", "."], "--json must be a file path"),
         (["--markdown", "{file}/x.md"], "--markdown: cannot write"),
+        (["--pause-ms", "-1"], "--pause-ms must be in [0, 1000] ms, got -1"),
+        (["--pause-ms", "nan"], "--pause-ms must be in [0, 1000] ms, got nan"),
     ],
 )
 def test_bad_options_exit_2_with_one_line(argv, message, tmp_path, capsys):
@@ -170,6 +172,20 @@ def test_bad_options_exit_2_with_one_line(argv, message, tmp_path, capsys):
     err = capsys.readouterr().err.strip()
     assert len(err.splitlines()) == 1, err
     assert err.startswith("cnmpc: error:") and message in err
+
+
+def test_a_pause_between_steps_is_slept_and_in_the_command(tmp_path):
+    """--pause-ms sleeps between the control steps of every run (the step times then start
+    cold, as in a loop that waits for its cycle) and is part of the reproducing command."""
+    out = tmp_path / "b.json"
+    argv = ["bench", "--scenarios", "fixed-pose", "--solvers", "rti", "--steps", "5"]
+    t0 = time.perf_counter()
+    assert main([*argv, "--pause-ms", "40", "--json", str(out)]) == 0
+    wall = time.perf_counter() - t0
+    data = json.loads(out.read_text())
+    assert {r["solver"] for r in data["rows"]} == {"ipopt", "rti"}
+    assert wall >= 2 * 5 * 0.040  # two runs of five paused steps
+    assert "--pause-ms 40" in data["meta"]["command"]
 
 
 def test_default_scenarios_are_the_papers_and_the_self_collision_target():

@@ -5,11 +5,13 @@ from __future__ import annotations
 import argparse
 import os
 import shlex
+import time
 from pathlib import Path
 
 from cnmpc.errors import CnmpcError
 
 SWEEPS = ("none", "horizon", "obstacles", "all")
+MAX_PAUSE_MS = 1000.0  # a pause between steps longer than a second measures nothing more
 TABLE_WIDTH = 200  # characters, when stdout is a file or a pipe
 
 
@@ -45,6 +47,15 @@ def register(sub: argparse._SubParsersAction) -> argparse.ArgumentParser:
         default="none",
         help="also run the horizon sweep (Np = 10, 20, 40, 80), the obstacle sweep "
         "(0, 10, 100, 1000 extra points), or both [none]",
+    )
+    p.add_argument(
+        "--pause-ms",
+        type=float,
+        default=0.0,
+        metavar="MS",
+        help="sleep this long between control steps, as a loop that waits for its next cycle "
+        "does: the steps then start with the CPU's caches cold, as on a robot at 10 Hz [0: "
+        "back to back]",
     )
     p.add_argument("--json", type=Path, default=None, metavar="FILE", help="write every figure")
     p.add_argument(
@@ -82,6 +93,8 @@ def command_line(args: argparse.Namespace) -> str:
         parts += ["--steps", str(args.steps)]
     if args.sweep != "none":
         parts += ["--sweep", args.sweep]
+    if args.pause_ms:
+        parts += ["--pause-ms", f"{args.pause_ms:g}"]
     for opt in ("json", "markdown"):
         if getattr(args, opt) is not None:
             parts += [f"--{opt}", str(getattr(args, opt))]
@@ -110,6 +123,9 @@ def run(args: argparse.Namespace) -> int:
 
     if args.steps is not None and args.steps < 1:
         raise CnmpcError(f"--steps must be an integer ≥ 1, got {args.steps}")
+    if not 0.0 <= args.pause_ms <= MAX_PAUSE_MS:  # also NaN
+        raise CnmpcError(f"--pause-ms must be in [0, {MAX_PAUSE_MS:g}] ms, got {args.pause_ms:g}")
+    pause_s = args.pause_ms / 1e3
     _check_writable(args.json, "--json")
     _check_writable(args.markdown, "--markdown")
     scenarios = resolve_scenarios(_names(args.scenarios))
@@ -129,7 +145,13 @@ def run(args: argparse.Namespace) -> int:
             f"obst={case.obstacle_points} × {case.solver}"
         )
         with progress(label, steps) as advance:
-            rows.append(measure(case, on_step=lambda k, cmd: advance()))
+
+            def step(k: int, cmd: object, advance=advance) -> None:
+                advance()
+                if pause_s:
+                    time.sleep(pause_s)
+
+            rows.append(measure(case, on_step=step))
     rows = with_ratios(rows)
     slot_timing = time_slots() if args.sweep in ("obstacles", "all") else []
     fits = horizon_growth(rows)
