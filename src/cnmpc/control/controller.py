@@ -320,24 +320,30 @@ class Controller:
             self._expected = None  # another command moved the robot
         N, n = pb.horizon, robot.n_joints
 
+        # The usual step runs in one C call (the same bits), which shifts the last plan itself;
+        # Python shifts it here only where slots are chosen along it.
+        usual = self._usual_applies(t)
+        guess = None if usual else self._warm_guess(q, t)
+        points_slotted = bool(tr.params.n_points) and len(obs) > tr.params.slots
+        shifted = guess.w if guess is not None else None
+        if shifted is None and (points_slotted or self._predicts):
+            shifted = self._shifted_w(q)
+        refs = None if pb.is_path else self._references(t)
+        predicted = self._predicted_points(shifted) if points_slotted else None
+        spheres = self._predicted_clearances(shifted) if self._predicts else None
+        tr.pack_params(
+            self._p,
+            home=robot.home,
+            ref_rows=refs,
+            obstacles=obs,
+            predicted_points=predicted,
+            predicted_clearances=spheres,
+        )
+        slotted = predicted is not None or spheres is not None
         res: SolveResult | None = None
         stop: Stop | None = None  # where the usual step's C call ended, if it ran
-        points_slotted = bool(tr.params.n_points) and len(obs) > tr.params.slots
-        if self._usual_applies(t):  # the usual step in one C call, the same bits
-            refs = None if pb.is_path else self._references(t)
-            shifted = self._shifted_w(q) if points_slotted or self._predicts else None
-            predicted = self._predicted_points(shifted) if points_slotted else None
-            spheres = self._predicted_clearances(shifted) if self._predicts else None
-            tr.pack_params(
-                self._p,
-                home=robot.home,
-                ref_rows=refs,
-                obstacles=obs,
-                predicted_points=predicted,
-                predicted_clearances=spheres,
-            )
+        if usual:
             stop, t_feedback = self._run_usual(q, t, obs)
-            slotted = predicted is not None or spheres is not None
             if stop is Stop.DONE and not slotted and not self._late(t_start):
                 return self._usual_command(q, t, t_start, t_feedback, compiled_s, kernel_s)
             guess = Guess(self._usual.shifted.copy())
@@ -345,18 +351,6 @@ class Controller:
                 lbw, ubw = self._usual.bounds[0].copy(), self._usual.bounds[1].copy()
                 res = self.backend.usual_result(stop is not Stop.QP_FAILED, lbw, ubw, t_feedback)
         else:
-            guess = self._warm_guess(q, t)
-            refs = None if pb.is_path else self._references(t)
-            predicted = self._predicted_points(guess.w) if points_slotted else None
-            spheres = self._predicted_clearances(guess.w)
-            tr.pack_params(
-                self._p,
-                home=robot.home,
-                ref_rows=refs,
-                obstacles=obs,
-                predicted_points=predicted,
-                predicted_clearances=spheres,
-            )
             # Linearise at the shifted guess: needs no measurement (docs/solvers.md).
             if self._split:
                 self._prepare(guess)
@@ -364,7 +358,6 @@ class Controller:
         if res is None:
             lbw, ubw = self._bounds(q, self._theta, self._last_v)
             res = self._solve(lbw, ubw, guess)
-        slotted = predicted is not None or spheres is not None
         if slotted and res.success and all_finite(res.w) and self._time_for_another(t_start):
             again = self._resolve_if_slots_change(res, obs, refs, lbw, ubw, predicted is not None)
             if again is res and stop is Stop.DONE and not self._late(t_start):
