@@ -184,3 +184,35 @@ def test_the_guard_is_refused_where_it_was_not_built():
     q = get_scenario("fixed-pose").q0
     with pytest.raises(ValueError, match="without the guard"):
         ctl._usual(q, np.zeros(len(q)), ctl.transcription.hold(q), 0.0, check_guard=True)
+
+
+def _manual_loop(off: bool, every: int, **controller_options) -> list[Command]:
+    """fixed-pose-obstacles stepped by hand (the kinematic ramp), with another velocity sent
+    than the command on every ``every``-th step, as a real-time loop that sent a safe one."""
+    sc = get_scenario("fixed-pose-obstacles")
+    with pytest.MonkeyPatch.context() as mp:
+        mp.setenv(CODEGEN_ENV, "1")
+        if off:
+            mp.setattr(usual_module, "library", lambda: None)
+        ctl = Controller(sc.problem, solver="rti", **controller_options)
+    assert (ctl._usual is None) is off
+    q, t, v_sent, out = sc.q0.copy(), 0.0, None, []
+    ctl.warm_up(q, t, sc.obstacles(t))
+    for k in range(30):
+        cmd = ctl.step(q, t, sc.obstacles(t), v_sent=v_sent)
+        out.append(cmd)
+        v_sent = 0.5 * cmd.v if k % every == every - 1 else None
+        q, t = cmd.q_next, t + sc.problem.Ts
+    return out
+
+
+def test_a_velocity_sent_instead_of_the_command_is_planned_from_as_in_python():
+    _same(_manual_loop(False, 3), _manual_loop(True, 3))
+
+
+def test_a_late_step_falls_back_as_in_python():
+    """A budget no step meets: each solved step is discarded for the plan's next velocity,
+    then the stop, whichever path solved it."""
+    fast = _manual_loop(False, 1000, max_solve_time=1e-6)
+    assert {c.status for c in fast[1:]} <= {StepStatus.FALLBACK, StepStatus.STOPPING}
+    _same(fast, _manual_loop(True, 1000, max_solve_time=1e-6))
