@@ -331,13 +331,16 @@ class Controller:
         refs = None if pb.is_path else self._references(t)
         predicted = self._predicted_points(shifted) if points_slotted else None
         spheres = self._predicted_clearances(shifted) if self._predicts else None
+        # A usual step's parameters hold what never changes (home, the stage times, a pose
+        # target's references) from the step before, which packed them.
         tr.pack_params(
             self._p,
             home=robot.home,
-            ref_rows=refs,
+            ref_rows=None if usual and self._pose_refs is not None else refs,
             obstacles=obs,
             predicted_points=predicted,
             predicted_clearances=spheres,
+            constants=not usual,
         )
         slotted = predicted is not None or spheres is not None
         res: SolveResult | None = None

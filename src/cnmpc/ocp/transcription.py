@@ -347,6 +347,7 @@ class Transcription:
         predicted_points: np.ndarray | None = None,
         predicted_clearances: SphereClearances | None = None,
         ref_rows: np.ndarray | None = None,
+        constants: bool = True,
     ) -> np.ndarray:
         """Write the parameter vector into ``out`` (preallocated, length ``params.size``).
 
@@ -361,9 +362,13 @@ class Transcription:
             predicted_clearances: every sphere pair's and sphere's clearance over the last plan
                 (``Bodies.clearances_along``), to pick the nearest pairs and spheres per
                 primitive.
+            constants: write the blocks that never change (``home``, the stage times);
+                ``False`` where ``out`` holds them from an earlier call (the controller's
+                usual step).
         """
         lay = self.params
-        out[lay.home] = home
+        if constants:
+            out[lay.home] = home
         if ref_rows is not None:
             out[lay.refs] = np.asarray(ref_rows, dtype=float).ravel()
         elif refs is not None:
@@ -372,7 +377,8 @@ class Transcription:
             obs = obstacles if obstacles is not None else Obstacles(np.zeros((0, 3)))
             slots = out[lay.obstacles].reshape(lay.n_points, lay.slots, 7)  # of a 1-D out: a view
             write_slots(slots, predicted_points, obs, self.problem.Ts, far=FAR_AWAY)
-            out[lay.times] = self.stage_times
+            if constants:
+                out[lay.times] = self.stage_times
         if self.collision is not None:
             out[lay.collision] = self.collision.pack(out[lay.collision], predicted_clearances)
         return out
