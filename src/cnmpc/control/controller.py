@@ -480,9 +480,10 @@ class Controller:
             self._guard_first.arm(self._expected_q(t), checked.points, margin, checked.velocities)
         u = self._usual
         stop = u(q, self._last_v, self._guess.w, self._theta, check_guard=check)
-        t_feedback = time.perf_counter() - u.feedback_s
-        self.backend.took_usual(u.compiled_s, qp_ran=stop is not Stop.LIN_FAILED)
-        self._kernel_clock.total_s += u.kernel_s
+        times = u.times
+        t_feedback = time.perf_counter() - times.feedback_s
+        self.backend.took_usual(times.compiled_s, qp_ran=stop is not Stop.LIN_FAILED)
+        self._kernel_clock.total_s += times.kernel_s
         return stop, t_feedback
 
     def _usual_command(

@@ -23,6 +23,7 @@ import ctypes
 import functools
 from enum import IntEnum
 from pathlib import Path
+from typing import NamedTuple
 
 import casadi as cs
 import numpy as np
@@ -52,6 +53,14 @@ class Stop(IntEnum):
     LIN_FAILED = 1  #: the linearisation failed (nothing prepared)
     QP_FAILED = 2  #: the QP ran and did not give a finite step
     PYTHON_FINISHES = 3  #: the QP's step is there; the rest (the guard's search) is Python's
+
+
+class CallTimes(NamedTuple):
+    """Where the last call's time went [s] (``clock_gettime`` in C)."""
+
+    compiled_s: float  #: inside the linearisation and the QP
+    kernel_s: float  #: inside the kernels (screening, bounds, clamp, guard)
+    feedback_s: float  #: from the bounds (the first use of the measurement) to the end
 
 
 class _Call(ctypes.Structure):  # usual_step_t: the same fields in the same order
@@ -114,8 +123,7 @@ class UsualStep:
             multipliers (n_w,), (n_g,).
         shifted: the last plan shifted, where the QP is linearised (n_w,).
         bounds: the variable bounds it used (2, n_w).
-        compiled_s, kernel_s: the call's time inside the linearisation and the QP, and
-            inside the kernels [s]; feedback_s: from the bounds to the end [s].
+        times: where the last call's time went (:class:`CallTimes`).
         guard_ok: the guard's first check's result (1: clear); checked: whether the last
             call checked.
     """
@@ -198,16 +206,9 @@ class UsualStep:
         return _STOPS[self._fn(self._ref)]
 
     @property
-    def compiled_s(self) -> float:
-        return self._call.compiled_s
-
-    @property
-    def kernel_s(self) -> float:
-        return self._call.kernel_s
-
-    @property
-    def feedback_s(self) -> float:
-        return self._call.feedback_s
+    def times(self) -> CallTimes:
+        call = self._call
+        return CallTimes(call.compiled_s, call.kernel_s, call.feedback_s)
 
     @property
     def guard_ok(self) -> int:
