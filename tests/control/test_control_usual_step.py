@@ -19,9 +19,11 @@ from cnmpc.control import usual_step as usual_module
 from cnmpc.control.controller import Controller
 from cnmpc.control.usual_step import Stop
 from cnmpc.experiment import run_scenario
+from cnmpc.ocp.obstacles import Obstacles
 from cnmpc.scenarios import get_scenario
 from cnmpc.solvers.codegen import CODEGEN_ENV
 from cnmpc.solvers.rti.buffers import Evaluator
+from cnmpc.tasks import Trajectory
 
 pytestmark = pytest.mark.skipif(
     usual_module.library() is None or usual_module.casadi_buffer_entry() is None,
@@ -31,9 +33,10 @@ pytestmark = pytest.mark.skipif(
 FIELDS = ("v", "q_next", "q_pred", "v_pred", "platform_velocity")
 
 
-def _loop(name, off=False, steps=None, solver_options=None, codegen=False, cloud=0):
+def _loop(name, off=False, steps=None, solver_options=None, codegen=False, cloud=0, pairs=0):
     """A closed loop's commands, the stops the C call took and the controller; with generated
-    code (the guard's first check needs the compiled kinematics) or interpreted."""
+    code (the guard's first check needs the compiled kinematics) or interpreted; with
+    ``pairs`` slots for the sphere pairs instead of the scenario's."""
     stops: list[Stop] = []
     real = Controller._run_usual
 
@@ -49,6 +52,10 @@ def _loop(name, off=False, steps=None, solver_options=None, codegen=False, cloud
             mp.setattr(usual_module, "library", lambda: None)
         commands: list[Command] = []
         sc = get_scenario(name)
+        if pairs:
+            pb = sc.problem
+            settings = dataclasses.replace(pb.obstacles, self_slots=pairs)
+            sc = dataclasses.replace(sc, problem=dataclasses.replace(pb, obstacles=settings))
         res = run_scenario(
             with_cloud(sc, cloud) if cloud else sc,
             "rti",
@@ -80,17 +87,20 @@ def _same(a: list[Command], b: list[Command]) -> None:
         ("mobile-path", False),
         ("fixed-pose-obstacles", True),
         ("mobile-trajectory-constrained", True),
+        ("mobile-panda-trajectory", True),  # a moving point, its velocity packed too
     ],
 )
 def test_the_usual_step_commands_the_python_paths_bits(name, codegen):
     """A pose, a spline trajectory, a path and its θ (the linearisation interpreted), and
-    obstacle points the guard checks (generated code): every command's bits, and the state
-    the next step starts from."""
+    obstacle points the guard checks (generated code): every command's bits, the parameters
+    the call packed, and the state the next step starts from."""
     fast, stops, ctl = _loop(name, steps=60, codegen=codegen)
     slow, none, ref = _loop(name, off=True, steps=60, codegen=codegen)
     assert ctl._usual is not None and ref._usual is None and not none
+    assert ctl._usual.packs
     assert stops.count(Stop.DONE) >= 50  # the C call made nearly every step
     _same(fast, slow)
+    assert np.array_equal(ctl._p, ref._p)
     for attr in ("w", "lam_w", "lam_g"):
         assert np.array_equal(getattr(ctl._guess, attr), getattr(ref._guess, attr)), attr
     assert np.array_equal(ctl._plan, ref._plan)
@@ -156,15 +166,33 @@ def test_a_failed_linearisation_falls_back_as_in_python(monkeypatch):
 
 
 @pytest.mark.parametrize(
-    ("name", "cloud"),
-    [("panda-self-collision", 0), ("panda-table", 0), ("mobile-trajectory-constrained", 100)],
+    ("name", "pairs", "stop"),
+    [
+        ("panda-self-collision", 0, Stop.PYTHON_FINISHES),  # guarded steps
+        ("panda-table", 0, Stop.PYTHON_FINISHES),  # a table's spheres per primitive too
+        ("panda-pose-obstacles", 0, Stop.QP_FAILED),  # HPIPM's rescue, checked in Python
+        ("panda-self-collision", 1, Stop.SLOTS_MISSED),  # one pair slot: it often changes
+    ],
 )
-def test_slots_chosen_along_the_plan_stay_pythons_with_the_same_bits(name, cloud):
-    """The sphere pairs (self-collision, a table's primitives) and a 100-point cloud's points
-    chosen along the shifted plan before the call and along the new one after it: the same
-    commands, with and without the call, and the steps whose slots changed solved again."""
-    fast, stops, ctl = _loop(name, steps=40, codegen=True, cloud=cloud)
-    slow, none, ref = _loop(name, off=True, steps=40, codegen=True, cloud=cloud)
+def test_slots_chosen_in_the_call_are_pythons_with_the_same_bits(name, pairs, stop):
+    """The sphere pairs (and spheres per primitive) chosen by the call along the shifted
+    plan and checked along its QP's: the same commands as Python's choice, with and without
+    the call, the steps whose slots change solved again."""
+    fast, stops, ctl = _loop(name, steps=40, codegen=True, pairs=pairs)
+    slow, none, ref = _loop(name, off=True, steps=40, codegen=True, pairs=pairs)
+    assert ctl._usual is not None and ctl._usual.packs and not none
+    assert stops.count(Stop.DONE) >= 30 and stop in stops
+    _same(fast, slow)
+    assert np.array_equal(ctl._guess.lam_g, ref._guess.lam_g)
+    assert np.array_equal(ctl._p, ref._p)
+
+
+def test_a_clouds_slots_are_chosen_in_python_with_the_same_bits():
+    """A 100-point cloud's points chosen along the shifted plan before the call and along
+    the new one after it (more points than slots: Python chooses and packs)."""
+    name = "mobile-trajectory-constrained"
+    fast, stops, ctl = _loop(name, steps=40, codegen=True, cloud=100)
+    slow, none, ref = _loop(name, off=True, steps=40, codegen=True, cloud=100)
     assert ctl._usual is not None and not none and stops.count(Stop.DONE) >= 30
     _same(fast, slow)
     assert np.array_equal(ctl._guess.lam_g, ref._guess.lam_g)
@@ -216,3 +244,50 @@ def test_a_late_step_falls_back_as_in_python():
     fast = _manual_loop(False, 1000, max_solve_time=1e-6)
     assert {c.status for c in fast[1:]} <= {StepStatus.FALLBACK, StepStatus.STOPPING}
     _same(fast, _manual_loop(True, 1000, max_solve_time=1e-6))
+
+
+def _changing_points(off: bool) -> tuple[list[Command], np.ndarray]:
+    """fixed-pose-obstacles stepped by hand with its points changing in number (6 slots):
+    two, five moving, none, one, then two again; the commands and the last parameters."""
+    sc = get_scenario("fixed-pose-obstacles")
+    base = sc.obstacles(0.0).points
+    far = base + np.array([0.0, 0.0, 0.4])
+    moving = Obstacles(np.vstack([base, far, far[:1] + 0.1]), np.full((5, 3), 0.01))
+    scenes = [Obstacles(base), moving, None, Obstacles(far[:1]), Obstacles(base)]
+    with pytest.MonkeyPatch.context() as mp:
+        mp.setenv(CODEGEN_ENV, "1")
+        if off:
+            mp.setattr(usual_module, "library", lambda: None)
+        ctl = Controller(sc.problem, solver="rti")
+    q, t, out = sc.q0.copy(), 0.0, []
+    ctl.warm_up(q, t, scenes[0])
+    for k in range(25):
+        cmd = ctl.step(q, t, scenes[(k // 5) % len(scenes)])
+        out.append(cmd)
+        q, t = cmd.q_next, t + sc.problem.Ts
+    return out, ctl._p.copy()
+
+
+def test_points_that_change_in_number_are_packed_as_in_python():
+    """The call packs the slots of however many points there are, with or without velocities,
+    and parks the rest: the same parameters and commands as pack_params."""
+    (fast, p_fast), (slow, p_slow) = _changing_points(False), _changing_points(True)
+    _same(fast, slow)
+    assert np.array_equal(p_fast, p_slow)
+
+
+def test_the_call_packs_only_what_it_can(monkeypatch):
+    """A trajectory given as a callable has no spline for the C rows: Python packs its
+    references; the call refuses more points than slots (Python chooses them)."""
+    sc = get_scenario("mobile-trajectory")
+    spline_task = sc.problem.task
+    task = Trajectory.from_callable(spline_task.reference, spline_task.t_end)
+    ctl = Controller(dataclasses.replace(sc.problem, task=task), solver="rti")
+    assert ctl._usual is not None and not ctl._usual.packs
+    monkeypatch.setenv(CODEGEN_ENV, "1")  # the guard's check compiled: the call is built
+    ctl = Controller(get_scenario("fixed-pose-obstacles").problem, solver="rti")
+    q = get_scenario("fixed-pose-obstacles").q0
+    many = Obstacles(np.tile(np.array([[1.0, 1.0, 1.0]]), (7, 1)))
+    with pytest.raises(ValueError, match="7 obstacle points for 6 slots"):
+        ctl._usual(q, np.zeros(len(q)), ctl.transcription.hold(q), 0.0, check_guard=False,
+                   t=0.0, obstacles=many)  # fmt: skip

@@ -40,6 +40,7 @@ from cnmpc.ocp import point_distances
 from cnmpc.ocp.collision_bodies import SphereClearances
 from cnmpc.ocp.obstacles import Obstacles, slot_clearances
 from cnmpc.ocp.problem import Problem, with_room
+from cnmpc.ocp.slot_choice import slot_choice
 from cnmpc.ocp.transcription import reference_row, reference_rows, transcribe
 from cnmpc.robot.point_map import PointMap
 from cnmpc.servo.ramp import RampTimes
@@ -170,6 +171,10 @@ class Controller:
         self._xi = np.stack(self.transcription.x_idx)
         self._ui = np.stack(self.transcription.u_idx)
         self._qi = self._xi[:, : problem.robot.n_joints]  # joints of x_0..x_N in w
+        self._is_path = problem.is_path  # a property: read once
+        self._v_theta_at = (
+            int(self._ui[0, self.transcription.stage.v_theta]) if self._is_path else -1
+        )
         # Warm-start gathers by stages shifted; the usual one made now (0.2 ms), not at step 2.
         self._shifts: dict[int, Shift] = {1: shift_index(self.transcription, 1)}
         if problem.test_points:  # the guard's distance kernels loaded now, not at step 1
@@ -192,6 +197,9 @@ class Controller:
         self._bounds = kernels.Bounds(self.transcription, lib, clock)
         self._guard_first = self._compiled_guard(points_entry, spheres_entry)
         self._spline_rows = _spline_rows(problem, clock)
+        # The collision slots chosen along the plan in C (by the usual step's call).
+        block = self._p[self.transcription.params.collision]  # a view: C writes into _p
+        self._slot_choice = slot_choice(col, spheres_entry, problem.horizon + 1, block, clock)
         self._usual = self._build_usual()
         self.reset()
 
@@ -320,33 +328,25 @@ class Controller:
             self._expected = None  # another command moved the robot
         N, n = pb.horizon, robot.n_joints
 
-        # The usual step runs in one C call (the same bits), which shifts the last plan itself;
-        # Python shifts it here only where slots are chosen along it.
+        # The usual step runs in one C call (the same bits), which shifts the last plan itself
+        # and packs the parameters where no slot is chosen along the plan; Python shifts and
+        # packs here otherwise.
         usual = self._usual_applies(t)
         guess = None if usual else self._warm_guess(q, t)
         points_slotted = bool(tr.params.n_points) and len(obs) > tr.params.slots
-        shifted = guess.w if guess is not None else None
-        if shifted is None and (points_slotted or self._predicts):
-            shifted = self._shifted_w(q)
-        refs = None if pb.is_path else self._references(t)
-        predicted = self._predicted_points(shifted) if points_slotted else None
-        spheres = self._predicted_clearances(shifted) if self._predicts else None
-        # A usual step's parameters hold what never changes (home, the stage times, a pose
-        # target's references) from the step before, which packed them.
-        tr.pack_params(
-            self._p,
-            home=robot.home,
-            ref_rows=None if usual and self._pose_refs is not None else refs,
-            obstacles=obs,
-            predicted_points=predicted,
-            predicted_clearances=spheres,
-            constants=not usual,
-        )
-        slotted = predicted is not None or spheres is not None
+        packs = usual and self._usual.packs and not points_slotted
+        refs = predicted = spheres = None
+        if not packs:
+            refs, predicted, spheres = self._pack(q, t, obs, guess, usual, points_slotted)
+        slotted = predicted is not None or spheres is not None  # chosen along the plan here
         res: SolveResult | None = None
         stop: Stop | None = None  # where the usual step's C call ended, if it ran
         if usual:
-            stop, t_feedback = self._run_usual(q, t, obs)
+            stop, t_feedback = self._run_usual(q, t, obs, packs)
+            # Where the call chose the slots it checked them along its QP's plan too; a plan
+            # that missed one, or HPIPM's rescue of a failed QP, is checked here.
+            chose = packs and self._predicts
+            slotted = slotted or (chose and stop in (Stop.SLOTS_MISSED, Stop.QP_FAILED))
             if stop is Stop.DONE and not slotted and not self._late(t_start):
                 return self._usual_command(q, t, t_start, t_feedback, compiled_s, kernel_s)
             guess = Guess(self._usual.shifted.copy())
@@ -455,7 +455,8 @@ class Controller:
         if parts is None:
             return None
         return UsualStep(lib, casadi, parts, self.transcription, self._shifts[1], self._p,
-                         self._bounds, self._clamp, self._guard_first)  # fmt: skip
+                         self._bounds, self._clamp, self._guard_first,
+                         self._spline_rows, self._slot_choice)  # fmt: skip
 
     def _usual_applies(self, t: float) -> bool:
         """Whether this step is a usual one: warm from the last plan one sample ago."""
@@ -469,21 +470,61 @@ class Controller:
         prev = Guess(self._guess.w)
         return shift_guess(self.transcription, prev, q, self._last_v, 1, self._shifts[1]).w
 
-    def _run_usual(self, q: np.ndarray, t: float, obs: Obstacles) -> tuple[Stop, float]:
-        """The C call of a usual step (the guard armed as :meth:`_guarded` would call it),
-        its time booked; where it stopped, and when its feedback began
-        (a ``perf_counter`` time [s])."""
+    def _pack(
+        self,
+        q: np.ndarray,
+        t: float,
+        obs: Obstacles,
+        guess: Guess | None,
+        usual: bool,
+        points_slotted: bool,
+    ) -> tuple[np.ndarray | None, np.ndarray | None, SphereClearances | None]:
+        """The step's parameters packed in Python, the slots chosen along the plan shifted
+        (``guess``'s, or on a usual step the last one's); the reference rows, the test points
+        and the sphere clearances along that plan (``None`` where not used)."""
+        tr, pb = self.transcription, self.problem
+        shifted = guess.w if guess is not None else None
+        if shifted is None and (points_slotted or self._predicts):
+            shifted = self._shifted_w(q)
+        refs = None if pb.is_path else self._references(t)
+        predicted = self._predicted_points(shifted) if points_slotted else None
+        spheres = self._predicted_clearances(shifted) if self._predicts else None
+        # A usual step's parameters hold what never changes (home, the stage times, a pose
+        # target's references) from the step before, which packed them.
+        tr.pack_params(
+            self._p,
+            home=pb.robot.home,
+            ref_rows=None if usual and self._pose_refs is not None else refs,
+            obstacles=obs,
+            predicted_points=predicted,
+            predicted_clearances=spheres,
+            constants=not usual,
+        )
+        return refs, predicted, spheres
+
+    def _run_usual(
+        self, q: np.ndarray, t: float, obs: Obstacles, packs: bool
+    ) -> tuple[Stop, float]:
+        """The C call of a usual step (the guard armed as :meth:`_guarded` would call it;
+        the parameters that change packed by the call when ``packs``), its time booked; where
+        it stopped, and when its feedback began (a ``perf_counter`` time [s])."""
         check = self._guard_checks(obs)
         if check:
             checked = obs if self._constraint else self._no_obstacles
             margin = TRACKING_DECAY * self._track_margin
             self._guard_first.arm(self._expected_q(t), checked.points, margin, checked.velocities)
         u = self._usual
-        stop = u(q, self._last_v, self._guess.w, self._theta, check_guard=check)
+        if packs:
+            stop = u(q, self._last_v, self._guess.w, self._theta, check_guard=check, t=t,
+                     obstacles=obs)  # fmt: skip
+        else:
+            stop = u(q, self._last_v, self._guess.w, self._theta, check_guard=check)
         times = u.times
         t_feedback = time.perf_counter() - times.feedback_s
         self.backend.took_usual(times.compiled_s, qp_ran=stop is not Stop.LIN_FAILED)
         self._kernel_clock.total_s += times.kernel_s
+        if stop is Stop.CLEARANCES_FAILED:  # as the Python path's ClearanceMap raises
+            raise RuntimeError("evaluating the sphere clearances along the plan failed")
         return stop, t_feedback
 
     def _usual_command(
@@ -497,24 +538,22 @@ class Controller:
     ) -> Command:
         """The command of a usual step the C call finished: what :meth:`step`'s Python path
         does after a solved QP whose command the guard finds clear, on the call's results."""
-        u, tr, pb = self._usual, self.transcription, self.problem
+        u, pb = self._usual, self.problem
         w, V = u.w.copy(), u.V.copy()
         self._guess_t = t
         self._guess = Guess(w, u.lam_w.copy(), u.lam_g.copy())
         self._plan = V[1:].copy()
-        v_theta = 0.0
-        if pb.is_path:  # IPOPT may overshoot a bound by its relaxation (1e-8)
-            u_theta = float(w[self._ui[0, tr.stage.v_theta]])
-            v_theta = _clip(u_theta, pb.v_theta_min, pb.v_theta_max)
+        theta_now = self._theta
+        v_theta = None
+        if self._is_path:  # as step(): the command's v_θ within its bounds, θ within its range
+            v_theta = _clip(float(w[self._v_theta_at]), pb.v_theta_min, pb.v_theta_max)
+            task = pb.task
+            self._theta = _clip(theta_now + pb.Ts * v_theta, task.theta_min, task.theta_max)
         margin = TRACKING_DECAY * self._track_margin
         self._track_margin = self._guard_first.finish(u.guard_ok) if u.checked else margin
         v = self._last_v = u.v.copy()
         q_next = u.q_next.copy()
         self._expected = (t + pb.Ts, q_next)
-        theta_now = self._theta
-        if pb.is_path:
-            task = pb.task
-            self._theta = _clip(theta_now + pb.Ts * v_theta, task.theta_min, task.theta_max)
         t_end = time.perf_counter()
         return Command(
             v=v,
@@ -528,8 +567,8 @@ class Controller:
             iterations=1,
             q_pred=u.X.copy(),
             v_pred=V,
-            theta=theta_now if pb.is_path else None,
-            v_theta=v_theta if pb.is_path else None,
+            theta=theta_now if self._is_path else None,
+            v_theta=v_theta,
             platform_velocity=self.robot.platform_command(q, v),
         )
 

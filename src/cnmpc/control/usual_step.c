@@ -1,5 +1,6 @@
-/* The controller's usual real-time step in one call (control/usual_step.py): the warm start
- * shifted, the parameters, the linearisation (CasADi's FunctionBuffer), the obstacle-row
+/* The controller's usual real-time step in one call (control/usual_step.py): the parameters
+ * that change (a trajectory's references, the obstacle slots), the warm start shifted, the
+ * linearisation (CasADi's FunctionBuffer), the obstacle-row
  * screening, the bounds from the measurement, the riccati QP's feedback, the command clamped,
  * the guard's first check and what the step returns. The pieces come in as function pointers
  * to the libraries that own them, with their own argument structs; this file only chains
@@ -14,8 +15,10 @@
 typedef int (*call_fn)(const void *call);
 typedef void (*eval_fn)(void *buffer);
 typedef int (*ret_fn)(void *buffer);
+typedef void (*rows_fn)(const void *call);
 
-enum { DONE = 0, LIN_FAILED = 1, QP_FAILED = 2, PYTHON_FINISHES = 3 };
+enum { DONE = 0, LIN_FAILED = 1, QP_FAILED = 2, PYTHON_FINISHES = 3, SLOTS_MISSED = 4,
+       CLEARANCES_FAILED = 5 };
 
 typedef struct {
   int n, n_w, n_g, n_p, N;
@@ -25,8 +28,9 @@ typedef struct {
   const double *prev_w;
   const long long *shift_w, *q0_at, *v0_at;
   double *w_lin; /* the linearisation's input w (the QP's linearisation point) */
-  /* the parameters (packed by the caller) copied into the linearisation's input */
-  const double *p;
+  /* the parameters, copied into the linearisation's input; the caller packs them, but for
+   * the blocks packed here when pack_here (below) */
+  double *p;
   double *p_lin;
   /* the linearisation */
   eval_fn lin_eval;
@@ -71,12 +75,57 @@ typedef struct {
   /* out: seconds inside the linearisation and the QP, inside the kernels, and from the
    * bounds (where the step first needs the measurement) to the end of the call */
   double compiled_s, kernel_s, feedback_s;
+  /* the parameters that change from step to step, packed into p when pack_here, as
+   * Transcription.pack_params packs them: a trajectory's reference rows (ref_rows: its kernel,
+   * NULL for none; its output, n_refs values, goes to p[refs_at..]), and the obstacle points
+   * when every one has a slot (m <= slots): the (n_points, slots, 7) block at p[obs_at..]
+   * holds each point's position, velocity (or 0 when has_vel is 0) and 1.0 in every test
+   * point's slots, in order, then the unused slots parked at far. */
+  int pack_here;
+  rows_fn ref_rows;
+  const void *ref_rows_call;
+  const double *ref_rows_out;
+  int refs_at, n_refs, obs_at, n_points, slots, m, has_vel;
+  const double *O, *O_vel;
+  double far;
+  /* the collision slots chosen along the shifted plan when pack_here (choose, NULL for none:
+   * ocp/slot_choice.c on the plan's joints, written to choice_Q), and checked along the QP's
+   * (missed: 1 when a pair left out comes too near) */
+  call_fn choose;
+  const void *choose_call;
+  call_fn missed;
+  double *choice_Q;
 } usual_step_t;
 
 static double now(void) {
   struct timespec ts;
   clock_gettime(CLOCK_MONOTONIC, &ts);
   return (double)ts.tv_sec + 1e-9 * (double)ts.tv_nsec;
+}
+
+/* write_slots (ocp/obstacles.py) for m <= slots: the same values */
+static void write_slots(const usual_step_t *s) {
+  double *b = s->p + s->obs_at;
+  for (int i = 0; i < s->n_points; i++) {
+    for (int j = 0; j < s->slots; j++, b += 7) {
+      if (j < s->m) {
+        for (int c = 0; c < 3; c++) {
+          b[c] = s->O[3 * j + c];
+          b[3 + c] = s->has_vel ? s->O_vel[3 * j + c] : 0.0;
+        }
+        b[6] = 1.0;
+      } else {
+        b[0] = b[1] = b[2] = s->far;
+        b[3] = b[4] = b[5] = b[6] = 0.0;
+      }
+    }
+  }
+}
+
+/* The slot choice's kernel fn on the joints of the plan in w (its q_plan entries). */
+static int choose_along(const usual_step_t *s, const double *w, call_fn fn) {
+  for (int i = 0; i < (s->N + 1) * s->n; i++) s->choice_Q[i] = w[s->q_plan[i]];
+  return fn(s->choose_call);
 }
 
 static int all_finite(const double *x, int n) {
@@ -89,11 +138,29 @@ int cnmpc_usual_step(usual_step_t *s) {
   int n = s->n;
   double kernel = 0.0, compiled = 0.0, t1;
   s->compiled_s = s->kernel_s = s->feedback_s = 0.0;
+  if (s->pack_here) {
+    if (s->ref_rows) {
+      t1 = now();
+      s->ref_rows(s->ref_rows_call);
+      kernel += now() - t1;
+      memcpy(s->p + s->refs_at, s->ref_rows_out, sizeof(double) * (size_t)s->n_refs);
+    }
+    if (s->n_points) write_slots(s);
+  }
   /* the warm start */
   for (int i = 0; i < s->n_w; i++) s->w_lin[i] = s->prev_w[s->shift_w[i]];
   for (int j = 0; j < n; j++) {
     s->w_lin[s->q0_at[j]] = s->q[j];
     s->w_lin[s->v0_at[j]] = s->v_last[j];
+  }
+  if (s->pack_here && s->choose) {
+    t1 = now();
+    int chose = choose_along(s, s->w_lin, s->choose);
+    kernel += now() - t1;
+    if (chose != 0) {
+      s->kernel_s = kernel;
+      return CLEARANCES_FAILED;
+    }
   }
   memcpy(s->p_lin, s->p, sizeof(double) * (size_t)s->n_p);
   /* the linearisation */
@@ -119,6 +186,13 @@ int cnmpc_usual_step(usual_step_t *s) {
   s->compiled_s = compiled, s->kernel_s = kernel, s->feedback_s = now() - t_feedback;
   if (!*s->qp_finite) return QP_FAILED;
   if (!all_finite(s->w_next, s->n_w)) return PYTHON_FINISHES;
+  if (s->pack_here && s->choose) {
+    t1 = now();
+    int missed = choose_along(s, s->w_next, s->missed);
+    kernel += now() - t1;
+    s->kernel_s = kernel, s->feedback_s = now() - t_feedback;
+    if (missed != 0) return missed == 1 ? SLOTS_MISSED : CLEARANCES_FAILED;
+  }
   /* the command */
   t1 = now();
   for (int j = 0; j < n; j++) s->clamp_in[j] = s->w_next[s->v_first[j]];

@@ -3,10 +3,12 @@
 Most steps of a closed loop are alike: the last plan shifted by one sample, one linearisation,
 one riccati QP that its guessed active set solves, a command the guard finds clear. In Python
 that step is about thirty calls of 1–3 µs between the compiled pieces (docs/solvers.md). Here
-the pieces (the linearisation's ``casadi::FunctionBuffer``, the screening, the bounds, the
-QP's feedback, the clamp, the guard's first check) are chained in C on the arrays they
-already read and write, with the same inputs and so the same bits, and what the step returns
-(the plan, its joints, the NLP multipliers, ``q_next``) is gathered there too. Where the step
+the pieces (the parameters that change: a trajectory's reference rows, the obstacle slots,
+the collision slots chosen along the plan; the linearisation's ``casadi::FunctionBuffer``,
+the screening, the bounds, the QP's feedback, the clamp, the guard's first check) are
+chained in C on the arrays they already read and write, with the same inputs and so the same
+bits, and what the step returns (the plan, its joints, the NLP multipliers, ``q_next``) is
+gathered there too. Where the step
 leaves the usual, the C call stops and says where (:class:`Stop`), and the controller's Python
 path goes on from there.
 
@@ -31,9 +33,13 @@ import numpy as np
 from cnmpc import native_build
 from cnmpc.control.guard_first import GuardFirst
 from cnmpc.control.kernels import Bounds, Clamp
+from cnmpc.control.reference_rows import SplineRows
 from cnmpc.control.warm_start import Shift
-from cnmpc.ocp.transcription import Transcription
+from cnmpc.ocp.obstacles import Obstacles
+from cnmpc.ocp.slot_choice import SlotChoice
+from cnmpc.ocp.transcription import FAR_AWAY, Transcription
 from cnmpc.solvers.rti.backend import UsualParts
+from cnmpc.tasks.pose_target import PoseTarget
 
 SOURCE = Path(__file__).with_name("usual_step.c")
 FLAGS = native_build.SAME_BITS_FLAGS
@@ -53,6 +59,8 @@ class Stop(IntEnum):
     LIN_FAILED = 1  #: the linearisation failed (nothing prepared)
     QP_FAILED = 2  #: the QP ran and did not give a finite step
     PYTHON_FINISHES = 3  #: the QP's step is there; the rest (the guard's search) is Python's
+    SLOTS_MISSED = 4  #: the QP's step is there, but a pair left out of its slots comes too near
+    CLEARANCES_FAILED = 5  #: evaluating the sphere clearances to choose the slots failed
 
 
 class CallTimes(NamedTuple):
@@ -77,6 +85,12 @@ class _Call(ctypes.Structure):  # usual_step_t: the same fields in the same orde
         (_D, "half_Ts"),
         (_P, "q_next"),
         (_D, "compiled_s kernel_s feedback_s"),
+        (_I, "pack_here"),
+        (_P, "ref_rows ref_rows_call ref_rows_out"),
+        (_I, "refs_at n_refs obs_at n_points slots m has_vel"),
+        (_P, "O O_vel"),
+        (_D, "far"),
+        (_P, "choose choose_call missed choice_Q"),
     )
 
 
@@ -114,6 +128,10 @@ class UsualStep:
     """``(q, v_last, prev_w, theta) -> Stop``: one usual step of ``tr``'s controller in C,
     after the caller packed the parameters ``p`` (and armed the guard, :meth:`GuardFirst.arm`,
     when ``check_guard``); the results are the arrays below, overwritten by the next call.
+    The call can pack the parameters that change itself (:attr:`packs`, ``t`` and
+    ``obstacles`` of :meth:`__call__`): a trajectory's reference rows from ``ref_rows``, the
+    obstacle slots when each point has one, and the collision slots chosen along the plan
+    (``choice``), which it checks along the QP's plan after (:attr:`Stop.SLOTS_MISSED`).
 
     Attributes:
         v: the command clamped (n,) [rad/s or m/s].
@@ -126,6 +144,8 @@ class UsualStep:
         times: where the last call's time went (:class:`CallTimes`).
         guard_ok: the guard's first check's result (1: clear); checked: whether the last
             call checked.
+        packs: whether the call can pack the parameters that change (else the caller packs
+            them all).
     """
 
     def __init__(
@@ -139,6 +159,8 @@ class UsualStep:
         bounds: Bounds,
         clamp: Clamp,
         guard: GuardFirst | None,
+        ref_rows: SplineRows | None = None,
+        choice: SlotChoice | None = None,
     ) -> None:
         b, c = bounds.entry, clamp.entry
         if b is None or c is None:
@@ -183,6 +205,37 @@ class UsualStep:
         self._fn = lib.cnmpc_usual_step
         self._bounds = bounds
         self._has_guard = g is not None
+        self._pack_layout(tr, ref_rows, choice)
+
+    def _pack_layout(
+        self, tr: Transcription, ref_rows: SplineRows | None, choice: SlotChoice | None
+    ) -> None:
+        """The blocks of ``p`` the call packs itself, and their inputs' buffers."""
+        lay, call = tr.params, self._call
+        # A pose target's rows never change and a path has none; a trajectory's need its kernel.
+        needs_rows = lay.refs.stop > lay.refs.start and not isinstance(tr.problem.task, PoseTarget)
+        # Collision slots chosen along the plan need the choice in C; fixed ones never change.
+        col = tr.collision
+        needs_choice = col is not None and col.needs_prediction
+        self.packs = (ref_rows is not None or not needs_rows) and (
+            choice is not None or not needs_choice
+        )
+        self._ref_rows = ref_rows if needs_rows else None
+        if choice is not None and needs_choice:
+            pack, missed = choice.pack_entry, choice.missed_entry
+            call.choose, call.choose_call, call.missed = pack.fn, pack.call, missed.fn
+            call.choice_Q = pack.inputs.ctypes.data
+            self._keep = (*self._keep, choice)
+        if self._ref_rows is not None:
+            e = ref_rows.entry
+            call.ref_rows, call.ref_rows_call = e.fn, e.call
+            call.ref_rows_out = e.output.ctypes.data
+            call.refs_at, call.n_refs = lay.refs.start, e.output.size
+        # The obstacle points (each in a slot) are copied here, then into every test point's.
+        self._O, self._O_vel = np.zeros((lay.slots, 3)), np.zeros((lay.slots, 3))
+        call.O, call.O_vel = self._O.ctypes.data, self._O_vel.ctypes.data
+        call.obs_at, call.n_points, call.slots = lay.obstacles.start, lay.n_points, lay.slots
+        call.far = FAR_AWAY
 
     def __call__(
         self,
@@ -192,18 +245,49 @@ class UsualStep:
         theta: float,
         *,
         check_guard: bool,
+        t: float | None = None,
+        obstacles: Obstacles | None = None,
     ) -> Stop:
         """The step from the measured ``q`` [rad or m], the last command ``v_last``
         [rad/s or m/s], the last plan ``prev_w`` (shifted by one sample) and the path
-        parameter ``theta``; the guard's check when ``check_guard`` (armed)."""
+        parameter ``theta``; the guard's check when ``check_guard`` (armed). With ``t`` [s]
+        (where :attr:`packs`) the call packs the parameters that change into ``p`` itself, as
+        ``Transcription.pack_params`` would: the references at ``t`` and ``obstacles`` (at most
+        one point per slot); the caller packed the rest before."""
         if check_guard and not self._has_guard:
             raise ValueError("this usual step was built without the guard's first check")
+        call = self._call
+        if t is None:
+            call.pack_here = 0
+        else:
+            self._pack(t, obstacles)
         self._in[0], self._in[1] = q, v_last
         np.copyto(self._prev, prev_w)
         self._bounds.set_theta0(theta)
-        self._call.check_guard = int(check_guard)
+        call.check_guard = int(check_guard)
         self.checked = check_guard
         return _STOPS[self._fn(self._ref)]
+
+    def _pack(self, t: float, obstacles: Obstacles | None) -> None:
+        """The inputs of the call's packing: the time [s] and the obstacle points."""
+        if not self.packs:
+            raise ValueError(
+                "this usual step cannot pack its parameters (a callable trajectory's references, "
+                "or collision slots without their compiled choice): the caller packs them"
+            )
+        call = self._call
+        if self._ref_rows is not None:
+            self._ref_rows.set_time(t)
+        m = 0 if obstacles is None or not call.n_points else len(obstacles)
+        if m > call.slots:
+            raise ValueError(f"{m} obstacle points for {call.slots} slots: the caller chooses them")
+        if m:
+            self._O[:m] = obstacles.points
+            vel = obstacles.velocities
+            if vel is not None:
+                self._O_vel[:m] = vel
+            call.has_vel = vel is not None
+        call.m, call.pack_here = m, 1
 
     @property
     def times(self) -> CallTimes:

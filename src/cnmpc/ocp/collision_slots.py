@@ -36,7 +36,7 @@ from cnmpc.ocp.problem import Problem
 from cnmpc.scene import clearance_value
 
 PARK = 1e6  # [m²] added to the rows of unused slots
-_PARK_R = 1.0  # [m] required distance of an unused slot, keeps its barrier finite
+PARK_R = 1.0  # [m] required distance of an unused slot, keeps its barrier finite
 
 
 @dataclass(frozen=True, eq=False)
@@ -158,7 +158,7 @@ class CollisionSlots:
         if self.n_self:
             block = out[: self.n_self * self.self_width].reshape(self.n_self, self.self_width)
             own = None if predicted is None else predicted.own
-            _fill(block, self.pair_table, _nearest(len(b.pairs), self.n_self, own))
+            _fill(block, self.pair_table, nearest(len(b.pairs), self.n_self, own))
         if self.n_prims:
             start = self.n_self * self.self_width
             block = out[start : start + self.n_prims * self.n_scene * self.scene_width]
@@ -166,7 +166,7 @@ class CollisionSlots:
             cl = None if predicted is None else predicted.scene  # (h, n_prim, ms)
             ms = len(b.scene_bodies)
             for j in range(self.n_prims):
-                chosen = _nearest(ms, self.n_scene, None if cl is None else cl[:, j])
+                chosen = nearest(ms, self.n_scene, None if cl is None else cl[:, j])
                 _fill(block[j], self.scene_table, b.scene_bodies[chosen])
         return out
 
@@ -229,23 +229,25 @@ class CollisionSlots:
 
 def _fill(block: np.ndarray, table: np.ndarray, chosen: np.ndarray) -> None:
     """Slots ``block`` (k, width) from the rows ``chosen`` of ``table``, the rest parked
-    (zeros, radius ``_PARK_R``, inactive)."""
+    (zeros, radius ``PARK_R``, inactive)."""
     k = len(chosen)
     block[:k] = table[chosen]
     if k < len(block):
         block[k:] = 0.0
-        block[k:, -2] = _PARK_R
+        block[k:, -2] = PARK_R
 
 
-def _nearest(n: int, k: int, clearances: np.ndarray | None) -> np.ndarray:
+def nearest(n: int, k: int, clearances: np.ndarray | None) -> np.ndarray:
     """Indices of the k candidates (of n) with the smallest clearance over the stages
-    (``clearances`` (h, n) [m]); all of them when n ≤ k."""
+    (``clearances`` (h, n) [m]), ascending; all of them when n ≤ k. Ties go to the lower
+    index and NaN comes last (a stable sort's), as in the controller's C choice
+    (``ocp/slot_choice.c``)."""
     if n <= k:
         return np.arange(n)
     if clearances is None:
         raise ValueError(f"{n} candidates for {k} slots: predicted centres are needed to choose")
     worst = clearances.min(axis=0)
-    return np.sort(np.argpartition(worst, k - 1)[:k])
+    return np.sort(np.argsort(worst, kind="stable")[:k])
 
 
 def collision_slots(problem: Problem) -> CollisionSlots | None:
