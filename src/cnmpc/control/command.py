@@ -43,7 +43,8 @@ class Command:
             QPs' calls [ms]. ``None`` for other backends.
         kernel_time_ms: the part inside the controller's and the backend's small compiled
             kernels [ms]: the bounds, the clamp, the guard's chain and motions, the reference
-            rows, the kinematics along a plan, the obstacle-row screening. What is left of
+            rows, the kinematics along a plan, the obstacle-row screening, and the rest of
+            the usual step's one C call (``control/usual_step.c``). What is left of
             ``solve_time_ms`` after both is Python (with a few C routines called among the
             NumPy: the dense clouds' point distances).
     """

@@ -72,8 +72,9 @@ typedef struct {
   double *lam_g;
   double half_Ts;
   double *q_next;
-  /* out: seconds inside the linearisation and the QP, inside the kernels, and from the
-   * bounds (where the step first needs the measurement) to the end of the call */
+  /* out: seconds inside the linearisation and the QP, in the rest of the call (the kernels
+   * and the glue between them), and from the bounds (where the step first needs the
+   * measurement) to the end of the call */
   double compiled_s, kernel_s, feedback_s;
   /* the parameters that change from step to step, packed into p when pack_here, as
    * Transcription.pack_params packs them: a trajectory's reference rows (ref_rows: its kernel,
@@ -134,15 +135,13 @@ static int all_finite(const double *x, int n) {
   return 1;
 }
 
-int cnmpc_usual_step(usual_step_t *s) {
+/* The step, its time inside the linearisation and the QP summed into s->compiled_s. */
+static int usual_step(usual_step_t *s) {
   int n = s->n;
-  double kernel = 0.0, compiled = 0.0, t1;
-  s->compiled_s = s->kernel_s = s->feedback_s = 0.0;
+  double t1;
   if (s->pack_here) {
     if (s->ref_rows) {
-      t1 = now();
       s->ref_rows(s->ref_rows_call);
-      kernel += now() - t1;
       memcpy(s->p + s->refs_at, s->ref_rows_out, sizeof(double) * (size_t)s->n_refs);
     }
     if (s->n_points) write_slots(s);
@@ -153,48 +152,33 @@ int cnmpc_usual_step(usual_step_t *s) {
     s->w_lin[s->q0_at[j]] = s->q[j];
     s->w_lin[s->v0_at[j]] = s->v_last[j];
   }
-  if (s->pack_here && s->choose) {
-    t1 = now();
-    int chose = choose_along(s, s->w_lin, s->choose);
-    kernel += now() - t1;
-    if (chose != 0) {
-      s->kernel_s = kernel;
-      return CLEARANCES_FAILED;
-    }
-  }
+  if (s->pack_here && s->choose && choose_along(s, s->w_lin, s->choose) != 0)
+    return CLEARANCES_FAILED;
   memcpy(s->p_lin, s->p, sizeof(double) * (size_t)s->n_p);
   /* the linearisation */
   t1 = now();
   s->lin_eval(s->lin_buffer);
   int lin_status = s->lin_ret(s->lin_buffer);
-  compiled += now() - t1;
-  if (lin_status != 0) {
-    s->compiled_s = compiled, s->kernel_s = kernel;
-    return LIN_FAILED;
-  }
-  t1 = now();
+  s->compiled_s += now() - t1;
+  if (lin_status != 0) return LIN_FAILED;
   if (s->screen) s->screen(s->screen_call);
   double t_feedback = now();
   /* the bounds from the measurement */
   memcpy(s->bounds_in, s->q, sizeof(double) * (size_t)n);
   memcpy(s->bounds_in + n, s->v_last, sizeof(double) * (size_t)n);
   s->bounds(s->bounds_call);
-  double t2 = now();
-  kernel += t2 - t1;
+  t1 = now();
   *s->qp_status = s->qp(s->qp_call);
-  compiled += now() - t2;
-  s->compiled_s = compiled, s->kernel_s = kernel, s->feedback_s = now() - t_feedback;
+  s->compiled_s += now() - t1;
+  s->feedback_s = now() - t_feedback;
   if (!*s->qp_finite) return QP_FAILED;
   if (!all_finite(s->w_next, s->n_w)) return PYTHON_FINISHES;
   if (s->pack_here && s->choose) {
-    t1 = now();
     int missed = choose_along(s, s->w_next, s->missed);
-    kernel += now() - t1;
-    s->kernel_s = kernel, s->feedback_s = now() - t_feedback;
+    s->feedback_s = now() - t_feedback;
     if (missed != 0) return missed == 1 ? SLOTS_MISSED : CLEARANCES_FAILED;
   }
   /* the command */
-  t1 = now();
   for (int j = 0; j < n; j++) s->clamp_in[j] = s->w_next[s->v_first[j]];
   memcpy(s->clamp_in + n, s->q, sizeof(double) * (size_t)n);
   memcpy(s->clamp_in + 2 * n, s->v_last, sizeof(double) * (size_t)n);
@@ -206,8 +190,7 @@ int cnmpc_usual_step(usual_step_t *s) {
     memcpy(s->guard_in + 2 * n, s->clamp_out, sizeof(double) * (size_t)n);
     *s->guard_ok = s->guard(s->guard_call);
   }
-  kernel += now() - t1;
-  s->kernel_s = kernel, s->feedback_s = now() - t_feedback;
+  s->feedback_s = now() - t_feedback;
   if (*s->guard_ok != 1) return PYTHON_FINISHES;
   /* what the step returns */
   int N = s->N;
@@ -224,4 +207,14 @@ int cnmpc_usual_step(usual_step_t *s) {
     s->q_next[j] = s->q[j] + s->half_Ts * (s->v_last[j] + s->clamp_out[j]);
   s->feedback_s = now() - t_feedback;
   return DONE;
+}
+
+/* The step timed: the kernels' time is the whole call's less the linearisation's and the
+ * QP's (the kernels' own and this file's: the shift, the packing, the gathers). */
+int cnmpc_usual_step(usual_step_t *s) {
+  double t0 = now();
+  s->compiled_s = s->kernel_s = s->feedback_s = 0.0;
+  int stop = usual_step(s);
+  s->kernel_s = now() - t0 - s->compiled_s;
+  return stop;
 }

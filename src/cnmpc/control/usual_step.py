@@ -67,7 +67,9 @@ class CallTimes(NamedTuple):
     """Where the last call's time went [s] (``clock_gettime`` in C)."""
 
     compiled_s: float  #: inside the linearisation and the QP
-    kernel_s: float  #: inside the kernels (screening, bounds, clamp, guard)
+    #: the rest of the call: its kernels (the packing, the slot choice, the screening, the
+    #: bounds, the clamp, the guard) and the C between them (the shift, the gathers)
+    kernel_s: float
     feedback_s: float  #: from the bounds (the first use of the measurement) to the end
 
 
