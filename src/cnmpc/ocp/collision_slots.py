@@ -37,6 +37,9 @@ from cnmpc.scene import clearance_value
 
 PARK = 1e6  # [m²] added to the rows of unused slots
 PARK_R = 1.0  # [m] required distance of an unused slot, keeps its barrier finite
+#: [m] how far inside its distance a pair left out of the slots may come along a plan before
+#: :meth:`CollisionSlots.missed` says so (rounding, not geometry)
+MISSED_TOLERANCE = 1e-6
 
 
 @dataclass(frozen=True, eq=False)
@@ -170,7 +173,9 @@ class CollisionSlots:
                 _fill(block[j], self.scene_table, b.scene_bodies[chosen])
         return out
 
-    def missed(self, packed: np.ndarray, predicted: SphereClearances, tol: float = 1e-6) -> bool:
+    def missed(
+        self, packed: np.ndarray, predicted: SphereClearances, tol: float = MISSED_TOLERANCE
+    ) -> bool:
         """Whether a pair or sphere left out of the slots in ``packed`` is closer than its
         required distance (by more than ``tol`` [m]) somewhere along ``predicted`` (clearances
         as :meth:`pack` takes them): only then does a plan need solving again with the slots

@@ -22,15 +22,12 @@ import numpy as np
 
 from cnmpc import native_build
 from cnmpc.native_clock import NativeClock, timed
-from cnmpc.ocp.collision_slots import PARK_R, CollisionSlots
+from cnmpc.ocp.collision_slots import MISSED_TOLERANCE, PARK_R, CollisionSlots
 from cnmpc.solvers.codegen_entry import CodegenEntry
 
 SOURCE = Path(__file__).with_name("slot_choice.c")
 #: The choice and the slots' values are NumPy's bits.
 FLAGS = native_build.SAME_BITS_FLAGS
-#: [m] a candidate left out of the slots this much inside its distance makes the plan
-#: solved again (as ``CollisionSlots.missed``'s default).
-TOLERANCE = 1e-6
 
 _P, _I, _D = ctypes.c_void_p, ctypes.c_int, ctypes.c_double
 
@@ -110,7 +107,7 @@ class SlotChoice:
             slots.n_prims, ms, slots.n_scene, slots.scene_width,
             self._bodies.ctypes.data, self._scene.ctypes.data, PARK_R,
             block.ctypes.data, self._chosen.ctypes.data, self._n_chosen.ctypes.data,
-            self._mark.ctypes.data, TOLERANCE,
+            self._mark.ctypes.data, MISSED_TOLERANCE,
         )  # fmt: skip
         self._ref = ctypes.byref(self._call)
         self._raw_pack, self._raw_missed = lib.cnmpc_slot_choice_pack, lib.cnmpc_slot_choice_missed
@@ -140,7 +137,7 @@ class SlotChoice:
 
     def missed(self, Q: np.ndarray) -> bool:
         """Whether a candidate left out of the last :meth:`pack`'s slots comes nearer than its
-        distance (by :data:`TOLERANCE`) along ``Q`` (h, n): ``CollisionSlots.missed``."""
+        distance (by ``MISSED_TOLERANCE``) along ``Q`` (h, n): ``CollisionSlots.missed``."""
         self.Q[:] = Q
         out = self._missed(self._ref)
         if out < 0:
