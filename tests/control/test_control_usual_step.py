@@ -248,20 +248,23 @@ def test_a_late_step_falls_back_as_in_python():
 
 def _changing_points(off: bool) -> tuple[list[Command], np.ndarray]:
     """fixed-pose-obstacles stepped by hand with its points changing in number (6 slots):
-    two, five moving, none, one, then two again; the commands and the last parameters."""
+    two, five moving, none, one, eight (more than the slots: Python chooses them), then two
+    again; the commands and the last parameters."""
     sc = get_scenario("fixed-pose-obstacles")
     base = sc.obstacles(0.0).points
     far = base + np.array([0.0, 0.0, 0.4])
     moving = Obstacles(np.vstack([base, far, far[:1] + 0.1]), np.full((5, 3), 0.01))
-    scenes = [Obstacles(base), moving, None, Obstacles(far[:1]), Obstacles(base)]
+    eight = Obstacles(np.vstack([base, far, far + 0.1, far + 0.2]))
+    scenes = [Obstacles(base), moving, None, Obstacles(far[:1]), eight, Obstacles(base)]
     with pytest.MonkeyPatch.context() as mp:
         mp.setenv(CODEGEN_ENV, "1")
         if off:
             mp.setattr(usual_module, "library", lambda: None)
         ctl = Controller(sc.problem, solver="rti")
+    assert (ctl._usual is None) is off
     q, t, out = sc.q0.copy(), 0.0, []
     ctl.warm_up(q, t, scenes[0])
-    for k in range(25):
+    for k in range(30):
         cmd = ctl.step(q, t, scenes[(k // 5) % len(scenes)])
         out.append(cmd)
         q, t = cmd.q_next, t + sc.problem.Ts
