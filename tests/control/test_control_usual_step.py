@@ -15,6 +15,7 @@ import pytest
 
 from cnmpc.bench.cloud import with_cloud
 from cnmpc.control import Command, StepStatus
+from cnmpc.control import controller as controller_module
 from cnmpc.control import usual_step as usual_module
 from cnmpc.control.controller import Controller
 from cnmpc.control.usual_step import Stop
@@ -187,15 +188,28 @@ def test_slots_chosen_in_the_call_are_pythons_with_the_same_bits(name, pairs, st
     assert np.array_equal(ctl._p, ref._p)
 
 
-def test_a_clouds_slots_are_chosen_in_python_with_the_same_bits():
-    """A 100-point cloud's points chosen along the shifted plan before the call and along
-    the new one after it (more points than slots: Python chooses and packs)."""
-    name = "mobile-trajectory-constrained"
-    fast, stops, ctl = _loop(name, steps=40, codegen=True, cloud=100)
-    slow, none, ref = _loop(name, off=True, steps=40, codegen=True, cloud=100)
-    assert ctl._usual is not None and not none and stops.count(Stop.DONE) >= 30
+@pytest.mark.parametrize(
+    ("name", "cloud", "stop"),
+    [
+        ("mobile-trajectory-constrained", 100, Stop.DONE),
+        ("mobile-trajectory-cost", 100, Stop.DONE),  # new slots kept 2·d_min clear
+        ("mobile-path-constrained", 16, Stop.DONE),  # its θ
+        ("fixed-pose-obstacles", 400, Stop.SLOTS_MISSED),  # solved again in Python
+        ("panda-pose-obstacles", 100, Stop.DONE),  # the sphere pairs chosen again with them
+    ],
+)
+def test_a_clouds_slots_chosen_in_the_call_are_pythons_with_the_same_bits(name, cloud, stop):
+    """More points than slots: the call chooses each test point's nearest along the shifted
+    plan and again along its QP's, and stops where they changed and the plan does not keep
+    clear of the new ones; the same commands, parameters and state as Python's choice."""
+    fast, stops, ctl = _loop(name, steps=40, codegen=True, cloud=cloud)
+    slow, none, ref = _loop(name, off=True, steps=40, codegen=True, cloud=cloud)
+    assert ctl._usual is not None and ctl._usual.packs and ctl._usual.chooses_points
+    assert not none and stops.count(stop) >= 25
     _same(fast, slow)
-    assert np.array_equal(ctl._guess.lam_g, ref._guess.lam_g)
+    assert np.array_equal(ctl._p, ref._p)
+    for attr in ("w", "lam_w", "lam_g"):
+        assert np.array_equal(getattr(ctl._guess, attr), getattr(ref._guess, attr)), attr
 
 
 def test_it_is_off_where_a_step_is_more_than_one_qp():
@@ -248,7 +262,7 @@ def test_a_late_step_falls_back_as_in_python():
 
 def _changing_points(off: bool) -> tuple[list[Command], np.ndarray]:
     """fixed-pose-obstacles stepped by hand with its points changing in number (6 slots):
-    two, five moving, none, one, eight (more than the slots: Python chooses them), then two
+    two, five moving, none, one, eight (more than the slots: chosen along the plan), then two
     again; the commands and the last parameters."""
     sc = get_scenario("fixed-pose-obstacles")
     base = sc.obstacles(0.0).points
@@ -281,14 +295,17 @@ def test_points_that_change_in_number_are_packed_as_in_python():
 
 def test_the_call_packs_only_what_it_can(monkeypatch):
     """A trajectory given as a callable has no spline for the C rows: Python packs its
-    references; the call refuses more points than slots (Python chooses them)."""
+    references; without the compiled point choice the call refuses more points than slots
+    (Python chooses them)."""
     sc = get_scenario("mobile-trajectory")
     spline_task = sc.problem.task
     task = Trajectory.from_callable(spline_task.reference, spline_task.t_end)
     ctl = Controller(dataclasses.replace(sc.problem, task=task), solver="rti")
     assert ctl._usual is not None and not ctl._usual.packs
     monkeypatch.setenv(CODEGEN_ENV, "1")  # the guard's check compiled: the call is built
+    monkeypatch.setattr(controller_module, "point_choice", lambda *args: None)
     ctl = Controller(get_scenario("fixed-pose-obstacles").problem, solver="rti")
+    assert ctl._usual.packs and not ctl._usual.chooses_points
     q = get_scenario("fixed-pose-obstacles").q0
     many = Obstacles(np.tile(np.array([[1.0, 1.0, 1.0]]), (7, 1)))
     with pytest.raises(ValueError, match="7 obstacle points for 6 slots"):

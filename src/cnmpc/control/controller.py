@@ -39,6 +39,7 @@ from cnmpc.native_clock import NativeClock
 from cnmpc.ocp import point_distances
 from cnmpc.ocp.collision_bodies import SphereClearances
 from cnmpc.ocp.obstacles import Obstacles, slot_clearances
+from cnmpc.ocp.point_choice import point_choice
 from cnmpc.ocp.problem import Problem, with_room
 from cnmpc.ocp.slot_choice import slot_choice
 from cnmpc.ocp.transcription import reference_row, reference_rows, transcribe
@@ -200,6 +201,17 @@ class Controller:
         # The collision slots chosen along the plan in C (by the usual step's call).
         block = self._p[self.transcription.params.collision]  # a view: C writes into _p
         self._slot_choice = slot_choice(col, spheres_entry, problem.horizon + 1, block, clock)
+        # A cloud's points (more than the slots) chosen along the plan in C, by the same call.
+        barrier = SLOT_BARRIER_CLEARANCE if problem.obstacles.mode.cost else 0.0
+        self._point_choice = point_choice(
+            points_entry,
+            self.transcription,
+            self._d_min,
+            barrier,
+            TOLERANCE,
+            self._p[self.transcription.params.obstacles],
+            clock,
+        )
         self._usual = self._build_usual()
         self.reset()
 
@@ -329,12 +341,12 @@ class Controller:
         N, n = pb.horizon, robot.n_joints
 
         # The usual step runs in one C call (the same bits), which shifts the last plan itself
-        # and packs the parameters where no slot is chosen along the plan; Python shifts and
-        # packs here otherwise.
+        # and packs the parameters, the slots chosen along it included, where it has their
+        # compiled choice; Python shifts and packs here otherwise.
         usual = self._usual_applies(t)
         guess = None if usual else self._warm_guess(q, t)
         points_slotted = bool(tr.params.n_points) and len(obs) > tr.params.slots
-        packs = usual and self._usual.packs and not points_slotted
+        packs = usual and self._usual.packs and (not points_slotted or self._usual.chooses_points)
         refs = predicted = spheres = None
         if not packs:
             refs, predicted, spheres = self._pack(q, t, obs, guess, usual, points_slotted)
@@ -345,7 +357,7 @@ class Controller:
             stop, t_feedback = self._run_usual(q, t, obs, packs)
             # Where the call chose the slots it checked them along its QP's plan too; a plan
             # that missed one, or HPIPM's rescue of a failed QP, is checked here.
-            chose = packs and self._predicts
+            chose = packs and (self._predicts or points_slotted)
             slotted = slotted or (chose and stop in (Stop.SLOTS_MISSED, Stop.QP_FAILED))
             if stop is Stop.DONE and not slotted and not self._late(t_start):
                 return self._usual_command(q, t, t_start, t_feedback, compiled_s, kernel_s)
@@ -362,7 +374,7 @@ class Controller:
             lbw, ubw = self._bounds(q, self._theta, self._last_v)
             res = self._solve(lbw, ubw, guess)
         if slotted and res.success and all_finite(res.w) and self._time_for_another(t_start):
-            again = self._resolve_if_slots_change(res, obs, refs, lbw, ubw, predicted is not None)
+            again = self._resolve_if_slots_change(res, obs, refs, lbw, ubw, points_slotted)
             if again is res and stop is Stop.DONE and not self._late(t_start):
                 # The slots stay: the C call's command stands (its arrays are still this step's).
                 return self._usual_command(q, t, t_start, t_feedback, compiled_s, kernel_s)
@@ -437,9 +449,10 @@ class Controller:
     def _build_usual(self) -> UsualStep | None:
         """The usual step in one C call (:mod:`.usual_step`) where this controller's steps can
         take it: the ``rti`` backend at one riccati QP a step, everything it chains compiled,
-        and a compiled first check wherever the guard checks anything. The slots chosen along
-        the plan (a dense cloud's points, the sphere pairs) stay Python's, before the call and
-        after it (:meth:`_resolve_if_slots_change`)."""
+        and a compiled first check wherever the guard checks anything. The call chooses the
+        slots along the plan too (a dense cloud's points, the sphere pairs) where their
+        kinematics are compiled; else Python chooses them before the call and checks them after
+        it (:meth:`_resolve_if_slots_change`)."""
         usual_parts = getattr(self.backend, "usual_parts", None)
         lib, casadi = usual_step.library(), usual_step.casadi_buffer_entry()
         if not self._split or usual_parts is None or lib is None or casadi is None:
@@ -456,7 +469,7 @@ class Controller:
             return None
         return UsualStep(lib, casadi, parts, self.transcription, self._shifts[1], self._p,
                          self._bounds, self._clamp, self._guard_first,
-                         self._spline_rows, self._slot_choice)  # fmt: skip
+                         self._spline_rows, self._slot_choice, self._point_choice)  # fmt: skip
 
     def _usual_applies(self, t: float) -> bool:
         """Whether this step is a usual one: warm from the last plan one sample ago."""
@@ -525,6 +538,8 @@ class Controller:
         self._kernel_clock.total_s += times.kernel_s
         if stop is Stop.CLEARANCES_FAILED:  # as the Python path's ClearanceMap raises
             raise RuntimeError("evaluating the sphere clearances along the plan failed")
+        if stop is Stop.POINTS_FAILED:  # as the Python path's PointMap raises
+            raise RuntimeError("choosing the obstacle slots along the plan failed")
         return stop, t_feedback
 
     def _usual_command(

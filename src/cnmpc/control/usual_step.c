@@ -19,7 +19,7 @@ typedef int (*ret_fn)(void *buffer);
 typedef void (*rows_fn)(const void *call);
 
 enum { DONE = 0, LIN_FAILED = 1, QP_FAILED = 2, PYTHON_FINISHES = 3, SLOTS_MISSED = 4,
-       CLEARANCES_FAILED = 5 };
+       CLEARANCES_FAILED = 5, POINTS_FAILED = 6 };
 
 typedef struct {
   int n, n_w, n_g, n_p, N;
@@ -97,6 +97,16 @@ typedef struct {
   const void *choose_call;
   call_fn missed;
   double *choice_Q;
+  /* a cloud's obstacle slots (more points than slots) chosen along the shifted plan when
+   * pack_here and choose_points (point_pack: ocp/point_choice.c on the plan's joints, written
+   * to point_Q), and along the QP's after it (point_missed: 1 when they changed and the plan
+   * does not keep clear of the new ones); with the collision slots then chosen again along the
+   * QP's plan, as Controller._resolve_if_slots_change packs both */
+  call_fn point_pack;
+  const void *point_call;
+  call_fn point_missed;
+  double *point_Q;
+  int choose_points;
 } usual_step_t;
 
 static double now(void) {
@@ -124,10 +134,15 @@ static void write_slots(const usual_step_t *s) {
   }
 }
 
-/* The slot choice's kernel fn on the joints of the plan in w (its q_plan entries). */
+/* A slot choice's kernel fn (with its call) on the joints of the plan in w (its q_plan
+ * entries), written to Q. */
+static int along(const usual_step_t *s, const double *w, double *Q, call_fn fn,
+                 const void *call) {
+  for (int i = 0; i < (s->N + 1) * s->n; i++) Q[i] = w[s->q_plan[i]];
+  return fn(call);
+}
 static int choose_along(const usual_step_t *s, const double *w, call_fn fn) {
-  for (int i = 0; i < (s->N + 1) * s->n; i++) s->choice_Q[i] = w[s->q_plan[i]];
-  return fn(s->choose_call);
+  return along(s, w, s->choice_Q, fn, s->choose_call);
 }
 
 static int all_finite(const double *x, int n) {
@@ -145,7 +160,7 @@ static int usual_step(usual_step_t *s) {
       s->ref_rows(s->ref_rows_call);
       memcpy(s->p + s->refs_at, s->ref_rows_out, sizeof(double) * (size_t)s->n_refs);
     }
-    if (s->n_points) write_slots(s);
+    if (s->n_points && !s->choose_points) write_slots(s);
   }
   /* the warm start */
   for (int i = 0; i < s->n_w; i++) s->w_lin[i] = s->prev_w[s->shift_w[i]];
@@ -155,6 +170,9 @@ static int usual_step(usual_step_t *s) {
   }
   if (s->pack_here && s->choose && choose_along(s, s->w_lin, s->choose) != 0)
     return CLEARANCES_FAILED;
+  if (s->pack_here && s->choose_points &&
+      along(s, s->w_lin, s->point_Q, s->point_pack, s->point_call) != 0)
+    return POINTS_FAILED;
   memcpy(s->p_lin, s->p, sizeof(double) * (size_t)s->n_p);
   /* the linearisation */
   t1 = now();
@@ -178,6 +196,14 @@ static int usual_step(usual_step_t *s) {
     int missed = choose_along(s, s->w_next, s->missed);
     s->feedback_s = now() - t_feedback;
     if (missed != 0) return missed == 1 ? SLOTS_MISSED : CLEARANCES_FAILED;
+  }
+  if (s->pack_here && s->choose_points) {
+    int missed = along(s, s->w_next, s->point_Q, s->point_missed, s->point_call);
+    if (missed == 0 && s->choose && choose_along(s, s->w_next, s->choose) != 0)
+      missed = -3;
+    s->feedback_s = now() - t_feedback;
+    if (missed != 0) return missed == 1 ? SLOTS_MISSED : missed == -3 ? CLEARANCES_FAILED
+                                                                      : POINTS_FAILED;
   }
   /* the command */
   for (int j = 0; j < n; j++) s->clamp_in[j] = s->w_next[s->v_first[j]];

@@ -36,6 +36,7 @@ from cnmpc.control.kernels import Bounds, Clamp
 from cnmpc.control.reference_rows import SplineRows
 from cnmpc.control.warm_start import Shift
 from cnmpc.ocp.obstacles import Obstacles
+from cnmpc.ocp.point_choice import PointChoice
 from cnmpc.ocp.slot_choice import SlotChoice
 from cnmpc.ocp.transcription import FAR_AWAY, Transcription
 from cnmpc.solvers.rti.backend import UsualParts
@@ -61,6 +62,8 @@ class Stop(IntEnum):
     PYTHON_FINISHES = 3  #: the QP's step is there; the rest (the guard's search) is Python's
     SLOTS_MISSED = 4  #: the QP's step is there, but a pair left out of its slots comes too near
     CLEARANCES_FAILED = 5  #: evaluating the sphere clearances to choose the slots failed
+    #: choosing a cloud's points along the plan failed (the test points' kinematics, or memory)
+    POINTS_FAILED = 6
 
 
 class CallTimes(NamedTuple):
@@ -92,7 +95,8 @@ class _Call(ctypes.Structure):  # usual_step_t: the same fields in the same orde
         (_I, "refs_at n_refs obs_at n_points slots m has_vel"),
         (_P, "O O_vel"),
         (_D, "far"),
-        (_P, "choose choose_call missed choice_Q"),
+        (_P, "choose choose_call missed choice_Q point_pack point_call point_missed point_Q"),
+        (_I, "choose_points"),
     )
 
 
@@ -148,6 +152,9 @@ class UsualStep:
             call checked.
         packs: whether the call can pack the parameters that change (else the caller packs
             them all).
+        chooses_points: whether it can also choose the slots of more obstacle points than
+            slots (``points``), along the plan shifted and again along the QP's plan, which it
+            checks as the collision slots (:attr:`Stop.SLOTS_MISSED`).
     """
 
     def __init__(
@@ -163,6 +170,7 @@ class UsualStep:
         guard: GuardFirst | None,
         ref_rows: SplineRows | None = None,
         choice: SlotChoice | None = None,
+        points: PointChoice | None = None,
     ) -> None:
         b, c = bounds.entry, clamp.entry
         if b is None or c is None:
@@ -207,10 +215,14 @@ class UsualStep:
         self._fn = lib.cnmpc_usual_step
         self._bounds = bounds
         self._has_guard = g is not None
-        self._pack_layout(tr, ref_rows, choice)
+        self._pack_layout(tr, ref_rows, choice, points)
 
     def _pack_layout(
-        self, tr: Transcription, ref_rows: SplineRows | None, choice: SlotChoice | None
+        self,
+        tr: Transcription,
+        ref_rows: SplineRows | None,
+        choice: SlotChoice | None,
+        points: PointChoice | None,
     ) -> None:
         """The blocks of ``p`` the call packs itself, and their inputs' buffers."""
         lay, call = tr.params, self._call
@@ -233,6 +245,14 @@ class UsualStep:
             call.ref_rows, call.ref_rows_call = e.fn, e.call
             call.ref_rows_out = e.output.ctypes.data
             call.refs_at, call.n_refs = lay.refs.start, e.output.size
+        # More points than slots: chosen in C where the test points' kinematics are compiled.
+        self._points = points if lay.n_points else None
+        self.chooses_points = self._points is not None
+        if self._points is not None:
+            pack, missed = points.pack_entry, points.missed_entry
+            call.point_pack, call.point_call, call.point_missed = pack.fn, pack.call, missed.fn
+            call.point_Q = pack.inputs.ctypes.data
+            self._keep = (*self._keep, points)
         # The obstacle points (each in a slot) are copied here, then into every test point's.
         self._O, self._O_vel = np.zeros((lay.slots, 3)), np.zeros((lay.slots, 3))
         call.O, call.O_vel = self._O.ctypes.data, self._O_vel.ctypes.data
@@ -254,8 +274,8 @@ class UsualStep:
         [rad/s or m/s], the last plan ``prev_w`` (shifted by one sample) and the path
         parameter ``theta``; the guard's check when ``check_guard`` (armed). With ``t`` [s]
         (where :attr:`packs`) the call packs the parameters that change into ``p`` itself, as
-        ``Transcription.pack_params`` would: the references at ``t`` and ``obstacles`` (at most
-        one point per slot); the caller packed the rest before."""
+        ``Transcription.pack_params`` would: the references at ``t`` and ``obstacles`` (more
+        points than slots where :attr:`chooses_points`); the caller packed the rest before."""
         if check_guard and not self._has_guard:
             raise ValueError("this usual step was built without the guard's first check")
         call = self._call
@@ -281,9 +301,15 @@ class UsualStep:
         if self._ref_rows is not None:
             self._ref_rows.set_time(t)
         m = 0 if obstacles is None or not call.n_points else len(obstacles)
-        if m > call.slots:
-            raise ValueError(f"{m} obstacle points for {call.slots} slots: the caller chooses them")
-        if m:
+        call.choose_points = m > call.slots
+        if call.choose_points:
+            if self._points is None:
+                raise ValueError(
+                    f"{m} obstacle points for {call.slots} slots and no compiled choice: "
+                    "the caller chooses them"
+                )
+            self._points.set_points(obstacles)
+        elif m:
             self._O[:m] = obstacles.points
             vel = obstacles.velocities
             if vel is not None:
