@@ -262,7 +262,10 @@ OBSTACLE_NOTES = [
     "cloud's nearest few points change nearly every step; with 1000 points that leaves 1.23",
     "solves per step instead of 1.58. In the constraint modes the clearance guard checks each",
     "command against the cloud: against the points that a motion of its reach can bring inside",
-    "a minimum distance, which are the same checks (`control/point_screen.py`).",
+    "a minimum distance, which are the same checks (`control/point_screen.py`). On the usual",
+    "real-time step (rti) the choice along the shifted plan, the choice again along the new",
+    "plan and the check of its clearance run inside the step's one C call",
+    "(`ocp/point_choice.c`, the same slots and decisions); a step solved again is Python's.",
     "",
 ]
 SLOT_NOTES = [
