@@ -212,6 +212,24 @@ def test_a_clouds_slots_chosen_in_the_call_are_pythons_with_the_same_bits(name, 
         assert np.array_equal(getattr(ctl._guess, attr), getattr(ref._guess, attr)), attr
 
 
+def test_a_failed_point_choice_is_an_error_not_a_command():
+    """Where the call cannot choose a cloud's slots (its kinematics or its memory failed), the
+    step raises, as the Python path's kinematics would, instead of solving with stale slots."""
+    sc = with_cloud(get_scenario("mobile-trajectory-constrained"), 20)
+    with pytest.MonkeyPatch.context() as mp:
+        mp.setenv(CODEGEN_ENV, "1")
+        ctl = Controller(sc.problem, solver="rti")
+    assert ctl._usual is not None and ctl._usual.chooses_points
+    q, t = sc.q0, 0.0
+    ctl.warm_up(q, t, sc.obstacles(t))
+    cmd = ctl.step(q, t, sc.obstacles(t))
+    libc = ctypes.CDLL(ctypes.util.find_library("c"))
+    ctl._usual._call.point_pack = ctypes.cast(libc.abs, ctypes.c_void_p).value  # -> nonzero
+    t += sc.problem.Ts
+    with pytest.raises(RuntimeError, match="choosing the obstacle slots along the plan failed"):
+        ctl.step(cmd.q_next, t, sc.obstacles(t))
+
+
 def test_it_is_off_where_a_step_is_more_than_one_qp():
     """SQP iterations (Np = 40's default) and the NLP backends: the Python path."""
     sc = get_scenario("mobile-path")

@@ -1,14 +1,15 @@
 /* The controller's usual real-time step in one call (control/usual_step.py): the parameters
- * that change (a trajectory's references, the obstacle slots, the collision slots chosen
- * along the plan), the warm start shifted, the linearisation (CasADi's FunctionBuffer), the
- * obstacle-row screening, the bounds from the measurement, the riccati QP's feedback, the
- * command clamped, the guard's first check and what the step returns. The pieces come in as
- * function pointers to the libraries that own them, with their own argument structs; this
- * file only chains them, in the order and on the numbers of Controller.step's Python path, so
- * each keeps its own tests and its own bits. Where the step leaves the usual (the
- * linearisation or the QP fails, a pair left out of the slots comes too near, the guard
- * refuses the command), it stops and says where: the Python path goes on from there with
- * everything done so far in place. */
+ * that change (a trajectory's references, the obstacle slots, a cloud's chosen along the
+ * plan, the collision slots chosen along the plan), the warm start shifted, the
+ * linearisation (CasADi's FunctionBuffer), the obstacle-row screening, the bounds from the
+ * measurement, the riccati QP's feedback, the command clamped, the guard's first check and
+ * what the step returns. The pieces come in as function pointers to the libraries that own
+ * them, with their own argument structs; this file only chains them, in the order and on the
+ * numbers of Controller.step's Python path, so each keeps its own tests and its own bits.
+ * Where the step leaves the usual (the linearisation or the QP fails, a slot chosen along the
+ * plan changes where the new plan is not clear of it, the guard refuses the command), it
+ * stops and says where: the Python path goes on from there with everything done so far in
+ * place. */
 #include <stddef.h>
 #include <string.h>
 #include <time.h>

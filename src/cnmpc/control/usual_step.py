@@ -3,14 +3,16 @@
 Most steps of a closed loop are alike: the last plan shifted by one sample, one linearisation,
 one riccati QP that its guessed active set solves, a command the guard finds clear. In Python
 that step is about thirty calls of 1–3 µs between the compiled pieces (docs/solvers.md). Here
-the pieces (the parameters that change: a trajectory's reference rows, the obstacle slots,
-the collision slots chosen along the plan; the linearisation's ``casadi::FunctionBuffer``,
-the screening, the bounds, the QP's feedback, the clamp, the guard's first check) are
-chained in C on the arrays they already read and write, with the same inputs and so the same
-bits, and what the step returns (the plan, its joints, the NLP multipliers, ``q_next``) is
-gathered there too. Where the step
-leaves the usual, the C call stops and says where (:class:`Stop`), and the controller's Python
-path goes on from there.
+the pieces are chained in C on the arrays they already read and write, with the same inputs
+and so the same bits:
+- the parameters that change: a trajectory's reference rows, the obstacle slots (a cloud's
+  chosen along the plan), the collision slots chosen along the plan;
+- the linearisation's ``casadi::FunctionBuffer``, the screening, the bounds, the QP's feedback;
+- the clamp and the guard's first check;
+- what the step returns: the plan, its joints, the NLP multipliers, ``q_next``.
+
+Where the step leaves the usual, the C call stops and says where (:class:`Stop`), and the
+controller's Python path goes on from there.
 
 Built on first use with the C compiler (``native_build``); the controller does without it
 (its Python path) where there is no compiler, where CasADi does not export its buffer's entry
@@ -301,13 +303,14 @@ class UsualStep:
         if self._ref_rows is not None:
             self._ref_rows.set_time(t)
         m = 0 if obstacles is None or not call.n_points else len(obstacles)
-        call.choose_points = m > call.slots
-        if call.choose_points:
-            if self._points is None:
-                raise ValueError(
-                    f"{m} obstacle points for {call.slots} slots and no compiled choice: "
-                    "the caller chooses them"
-                )
+        choose = m > call.slots
+        if choose and self._points is None:
+            raise ValueError(
+                f"{m} obstacle points for {call.slots} slots and no compiled choice: "
+                "the caller chooses them"
+            )
+        call.choose_points = choose
+        if choose:
             self._points.set_points(obstacles)
         elif m:
             self._O[:m] = obstacles.points
