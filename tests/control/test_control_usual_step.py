@@ -194,13 +194,14 @@ def test_slots_chosen_in_the_call_are_pythons_with_the_same_bits(name, pairs, st
         ("mobile-trajectory-constrained", 100, Stop.DONE),
         ("mobile-trajectory-cost", 100, Stop.DONE),  # new slots kept 2·d_min clear
         ("mobile-path-constrained", 16, Stop.DONE),  # its θ
+        ("mobile-panda-trajectory", 20, Stop.DONE),  # moving points: their velocities too
         ("fixed-pose-obstacles", 400, Stop.SLOTS_MISSED),  # solved again in Python
         ("panda-pose-obstacles", 100, Stop.DONE),  # the sphere pairs chosen again with them
     ],
 )
 def test_a_clouds_slots_chosen_in_the_call_are_pythons_with_the_same_bits(name, cloud, stop):
-    """More points than slots: the call chooses each test point's nearest along the shifted
-    plan and again along its QP's, and stops where they changed and the plan does not keep
+    """More points than slots, static and moving: the call chooses each test point's nearest
+    along the shifted plan and again along its QP's, and stops where they changed and the plan does not keep
     clear of the new ones; the same commands, parameters and state as Python's choice."""
     fast, stops, ctl = _loop(name, steps=40, codegen=True, cloud=cloud)
     slow, none, ref = _loop(name, off=True, steps=40, codegen=True, cloud=cloud)
