@@ -117,7 +117,10 @@ def _commands(pb, steps: int = 6) -> np.ndarray:
 
 
 #: Builds of the package's own C sources, made once per machine whatever $CNMPC_CODEGEN says.
-_HANDWRITTEN = ("ocpqp-", "kernels-", "point_distances-", "screen_kernel-", "guard_first-")
+_HANDWRITTEN = (
+    "ocpqp-", "kernels-", "point_distances-", "screen_kernel-", "guard_first-", "usual_step-",
+    "reference_rows-", "slot_choice-", "point_choice-", "sqp_loop-",
+)  # fmt: skip
 
 
 def _generated(cache: Path) -> list[Path]:

@@ -1,8 +1,8 @@
 """The usual step in one C call (``control/usual_step.py``) commands what the controller's
 Python path commands, bit for bit, and leaves the same state behind; where it stops (the QP
 fails, the linearisation fails, the guard refuses, the slots chosen along the new plan
-change), the Python path goes on as it would have; it is off where a step is more than one
-QP."""
+change), the Python path goes on as it would have; it is off where a step's QPs are not
+riccati's on the Gauss–Newton Hessian."""
 
 from __future__ import annotations
 
@@ -231,13 +231,16 @@ def test_a_failed_point_choice_is_an_error_not_a_command():
         ctl.step(cmd.q_next, t, sc.obstacles(t))
 
 
-def test_it_is_off_where_a_step_is_more_than_one_qp():
-    """SQP iterations (Np = 40's default) and the NLP backends: the Python path."""
+def test_it_is_off_where_a_step_is_not_riccati_qps():
+    """The NLP backends and the exact Hessian: the Python path; SQP iterations (Np = 40's
+    default) run in the call (tests/solvers/test_solvers_rti_sqp_loop.py)."""
     sc = get_scenario("mobile-path")
     long = Controller(dataclasses.replace(sc.problem, horizon=40), solver="rti")
-    assert long.backend.max_iterations > 1 and long._usual is None
-    assert Controller(sc.problem, solver="rti")._usual is not None
+    assert long.backend.max_iterations > 1 and long._usual.sqp is not None
+    assert Controller(sc.problem, solver="rti")._usual.sqp is None
     assert Controller(sc.problem, solver="ipopt")._usual is None
+    exact = Controller(sc.problem, solver="rti", solver_options={"hessian": "exact"})
+    assert exact._usual is None
 
 
 def test_the_guard_is_refused_where_it_was_not_built():

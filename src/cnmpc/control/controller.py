@@ -49,6 +49,7 @@ from cnmpc.solvers import Backend, Guess, SolveResult, available_backends, make_
 from cnmpc.solvers.base import SplitBackend
 from cnmpc.solvers.codegen import CodegenOptions, codegen_choice, compile_library
 from cnmpc.solvers.codegen_entry import CodegenEntry, codegen_entry
+from cnmpc.solvers.rti import sqp_loop
 from cnmpc.tasks import Path, Trajectory
 from cnmpc.tasks.pose import Pose
 from cnmpc.tasks.pose_target import PoseTarget
@@ -358,13 +359,13 @@ class Controller:
             # Where the call chose the slots it checked them along its QP's plan too; a plan
             # that missed one, or HPIPM's rescue of a failed QP, is checked here.
             chose = packs and (self._predicts or points_slotted)
-            slotted = slotted or (chose and stop in (Stop.SLOTS_MISSED, Stop.QP_FAILED))
+            again = (Stop.SLOTS_MISSED, Stop.QP_FAILED, Stop.SQP_REDO)
+            slotted = slotted or (chose and stop in again)
             if stop is Stop.DONE and not slotted and not self._late(t_start):
                 return self._usual_command(q, t, t_start, t_feedback, compiled_s, kernel_s)
-            guess = Guess(self._usual.shifted.copy())
-            if stop is not Stop.LIN_FAILED:  # the QP ran: its result, as feedback() gives it
+            guess, res = self._after_usual(stop, q, t, t_feedback)
+            if res is not None:  # the bounds its QPs were solved for
                 lbw, ubw = self._usual.bounds[0].copy(), self._usual.bounds[1].copy()
-                res = self.backend.usual_result(stop is not Stop.QP_FAILED, lbw, ubw, t_feedback)
         else:
             # Linearise at the shifted guess: needs no measurement (docs/solvers.md).
             if self._split:
@@ -448,8 +449,8 @@ class Controller:
     # -- the usual step in C -------------------------------------------------------------------
     def _build_usual(self) -> UsualStep | None:
         """The usual step in one C call (:mod:`.usual_step`) where this controller's steps can
-        take it: the ``rti`` backend at one riccati QP a step, everything it chains compiled,
-        and a compiled first check wherever the guard checks anything. The call chooses the
+        take it: the ``rti`` backend with riccati QPs (one a step, or SQP iterations with the
+        compiled loop), everything it chains compiled, and a compiled first check wherever the guard checks anything. The call chooses the
         slots along the plan too (a dense cloud's points, the sphere pairs) where their
         kinematics are compiled; else Python chooses them before the call and checks them after
         it (:meth:`_resolve_if_slots_change`)."""
@@ -467,9 +468,13 @@ class Controller:
         parts = usual_parts(self._bounds.entry.output)
         if parts is None:
             return None
+        sqp_lib = None if parts.sqp is None else sqp_loop.library()
+        if parts.sqp is not None and sqp_lib is None:
+            return None
         return UsualStep(lib, casadi, parts, self.transcription, self._shifts[1], self._p,
                          self._bounds, self._clamp, self._guard_first,
-                         self._spline_rows, self._slot_choice, self._point_choice)  # fmt: skip
+                         self._spline_rows, self._slot_choice, self._point_choice,
+                         sqp_lib)  # fmt: skip
 
     def _usual_applies(self, t: float) -> bool:
         """Whether this step is a usual one: warm from the last plan one sample ago."""
@@ -527,20 +532,51 @@ class Controller:
             margin = TRACKING_DECAY * self._track_margin
             self._guard_first.arm(self._expected_q(t), checked.points, margin, checked.velocities)
         u = self._usual
+        # An iterating step's damping, as prepare() starts it (from the initial one on a guess
+        # without multipliers); the call changes the backend's only where its result is used.
+        damping = 0.0
+        if u.sqp is not None:
+            damping = self.backend.start_damping(cold=self._guess.lam_g is None)
         if packs:
             stop = u(q, self._last_v, self._guess.w, self._theta, check_guard=check, t=t,
-                     obstacles=obs)  # fmt: skip
+                     obstacles=obs, damping=damping)  # fmt: skip
         else:
-            stop = u(q, self._last_v, self._guess.w, self._theta, check_guard=check)
+            stop = u(q, self._last_v, self._guess.w, self._theta, check_guard=check,
+                     damping=damping)  # fmt: skip
         times = u.times
         t_feedback = time.perf_counter() - times.feedback_s
-        self.backend.took_usual(times.compiled_s, qp_ran=stop is not Stop.LIN_FAILED)
+        used = stop in (Stop.DONE, Stop.PYTHON_FINISHES, Stop.SLOTS_MISSED)
+        self.backend.took_usual(
+            times.compiled_s, qp_ran=stop is not Stop.LIN_FAILED, sqp=u.report if used else None
+        )
         self._kernel_clock.total_s += times.kernel_s
         if stop is Stop.CLEARANCES_FAILED:  # as the Python path's ClearanceMap raises
             raise RuntimeError("evaluating the sphere clearances along the plan failed")
         if stop is Stop.POINTS_FAILED:  # as the Python path's PointMap raises
             raise RuntimeError("choosing the obstacle slots along the plan failed")
         return stop, t_feedback
+
+    def _after_usual(
+        self, stop: Stop, q: np.ndarray, t: float, t_feedback: float
+    ) -> tuple[Guess, SolveResult | None]:
+        """Where the Python path goes on after a C call that stopped short of a command: the
+        guess it solves from (prepared again where the call's iterations left the Python path,
+        :attr:`Stop.SQP_REDO`) and the call's result, as ``feedback()`` gives it, where its
+        QPs ran (else ``None``)."""
+        u = self._usual
+        if stop is Stop.SQP_REDO:  # the step again, on the Python path from the start
+            guess = self._warm_guess(q, t)
+            self._prepare(guess)
+            return guess, None
+        guess = Guess(u.shifted.copy())
+        if stop is Stop.LIN_FAILED:
+            return guess, None
+        if u.sqp is not None:  # the result of the iterations, as the backend's feedback gives it
+            res = SolveResult(u.w.copy(), u.lam_w.copy(), u.lam_g.copy(), True, u.solver_status,
+                              u.iterations, (time.perf_counter() - t_feedback) * 1e3)  # fmt: skip
+            return guess, res
+        lbw, ubw = u.bounds[0].copy(), u.bounds[1].copy()
+        return guess, self.backend.usual_result(stop is not Stop.QP_FAILED, lbw, ubw, t_feedback)
 
     def _usual_command(
         self,
@@ -574,12 +610,12 @@ class Controller:
             v=v,
             q_next=q_next.copy(),
             status=StepStatus.SOLVED,
-            solver_status="qp_solved",
+            solver_status=u.solver_status,
             solve_time_ms=(t_end - t_start) * 1e3,
             feedback_time_ms=(t_end - t_feedback) * 1e3,
             compiled_time_ms=(self.backend.compiled_time_s - compiled_s) * 1e3,
             kernel_time_ms=(self._kernel_time_s() - kernel_s) * 1e3,
-            iterations=1,
+            iterations=u.iterations,
             q_pred=u.X.copy(),
             v_pred=V,
             theta=theta_now if self._is_path else None,

@@ -2,8 +2,9 @@
  * that change (a trajectory's references, the obstacle slots, a cloud's chosen along the
  * plan, the collision slots chosen along the plan), the warm start shifted, the
  * linearisation (CasADi's FunctionBuffer), the obstacle-row screening, the bounds from the
- * measurement, the riccati QP's feedback, the command clamped, the guard's first check and
- * what the step returns. The pieces come in as function pointers to the libraries that own
+ * measurement, the riccati QP's feedback (and where a step iterates, the SQP iterations after
+ * it: solvers/rti/sqp_loop.c), the command clamped, the guard's first check and what the step
+ * returns. The pieces come in as function pointers to the libraries that own
  * them, with their own argument structs; this file only chains them, in the order and on the
  * numbers of Controller.step's Python path, so each keeps its own tests and its own bits.
  * Where the step leaves the usual (the linearisation or the QP fails, a slot chosen along the
@@ -20,7 +21,7 @@ typedef int (*ret_fn)(void *buffer);
 typedef void (*rows_fn)(const void *call);
 
 enum { DONE = 0, LIN_FAILED = 1, QP_FAILED = 2, PYTHON_FINISHES = 3, SLOTS_MISSED = 4,
-       CLEARANCES_FAILED = 5, POINTS_FAILED = 6 };
+       CLEARANCES_FAILED = 5, POINTS_FAILED = 6, SQP_REDO = 7 };
 
 typedef struct {
   int n, n_w, n_g, n_p, N;
@@ -108,6 +109,15 @@ typedef struct {
   call_fn point_missed;
   double *point_Q;
   int choose_points;
+  /* SQP iterations after the first QP (iterate, NULL for none: solvers/rti/sqp_loop.c, its
+   * damping of the first QP's Hessian by damp), their result sqp_w (the checks, the command
+   * and the plan read it; the loop writes the multipliers itself), and when the
+   * linearisation began (out, the loop's time budget counts from it) */
+  call_fn damp;
+  call_fn iterate;
+  const void *iterate_call;
+  const double *sqp_w;
+  double lin_started;
 } usual_step_t;
 
 static double now(void) {
@@ -176,11 +186,12 @@ static int usual_step(usual_step_t *s) {
     return POINTS_FAILED;
   memcpy(s->p_lin, s->p, sizeof(double) * (size_t)s->n_p);
   /* the linearisation */
-  t1 = now();
+  t1 = s->lin_started = now();
   s->lin_eval(s->lin_buffer);
   int lin_status = s->lin_ret(s->lin_buffer);
   s->compiled_s += now() - t1;
   if (lin_status != 0) return LIN_FAILED;
+  if (s->iterate) s->damp(s->iterate_call);
   if (s->screen) s->screen(s->screen_call);
   double t_feedback = now();
   /* the bounds from the measurement */
@@ -191,23 +202,32 @@ static int usual_step(usual_step_t *s) {
   *s->qp_status = s->qp(s->qp_call);
   s->compiled_s += now() - t1;
   s->feedback_s = now() - t_feedback;
-  if (!*s->qp_finite) return QP_FAILED;
-  if (!all_finite(s->w_next, s->n_w)) return PYTHON_FINISHES;
+  /* an iterating step whose first QP fails is solved again in Python, which rescues it and
+   * iterates from there */
+  if (!*s->qp_finite) return s->iterate ? SQP_REDO : QP_FAILED;
+  if (!all_finite(s->w_next, s->n_w)) return s->iterate ? SQP_REDO : PYTHON_FINISHES;
+  const double *w = s->w_next; /* the step's result */
+  if (s->iterate) {
+    int redo = s->iterate(s->iterate_call);
+    s->feedback_s = now() - t_feedback;
+    if (redo) return SQP_REDO;
+    w = s->sqp_w;
+  }
   if (s->pack_here && s->choose) {
-    int missed = choose_along(s, s->w_next, s->missed);
+    int missed = choose_along(s, w, s->missed);
     s->feedback_s = now() - t_feedback;
     if (missed != 0) return missed == 1 ? SLOTS_MISSED : CLEARANCES_FAILED;
   }
   if (s->pack_here && s->choose_points) {
-    int missed = along(s, s->w_next, s->point_Q, s->point_missed, s->point_call);
-    if (missed == 0 && s->choose && choose_along(s, s->w_next, s->choose) != 0)
+    int missed = along(s, w, s->point_Q, s->point_missed, s->point_call);
+    if (missed == 0 && s->choose && choose_along(s, w, s->choose) != 0)
       missed = -3;
     s->feedback_s = now() - t_feedback;
     if (missed != 0) return missed == 1 ? SLOTS_MISSED : missed == -3 ? CLEARANCES_FAILED
                                                                       : POINTS_FAILED;
   }
   /* the command */
-  for (int j = 0; j < n; j++) s->clamp_in[j] = s->w_next[s->v_first[j]];
+  for (int j = 0; j < n; j++) s->clamp_in[j] = w[s->v_first[j]];
   memcpy(s->clamp_in + n, s->q, sizeof(double) * (size_t)n);
   memcpy(s->clamp_in + 2 * n, s->v_last, sizeof(double) * (size_t)n);
   s->clamp(s->clamp_call);
@@ -222,9 +242,11 @@ static int usual_step(usual_step_t *s) {
   if (*s->guard_ok != 1) return PYTHON_FINISHES;
   /* what the step returns */
   int N = s->N;
-  for (int i = 0; i < N * n; i++) s->V[i] = s->w_next[s->v_plan[i]];
-  for (int i = 0; i < (N + 1) * n; i++) s->X[i] = s->w_next[s->q_plan[i]];
-  if (s->rows) {
+  for (int i = 0; i < N * n; i++) s->V[i] = w[s->v_plan[i]];
+  for (int i = 0; i < (N + 1) * n; i++) s->X[i] = w[s->q_plan[i]];
+  if (s->iterate) {
+    /* the loop wrote the multipliers of the QP its result came from */
+  } else if (s->rows) {
     for (int i = 0; i < s->n_g; i++) s->lam_g[i] = 0.0;
     for (int i = 0; i < s->n_rows; i++) s->lam_g[s->rows[i]] = s->lam_a[i];
     for (int i = 0; i < s->n_g; i++) s->lam_g[i] *= s->sign[i];

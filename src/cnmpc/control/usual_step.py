@@ -8,6 +8,8 @@ and so the same bits:
 - the parameters that change: a trajectory's reference rows, the obstacle slots (a cloud's
   chosen along the plan), the collision slots chosen along the plan;
 - the linearisation's ``casadi::FunctionBuffer``, the screening, the bounds, the QP's feedback;
+- where a step iterates (rti's default beyond Np = 20), the SQP iterations after that first QP
+  (``solvers/rti/sqp_loop.c``);
 - the clamp and the guard's first check;
 - what the step returns: the plan, its joints, the NLP multipliers, ``q_next``.
 
@@ -16,7 +18,7 @@ controller's Python path goes on from there.
 
 Built on first use with the C compiler (``native_build``); the controller does without it
 (its Python path) where there is no compiler, where CasADi does not export its buffer's entry
-points, or where a step is more than one QP. CasADi's evaluation reports a failure by its
+points, or where a step's QPs are not riccati's on the Gauss–Newton Hessian. CasADi's evaluation reports a failure by its
 return code, which the call checks; it is not wrapped for C++ exceptions, which numeric
 evaluation does not raise.
 """
@@ -42,6 +44,8 @@ from cnmpc.ocp.point_choice import PointChoice
 from cnmpc.ocp.slot_choice import SlotChoice
 from cnmpc.ocp.transcription import FAR_AWAY, Transcription
 from cnmpc.solvers.rti.backend import UsualParts
+from cnmpc.solvers.rti.sqp import SqpReport
+from cnmpc.solvers.rti.sqp_loop import SqpLoop
 from cnmpc.tasks.pose_target import PoseTarget
 
 SOURCE = Path(__file__).with_name("usual_step.c")
@@ -66,6 +70,9 @@ class Stop(IntEnum):
     CLEARANCES_FAILED = 5  #: evaluating the sphere clearances to choose the slots failed
     #: choosing a cloud's points along the plan failed (the test points' kinematics, or memory)
     POINTS_FAILED = 6
+    #: an iterating step left the loop where only the Python path goes on (a QP riccati
+    #: failed, which HPIPM rescues there; an evaluation failed): it solves the step again
+    SQP_REDO = 7
 
 
 class CallTimes(NamedTuple):
@@ -99,6 +106,8 @@ class _Call(ctypes.Structure):  # usual_step_t: the same fields in the same orde
         (_D, "far"),
         (_P, "choose choose_call missed choice_Q point_pack point_call point_missed point_Q"),
         (_I, "choose_points"),
+        (_P, "damp iterate iterate_call sqp_w"),
+        (_D, "lin_started"),
     )
 
 
@@ -145,9 +154,12 @@ class UsualStep:
         v: the command clamped (n,) [rad/s or m/s].
         q_next: where its ramp ends (n,) [rad or m].
         V, X: the plan's velocities (N, n) and joints (N+1, n).
-        w: the QP's step (n_w,); lam_w, lam_g: the variables' and the NLP constraints'
-            multipliers (n_w,), (n_g,).
-        shifted: the last plan shifted, where the QP is linearised (n_w,).
+        w: the QP's step, or the SQP iterations' result (n_w,); lam_w, lam_g: its QP's
+            variables' and NLP constraints' multipliers (n_w,), (n_g,).
+        shifted: the last plan shifted, where the first QP is linearised (n_w,); the
+            iterations after it overwrite it.
+        sqp: the SQP iterations after the first QP in the same call
+            (:mod:`~cnmpc.solvers.rti.sqp_loop`), or ``None`` (one QP a step).
         bounds: the variable bounds it used (2, n_w).
         times: where the last call's time went (:class:`CallTimes`).
         guard_ok: the guard's first check's result (1: clear); checked: whether the last
@@ -173,10 +185,13 @@ class UsualStep:
         ref_rows: SplineRows | None = None,
         choice: SlotChoice | None = None,
         points: PointChoice | None = None,
+        sqp_lib: ctypes.CDLL | None = None,
     ) -> None:
         b, c = bounds.entry, clamp.entry
         if b is None or c is None:
             raise ValueError("the usual step needs the compiled bounds and clamp")
+        if parts.sqp is not None and sqp_lib is None:
+            raise ValueError("an iterating usual step needs the compiled SQP loop (sqp_lib)")
         n, N = tr.problem.robot.n_joints, tr.N
         self._in = np.zeros((2, n))  # q, v_last
         self._prev = np.zeros(tr.n_w)
@@ -218,6 +233,21 @@ class UsualStep:
         self._bounds = bounds
         self._has_guard = g is not None
         self._pack_layout(tr, ref_rows, choice, points)
+        self.sqp: SqpLoop | None = None
+        if parts.sqp is not None:  # the iterations after the first QP, in the same call
+            at = ctypes.addressof(self._call)
+            self.sqp = sqp = SqpLoop(
+                sqp_lib,
+                casadi,
+                parts.sqp,
+                self.lam_g,
+                at + _Call.lin_started.offset,
+                at + _Call.compiled_s.offset,
+            )
+            call = self._call
+            call.damp, call.iterate, call.iterate_call = sqp.damp, sqp.iterate, sqp.call
+            call.sqp_w = sqp.w.ctypes.data
+            self.w, self.lam_w = sqp.w, sqp.lam_w
 
     def _pack_layout(
         self,
@@ -271,13 +301,16 @@ class UsualStep:
         check_guard: bool,
         t: float | None = None,
         obstacles: Obstacles | None = None,
+        damping: float = 0.0,
     ) -> Stop:
         """The step from the measured ``q`` [rad or m], the last command ``v_last``
         [rad/s or m/s], the last plan ``prev_w`` (shifted by one sample) and the path
         parameter ``theta``; the guard's check when ``check_guard`` (armed). With ``t`` [s]
         (where :attr:`packs`) the call packs the parameters that change into ``p`` itself, as
         ``Transcription.pack_params`` would: the references at ``t`` and ``obstacles`` (more
-        points than slots where :attr:`chooses_points`); the caller packed the rest before."""
+        points than slots where :attr:`chooses_points`); the caller packed the rest before.
+        Where it iterates (:attr:`sqp`), its first QP's damping is ``damping`` [cost units per
+        (unit of w)²]."""
         if check_guard and not self._has_guard:
             raise ValueError("this usual step was built without the guard's first check")
         call = self._call
@@ -290,6 +323,8 @@ class UsualStep:
         self._bounds.set_theta0(theta)
         call.check_guard = int(check_guard)
         self.checked = check_guard
+        if self.sqp is not None:
+            self.sqp.mu = damping
         return _STOPS[self._fn(self._ref)]
 
     def _pack(self, t: float, obstacles: Obstacles | None) -> None:
@@ -328,3 +363,18 @@ class UsualStep:
     @property
     def guard_ok(self) -> int:
         return self._ok.value
+
+    @property
+    def report(self) -> SqpReport | None:
+        """How the last call's SQP iterations went (``None`` where a step is one QP)."""
+        return None if self.sqp is None else self.sqp.report
+
+    @property
+    def solver_status(self) -> str:
+        """The last call's result's status, as the backend's ``feedback`` names it."""
+        return "qp_solved" if self.sqp is None else f"sqp_{self.sqp.report.reason}"
+
+    @property
+    def iterations(self) -> int:
+        """QPs the last call solved."""
+        return 1 if self.sqp is None else self.sqp.report.iterations

@@ -50,6 +50,7 @@ from cnmpc.solvers.rti.screen_kernel import ScreenKernel
 from cnmpc.solvers.rti.screen_kernel import library as screen_library
 from cnmpc.solvers.rti.screening import screen
 from cnmpc.solvers.rti.sqp import Budget, Damping, Merit, SqpReport, iterate, merit_function
+from cnmpc.solvers.rti.sqp_loop import SqpParts
 from cnmpc.solvers.rti.stage_map import map_stages
 from cnmpc.solvers.rti.stage_split import split_by_stage
 
@@ -77,6 +78,8 @@ class UsualParts(NamedTuple):
         sign: the QP rows' signs against the NLP's (:class:`~.layout.QpLayout`).
         rows: each QP row's NLP row (the screening's, overwritten by each call), or ``None``
             without screening.
+        sqp: what the C loop of the SQP iterations after the first QP needs, where a step
+            iterates (:mod:`.sqp_loop`), else ``None``.
     """
 
     w: np.ndarray
@@ -90,6 +93,7 @@ class UsualParts(NamedTuple):
     lam_x: np.ndarray
     sign: np.ndarray
     rows: np.ndarray | None
+    sqp: SqpParts | None = None
 
 
 class RtiBackend:
@@ -219,13 +223,13 @@ class RtiBackend:
 
     def usual_parts(self, bounds: np.ndarray) -> UsualParts | None:
         """The pieces of :meth:`prepare` and :meth:`feedback` for a caller that chains them in
-        C with the variable bounds in ``bounds`` (2, n_w), where a step is exactly one
-        linearisation and one riccati QP (no SQP iterations, no damping, the Gauss–Newton
-        Hessian, the riccati solver compiled, the screening compiled if any); else ``None``.
-        After such a call, :meth:`took_usual` does the bookkeeping."""
+        C with the variable bounds in ``bounds`` (2, n_w), where every QP of a step is a
+        riccati QP (the Gauss–Newton Hessian, the riccati solver compiled, the screening
+        compiled if any), with the SQP iterations after the first where a step iterates
+        (:attr:`UsualParts.sqp`); else ``None``. After such a call, :meth:`took_usual` does
+        the bookkeeping."""
         qp = self._qp
-        plain = self._merit is None and self._exact is None and self._damping.value == 0.0
-        if not (self._riccati and self._fast is None and plain):
+        if not (self._riccati and self._fast is None and self._exact is None):
             return None
         screen = None if self._fill is None else self._fill.entry
         if self._fill is not None and screen is None:
@@ -233,19 +237,39 @@ class RtiBackend:
         entry, finite, status = qp.feedback_entry(bounds)
         lin = self._lin
         rows = None if self._fill is None else self._fill.rows
+        sqp = None
+        if self._merit is not None:
+            opts, merit = self.options, self._merit.evaluator
+            sqp = SqpParts(
+                self.max_iterations, opts.tol, opts.max_first_step, opts.time_budget_ms,
+                lin.buffer_address, lin.ins["w"], lin.outs["h"], self._diag, lin.outs["g"],
+                screen, entry, finite, status, entry.output, qp.outs["lam_a"], qp.outs["lam_x"],
+                self.layout.sign, rows, merit.buffer_address, merit.ins["w"], merit.ins["p"],
+                merit.outs["r"], merit.outs["v"], self.transcription.linear_cost, lin.ins["p"],
+            )  # fmt: skip
         return UsualParts(lin.ins["w"], lin.ins["p"], lin.buffer_address, screen, entry,
                           finite, status, qp.outs["lam_a"], qp.outs["lam_x"], self.layout.sign,
-                          rows)  # fmt: skip
+                          rows, sqp)  # fmt: skip
 
-    def took_usual(self, compiled_s: float, qp_ran: bool) -> None:
+    def start_damping(self, cold: bool) -> float:
+        """The Levenberg–Marquardt ``μ`` the next iterating step starts from, as
+        :meth:`prepare` sets it: the initial one from a guess without multipliers (``cold``)
+        [cost units per (unit of w)²; 0: none]."""
+        return self._damping.initial if cold else self._damping.value
+
+    def took_usual(self, compiled_s: float, qp_ran: bool, sqp: SqpReport | None = None) -> None:
         """After a C call through :meth:`usual_parts`: its time inside the linearisation and
-        the QP [s] (its caller counts the kernels'), and whether the QP ran."""
+        the QP [s] (its caller counts the kernels'), whether the QP ran, and how its SQP
+        iterations went where they ran to the end (their damping kept for the next step)."""
         self.compiled_time_s += compiled_s
         self._ready = False
         if self._fill is not None:  # the call screened: its rows, as _screened keeps them
             self._rows = self._fill.rows
         if qp_ran:
             self._qp.took()
+        if sqp is not None:
+            self._damping.value = sqp.damping
+            self.last_sqp = sqp
 
     def usual_result(
         self, solved: bool, lbw: np.ndarray, ubw: np.ndarray, t0: float

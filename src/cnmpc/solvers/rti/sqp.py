@@ -132,7 +132,7 @@ class Merit:
     """
 
     def __init__(self, tr: Transcription, fn: cs.Function | None = None) -> None:
-        self._eval = Evaluator(fn if fn is not None else merit_function(tr))
+        self._eval = self.evaluator = Evaluator(fn if fn is not None else merit_function(tr))
         self._linear = tr.linear_cost
         self.weights = np.zeros(tr.n_g)
 
