@@ -234,6 +234,7 @@ class UsualStep:
         self._has_guard = g is not None
         self._pack_layout(tr, ref_rows, choice, points)
         self.sqp: SqpLoop | None = None
+        self._report: SqpReport | None = None
         if parts.sqp is not None:  # the iterations after the first QP, in the same call
             at = ctypes.addressof(self._call)
             self.sqp = sqp = SqpLoop(
@@ -323,9 +324,12 @@ class UsualStep:
         self._bounds.set_theta0(theta)
         call.check_guard = int(check_guard)
         self.checked = check_guard
-        if self.sqp is not None:
-            self.sqp.mu = damping
-        return _STOPS[self._fn(self._ref)]
+        if self.sqp is None:
+            return _STOPS[self._fn(self._ref)]
+        self.sqp.mu = damping
+        stop = _STOPS[self._fn(self._ref)]
+        self._report = self.sqp.report  # read once: three properties below use it
+        return stop
 
     def _pack(self, t: float, obstacles: Obstacles | None) -> None:
         """The inputs of the call's packing: the time [s] and the obstacle points."""
@@ -367,14 +371,14 @@ class UsualStep:
     @property
     def report(self) -> SqpReport | None:
         """How the last call's SQP iterations went (``None`` where a step is one QP)."""
-        return None if self.sqp is None else self.sqp.report
+        return self._report
 
     @property
     def solver_status(self) -> str:
         """The last call's result's status, as the backend's ``feedback`` names it."""
-        return "qp_solved" if self.sqp is None else f"sqp_{self.sqp.report.reason}"
+        return "qp_solved" if self._report is None else f"sqp_{self._report.reason}"
 
     @property
     def iterations(self) -> int:
         """QPs the last call solved."""
-        return 1 if self.sqp is None else self.sqp.report.iterations
+        return 1 if self._report is None else self._report.iterations
