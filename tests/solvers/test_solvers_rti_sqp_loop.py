@@ -31,8 +31,9 @@ pytestmark = pytest.mark.skipif(
 FIELDS = ("v", "q_next", "q_pred", "v_pred", "platform_velocity")
 
 
-def _loop(off: bool, steps: int, horizon: int = 40, name: str = "mobile-trajectory-constrained",
-          solver_options: dict | None = None) -> tuple[list[Command], list[Stop], Controller]:  # fmt: skip
+def _loop(
+    off: bool, steps: int, horizon: int = 40, solver_options: dict | None = None
+) -> tuple[list[Command], list[Stop], Controller]:
     """A closed loop at ``horizon`` (no step budget: the iterations stop by ``tol`` and
     ``max_iterations`` alone, unless ``solver_options`` say otherwise), with the C call or
     (``off``) the Python path; its commands, the call's stops and the controller."""
@@ -45,7 +46,7 @@ def _loop(off: bool, steps: int, horizon: int = 40, name: str = "mobile-trajecto
         return out
 
     commands: list[Command] = []
-    sc = get_scenario(name)
+    sc = get_scenario("mobile-trajectory-constrained")
     sc = dataclasses.replace(sc, problem=dataclasses.replace(sc.problem, horizon=horizon))
     with pytest.MonkeyPatch.context() as mp:
         mp.setattr(Controller, "_run_usual", run)

@@ -450,10 +450,10 @@ class Controller:
     def _build_usual(self) -> UsualStep | None:
         """The usual step in one C call (:mod:`.usual_step`) where this controller's steps can
         take it: the ``rti`` backend with riccati QPs (one a step, or SQP iterations with the
-        compiled loop), everything it chains compiled, and a compiled first check wherever the guard checks anything. The call chooses the
-        slots along the plan too (a dense cloud's points, the sphere pairs) where their
-        kinematics are compiled; else Python chooses them before the call and checks them after
-        it (:meth:`_resolve_if_slots_change`)."""
+        compiled loop), everything it chains compiled, and a compiled first check wherever the
+        guard checks anything. The call chooses the slots along the plan too (a dense cloud's
+        points, the sphere pairs) where their kinematics are compiled; else Python chooses them
+        before the call and checks them after it (:meth:`_resolve_if_slots_change`)."""
         usual_parts = getattr(self.backend, "usual_parts", None)
         lib, casadi = usual_step.library(), usual_step.casadi_buffer_entry()
         if not self._split or usual_parts is None or lib is None or casadi is None:

@@ -18,9 +18,9 @@ controller's Python path goes on from there.
 
 Built on first use with the C compiler (``native_build``); the controller does without it
 (its Python path) where there is no compiler, where CasADi does not export its buffer's entry
-points, or where a step's QPs are not riccati's on the Gauss–Newton Hessian. CasADi's evaluation reports a failure by its
-return code, which the call checks; it is not wrapped for C++ exceptions, which numeric
-evaluation does not raise.
+points, or where a step's QPs are not riccati's on the Gauss–Newton Hessian. CasADi's
+evaluation reports a failure by its return code, which the call checks; it is not wrapped for
+C++ exceptions, which numeric evaluation does not raise.
 """
 
 from __future__ import annotations
@@ -70,7 +70,7 @@ class Stop(IntEnum):
     CLEARANCES_FAILED = 5  #: evaluating the sphere clearances to choose the slots failed
     #: choosing a cloud's points along the plan failed (the test points' kinematics, or memory)
     POINTS_FAILED = 6
-    #: an iterating step left the loop where only the Python path goes on (a QP riccati
+    #: an iterating step left the loop where only the Python path goes on (riccati's QP
     #: failed, which HPIPM rescues there; an evaluation failed): it solves the step again
     SQP_REDO = 7
 
