@@ -109,6 +109,34 @@ def test_the_usual_step_commands_the_python_paths_bits(name, codegen):
     assert np.array_equal(ctl._expected[1], ref._expected[1])
 
 
+def test_the_warm_start_a_step_keeps_is_not_overwritten_by_the_next_call(monkeypatch):
+    """A finished call's result goes into one of two sets that the warm start keeps without a
+    copy: the next call writes the other one, so the guess a step kept is the same after the
+    next step ran, whatever that step's stop (guarded steps included), and guesses of
+    consecutive finished steps never share memory."""
+    real, kept, changed = Controller.step, [], []
+
+    def step(self, *args, **kwargs):
+        cmd = real(self, *args, **kwargs)
+        if kept:
+            guess, copies = kept[-1]
+            for a, b in zip((guess.w, guess.lam_w, guess.lam_g), copies, strict=True):
+                assert np.array_equal(a, b)  # the set it holds was left alone
+            if guess is not self._guess and guess.lam_g is not None:
+                changed.append(np.shares_memory(guess.w, self._guess.w))
+        g = self._guess
+        kept.append((g, tuple(np.copy(a) for a in (g.w, g.lam_w, g.lam_g))))
+        return cmd
+
+    monkeypatch.setattr(Controller, "step", step)
+    _, stops, ctl = _loop("fixed-pose-obstacles", codegen=True)
+    assert Stop.DONE in stops and Stop.PYTHON_FINISHES in stops
+    assert len(changed) > 50 and not any(changed)
+    with pytest.raises(RuntimeError, match="did not finish"):
+        ctl._usual._done = False
+        ctl._usual.take_guess()
+
+
 def test_a_guarded_step_goes_on_in_python():
     """fixed-pose-obstacles has a step whose command the guard scales: the C call stops with
     the QP's step and the guard's search runs in Python, with the same result."""

@@ -101,6 +101,25 @@ def test_the_choice_and_the_check_are_numpys_on_random_plans(name, m, moving, ba
     assert kept > 0 or barrier  # and changed slots that the plan keeps clear of
 
 
+def test_clouds_that_grow_shrink_and_start_moving_are_each_chosen_from():
+    """One choice fed clouds of 7 to 300 points, with and without velocities, in an order that
+    outgrows its buffers twice: each packs the brute-force slots of its own points, which it
+    copied (changing the caller's arrays after set_points changes nothing)."""
+    tr, fun, _, choice = _choice("mobile-trajectory-constrained")
+    robot, k, dt = tr.problem.robot, tr.params.slots, tr.problem.Ts
+    for m, moving in [(7, False), (40, True), (12, True), (300, False), (9, True), (120, False)]:
+        Q = robot.home + 0.05 * RNG.normal(0.0, 1.0, (tr.N + 1, robot.n_joints)).cumsum(axis=0)
+        P = _along(fun, Q)
+        obs = _cloud(P, m, moving, far=False)
+        want = _slots(P, obs, k, dt)
+        choice.set_points(obs)
+        obs.points[:] += 10.0  # the caller's arrays, reused after the call
+        if moving:
+            obs.velocities[:] = 0.0
+        choice.pack(Q)
+        assert np.array_equal(choice.block.reshape(want.shape), want), (m, moving)
+
+
 def test_the_same_points_in_another_order_are_the_same_slots():
     """A plan that changes no test point's nearest points (only, maybe, their order) is not
     checked further: missed() keeps the slots, even where the plan is inside d_min."""

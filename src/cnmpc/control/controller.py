@@ -362,7 +362,7 @@ class Controller:
             again = (Stop.SLOTS_MISSED, Stop.QP_FAILED, Stop.SQP_REDO)
             slotted = slotted or (chose and stop in again)
             if stop is Stop.DONE and not slotted and not self._late(t_start):
-                return self._usual_command(q, t, t_start, t_feedback, compiled_s, kernel_s)
+                return self._usual_command(t, t_start, t_feedback, compiled_s, kernel_s)
             guess, res = self._after_usual(stop, q, t, t_feedback)
             if res is not None:  # the bounds its QPs were solved for
                 lbw, ubw = self._usual.bounds[0].copy(), self._usual.bounds[1].copy()
@@ -378,7 +378,7 @@ class Controller:
             again = self._resolve_if_slots_change(res, obs, refs, lbw, ubw, points_slotted)
             if again is res and stop is Stop.DONE and not self._late(t_start):
                 # The slots stay: the C call's command stands (its arrays are still this step's).
-                return self._usual_command(q, t, t_start, t_feedback, compiled_s, kernel_s)
+                return self._usual_command(t, t_start, t_feedback, compiled_s, kernel_s)
             res = again
 
         late = self._late(t_start)
@@ -580,7 +580,6 @@ class Controller:
 
     def _usual_command(
         self,
-        q: np.ndarray,
         t: float,
         t_start: float,
         t_feedback: float,
@@ -590,9 +589,10 @@ class Controller:
         """The command of a usual step the C call finished: what :meth:`step`'s Python path
         does after a solved QP whose command the guard finds clear, on the call's results."""
         u, pb = self._usual, self.problem
-        w, V = u.w.copy(), u.V.copy()
+        w, lam_w, lam_g = u.take_guess()  # this step's, left alone by the next call
+        V = u.V.copy()
         self._guess_t = t
-        self._guess = Guess(w, u.lam_w.copy(), u.lam_g.copy())
+        self._guess = Guess(w, lam_w, lam_g)
         self._plan = V[1:].copy()
         theta_now = self._theta
         v_theta = None
@@ -620,7 +620,7 @@ class Controller:
             v_pred=V,
             theta=theta_now if self._is_path else None,
             v_theta=v_theta,
-            platform_velocity=self.robot.platform_command(q, v),
+            platform_velocity=None if u.platform_v is None else u.platform_v.copy(),
         )
 
     # -- helpers ------------------------------------------------------------------------------

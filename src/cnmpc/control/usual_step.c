@@ -11,6 +11,7 @@
  * plan changes where the new plan is not clear of it, the guard refuses the command), it
  * stops and says where: the Python path goes on from there with everything done so far in
  * place. */
+#include <math.h>
 #include <stddef.h>
 #include <string.h>
 #include <time.h>
@@ -118,6 +119,16 @@ typedef struct {
   const void *iterate_call;
   const double *sqp_w;
   double lin_started;
+  /* a mobile robot's platform velocity (v_x, v_y, v_yaw) in its frame, eq. (38), as
+   * RobotModel.platform_command gives it from q's yaw (q[2]) and the command (NULL: fixed) */
+  double *platform_v;
+  /* a finished step's result, w and its multipliers lam_w (the QP's or the loop's) and lam_g,
+   * also copied into set guess_set (0 or 1) of two (2 n_w, 2 n_w, 2 n_g): the controller's
+   * next warm start takes that set as it is, and the caller points the next call at the other
+   * one, so that no copy it still holds is overwritten */
+  const double *lam_w;
+  double *guess_w, *guess_lam_w, *guess_lam_g;
+  int guess_set;
 } usual_step_t;
 
 static double now(void) {
@@ -255,6 +266,17 @@ static int usual_step(usual_step_t *s) {
   }
   for (int j = 0; j < n; j++)
     s->q_next[j] = s->q[j] + s->half_Ts * (s->v_last[j] + s->clamp_out[j]);
+  if (s->platform_v) {
+    const double *v = s->clamp_out;
+    double c = cos(s->q[2]), sn = sin(s->q[2]);
+    s->platform_v[0] = c * v[0] + sn * v[1];
+    s->platform_v[1] = -sn * v[0] + c * v[1];
+    s->platform_v[2] = v[2];
+  }
+  size_t k = (size_t)s->guess_set, nw = (size_t)s->n_w, ng = (size_t)s->n_g;
+  memcpy(s->guess_w + k * nw, w, sizeof(double) * nw);
+  memcpy(s->guess_lam_w + k * nw, s->lam_w, sizeof(double) * nw);
+  memcpy(s->guess_lam_g + k * ng, s->lam_g, sizeof(double) * ng);
   s->feedback_s = now() - t_feedback;
   return DONE;
 }

@@ -11,7 +11,8 @@ and so the same bits:
 - where a step iterates (rti's default beyond Np = 20), the SQP iterations after that first QP
   (``solvers/rti/sqp_loop.c``);
 - the clamp and the guard's first check;
-- what the step returns: the plan, its joints, the NLP multipliers, ``q_next``.
+- what the step returns: the plan, its joints, the NLP multipliers, ``q_next``, the platform
+  velocity.
 
 Where the step leaves the usual, the C call stops and says where (:class:`Stop`), and the
 controller's Python path goes on from there.
@@ -108,6 +109,8 @@ class _Call(ctypes.Structure):  # usual_step_t: the same fields in the same orde
         (_I, "choose_points"),
         (_P, "damp iterate iterate_call sqp_w"),
         (_D, "lin_started"),
+        (_P, "platform_v lam_w guess_w guess_lam_w guess_lam_g"),
+        (_I, "guess_set"),
     )
 
 
@@ -152,12 +155,16 @@ class UsualStep:
 
     Attributes:
         v: the command clamped (n,) [rad/s or m/s].
+        platform_v: a mobile robot's platform velocity for it, (v_x, v_y, v_yaw) in the
+            platform frame [m/s, rad/s] (``RobotModel.platform_command``), or ``None``.
         q_next: where its ramp ends (n,) [rad or m].
         V, X: the plan's velocities (N, n) and joints (N+1, n).
         w: the QP's step, or the SQP iterations' result (n_w,); lam_w, lam_g: its QP's
             variables' and NLP constraints' multipliers (n_w,), (n_g,).
         shifted: the last plan shifted, where the first QP is linearised (n_w,); the
             iterations after it overwrite it.
+        guess: a finished call's ``(w, lam_w, lam_g)`` for the next warm start, in one of two
+            sets that the calls take in turn (:meth:`take_guess`).
         sqp: the SQP iterations after the first QP in the same call
             (:mod:`~cnmpc.solvers.rti.sqp_loop`), or ``None`` (one QP a step).
         bounds: the variable bounds it used (2, n_w).
@@ -197,6 +204,7 @@ class UsualStep:
         self._prev = np.zeros(tr.n_w)
         self.V, self.X = np.zeros((N, n)), np.zeros((N + 1, n))
         self.lam_g, self.q_next = np.zeros(tr.n_g), np.zeros(n)
+        self.platform_v = np.zeros(3) if tr.problem.robot.n_platform else None
         self.v, self.w, self.bounds = c.output, parts.qp.output, b.output
         self.lam_w, self.shifted = parts.lam_x, parts.w
         self.checked = False
@@ -228,6 +236,8 @@ class UsualStep:
             0 if self._rows is None else len(self._rows),
             self.lam_g.ctypes.data, 0.5 * tr.problem.Ts, self.q_next.ctypes.data, 0.0, 0.0, 0.0,
         )  # fmt: skip
+        if self.platform_v is not None:
+            self._call.platform_v = self.platform_v.ctypes.data
         self._ref = ctypes.byref(self._call)
         self._fn = lib.cnmpc_usual_step
         self._bounds = bounds
@@ -249,6 +259,33 @@ class UsualStep:
             call.damp, call.iterate, call.iterate_call = sqp.damp, sqp.iterate, sqp.call
             call.sqp_w = sqp.w.ctypes.data
             self.w, self.lam_w = sqp.w, sqp.lam_w
+        self._guess_sets(tr)
+
+    def _guess_sets(self, tr: Transcription) -> None:
+        """The two sets a finished call copies its result into (``guess_set`` in C): the one
+        :meth:`take_guess` last gave out stays as it is until the next one is taken."""
+        w, lam_w, lam_g = np.zeros((2, tr.n_w)), np.zeros((2, tr.n_w)), np.zeros((2, tr.n_g))
+        self._sets = [(w[k], lam_w[k], lam_g[k]) for k in (0, 1)]
+        # A warm start from a set is read where it is; any other plan is copied into _prev.
+        self._prev_at = self._call.prev_w
+        self._set_at = [w.ctypes.data + 8 * tr.n_w * k for k in (0, 1)]
+        self._taken = 1  # the first call writes set 0
+        self._done = False
+        call = self._call
+        call.lam_w = self.lam_w.ctypes.data
+        call.guess_w, call.guess_lam_w, call.guess_lam_g = (
+            a.ctypes.data for a in (w, lam_w, lam_g)
+        )
+
+    def take_guess(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """The last call's ``(w, lam_w, lam_g)``, where it returned :attr:`Stop.DONE`: arrays
+        that no call overwrites before another is taken (the next call writes the other set),
+        for the controller's warm start to keep without a copy."""
+        if not self._done:
+            raise RuntimeError("the last usual step did not finish: its guess set is not written")
+        k = self._call.guess_set
+        self._taken = k
+        return self._sets[k]
 
     def _pack_layout(
         self,
@@ -320,15 +357,22 @@ class UsualStep:
         else:
             self._pack(t, obstacles)
         self._in[0], self._in[1] = q, v_last
-        np.copyto(self._prev, prev_w)
+        if prev_w is self._sets[self._taken][0]:  # the last set taken, which this call keeps
+            call.prev_w = self._set_at[self._taken]
+        else:
+            np.copyto(self._prev, prev_w)
+            call.prev_w = self._prev_at
         self._bounds.set_theta0(theta)
         call.check_guard = int(check_guard)
+        call.guess_set = 1 - self._taken
         self.checked = check_guard
         if self.sqp is None:
-            return _STOPS[self._fn(self._ref)]
-        self.sqp.mu = damping
-        stop = _STOPS[self._fn(self._ref)]
-        self._report = self.sqp.report  # read once: three properties below use it
+            stop = _STOPS[self._fn(self._ref)]
+        else:
+            self.sqp.mu = damping
+            stop = _STOPS[self._fn(self._ref)]
+            self._report = self.sqp.report  # read once: three properties below use it
+        self._done = stop is Stop.DONE
         return stop
 
     def _pack(self, t: float, obstacles: Obstacles | None) -> None:

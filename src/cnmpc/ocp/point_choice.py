@@ -105,7 +105,10 @@ class PointChoice:
         self._idx = np.zeros((nr, k), dtype=np.int64)
         self._fresh = np.zeros(nr * k * 7)
         self._d_min = np.ascontiguousarray(d_min, dtype=float).copy()
-        self._points: tuple[np.ndarray, np.ndarray | None] | None = None  # alive for C
+        # The points (and velocities) C reads: copied in, grown when a cloud outgrows them,
+        # so that their addresses are set again only then (``ndarray.ctypes`` costs ~2 µs).
+        self._O = self._V = np.zeros((0, 3))
+        self._has_vel = False
         self._keep = (positions, block, nearest)  # alive while C holds their addresses
         self.block, self.k = block, k
         self._call = _Call(
@@ -123,16 +126,24 @@ class PointChoice:
         self._pack, self._missed = timed(self._raw_pack, clock), timed(self._raw_missed, clock)
 
     def set_points(self, obstacles: Obstacles) -> None:
-        """The points to choose from, more than :attr:`k` (kept until the next call)."""
+        """The points to choose from, more than :attr:`k` (copied, kept until the next
+        call)."""
         m = len(obstacles)
         if m <= self.k:
             raise ValueError(f"{m} obstacle points for {self.k} slots: every point has a slot")
-        pts = np.ascontiguousarray(obstacles.points, dtype=float)
         vel = obstacles.velocities
-        vel = None if vel is None else np.ascontiguousarray(vel, dtype=float)
-        self._points = (pts, vel)
-        call = self._call
-        call.m, call.O, call.V = m, pts.ctypes.data, None if vel is None else vel.ctypes.data
+        has_vel, call = vel is not None, self._call
+        grown = m > len(self._O)
+        if grown:  # room for twice as many, so that a growing cloud seldom moves
+            self._O, self._V = np.zeros((2 * m, 3)), np.zeros((2 * m, 3))
+            call.O = self._O.ctypes.data
+        if grown or has_vel != self._has_vel:
+            call.V = self._V.ctypes.data if has_vel else None
+            self._has_vel = has_vel
+        np.copyto(self._O[:m], obstacles.points)
+        if has_vel:
+            np.copyto(self._V[:m], vel)
+        call.m = m
 
     @property
     def pack_entry(self) -> native_build.KernelEntry:
