@@ -147,7 +147,9 @@ def _index(a: np.ndarray) -> np.ndarray:
 class UsualStep:
     """``(q, v_last, prev_w, theta) -> Stop``: one usual step of ``tr``'s controller in C,
     after the caller packed the parameters ``p`` (and armed the guard, :meth:`GuardFirst.arm`,
-    when ``check_guard``); the results are the arrays below, overwritten by the next call.
+    when ``check_guard``); the results are the arrays below, overwritten by the next call. A
+    finished call's ``(w, lam_w, lam_g)`` also goes into one of two sets, which
+    :meth:`take_guess` gives out for the next warm start and the next call leaves alone.
     The call can pack the parameters that change itself (:attr:`packs`, ``t`` and
     ``obstacles`` of :meth:`__call__`): a trajectory's reference rows from ``ref_rows``, the
     obstacle slots when each point has one, and the collision slots chosen along the plan
@@ -163,8 +165,6 @@ class UsualStep:
             variables' and NLP constraints' multipliers (n_w,), (n_g,).
         shifted: the last plan shifted, where the first QP is linearised (n_w,); the
             iterations after it overwrite it.
-        guess: a finished call's ``(w, lam_w, lam_g)`` for the next warm start, in one of two
-            sets that the calls take in turn (:meth:`take_guess`).
         sqp: the SQP iterations after the first QP in the same call
             (:mod:`~cnmpc.solvers.rti.sqp_loop`), or ``None`` (one QP a step).
         bounds: the variable bounds it used (2, n_w).
