@@ -38,16 +38,7 @@ def _loop(name, off=False, steps=None, solver_options=None, codegen=False, cloud
     """A closed loop's commands, the stops the C call took and the controller; with generated
     code (the guard's first check needs the compiled kinematics) or interpreted; with
     ``pairs`` slots for the sphere pairs instead of the scenario's."""
-    stops: list[Stop] = []
-    real = Controller._run_usual
-
-    def run(self, *args):
-        out = real(self, *args)
-        stops.append(out[0])
-        return out
-
     with pytest.MonkeyPatch.context() as mp:
-        mp.setattr(Controller, "_run_usual", run)
         mp.setenv(CODEGEN_ENV, "1" if codegen else "0")
         if off:  # as without a compiler for it: the Python path throughout
             mp.setattr(usual_module, "library", lambda: None)
@@ -64,7 +55,7 @@ def _loop(name, off=False, steps=None, solver_options=None, codegen=False, cloud
             solver_options=solver_options,
             on_step=lambda k, cmd: commands.append(cmd),
         )
-    return commands, stops, res.controller
+    return commands, res.controller.usual_stops, res.controller
 
 
 def _same(a: list[Command], b: list[Command]) -> None:
@@ -99,7 +90,7 @@ def test_the_usual_step_commands_the_python_paths_bits(name, codegen):
     slow, none, ref = _loop(name, off=True, steps=60, codegen=codegen)
     assert ctl._usual is not None and ref._usual is None and not none
     assert ctl._usual.packs
-    assert stops.count(Stop.DONE) >= 50  # the C call made nearly every step
+    assert stops[Stop.DONE] >= 50  # the C call made nearly every step
     _same(fast, slow)
     assert np.array_equal(ctl._p, ref._p)
     for attr in ("w", "lam_w", "lam_g"):
@@ -210,7 +201,7 @@ def test_slots_chosen_in_the_call_are_pythons_with_the_same_bits(name, pairs, st
     fast, stops, ctl = _loop(name, steps=40, codegen=True, pairs=pairs)
     slow, none, ref = _loop(name, off=True, steps=40, codegen=True, pairs=pairs)
     assert ctl._usual is not None and ctl._usual.packs and not none
-    assert stops.count(Stop.DONE) >= 30 and stop in stops
+    assert stops[Stop.DONE] >= 30 and stop in stops
     _same(fast, slow)
     assert np.array_equal(ctl._guess.lam_g, ref._guess.lam_g)
     assert np.array_equal(ctl._p, ref._p)
@@ -234,7 +225,7 @@ def test_a_clouds_slots_chosen_in_the_call_are_pythons_with_the_same_bits(name, 
     fast, stops, ctl = _loop(name, steps=40, codegen=True, cloud=cloud)
     slow, none, ref = _loop(name, off=True, steps=40, codegen=True, cloud=cloud)
     assert ctl._usual is not None and ctl._usual.packs and ctl._usual.chooses_points
-    assert not none and stops.count(stop) >= 25
+    assert not none and stops[stop] >= 25
     _same(fast, slow)
     assert np.array_equal(ctl._p, ref._p)
     for attr in ("w", "lam_w", "lam_g"):

@@ -7,6 +7,7 @@ from __future__ import annotations
 
 import dataclasses
 import math
+from collections import Counter
 
 import numpy as np
 import pytest
@@ -33,30 +34,21 @@ FIELDS = ("v", "q_next", "q_pred", "v_pred", "platform_velocity")
 
 def _loop(
     off: bool, steps: int, horizon: int = 40, solver_options: dict | None = None
-) -> tuple[list[Command], list[Stop], Controller]:
+) -> tuple[list[Command], Counter[Stop], Controller]:
     """A closed loop at ``horizon`` (no step budget: the iterations stop by ``tol`` and
     ``max_iterations`` alone, unless ``solver_options`` say otherwise), with the C call or
     (``off``) the Python path; its commands, the call's stops and the controller."""
-    stops: list[Stop] = []
-    real = Controller._run_usual
-
-    def run(self, *args):
-        out = real(self, *args)
-        stops.append(out[0])
-        return out
-
     commands: list[Command] = []
     sc = get_scenario("mobile-trajectory-constrained")
     sc = dataclasses.replace(sc, problem=dataclasses.replace(sc.problem, horizon=horizon))
     with pytest.MonkeyPatch.context() as mp:
-        mp.setattr(Controller, "_run_usual", run)
         mp.setenv(CODEGEN_ENV, "1")
         if off:
             mp.setattr(sqp_loop, "library", lambda: None)
         res = run_scenario(sc, "rti", steps, max_solve_time=math.inf,
                            solver_options=solver_options,
                            on_step=lambda k, cmd: commands.append(cmd))  # fmt: skip
-    return commands, stops, res.controller
+    return commands, res.controller.usual_stops, res.controller
 
 
 def _close(a: list[Command], b: list[Command]) -> None:
@@ -79,7 +71,7 @@ def test_the_iterations_in_c_command_what_pythons_do():
     slow, none, ref = _loop(True, 40)
     assert ctl._usual is not None and ctl._usual.sqp is not None
     assert ref._usual is None and not none
-    assert stops.count(Stop.DONE) == len(stops) >= 35
+    assert stops[Stop.DONE] == stops.total() >= 35
     iterated = [c for c in fast if c.iterations >= 2]
     assert len(iterated) >= 20  # a real loop of iterations, not one QP a step
     assert {c.solver_status for c in fast[1:]} <= {f"sqp_{r}" for r in REASONS}
@@ -95,7 +87,7 @@ def test_a_line_search_and_a_step_cap_stop_as_in_python():
     opts = {"max_iterations": 3, "tol": 1e-12}
     fast, stops, ctl = _loop(False, 25, solver_options=opts)
     slow, _, ref = _loop(True, 25, solver_options=opts)
-    assert stops.count(Stop.DONE) == len(stops)
+    assert stops[Stop.DONE] == stops.total()
     reasons = {c.solver_status for c in fast[1:]}
     assert "sqp_max_iterations" in reasons
     _close(fast, slow)
@@ -107,7 +99,7 @@ def test_a_time_budget_ends_the_iterations_as_in_python():
     opts = {"time_budget_ms": 1e-6}
     fast, stops, _ = _loop(False, 15, solver_options=opts)
     slow, _, _ = _loop(True, 15, solver_options=opts)
-    assert stops.count(Stop.DONE) == len(stops)
+    assert stops[Stop.DONE] == stops.total()
     assert {c.solver_status for c in fast[1:]} <= {"sqp_time_budget", "sqp_converged"}
     assert "sqp_time_budget" in {c.solver_status for c in fast}
     _close(fast, slow)

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import contextlib
 import time
+from collections import Counter
 from collections.abc import Mapping
 from typing import Any
 
@@ -214,6 +215,7 @@ class Controller:
             clock,
         )
         self._usual = self._build_usual()
+        self._usual_stops: Counter[Stop] = Counter()
         self.reset()
 
     def _compiled_guard(
@@ -241,6 +243,13 @@ class Controller:
     @property
     def robot(self):
         return self.problem.robot
+
+    @property
+    def usual_stops(self) -> Counter[Stop]:
+        """How the usual step's C calls ended since this controller was built, by
+        :class:`~cnmpc.control.usual_step.Stop` (a copy; empty where the call is off):
+        ``DONE`` for the steps it finished, the others where the Python path went on."""
+        return Counter(self._usual_stops)
 
     def reset(self, theta0: float | None = None, v0: object = None) -> None:
         """Forget the previous solution (and restart a path at θ_min, or ``theta0``).
@@ -543,6 +552,7 @@ class Controller:
         else:
             stop = u(q, self._last_v, self._guess.w, self._theta, check_guard=check,
                      damping=damping)  # fmt: skip
+        self._usual_stops[stop] += 1
         times = u.times
         t_feedback = time.perf_counter() - times.feedback_s
         used = stop in (Stop.DONE, Stop.PYTHON_FINISHES, Stop.SLOTS_MISSED)
