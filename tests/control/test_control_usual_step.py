@@ -186,50 +186,125 @@ def test_a_failed_linearisation_falls_back_as_in_python(monkeypatch):
 
 
 @pytest.mark.parametrize(
-    ("name", "pairs", "stop"),
+    ("name", "pairs", "stop", "resolves"),
     [
-        ("panda-self-collision", 0, Stop.PYTHON_FINISHES),  # guarded steps
-        ("panda-table", 0, Stop.PYTHON_FINISHES),  # a table's spheres per primitive too
-        ("panda-pose-obstacles", 0, Stop.QP_FAILED),  # HPIPM's rescue, checked in Python
-        ("panda-self-collision", 1, Stop.SLOTS_MISSED),  # one pair slot: it often changes
+        ("panda-self-collision", 0, Stop.PYTHON_FINISHES, 0),  # guarded steps
+        ("panda-table", 0, Stop.PYTHON_FINISHES, 0),  # a table's spheres per primitive too
+        ("panda-pose-obstacles", 0, Stop.QP_FAILED, 0),  # HPIPM's rescue, checked in Python
+        ("panda-self-collision", 1, Stop.DONE, 3),  # one pair slot: it often changes
     ],
 )
-def test_slots_chosen_in_the_call_are_pythons_with_the_same_bits(name, pairs, stop):
+def test_slots_chosen_in_the_call_are_pythons_with_the_same_bits(name, pairs, stop, resolves):
     """The sphere pairs (and spheres per primitive) chosen by the call along the shifted
     plan and checked along its QP's: the same commands as Python's choice, with and without
-    the call, the steps whose slots change solved again."""
+    the call, the steps whose slots change solved again in the call."""
     fast, stops, ctl = _loop(name, steps=40, codegen=True, pairs=pairs)
     slow, none, ref = _loop(name, off=True, steps=40, codegen=True, pairs=pairs)
     assert ctl._usual is not None and ctl._usual.packs and not none
     assert stops[Stop.DONE] >= 30 and stop in stops
+    assert ctl.usual_resolves >= resolves and Stop.SLOTS_MISSED not in stops
     _same(fast, slow)
     assert np.array_equal(ctl._guess.lam_g, ref._guess.lam_g)
     assert np.array_equal(ctl._p, ref._p)
 
 
 @pytest.mark.parametrize(
-    ("name", "cloud", "stop"),
+    ("name", "cloud", "stop", "resolves"),
     [
-        ("mobile-trajectory-constrained", 100, Stop.DONE),
-        ("mobile-trajectory-cost", 100, Stop.DONE),  # new slots kept 2·d_min clear
-        ("mobile-path-constrained", 16, Stop.DONE),  # its θ
-        ("mobile-panda-trajectory", 20, Stop.DONE),  # moving points: their velocities too
-        ("fixed-pose-obstacles", 400, Stop.SLOTS_MISSED),  # solved again in Python
-        ("panda-pose-obstacles", 100, Stop.DONE),  # the sphere pairs chosen again with them
+        ("mobile-trajectory-constrained", 100, Stop.DONE, 0),
+        ("mobile-trajectory-cost", 100, Stop.DONE, 0),  # new slots kept 2·d_min clear
+        ("mobile-path-constrained", 16, Stop.DONE, 0),  # its θ
+        ("mobile-panda-trajectory", 20, Stop.DONE, 0),  # moving points: their velocities too
+        # solved again nearly every step, then the guard's search in Python
+        ("fixed-pose-obstacles", 400, Stop.PYTHON_FINISHES, 25),
+        ("panda-pose-obstacles", 100, Stop.DONE, 0),  # the sphere pairs chosen again with them
     ],
 )
-def test_a_clouds_slots_chosen_in_the_call_are_pythons_with_the_same_bits(name, cloud, stop):
+def test_a_clouds_slots_chosen_in_the_call_are_pythons_with_the_same_bits(
+    name, cloud, stop, resolves
+):
     """More points than slots, static and moving: the call chooses each test point's nearest
-    along the shifted plan and again along its QP's, and stops where they changed and the plan does not keep
-    clear of the new ones; the same commands, parameters and state as Python's choice."""
+    along the shifted plan and again along its QP's, and solves the step again where they
+    changed and the plan does not keep clear of the new ones; the same commands, parameters
+    and state as Python's choice."""
     fast, stops, ctl = _loop(name, steps=40, codegen=True, cloud=cloud)
     slow, none, ref = _loop(name, off=True, steps=40, codegen=True, cloud=cloud)
     assert ctl._usual is not None and ctl._usual.packs and ctl._usual.chooses_points
-    assert not none and stops[stop] >= 25
+    assert not none and stops[stop] >= 25 and Stop.SLOTS_MISSED not in stops
+    assert ctl.usual_resolves >= resolves
     _same(fast, slow)
     assert np.array_equal(ctl._p, ref._p)
     for attr in ("w", "lam_w", "lam_g"):
         assert np.array_equal(getattr(ctl._guess, attr), getattr(ref._guess, attr)), attr
+
+
+def test_a_second_solve_past_its_deadline_is_left_to_python(monkeypatch):
+    """Where a second solve would start past the step's deadline for one (half of
+    ``max_solve_time``), the call stops with its first QP's step and the Python path decides,
+    as without the call: here, given no deadline, it solves again."""
+    real = usual_module.UsualStep.__call__
+
+    def late(self, *args, **kwargs):
+        kwargs["resolve_until"] = -np.inf
+        return real(self, *args, **kwargs)
+
+    monkeypatch.setattr(usual_module.UsualStep, "__call__", late)
+    fast, stops, ctl = _loop("fixed-pose-obstacles", steps=20, codegen=True, cloud=400)
+    monkeypatch.undo()
+    slow, _, _ = _loop("fixed-pose-obstacles", off=True, steps=20, codegen=True, cloud=400)
+    assert stops[Stop.SLOTS_MISSED] >= 10 and ctl.usual_resolves == 0
+    _same(fast, slow)
+
+
+def _second_linearisation_fails(off: bool) -> tuple[list[Command], Controller]:
+    """fixed-pose-obstacles with 400 cloud points stepped by hand, where every step's second
+    linearisation reports a failure: in the call (CasADi's return code replaced by a
+    callback) and on the Python path (the evaluator's)."""
+    sc = with_cloud(get_scenario("fixed-pose-obstacles"), 400)
+    with pytest.MonkeyPatch.context() as mp:
+        mp.setenv(CODEGEN_ENV, "1")
+        if off:
+            mp.setattr(usual_module, "library", lambda: None)
+        ctl = Controller(sc.problem, solver="rti")
+    calls = [0]
+    ret_type = ctypes.CFUNCTYPE(ctypes.c_int, ctypes.c_void_p)
+    casadi_ret = ret_type(usual_module.casadi_buffer_entry()[1])
+
+    @ret_type
+    def ret(buffer: int) -> int:
+        calls[0] += 1
+        return 1 if calls[0] == 2 else casadi_ret(buffer)
+
+    lin, evaluate = ctl.backend._lin, Evaluator.__call__
+
+    def fails(self, lin=lin, evaluate=evaluate):
+        if self is not lin:
+            return evaluate(self)
+        calls[0] += 1
+        return 1 if calls[0] == 2 else evaluate(self)
+
+    q, t, out = sc.q0, 0.0, []
+    ctl.warm_up(q, t, sc.obstacles(t))
+    with pytest.MonkeyPatch.context() as mp:
+        mp.setattr(Evaluator, "__call__", fails)  # the steps on the Python path
+        if not off:
+            ctl._usual._call.lin_ret = ctypes.cast(ret, ctypes.c_void_p).value
+        for _ in range(15):
+            calls[0] = 0
+            cmd = ctl.step(q, t, sc.obstacles(t))
+            out.append(cmd)
+            q, t = cmd.q_next, t + sc.problem.Ts
+    return out, ctl
+
+
+def test_a_failed_second_solve_keeps_the_first_as_in_python():
+    """The second solve's linearisation fails: the step goes on with its first QP's result
+    (:attr:`Stop.RESOLVE_FAILED`), with the same commands as the Python path's."""
+    (fast, ctl), (slow, _) = _second_linearisation_fails(False), _second_linearisation_fails(True)
+    stops = ctl.usual_stops
+    assert stops[Stop.RESOLVE_FAILED] >= 5 and ctl.usual_resolves == stops[Stop.RESOLVE_FAILED]
+    assert all(c.ok for c in fast)
+    _same(fast, slow)
 
 
 def test_a_failed_point_choice_is_an_error_not_a_command():

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import contextlib
+import math
 import time
 from collections import Counter
 from collections.abc import Mapping
@@ -216,6 +217,7 @@ class Controller:
         )
         self._usual = self._build_usual()
         self._usual_stops: Counter[Stop] = Counter()
+        self._usual_resolves = 0
         self.reset()
 
     def _compiled_guard(
@@ -250,6 +252,13 @@ class Controller:
         :class:`~cnmpc.control.usual_step.Stop` (a copy; empty where the call is off):
         ``DONE`` for the steps it finished, the others where the Python path went on."""
         return Counter(self._usual_stops)
+
+    @property
+    def usual_resolves(self) -> int:
+        """How many of the usual step's C calls solved their step a second time, with the
+        slots chosen along the first QP's plan (a cloud's nearest points, or collision pairs,
+        that changed in its way), since this controller was built."""
+        return self._usual_resolves
 
     def reset(self, theta0: float | None = None, v0: object = None) -> None:
         """Forget the previous solution (and restart a path at θ_min, or ``theta0``).
@@ -364,9 +373,10 @@ class Controller:
         res: SolveResult | None = None
         stop: Stop | None = None  # where the usual step's C call ended, if it ran
         if usual:
-            stop, t_feedback = self._run_usual(q, t, obs, packs)
-            # Where the call chose the slots it checked them along its QP's plan too; a plan
-            # that missed one, or HPIPM's rescue of a failed QP, is checked here.
+            stop, t_feedback = self._run_usual(q, t, obs, packs, t_start)
+            # Where the call chose the slots it checked them along its QP's plan too, and
+            # solved again where they missed; a plan it left that to Python with, or HPIPM's
+            # rescue of a failed QP, is checked here.
             chose = packs and (self._predicts or points_slotted)
             again = (Stop.SLOTS_MISSED, Stop.QP_FAILED, Stop.SQP_REDO)
             slotted = slotted or (chose and stop in again)
@@ -530,11 +540,12 @@ class Controller:
         return refs, predicted, spheres
 
     def _run_usual(
-        self, q: np.ndarray, t: float, obs: Obstacles, packs: bool
+        self, q: np.ndarray, t: float, obs: Obstacles, packs: bool, t_start: float
     ) -> tuple[Stop, float]:
-        """The C call of a usual step (the guard armed as :meth:`_guarded` would call it;
-        the parameters that change packed by the call when ``packs``), its time booked; where
-        it stopped, and when its feedback began (a ``perf_counter`` time [s])."""
+        """The C call of a usual step that began at ``t_start`` (a ``perf_counter`` time [s];
+        the guard armed as :meth:`_guarded` would call it; the parameters that change packed
+        by the call when ``packs``), its time booked; where it stopped, and when its feedback
+        began (a ``perf_counter`` time [s])."""
         check = self._guard_checks(obs)
         if check:
             checked = obs if self._constraint else self._no_obstacles
@@ -546,13 +557,15 @@ class Controller:
         damping = 0.0
         if u.sqp is not None:
             damping = self.backend.start_damping(cold=self._guess.lam_g is None)
-        if packs:
+        if packs:  # a second solve where its slots missed, as _time_for_another allows it
+            until = math.inf if self.max_solve_time is None else t_start + self.max_solve_time / 2e3
             stop = u(q, self._last_v, self._guess.w, self._theta, check_guard=check, t=t,
-                     obstacles=obs, damping=damping)  # fmt: skip
+                     obstacles=obs, damping=damping, resolve_until=until)  # fmt: skip
         else:
             stop = u(q, self._last_v, self._guess.w, self._theta, check_guard=check,
                      damping=damping)  # fmt: skip
         self._usual_stops[stop] += 1
+        self._usual_resolves += u.resolved
         times = u.times
         t_feedback = time.perf_counter() - times.feedback_s
         used = stop in (Stop.DONE, Stop.PYTHON_FINISHES, Stop.SLOTS_MISSED)
@@ -581,6 +594,15 @@ class Controller:
         guess = Guess(u.shifted.copy())
         if stop is Stop.LIN_FAILED:
             return guess, None
+        if stop is Stop.RESOLVE_FAILED:  # as _resolve_if_slots_change: the first, if need be
+            ran, finite = u.second_qp
+            lbw, ubw = u.bounds[0].copy(), u.bounds[1].copy()
+            again = self.backend.usual_result(finite, lbw, ubw, t_feedback) if ran else None
+            if again is not None and again.success:
+                return guess, again
+            w, lam_w, lam_g = u.first()
+            ms = (time.perf_counter() - t_feedback) * 1e3
+            return guess, SolveResult(w, lam_w, lam_g, True, u.solver_status, 1, ms)
         if u.sqp is not None:  # the result of the iterations, as the backend's feedback gives it
             res = SolveResult(u.w.copy(), u.lam_w.copy(), u.lam_g.copy(), True, u.solver_status,
                               u.iterations, (time.perf_counter() - t_feedback) * 1e3)  # fmt: skip

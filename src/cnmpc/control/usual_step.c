@@ -7,10 +7,10 @@
  * returns. The pieces come in as function pointers to the libraries that own
  * them, with their own argument structs; this file only chains them, in the order and on the
  * numbers of Controller.step's Python path, so each keeps its own tests and its own bits.
- * Where the step leaves the usual (the linearisation or the QP fails, a slot chosen along the
- * plan changes where the new plan is not clear of it, the guard refuses the command), it
- * stops and says where: the Python path goes on from there with everything done so far in
- * place. */
+ * A slot chosen along the QP's plan that changes where the new plan is not clear of it has
+ * the step solved again here, as the Python path solves it. Where the step leaves the usual
+ * (the linearisation or a QP fails, the guard refuses the command), it stops and says where:
+ * the Python path goes on from there with everything done so far in place. */
 #include <math.h>
 #include <stddef.h>
 #include <string.h>
@@ -22,7 +22,7 @@ typedef int (*ret_fn)(void *buffer);
 typedef void (*rows_fn)(const void *call);
 
 enum { DONE = 0, LIN_FAILED = 1, QP_FAILED = 2, PYTHON_FINISHES = 3, SLOTS_MISSED = 4,
-       CLEARANCES_FAILED = 5, POINTS_FAILED = 6, SQP_REDO = 7 };
+       CLEARANCES_FAILED = 5, POINTS_FAILED = 6, SQP_REDO = 7, RESOLVE_FAILED = 8 };
 
 typedef struct {
   int n, n_w, n_g, n_p, N;
@@ -129,6 +129,17 @@ typedef struct {
   const double *lam_w;
   double *guess_w, *guess_lam_w, *guess_lam_g;
   int guess_set;
+  /* a step whose slots missed along the QP's plan is solved again when resolve (not where it
+   * iterates) while the clock (CLOCK_MONOTONIC [s]) is before resolve_until, as
+   * Controller._resolve_if_slots_change solves it: the slots packed along that plan (a
+   * cloud's, point_missed chose them: point_keep takes them), linearised there, screened and
+   * solved for the same bounds. out: resolved (1: it was), resolve_qp_ran (the second QP
+   * ran, else its linearisation failed); where the second solve fails (RESOLVE_FAILED), the
+   * first's result is in set guess_set and the second QP's data in place for a rescue */
+  call_fn point_keep;
+  int resolve;
+  double resolve_until;
+  int resolved, resolve_qp_ran;
 } usual_step_t;
 
 static double now(void) {
@@ -173,10 +184,68 @@ static int all_finite(const double *x, int n) {
   return 1;
 }
 
+/* The linearisation at s->w_lin for s->p, timed; 0 where CasADi's evaluation succeeded. */
+static int linearise(usual_step_t *s) {
+  memcpy(s->p_lin, s->p, sizeof(double) * (size_t)s->n_p);
+  double t1 = s->lin_started = now();
+  s->lin_eval(s->lin_buffer);
+  int status = s->lin_ret(s->lin_buffer);
+  s->compiled_s += now() - t1;
+  return status;
+}
+
+/* The QP's feedback, timed; 1 where it gave a finite step. */
+static int solve_qp(usual_step_t *s) {
+  double t1 = now();
+  *s->qp_status = s->qp(s->qp_call);
+  s->compiled_s += now() - t1;
+  return *s->qp_finite;
+}
+
+/* The NLP constraints' multipliers of the last QP (RtiBackend._nlp_multipliers), its rows
+ * the last screening's. */
+static void nlp_multipliers(usual_step_t *s) {
+  if (s->rows) {
+    for (int i = 0; i < s->n_g; i++) s->lam_g[i] = 0.0;
+    for (int i = 0; i < s->n_rows; i++) s->lam_g[s->rows[i]] = s->lam_a[i];
+    for (int i = 0; i < s->n_g; i++) s->lam_g[i] *= s->sign[i];
+  } else {
+    for (int i = 0; i < s->n_g; i++) s->lam_g[i] = s->sign[i] * s->lam_a[i];
+  }
+}
+
+/* w and the multipliers into set guess_set. */
+static void keep_guess(const usual_step_t *s, const double *w) {
+  size_t k = (size_t)s->guess_set, nw = (size_t)s->n_w, ng = (size_t)s->n_g;
+  memcpy(s->guess_w + k * nw, w, sizeof(double) * nw);
+  memcpy(s->guess_lam_w + k * nw, s->lam_w, sizeof(double) * nw);
+  memcpy(s->guess_lam_g + k * ng, s->lam_g, sizeof(double) * ng);
+}
+
+/* The step solved again from the first QP's plan w (its result kept in the guess set) with
+ * the slots chosen along it: a cloud's already chosen where points_missed; DONE with the
+ * second QP's step in w_next. */
+static int resolve(usual_step_t *s, const double *w, int points_missed) {
+  s->resolved = 1;
+  nlp_multipliers(s);
+  keep_guess(s, w);
+  if (s->choose_points) {
+    if (points_missed)
+      s->point_keep(s->point_call);
+    else if (along(s, w, s->point_Q, s->point_pack, s->point_call) != 0)
+      return POINTS_FAILED;
+  }
+  if (s->choose && choose_along(s, w, s->choose) != 0) return CLEARANCES_FAILED;
+  memcpy(s->w_lin, w, sizeof(double) * (size_t)s->n_w);
+  if (linearise(s) != 0) return RESOLVE_FAILED;
+  if (s->screen) s->screen(s->screen_call);
+  s->resolve_qp_ran = 1;
+  return solve_qp(s) ? DONE : RESOLVE_FAILED;
+}
+
 /* The step, its time inside the linearisation and the QP summed into s->compiled_s. */
 static int usual_step(usual_step_t *s) {
   int n = s->n;
-  double t1;
   if (s->pack_here) {
     if (s->ref_rows) {
       s->ref_rows(s->ref_rows_call);
@@ -195,13 +264,7 @@ static int usual_step(usual_step_t *s) {
   if (s->pack_here && s->choose_points &&
       along(s, s->w_lin, s->point_Q, s->point_pack, s->point_call) != 0)
     return POINTS_FAILED;
-  memcpy(s->p_lin, s->p, sizeof(double) * (size_t)s->n_p);
-  /* the linearisation */
-  t1 = s->lin_started = now();
-  s->lin_eval(s->lin_buffer);
-  int lin_status = s->lin_ret(s->lin_buffer);
-  s->compiled_s += now() - t1;
-  if (lin_status != 0) return LIN_FAILED;
+  if (linearise(s) != 0) return LIN_FAILED;
   if (s->iterate) s->damp(s->iterate_call);
   if (s->screen) s->screen(s->screen_call);
   double t_feedback = now();
@@ -209,13 +272,11 @@ static int usual_step(usual_step_t *s) {
   memcpy(s->bounds_in, s->q, sizeof(double) * (size_t)n);
   memcpy(s->bounds_in + n, s->v_last, sizeof(double) * (size_t)n);
   s->bounds(s->bounds_call);
-  t1 = now();
-  *s->qp_status = s->qp(s->qp_call);
-  s->compiled_s += now() - t1;
+  int finite = solve_qp(s);
   s->feedback_s = now() - t_feedback;
   /* an iterating step whose first QP fails is solved again in Python, which rescues it and
    * iterates from there */
-  if (!*s->qp_finite) return s->iterate ? SQP_REDO : QP_FAILED;
+  if (!finite) return s->iterate ? SQP_REDO : QP_FAILED;
   if (!all_finite(s->w_next, s->n_w)) return s->iterate ? SQP_REDO : PYTHON_FINISHES;
   const double *w = s->w_next; /* the step's result */
   if (s->iterate) {
@@ -224,18 +285,28 @@ static int usual_step(usual_step_t *s) {
     if (redo) return SQP_REDO;
     w = s->sqp_w;
   }
+  /* the slots chosen again along the QP's plan: a collision pair left out that comes too
+   * near (pairs_missed), a cloud's points that changed where the plan is not clear of them
+   * (points_missed) */
+  int pairs_missed = 0, points_missed = 0;
   if (s->pack_here && s->choose) {
-    int missed = choose_along(s, w, s->missed);
+    pairs_missed = choose_along(s, w, s->missed);
     s->feedback_s = now() - t_feedback;
-    if (missed != 0) return missed == 1 ? SLOTS_MISSED : CLEARANCES_FAILED;
+    if (pairs_missed != 0 && pairs_missed != 1) return CLEARANCES_FAILED;
   }
-  if (s->pack_here && s->choose_points) {
-    int missed = along(s, w, s->point_Q, s->point_missed, s->point_call);
-    if (missed == 0 && s->choose && choose_along(s, w, s->choose) != 0)
-      missed = -3;
+  if (!pairs_missed && s->pack_here && s->choose_points) {
+    points_missed = along(s, w, s->point_Q, s->point_missed, s->point_call);
     s->feedback_s = now() - t_feedback;
-    if (missed != 0) return missed == 1 ? SLOTS_MISSED : missed == -3 ? CLEARANCES_FAILED
-                                                                      : POINTS_FAILED;
+    if (points_missed != 0 && points_missed != 1) return POINTS_FAILED;
+    if (!points_missed && s->choose && choose_along(s, w, s->choose) != 0)
+      return CLEARANCES_FAILED;
+  }
+  if (pairs_missed || points_missed) {
+    if (!s->resolve || s->iterate || now() > s->resolve_until) return SLOTS_MISSED;
+    int stop = resolve(s, w, points_missed);
+    s->feedback_s = now() - t_feedback;
+    if (stop != DONE) return stop;
+    w = s->w_next;
   }
   /* the command */
   for (int j = 0; j < n; j++) s->clamp_in[j] = w[s->v_first[j]];
@@ -255,15 +326,7 @@ static int usual_step(usual_step_t *s) {
   int N = s->N;
   for (int i = 0; i < N * n; i++) s->V[i] = w[s->v_plan[i]];
   for (int i = 0; i < (N + 1) * n; i++) s->X[i] = w[s->q_plan[i]];
-  if (s->iterate) {
-    /* the loop wrote the multipliers of the QP its result came from */
-  } else if (s->rows) {
-    for (int i = 0; i < s->n_g; i++) s->lam_g[i] = 0.0;
-    for (int i = 0; i < s->n_rows; i++) s->lam_g[s->rows[i]] = s->lam_a[i];
-    for (int i = 0; i < s->n_g; i++) s->lam_g[i] *= s->sign[i];
-  } else {
-    for (int i = 0; i < s->n_g; i++) s->lam_g[i] = s->sign[i] * s->lam_a[i];
-  }
+  if (!s->iterate) nlp_multipliers(s); /* the loop wrote those of the QP its result is from */
   for (int j = 0; j < n; j++)
     s->q_next[j] = s->q[j] + s->half_Ts * (s->v_last[j] + s->clamp_out[j]);
   if (s->platform_v) {
@@ -273,10 +336,7 @@ static int usual_step(usual_step_t *s) {
     s->platform_v[1] = -sn * v[0] + c * v[1];
     s->platform_v[2] = v[2];
   }
-  size_t k = (size_t)s->guess_set, nw = (size_t)s->n_w, ng = (size_t)s->n_g;
-  memcpy(s->guess_w + k * nw, w, sizeof(double) * nw);
-  memcpy(s->guess_lam_w + k * nw, s->lam_w, sizeof(double) * nw);
-  memcpy(s->guess_lam_g + k * ng, s->lam_g, sizeof(double) * ng);
+  keep_guess(s, w);
   s->feedback_s = now() - t_feedback;
   return DONE;
 }
@@ -286,6 +346,7 @@ static int usual_step(usual_step_t *s) {
 int cnmpc_usual_step(usual_step_t *s) {
   double t0 = now();
   s->compiled_s = s->kernel_s = s->feedback_s = 0.0;
+  s->resolved = s->resolve_qp_ran = 0;
   int stop = usual_step(s);
   s->kernel_s = now() - t0 - s->compiled_s;
   return stop;

@@ -28,6 +28,7 @@ from __future__ import annotations
 
 import ctypes
 import functools
+import math
 from enum import IntEnum
 from pathlib import Path
 from typing import NamedTuple
@@ -67,13 +68,19 @@ class Stop(IntEnum):
     LIN_FAILED = 1  #: the linearisation failed (nothing prepared)
     QP_FAILED = 2  #: the QP ran and did not give a finite step
     PYTHON_FINISHES = 3  #: the QP's step is there; the rest (the guard's search) is Python's
-    SLOTS_MISSED = 4  #: the QP's step is there, but a pair left out of its slots comes too near
+    #: the QP's step is there, but the slots chosen along its plan missed (a pair left out
+    #: comes too near, a cloud's new points are in its way) and the call did not solve again
+    #: (where a step iterates, or past its deadline): the Python path does
+    SLOTS_MISSED = 4
     CLEARANCES_FAILED = 5  #: evaluating the sphere clearances to choose the slots failed
     #: choosing a cloud's points along the plan failed (the test points' kinematics, or memory)
     POINTS_FAILED = 6
     #: an iterating step left the loop where only the Python path goes on (riccati's QP
     #: failed, which HPIPM rescues there; an evaluation failed): it solves the step again
     SQP_REDO = 7
+    #: the second solve, after the slots missed, failed (its linearisation, or the QP: its
+    #: data in place for HPIPM's rescue); the first QP's result is :meth:`UsualStep.first`
+    RESOLVE_FAILED = 8
 
 
 class CallTimes(NamedTuple):
@@ -111,6 +118,10 @@ class _Call(ctypes.Structure):  # usual_step_t: the same fields in the same orde
         (_D, "lin_started"),
         (_P, "platform_v lam_w guess_w guess_lam_w guess_lam_g"),
         (_I, "guess_set"),
+        (_P, "point_keep"),
+        (_I, "resolve"),
+        (_D, "resolve_until"),
+        (_I, "resolved resolve_qp_ran"),
     )
 
 
@@ -153,7 +164,9 @@ class UsualStep:
     The call can pack the parameters that change itself (:attr:`packs`, ``t`` and
     ``obstacles`` of :meth:`__call__`): a trajectory's reference rows from ``ref_rows``, the
     obstacle slots when each point has one, and the collision slots chosen along the plan
-    (``choice``), which it checks along the QP's plan after (:attr:`Stop.SLOTS_MISSED`).
+    (``choice``), which it checks along the QP's plan after: where they missed, it solves the
+    step again with the slots chosen along that plan, as the controller's Python path does
+    (:attr:`resolved`; :attr:`Stop.SLOTS_MISSED` where it leaves that to Python).
 
     Attributes:
         v: the command clamped (n,) [rad/s or m/s].
@@ -175,7 +188,7 @@ class UsualStep:
             them all).
         chooses_points: whether it can also choose the slots of more obstacle points than
             slots (``points``), along the plan shifted and again along the QP's plan, which it
-            checks as the collision slots (:attr:`Stop.SLOTS_MISSED`).
+            checks and solves again with as the collision slots.
     """
 
     def __init__(
@@ -259,6 +272,8 @@ class UsualStep:
             call.damp, call.iterate, call.iterate_call = sqp.damp, sqp.iterate, sqp.call
             call.sqp_w = sqp.w.ctypes.data
             self.w, self.lam_w = sqp.w, sqp.lam_w
+        self._call.resolve = int(self.sqp is None)  # an iterating step's slots: in Python
+        self._qp_finite = ctypes.c_int.from_address(parts.qp_finite)
         self._guess_sets(tr)
 
     def _guess_sets(self, tr: Transcription) -> None:
@@ -286,6 +301,25 @@ class UsualStep:
         k = self._call.guess_set
         self._taken = k
         return self._sets[k]
+
+    def first(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Where the last call stopped at :attr:`Stop.RESOLVE_FAILED`: the first QP's
+        ``(w, lam_w, lam_g)`` (copies), the step's result where the second solve's rescue
+        does not succeed either."""
+        w, lam_w, lam_g = self._sets[self._call.guess_set]
+        return w.copy(), lam_w.copy(), lam_g.copy()
+
+    @property
+    def resolved(self) -> bool:
+        """Whether the last call solved the step a second time, with the slots chosen along
+        its first QP's plan."""
+        return bool(self._call.resolved)
+
+    @property
+    def second_qp(self) -> tuple[bool, bool]:
+        """Whether the last call's second QP ran (else its linearisation failed), and whether
+        it gave a finite step."""
+        return bool(self._call.resolve_qp_ran), bool(self._qp_finite.value)
 
     def _pack_layout(
         self,
@@ -322,6 +356,7 @@ class UsualStep:
             pack, missed = points.pack_entry, points.missed_entry
             call.point_pack, call.point_call, call.point_missed = pack.fn, pack.call, missed.fn
             call.point_Q = pack.inputs.ctypes.data
+            call.point_keep = points.keep_entry.fn
             self._keep = (*self._keep, points)
         # The obstacle points (each in a slot) are copied here, then into every test point's.
         self._O, self._O_vel = np.zeros((lay.slots, 3)), np.zeros((lay.slots, 3))
@@ -340,6 +375,7 @@ class UsualStep:
         t: float | None = None,
         obstacles: Obstacles | None = None,
         damping: float = 0.0,
+        resolve_until: float = math.inf,
     ) -> Stop:
         """The step from the measured ``q`` [rad or m], the last command ``v_last``
         [rad/s or m/s], the last plan ``prev_w`` (shifted by one sample) and the path
@@ -348,7 +384,9 @@ class UsualStep:
         ``Transcription.pack_params`` would: the references at ``t`` and ``obstacles`` (more
         points than slots where :attr:`chooses_points`); the caller packed the rest before.
         Where it iterates (:attr:`sqp`), its first QP's damping is ``damping`` [cost units per
-        (unit of w)²]."""
+        (unit of w)²]; else a step whose slots missed along the QP's plan is solved again
+        with the slots chosen along it, where that starts before ``resolve_until`` (a
+        ``perf_counter`` time [s])."""
         if check_guard and not self._has_guard:
             raise ValueError("this usual step was built without the guard's first check")
         call = self._call
@@ -365,6 +403,7 @@ class UsualStep:
         self._bounds.set_theta0(theta)
         call.check_guard = int(check_guard)
         call.guess_set = 1 - self._taken
+        call.resolve_until = resolve_until
         self.checked = check_guard
         if self.sqp is None:
             stop = _STOPS[self._fn(self._ref)]

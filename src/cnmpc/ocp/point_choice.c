@@ -108,6 +108,13 @@ static int plan_clear(const point_choice_t *s) {
   return 1;
 }
 
+/* The slots last chosen along a plan (fresh) into the block: those a step keeps, or is
+ * solved again with. */
+int cnmpc_point_choice_keep(point_choice_t *s) {
+  for (int e = 0; e < s->nr * s->k * 7; e++) s->block[e] = s->fresh[e];
+  return 0;
+}
+
 /* The slots chosen again along Q (a solved plan): 1 when they changed and the plan does not
  * keep clear of the new ones (the step is solved again; the block keeps the slots it was
  * solved with), else 0 with the new slots in the block; -2 when the kinematics failed, -1 out
@@ -116,6 +123,5 @@ int cnmpc_point_choice_missed(point_choice_t *s) {
   int out = choose(s, s->fresh);
   if (out) return out;
   if (!same_slots(s) && !plan_clear(s)) return 1;
-  for (int e = 0; e < s->nr * s->k * 7; e++) s->block[e] = s->fresh[e];
-  return 0;
+  return cnmpc_point_choice_keep(s);
 }

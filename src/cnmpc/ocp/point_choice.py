@@ -54,6 +54,7 @@ class _Call(ctypes.Structure):  # point_choice_t: the same fields in the same or
 _SIGNATURES: native_build.Signatures = {
     "cnmpc_point_choice_pack": (_I, [ctypes.POINTER(_Call)]),
     "cnmpc_point_choice_missed": (_I, [ctypes.POINTER(_Call)]),
+    "cnmpc_point_choice_keep": (_I, [ctypes.POINTER(_Call)]),
 }
 
 
@@ -119,6 +120,7 @@ class PointChoice:
             self._d_min.ctypes.data, barrier, tol,
         )  # fmt: skip
         self._ref = ctypes.byref(self._call)
+        self._lib = lib
         self._raw_pack, self._raw_missed = (
             lib.cnmpc_point_choice_pack,
             lib.cnmpc_point_choice_missed,
@@ -155,6 +157,12 @@ class PointChoice:
         """:meth:`missed` for a caller in C (inputs: :attr:`Q`; its result: 1 missed, 0 not,
         -1 out of memory, -2 the kinematics' evaluation failed)."""
         return self._entry(self._raw_missed)
+
+    @property
+    def keep_entry(self) -> native_build.KernelEntry:
+        """For a caller in C: the slots the last :meth:`missed` chose (that returned 1) into
+        the block, for solving the step again with them."""
+        return self._entry(self._lib.cnmpc_point_choice_keep)
 
     def _entry(self, fn: object) -> native_build.KernelEntry:
         call = ctypes.addressof(self._call)
