@@ -95,6 +95,9 @@ def test_the_choice_and_the_check_are_numpys_on_random_plans(name, m, moving, ba
         assert choice.missed(later) is missed
         kept_now = want if missed else fresh  # a miss leaves the slots solved with
         assert np.array_equal(choice.block.reshape(want.shape), kept_now)
+        if missed:  # to solve again with the slots chosen along the new plan
+            choice.keep()
+            assert np.array_equal(choice.block.reshape(want.shape), fresh)
         misses += missed
         kept += not missed and not _same(want, fresh)
     assert 0 < misses < 40  # both answers were asked for

@@ -160,8 +160,7 @@ class PointChoice:
 
     @property
     def keep_entry(self) -> native_build.KernelEntry:
-        """For a caller in C: the slots the last :meth:`missed` chose (that returned 1) into
-        the block, for solving the step again with them."""
+        """:meth:`keep` for a caller in C."""
         return self._entry(self._lib.cnmpc_point_choice_keep)
 
     def _entry(self, fn: object) -> native_build.KernelEntry:
@@ -181,6 +180,11 @@ class PointChoice:
         out = self._missed(self._ref)
         _raise_on(out)
         return bool(out)
+
+    def keep(self) -> None:
+        """The slots the last :meth:`missed` chose into the block, where it returned ``True``:
+        the step is solved again with them."""
+        self._lib.cnmpc_point_choice_keep(self._ref)
 
 
 def _raise_on(code: int) -> None:
