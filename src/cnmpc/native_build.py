@@ -58,13 +58,6 @@ def address(fn: object) -> int:
     return ctypes.cast(fn, ctypes.c_void_p).value or 0
 
 
-def struct_fields(*groups: tuple[type, str]) -> list[tuple[str, type]]:
-    """A ``ctypes.Structure``'s ``_fields_`` from ``(ctype, "name name …")`` groups, in order:
-    the arguments of a C entry point that takes them as one struct by pointer (ctypes converts
-    each argument of a call, ~0.1 µs apiece: twenty cost 2.2 µs, one struct 0.5)."""
-    return [(name, kind) for kind, names in groups for name in names.split()]
-
-
 def library_path(
     source: Path, stem: str, flags: Sequence[str], compiler: str = "gcc", tag: str = "any"
 ) -> Path:

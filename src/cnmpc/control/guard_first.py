@@ -22,7 +22,7 @@ from typing import NamedTuple
 
 import numpy as np
 
-from cnmpc import native_build
+from cnmpc import c_struct, native_build
 from cnmpc.control.clearance_guard import TOLERANCE
 from cnmpc.control.kernels import RampEntry
 from cnmpc.native_clock import NativeClock, timed
@@ -32,25 +32,14 @@ from cnmpc.solvers.codegen_entry import CodegenEntry
 SOURCE = Path(__file__).with_name("guard_first.c")
 FLAGS = native_build.SAME_BITS_FLAGS
 
-_P, _I, _D = ctypes.c_void_p, ctypes.c_int, ctypes.c_double
+
+class _Call(ctypes.Structure):  # guard_first_call_t: its fields read from the C typedef
+    _fields_ = c_struct.struct_fields(SOURCE, "guard_first_call_t")
 
 
-class _Call(ctypes.Structure):  # guard_first_call_t: the same fields in the same order
-    _fields_ = native_build.struct_fields(
-        (_P, "ramp ramp_call Q1 tau"),
-        (_I, "per_sample"),
-        (_P, "fk arg res iw w"),
-        (_P, "ex ex_arg ex_res ex_iw ex_w ex_out cols"),
-        (_I, "k"),
-        (_P, "E first"),
-        (_I, "n nr m h"),
-        (_P, "q expected d_min O V P"),
-        (_D, "tol margin"),
-        (_I, "rows early hint clear_now"),
-    )
-
-
-_SIGNATURES: native_build.Signatures = {"cnmpc_guard_first_call": (_I, [ctypes.POINTER(_Call)])}
+_SIGNATURES: native_build.Signatures = {
+    "cnmpc_guard_first_call": (ctypes.c_int, [ctypes.POINTER(_Call)])
+}
 
 
 @functools.cache

@@ -20,7 +20,7 @@ from typing import NamedTuple
 
 import numpy as np
 
-from cnmpc import native_build
+from cnmpc import c_struct, native_build
 from cnmpc.control.clearance_guard import Motion
 from cnmpc.control.guard_motion import ramp_and_brake
 from cnmpc.control.safety import clamp_velocity
@@ -32,41 +32,21 @@ SOURCE = Path(__file__).with_name("kernels.c")
 #: The kernels give the NumPy code's bits.
 FLAGS = native_build.SAME_BITS_FLAGS
 
-_P = ctypes.c_void_p
 _I = ctypes.c_int
-_D = ctypes.c_double
-
-_fields = native_build.struct_fields
 
 
-# Each kernel's arguments as one struct (kernels.c, ``*_call_t``; the same fields in the same
-# order): a call then converts one pointer, where twenty arguments cost ctypes 2.2 µs.
+# Each kernel's arguments as one struct (kernels.c, ``*_call_t``, its fields read from the C
+# typedef): a call then converts one pointer, where twenty arguments cost ctypes 2.2 µs.
 class _ClampCall(ctypes.Structure):
-    _fields_ = _fields(
-        (_I, "n"), (_P, "v q q_min q_max v_max"), (_D, "Ts"), (_P, "v_last dv_max out")
-    )
+    _fields_ = c_struct.struct_fields(SOURCE, "clamp_call_t")
 
 
 class _RampBrakeCall(ctypes.Structure):
-    _fields_ = _fields(
-        (_I, "n samples m"),
-        (_P, "q v_last v dv v_max"),
-        (_D, "Ts"),
-        (_P, "j cap j_Ts j_Ts2 four_j t t3 r r3 after held V Q"),
-    )
+    _fields_ = c_struct.struct_fields(SOURCE, "ramp_brake_call_t")
 
 
 class _BoundsCall(ctypes.Structure):
-    _fields_ = _fields(
-        (_I, "N n n_w"),
-        (_P, "lb_t ub_t qi vi"),
-        (_I, "ti"),
-        (_P, "q0 v0"),
-        (_D, "theta0"),
-        (_P, "steps half q_min q_max"),
-        (_D, "slack Ts"),
-        (_P, "lbw ubw"),
-    )
+    _fields_ = c_struct.struct_fields(SOURCE, "bounds_call_t")
 
 
 _SIGNATURES: native_build.Signatures = {

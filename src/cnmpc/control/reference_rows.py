@@ -20,7 +20,7 @@ from pathlib import Path
 
 import numpy as np
 
-from cnmpc import native_build
+from cnmpc import c_struct, native_build
 from cnmpc.native_clock import NativeClock, timed
 from cnmpc.tasks.spline import PoseSpline
 
@@ -28,22 +28,16 @@ SOURCE = Path(__file__).with_name("reference_rows.c")
 #: The rows are the NumPy code's bits.
 FLAGS = native_build.SAME_BITS_FLAGS
 
-_P = ctypes.c_void_p
-_I = ctypes.c_int
-_D = ctypes.c_double
-
 
 class _RowsCall(ctypes.Structure):
     """``cnmpc_reference_rows``'s arguments (``reference_rows_call_t``, the same fields),
     passed by one pointer: fixed but for ``t``."""
 
-    _fields_ = native_build.struct_fields(
-        (_I, "N"), (_D, "t Ts"), (_I, "m"), (_P, "knots coeffs out")
-    )
+    _fields_ = c_struct.struct_fields(SOURCE, "reference_rows_call_t")
 
 
 _SIGNATURES: native_build.Signatures = {
-    "cnmpc_reference_rows_call": (None, [_P]),
+    "cnmpc_reference_rows_call": (None, [ctypes.c_void_p]),
 }
 
 

@@ -36,7 +36,7 @@ from typing import NamedTuple
 import casadi as cs
 import numpy as np
 
-from cnmpc import native_build
+from cnmpc import c_struct, native_build
 from cnmpc.control.guard_first import GuardFirst
 from cnmpc.control.kernels import Bounds, Clamp
 from cnmpc.control.reference_rows import SplineRows
@@ -53,7 +53,6 @@ from cnmpc.tasks.pose_target import PoseTarget
 SOURCE = Path(__file__).with_name("usual_step.c")
 FLAGS = native_build.SAME_BITS_FLAGS
 
-_P, _I, _D = ctypes.c_void_p, ctypes.c_int, ctypes.c_double
 
 #: ``casadi::_function_buffer_eval(void*)`` and ``casadi::FunctionBuffer::ret()`` (CasADi 3.8,
 #: exported from libcasadi): what ``Function.buffer()``'s evaluator calls.
@@ -93,41 +92,13 @@ class CallTimes(NamedTuple):
     feedback_s: float  #: from the bounds (the first use of the measurement) to the end
 
 
-class _Call(ctypes.Structure):  # usual_step_t: the same fields in the same order
-    _fields_ = native_build.struct_fields(
-        (_I, "n n_w n_g n_p N"),
-        (_P, "q v_last prev_w shift_w q0_at v0_at w_lin p p_lin"),
-        (_P, "lin_eval lin_ret lin_buffer screen screen_call bounds bounds_call bounds_in"),
-        (_P, "qp qp_call qp_finite w_next lam_a qp_status"),
-        (_P, "v_first clamp clamp_call clamp_in clamp_out guard guard_call guard_in"),
-        (_I, "check_guard"),
-        (_P, "guard_ok v_plan q_plan V X sign rows"),
-        (_I, "n_rows"),
-        (_P, "lam_g"),
-        (_D, "half_Ts"),
-        (_P, "q_next"),
-        (_D, "compiled_s kernel_s feedback_s"),
-        (_I, "pack_here"),
-        (_P, "ref_rows ref_rows_call ref_rows_out"),
-        (_I, "refs_at n_refs obs_at n_points slots m has_vel"),
-        (_P, "O O_vel"),
-        (_D, "far"),
-        (_P, "choose choose_call missed choice_Q point_pack point_call point_missed point_Q"),
-        (_I, "choose_points"),
-        (_P, "damp iterate iterate_call sqp_w"),
-        (_D, "lin_started"),
-        (_P, "platform_v lam_w guess_w guess_lam_w guess_lam_g"),
-        (_I, "guess_set"),
-        (_P, "point_keep"),
-        (_I, "resolve"),
-        (_D, "resolve_until"),
-        (_I, "resolved resolve_qp_ran"),
-    )
+class _Call(ctypes.Structure):  # usual_step_t: its fields read from the C typedef
+    _fields_ = c_struct.struct_fields(SOURCE, "usual_step_t")
 
 
 _STOPS = tuple(Stop)  # by code: indexing is a tenth of Stop(code)
 
-_SIGNATURES: native_build.Signatures = {"cnmpc_usual_step": (_I, [ctypes.POINTER(_Call)])}
+_SIGNATURES: native_build.Signatures = {"cnmpc_usual_step": (ctypes.c_int, [ctypes.POINTER(_Call)])}
 
 
 @functools.cache

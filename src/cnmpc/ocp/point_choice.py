@@ -22,7 +22,7 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
-from cnmpc import native_build
+from cnmpc import c_struct, native_build
 from cnmpc.native_clock import NativeClock, timed
 from cnmpc.ocp import point_distances
 from cnmpc.ocp.obstacles import Obstacles
@@ -34,27 +34,17 @@ if TYPE_CHECKING:
 SOURCE = Path(__file__).with_name("point_choice.c")
 #: The packing and the clearances are NumPy's bits.
 FLAGS = native_build.SAME_BITS_FLAGS
+_INT = ctypes.c_int
 
-_P, _I, _D = ctypes.c_void_p, ctypes.c_int, ctypes.c_double
 
-
-class _Call(ctypes.Structure):  # point_choice_t: the same fields in the same order
-    _fields_ = native_build.struct_fields(
-        (_P, "fn arg res iw w"),
-        (_I, "n h nr k"),
-        (_P, "Q P nearest"),
-        (_I, "m"),
-        (_P, "O V"),
-        (_D, "dt"),
-        (_P, "idx block fresh d_min"),
-        (_D, "barrier tol"),
-    )
+class _Call(ctypes.Structure):  # point_choice_t: its fields read from the C typedef
+    _fields_ = c_struct.struct_fields(SOURCE, "point_choice_t")
 
 
 _SIGNATURES: native_build.Signatures = {
-    "cnmpc_point_choice_pack": (_I, [ctypes.POINTER(_Call)]),
-    "cnmpc_point_choice_missed": (_I, [ctypes.POINTER(_Call)]),
-    "cnmpc_point_choice_keep": (_I, [ctypes.POINTER(_Call)]),
+    "cnmpc_point_choice_pack": (_INT, [ctypes.POINTER(_Call)]),
+    "cnmpc_point_choice_missed": (_INT, [ctypes.POINTER(_Call)]),
+    "cnmpc_point_choice_keep": (_INT, [ctypes.POINTER(_Call)]),
 }
 
 

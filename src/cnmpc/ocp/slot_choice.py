@@ -20,7 +20,7 @@ from pathlib import Path
 
 import numpy as np
 
-from cnmpc import native_build
+from cnmpc import c_struct, native_build
 from cnmpc.native_clock import NativeClock, timed
 from cnmpc.ocp.collision_slots import MISSED_TOLERANCE, PARK_R, CollisionSlots
 from cnmpc.solvers.codegen_entry import CodegenEntry
@@ -28,28 +28,16 @@ from cnmpc.solvers.codegen_entry import CodegenEntry
 SOURCE = Path(__file__).with_name("slot_choice.c")
 #: The choice and the slots' values are NumPy's bits.
 FLAGS = native_build.SAME_BITS_FLAGS
+_INT = ctypes.c_int
 
-_P, _I, _D = ctypes.c_void_p, ctypes.c_int, ctypes.c_double
 
-
-class _Call(ctypes.Structure):  # slot_choice_t: the same fields in the same order
-    _fields_ = native_build.struct_fields(
-        (_P, "fn arg res iw w"),
-        (_I, "n h n_ex"),
-        (_P, "Q E worst"),
-        (_I, "n_pairs n_self self_width"),
-        (_P, "pair_table"),
-        (_I, "n_prims ms n_scene scene_width"),
-        (_P, "scene_bodies scene_table"),
-        (_D, "park_R"),
-        (_P, "block chosen n_chosen mark"),
-        (_D, "tol"),
-    )
+class _Call(ctypes.Structure):  # slot_choice_t: its fields read from the C typedef
+    _fields_ = c_struct.struct_fields(SOURCE, "slot_choice_t")
 
 
 _SIGNATURES: native_build.Signatures = {
-    "cnmpc_slot_choice_pack": (_I, [ctypes.POINTER(_Call)]),
-    "cnmpc_slot_choice_missed": (_I, [ctypes.POINTER(_Call)]),
+    "cnmpc_slot_choice_pack": (_INT, [ctypes.POINTER(_Call)]),
+    "cnmpc_slot_choice_missed": (_INT, [ctypes.POINTER(_Call)]),
 }
 
 

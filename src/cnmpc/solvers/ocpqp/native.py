@@ -11,7 +11,7 @@ import ctypes
 import functools
 from pathlib import Path
 
-from cnmpc import native_build
+from cnmpc import c_struct, native_build
 from cnmpc.errors import BackendUnavailableError
 from cnmpc.toolchain import compiler_works
 
@@ -41,9 +41,7 @@ class FeedbackCall(ctypes.Structure):
     ``ipm.c``, the same fields): ctypes converts each argument of a call (twenty cost
     2.2 µs), one pointer 0.5 µs."""
 
-    _fields_ = native_build.struct_fields(
-        (_P, "p h g a lba uba lbx ubx w_lin lbw ubw x lam_x lam_a w_next finite")
-    )
+    _fields_ = c_struct.struct_fields(SOURCE, "feedback_call_t")
 
 
 def library_path(compiler: str = "gcc", shape: tuple[int, int] | None = None) -> Path:

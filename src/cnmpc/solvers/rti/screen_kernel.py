@@ -17,15 +17,12 @@ from pathlib import Path
 
 import numpy as np
 
-from cnmpc import native_build
+from cnmpc import c_struct, native_build
 from cnmpc.native_clock import NativeClock, timed
 from cnmpc.solvers.rti.screening import Screen
 
 SOURCE = Path(__file__).with_name("screen_kernel.c")
 FLAGS: tuple[str, ...] = ("-O2", "-fPIC", "-shared")
-
-_P = ctypes.c_void_p
-_I = ctypes.c_int
 
 
 class _ScreenCall(ctypes.Structure):
@@ -33,19 +30,10 @@ class _ScreenCall(ctypes.Structure):
     kernel's life and passed by one pointer: sizes N, m, M, nx; the screen's maps; the full
     QP's nonzeros and bounds; the outputs."""
 
-    _fields_ = native_build.struct_fields(
-        (_I, "N m M nx"),
-        (_P, "con_rows rows0"),
-        (_I, "n_rows"),
-        (_P, "slots gap_src gap_dst"),
-        (_I, "n_gap"),
-        (_P, "c_src c_dst a"),
-        (_I, "n_a"),
-        (_P, "lba uba keep rows a_out lba_out uba_out"),
-    )
+    _fields_ = c_struct.struct_fields(SOURCE, "screen_call_t")
 
 
-_SIGNATURES: native_build.Signatures = {"cnmpc_screen_call": (None, [_P])}
+_SIGNATURES: native_build.Signatures = {"cnmpc_screen_call": (None, [ctypes.c_void_p])}
 
 
 @functools.cache

@@ -19,7 +19,7 @@ from typing import NamedTuple
 
 import numpy as np
 
-from cnmpc import native_build
+from cnmpc import c_struct, native_build
 from cnmpc.native_build import KernelEntry
 from cnmpc.solvers.rti.sqp import SqpReport
 
@@ -28,7 +28,7 @@ SOURCE = Path(__file__).with_name("sqp_loop.c")
 #: SqpReport.reason by the C loop's code.
 REASONS = ("converged", "max_iterations", "time_budget", "line_search", "far")
 
-_P, _I, _D = ctypes.c_void_p, ctypes.c_int, ctypes.c_double
+_P, _I = ctypes.c_void_p, ctypes.c_int
 
 
 class SqpParts(NamedTuple):
@@ -78,22 +78,8 @@ class SqpParts(NamedTuple):
     p: np.ndarray
 
 
-class _Call(ctypes.Structure):  # sqp_t: the same fields in the same order
-    _fields_ = native_build.struct_fields(
-        (_I, "n_w n_g n_p n_r max_iterations"),
-        (_D, "tol max_first_step time_budget_s"),
-        (_P, "lin_eval lin_ret lin_buffer w_lin h diag"),
-        (_I, "n_diag"),
-        (_P, "grad screen screen_call qp qp_call qp_finite qp_status w_next lam_a lam_x sign rows"),
-        (_I, "n_rows"),
-        (_P, "merit_eval merit_ret merit_buffer merit_w merit_p merit_r merit_v linear p"),
-        (_P, "weights v_cur dw w_try lam_trial"),
-        (_D, "mu"),
-        (_P, "started w lam_g lam_w"),
-        (_I, "iterations reason"),
-        (_D, "step_norm mu_out"),
-        (_P, "compiled_s"),
-    )
+class _Call(ctypes.Structure):  # sqp_t: its fields read from the C typedef
+    _fields_ = c_struct.struct_fields(SOURCE, "sqp_t")
 
 
 _SIGNATURES: native_build.Signatures = {
