@@ -94,7 +94,10 @@ def test_each_struct_is_laid_out_as_the_c_compiler_lays_it_out(
         f'int main(void) {{\n  printf("%zu\\n", sizeof({typedef}));\n{prints}  return 0;\n}}\n'
     )
     exe = tmp_path / "layout"
-    subprocess.run(["gcc", str(program), "-o", str(exe), "-lm"], check=True, capture_output=True)
+    # a library of several files (the riccati QP solver) links the others' functions
+    others = [str(s) for s in getattr(mod, "SOURCES", ()) if s != mod.SOURCE]
+    subprocess.run(["gcc", str(program), *others, "-o", str(exe), "-lm"], check=True,
+                   capture_output=True)  # fmt: skip
     out = [int(x) for x in subprocess.run([str(exe)], check=True, capture_output=True,
                                            text=True).stdout.split()]  # fmt: skip
     assert out[0] == ctypes.sizeof(struct)

@@ -1,8 +1,10 @@
-"""Build one of the package's C sources once per machine and load it with ctypes.
+"""Build one of the package's C libraries once per machine and load it with ctypes.
 
-Each library is kept under the cache directory (``$CNMPC_CACHE_DIR`` or ``~/.cache/cnmpc``),
-keyed by the source, the compiler's version, the flags and the host CPU (``-march=native``),
-so that a changed source, another machine or other flags get their own build (~1 s with gcc).
+A library is built from one C source, or from several (the riccati QP solver's files).
+Each is kept under the cache directory (``$CNMPC_CACHE_DIR`` or ``~/.cache/cnmpc``), keyed
+by its sources and the local headers they include (``#include "…"``), the compiler's
+version, the flags and the host CPU (``-march=native``), so that a changed source or header,
+another machine or other flags get their own build (~1 s with gcc).
 Used by the riccati QP solver (``solvers/ocpqp``), the controller's kernels
 (``control/kernels.c``, ``control/guard_first.c``) and the point distances
 (``ocp/point_distances.c``).
@@ -14,6 +16,7 @@ import ctypes
 import hashlib
 import logging
 import os
+import re
 import subprocess
 import tempfile
 from collections.abc import Mapping, Sequence
@@ -30,6 +33,9 @@ _log = logging.getLogger("cnmpc")
 
 #: ``name -> (restype, argtypes)`` of the functions a library exports.
 Signatures = Mapping[str, tuple[object, list[object]]]
+#: A library's C source, or its sources, compiled together into one library.
+Sources = Path | Sequence[Path]
+_LOCAL_INCLUDE = re.compile(r'^\s*#\s*include\s*"([^"]+)"', re.MULTILINE)
 #: Flags for C that must give the bits of the NumPy code it replaces: no fused multiply-adds
 #: (``-ffp-contract=off``) and no fast math, so that each operation rounds as NumPy's does
 #: (the controller's kernels, the reference rows).
@@ -58,24 +64,44 @@ def address(fn: object) -> int:
     return ctypes.cast(fn, ctypes.c_void_p).value or 0
 
 
+def source_files(source: Sources) -> tuple[Path, ...]:
+    """The files a library's build reads: its sources, then the local headers they include
+    (``#include "…"``, found beside the file that includes them, and theirs in turn), each
+    once. A header named but missing is left to the compiler to report."""
+    sources = (source,) if isinstance(source, Path) else tuple(source)
+    files: list[Path] = []
+    todo = list(sources)
+    while todo:
+        path = todo.pop(0)
+        if path in files or not path.exists():
+            continue
+        files.append(path)
+        todo += [path.parent / name for name in _LOCAL_INCLUDE.findall(path.read_text())]
+    return tuple(files)
+
+
 def library_path(
-    source: Path, stem: str, flags: Sequence[str], compiler: str = "gcc", tag: str = "any"
+    source: Sources, stem: str, flags: Sequence[str], compiler: str = "gcc", tag: str = "any"
 ) -> Path:
-    """Where the build of ``source`` with these flags, compiler and CPU lives."""
+    """Where the build of ``source`` (one file or several) with these flags, compiler and CPU
+    lives; a change to any of its files or local headers moves it."""
     h = hashlib.sha256()
-    for part in (source.read_bytes(), compiler_version(compiler).encode(), " ".join(flags).encode(),
+    files = [f.read_bytes() for f in source_files(source)]
+    for part in (*files, compiler_version(compiler).encode(), " ".join(flags).encode(),
                  host_cpu().encode()):  # fmt: skip
         h.update(part)
         h.update(b"\0")
     return cache_dir() / f"{stem}-{tag}-{h.hexdigest()[:20]}" / f"lib{stem}.so"
 
 
-def build(source: Path, so: Path, flags: Sequence[str], compiler: str, what: str) -> None:
-    """Compile ``source`` into the shared library ``so`` (``what`` names it in messages)."""
+def build(source: Sources, so: Path, flags: Sequence[str], compiler: str, what: str) -> None:
+    """Compile ``source`` (one file or several) into the shared library ``so`` (``what``
+    names it in messages)."""
+    sources = (source,) if isinstance(source, Path) else tuple(source)
     so.parent.mkdir(parents=True, exist_ok=True)
     with tempfile.TemporaryDirectory(dir=so.parent, prefix=".build-") as tmp:
         out = Path(tmp) / so.name
-        cmd = [compiler, *flags, str(source), "-o", str(out), "-lm"]
+        cmd = [compiler, *flags, *map(str, sources), "-o", str(out), "-lm"]
         res = subprocess.run(cmd, capture_output=True, text=True, check=False)
         if res.returncode != 0:
             raise CnmpcError(f"compiling {what} failed: {res.stderr.strip()}")
@@ -84,7 +110,7 @@ def build(source: Path, so: Path, flags: Sequence[str], compiler: str, what: str
 
 
 def load_library(
-    source: Path,
+    source: Sources,
     stem: str,
     flags: Sequence[str],
     signatures: Signatures,
@@ -105,7 +131,7 @@ def load_library(
 
 
 def optional_library(
-    source: Path,
+    source: Sources,
     stem: str,
     flags: Sequence[str],
     signatures: Signatures,

@@ -1,4 +1,7 @@
-"""Compile ``ipm.c`` once per machine and stage shape, and load it with ctypes.
+"""Compile the riccati QP solver once per machine and stage shape, and load it with ctypes.
+
+Its C is four files and their header ``ocpqp.h`` (which says what each holds), built into one
+library; ``ipm.c`` has the exported solve.
 
 The library is kept under the cache directory (:mod:`cnmpc.native_build`), keyed also by the
 stage shape (``nx``, ``nu``, compile-time constants of the build), so another robot gets its
@@ -15,7 +18,13 @@ from cnmpc import c_struct, native_build
 from cnmpc.errors import BackendUnavailableError
 from cnmpc.toolchain import compiler_works
 
-SOURCE = Path(__file__).with_name("ipm.c")
+_HERE = Path(__file__).parent
+#: The file with the exported solve and its argument struct (``feedback_call_t``).
+SOURCE = _HERE / "ipm.c"
+#: Everything compiled into the library.
+SOURCES: tuple[Path, ...] = tuple(
+    _HERE / name for name in ("workspace.c", "kkt.c", "active_set.c", "ipm.c")
+)
 #: -O3 lets gcc vectorise the dense stage loops for this CPU (AVX2/FMA here);
 #: -fopenmp-simd lets it reorder the sums marked ``omp simd reduction`` (and nothing else,
 #: no OpenMP runtime): with the row-wise loops, 20 % less time per QP on
@@ -46,7 +55,7 @@ class FeedbackCall(ctypes.Structure):
 
 def library_path(compiler: str = "gcc", shape: tuple[int, int] | None = None) -> Path:
     """Where the build for this source, compiler, CPU and stage shape lives."""
-    return native_build.library_path(SOURCE, "ocpqp", _flags(shape), compiler, _tag(shape))
+    return native_build.library_path(SOURCES, "ocpqp", _flags(shape), compiler, _tag(shape))
 
 
 def _tag(shape: tuple[int, int] | None) -> str:
@@ -69,7 +78,7 @@ def load(compiler: str = "gcc", shape: tuple[int, int] | None = None) -> ctypes.
             "(install gcc, or use qp_solver='hpipm')"
         )
     return native_build.load_library(
-        SOURCE,
+        SOURCES,
         "ocpqp",
         _flags(shape),
         _SIGNATURES,

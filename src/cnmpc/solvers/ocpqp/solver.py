@@ -1,4 +1,4 @@
-"""``OcpQp``: the C interior-point solver (``ipm.c``) on CasADi ``conic`` data.
+"""``OcpQp``: the C interior-point solver (``ipm.c``, ``ocpqp.h``) on CasADi ``conic`` data.
 
 The QP is CasADi's: ``min ½ xᵀHx + gᵀx  s.t.  lba ≤ A x ≤ uba,  lbx ≤ x ≤ ubx``, with the
 variables and rows in HPIPM's stage order (:mod:`cnmpc.solvers.rti.layout`): ``[x_0, u_0, …,
