@@ -81,7 +81,7 @@ class OcpQpSettings:
             and the interior point solves the QP as without them, bit for bit. The set
             before last is kept as well, for loops whose solutions alternate between two
             sets (fixed-pose-obstacles once the arm is held: in the bench's loop 52 → 70 of
-            its 101 QPs at one set, step median 0.43 → 0.40 ms; ``ipm.c``,
+            its 101 QPs at one set, step median 0.43 → 0.40 ms; ``active_set.c``,
             ``guessed_solution``).
     """
 
