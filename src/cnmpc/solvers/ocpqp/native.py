@@ -54,7 +54,7 @@ class FeedbackCall(ctypes.Structure):
 
 
 def library_path(compiler: str = "gcc", shape: tuple[int, int] | None = None) -> Path:
-    """Where the build for this source, compiler, CPU and stage shape lives."""
+    """Where the build for these sources, compiler, CPU and stage shape lives."""
     return native_build.library_path(SOURCES, "ocpqp", _flags(shape), compiler, _tag(shape))
 
 
