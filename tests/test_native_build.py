@@ -71,3 +71,11 @@ def test_the_riccati_solvers_build_is_keyed_by_its_header_too():
     files = native_build.source_files(ocpqp_native.SOURCES)
     assert ocpqp_native.SOURCE in files
     assert ocpqp_native.SOURCE.with_name("ocpqp.h") in files
+
+
+@pytest.mark.skipif(shutil.which("gcc") is None, reason="needs gcc")
+def test_the_riccati_solver_exports_its_api_and_hides_what_its_files_share():
+    lib = ocpqp_native.load()
+    assert all(hasattr(lib, name) for name in ocpqp_native._SIGNATURES)
+    for shared in ("factorise", "riccati_solve", "residuals", "guessed_solution", "gather"):
+        assert not hasattr(lib, shared), shared
