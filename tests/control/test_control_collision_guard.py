@@ -158,4 +158,4 @@ def test_without_a_compiler_the_controller_keeps_the_interpreted_clearances(
     monkeypatch.setenv(CODEGEN_ENV, "1")
     ctl = Controller(collision_problem(mode="constraint"), "rti", {"codegen": False})
     assert ctl._spheres.fun is ctl.transcription.collision.bodies.clearances_fun
-    assert ctl._guard_first is None  # the guard decides in Python
+    assert ctl._guard.first is None  # the guard decides in Python

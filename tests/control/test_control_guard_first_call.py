@@ -18,9 +18,10 @@ from cnmpc.control.collision_guard import (
     collision_clearances,
     compiled_sphere_clearances,
 )
-from cnmpc.control.controller import BRAKE_SAMPLES, GUARD_INSTANTS, Controller
+from cnmpc.control.controller import Controller
 from cnmpc.control.guard_first import Extra, guard_first
 from cnmpc.control.guard_motion import brake_times
+from cnmpc.control.step_guard import BRAKE_SAMPLES, GUARD_INSTANTS
 from cnmpc.ocp import transcribe
 from cnmpc.ocp.obstacles import Obstacles
 from cnmpc.robot.point_map import PointMap
@@ -154,13 +155,13 @@ def _commands(
     monkeypatch.setenv(CODEGEN_ENV, "1")
     sc = get_scenario(name)
     ctl = Controller(sc.problem, solver="rti")
-    assert ctl._guard_first is not None
+    assert ctl._guard.first is not None
     ctl._usual = None  # the guard's own paths compared (the usual step: test_control_usual_step)
     if not chained:
-        ctl._guard_first = None
+        ctl._guard.first = None
     calls = []
     if chained:
-        inner = ctl._guard_first
+        inner = ctl._guard.first
 
         class Counted:  # the usual step's calls counted; the bisection's go through
             def __call__(self, *args, **kwargs):
@@ -173,14 +174,14 @@ def _commands(
             def clear_now(self):
                 return inner.clear_now
 
-        ctl._guard_first = Counted()
+        ctl._guard.first = Counted()
     q, out = sc.q0.copy(), []
     obstacles = sc.obstacles or (lambda t: None)
     ctl.warm_up(q, 0.0, obstacles(0.0))
     for k in range(steps):
         t = k * sc.problem.Ts
         cmd = ctl.step(q, t, obstacles(t))
-        out.append(np.concatenate([cmd.v, [ctl._track_margin]]))
+        out.append(np.concatenate([cmd.v, [ctl._guard.track_margin]]))
         q = cmd.q_next
     if chained:
         assert sum(calls) >= steps // 2  # it decided most steps
@@ -205,7 +206,7 @@ def test_it_is_off_where_it_does_not_apply(monkeypatch: pytest.MonkeyPatch) -> N
     d_min = np.array([0.1])
     assert guard_first(None, None, d_min) is None  # no compiler
     monkeypatch.setenv(CODEGEN_ENV, "0")  # the kinematics interpreted
-    assert Controller(get_scenario("fixed-pose-obstacles").problem, "rti")._guard_first is None
+    assert Controller(get_scenario("fixed-pose-obstacles").problem, "rti")._guard.first is None
     monkeypatch.setenv(CODEGEN_ENV, "1")
     # The cost mode has no guard on points.
-    assert Controller(get_scenario("mobile-trajectory-cost").problem, "rti")._guard_first is None
+    assert Controller(get_scenario("mobile-trajectory-cost").problem, "rti")._guard.first is None

@@ -137,7 +137,7 @@ def test_a_controller_commands_the_same_bits_with_and_without_the_kernels(monkey
     with monkeypatch.context() as m:
         m.setattr(kernels, "library", lambda compiler="gcc": None)
         slow = Controller(pb, "rti")
-    assert fast._clamp._lib is not None and slow._clamp._lib is None
+    assert fast._guard.clamp._lib is not None and slow._guard.clamp._lib is None
     q_f = q_s = q0
     statuses = []
     for k in range(30):

@@ -78,14 +78,14 @@ def _overshooting_run(
         sc.problem, solver="rti", solver_options={"codegen": False}, tracking_margin=tracking_margin
     )
     if not margin_on:
-        ctl._expected_q = lambda t: None  # the guard as without it
+        ctl._guard.expected_q = lambda t: None  # the guard as without it
     bodies = collision_bodies(sc.problem)
     robot = sc.problem.robot
     q = np.asarray(sc.q0, dtype=float)
     worst, margins = np.inf, []
     for k in range(40):
         cmd = ctl.step(q, TS * k)
-        margins.append(ctl._track_margin)
+        margins.append(ctl._guard.track_margin)
         q = np.clip(q + gain * (cmd.q_next - q), robot.q_min, robot.q_max)
         worst = min(worst, float(bodies.clearances_along(q[None]).own.min()))
     return worst, max(margins)

@@ -96,8 +96,8 @@ def test_the_usual_step_commands_the_python_paths_bits(name, codegen):
     for attr in ("w", "lam_w", "lam_g"):
         assert np.array_equal(getattr(ctl._guess, attr), getattr(ref._guess, attr)), attr
     assert np.array_equal(ctl._plan, ref._plan)
-    assert ctl._track_margin == ref._track_margin and ctl._theta == ref._theta
-    assert np.array_equal(ctl._expected[1], ref._expected[1])
+    assert ctl._guard.track_margin == ref._guard.track_margin and ctl._theta == ref._theta
+    assert np.array_equal(ctl._guard.expected[1], ref._guard.expected[1])
 
 
 def test_the_warm_start_a_step_keeps_is_not_overwritten_by_the_next_call(monkeypatch):

@@ -316,7 +316,7 @@ def test_controller_reports_its_kernels_time_apart() -> None:
         assert cmd.kernel_time_ms > 0.0
         assert cmd.compiled_time_ms + cmd.kernel_time_ms < cmd.solve_time_ms
         q = cmd.q_next
-    clamp = ctl._clamp
+    clamp = ctl._guard.clamp
     fast = clamp._fn
     clock = ctl._kernel_clock
 

@@ -137,4 +137,4 @@ def test_an_iterating_step_needs_the_loop():
     with pytest.raises(ValueError, match="needs the compiled SQP loop"):
         usual_module.UsualStep(usual_module.library(), usual_module.casadi_buffer_entry(),
                                parts, ctl.transcription, ctl._shifts[1], ctl._p, ctl._bounds,
-                               ctl._clamp, None)  # fmt: skip
+                               ctl._guard.clamp, None)  # fmt: skip

@@ -17,23 +17,12 @@ from cnmpc._validate import all_finite, as_array, finite_time, in_range
 from cnmpc.control import kernels, usual_step
 from cnmpc.control import reference_rows as reference_rows_c
 from cnmpc.control.budget import as_budget
-from cnmpc.control.clearance_guard import (
-    TOLERANCE,
-    Check,
-    Motion,
-    guard_velocity,
-    scale_by_check,
-)
-from cnmpc.control.collision_guard import (
-    checked_columns,
-    collision_clearances,
-    compiled_sphere_clearances,
-)
+from cnmpc.control.clearance_guard import TOLERANCE
+from cnmpc.control.collision_guard import compiled_sphere_clearances
 from cnmpc.control.command import Command, StepStatus
-from cnmpc.control.guard_first import Extra, GuardFirst, guard_first
-from cnmpc.control.guard_motion import brake_times
 from cnmpc.control.reference_rows import SplineRows
 from cnmpc.control.safety import brake_within_limits, decelerate
+from cnmpc.control.step_guard import StepGuard
 from cnmpc.control.usual_step import Stop, UsualStep
 from cnmpc.control.warm_start import Shift, shift_guess, shift_index
 from cnmpc.errors import InputError
@@ -46,7 +35,6 @@ from cnmpc.ocp.problem import Problem, with_room
 from cnmpc.ocp.slot_choice import slot_choice
 from cnmpc.ocp.transcription import reference_row, reference_rows, transcribe
 from cnmpc.robot.point_map import PointMap
-from cnmpc.servo.ramp import RampTimes
 from cnmpc.solvers import Backend, Guess, SolveResult, available_backends, make_backend
 from cnmpc.solvers.base import SplitBackend
 from cnmpc.solvers.codegen import CodegenOptions, codegen_choice, compile_library
@@ -61,12 +49,6 @@ from cnmpc.tasks.pose_target import PoseTarget
 #: remainder. At 0.9 two of 32 IPOPT runs of ``cnmpc verify`` stepped 0.5 ms over 100 ms on a
 #: loaded machine.
 SOLVER_TIME_FRACTION = 0.8
-#: Instants per sample at which the guard checks the motion between two samples.
-GUARD_INSTANTS = 4
-#: The guard's tracking margin forgets a shortfall by this factor per step (the largest of the
-#: last steps, fading): a plant that lagged 0.06 mm near a table (MuJoCo, docs/limits.md) keeps
-#: that room while it moves and drops it within about 20 steps once it tracks again.
-TRACKING_DECAY = 0.8
 #: In the cost modes a new obstacle slot needs no second solve when the plan keeps this many
 #: minimum distances clear of it (d ≥ 2·d_min): there the barrier's gradient is about 1 % of
 #: its gradient at 1.1·d_min. With 1000 points on mobile-trajectory-constrained, 0 (the
@@ -74,9 +56,6 @@ TRACKING_DECAY = 0.8
 #: from 285 to 309 mm), and 1.0 kept 289 mm with 1.23 instead of 1.58 solves per step
 #: (docs/solvers.md).
 SLOT_BARRIER_CLEARANCE = 1.0
-#: Samples of braking to rest checked after the command's own (more are not needed: at most
-#: ``v_max/dv_max`` samples, about 5 for the presets at 10 Hz).
-BRAKE_SAMPLES = 8
 
 
 class Controller:
@@ -84,10 +63,11 @@ class Controller:
 
     The NLP is transcribed and the solver built here, once; :meth:`step` only fills in
     parameters and bounds, warm-starts from the shifted previous solution and solves. Every
-    command then passes the clearance guard (constraint modes: no test point enters a minimum
-    distance during the next sample, ``control/clearance_guard.py``) and the clamp: within the
-    velocity limits, and within ``Transcription.dv_max`` of the command before, so that a
-    jerk-limited ramp (the servo stream, :mod:`cnmpc.servo`) reaches it within the sample.
+    command then passes the clamp (within the velocity limits, and within
+    ``Transcription.dv_max`` of the command before, so that a jerk-limited ramp, the servo
+    stream of :mod:`cnmpc.servo`, reaches it within the sample) and the clearance guard
+    (constraint modes: no test point enters a minimum distance during the next sample):
+    :class:`~cnmpc.control.step_guard.StepGuard`.
 
     Call :meth:`warm_up` before a loop: it solves the first problem, which takes longest, so
     that the loop's first step is a warm one.
@@ -169,7 +149,6 @@ class Controller:
         self._spheres, spheres_entry = compiled_sphere_clearances(
             self.transcription, codegen, clock
         )
-        self._collision_clearances = collision_clearances(self.transcription, self._spheres)
         self._dv_max = self.transcription.dv_max
         # Stage index blocks (N+1, nx) and (N, nu), stacked once: step() is sub-millisecond.
         self._xi = np.stack(self.transcription.x_idx)
@@ -183,23 +162,21 @@ class Controller:
         self._shifts: dict[int, Shift] = {1: shift_index(self.transcription, 1)}
         if problem.test_points:  # the guard's distance kernels loaded now, not at step 1
             point_distances.library()
-        self._guard_times = brake_times(problem.Ts, GUARD_INSTANTS, BRAKE_SAMPLES)
-        self._no_obstacles = Obstacles.coerce(None)  # what the guard checks in cost modes
-        self._constraint = problem.obstacles.mode.constraint  # a property: read once
         col = self.transcription.collision
         self._predicts = col is not None and col.needs_prediction  # sphere pairs along the plan
-        guard_ramp = RampTimes.at(problem.robot.j_max, problem.Ts, self._guard_times[0])
-        # The guard's motion, the clamp and the bounds, compiled (NumPy without a compiler:
-        # the same bits).
-        lib, robot = kernels.library(), problem.robot
-        self._ramp_brake = kernels.RampBrake(
-            guard_ramp, self._dv_max, robot.v_max, self._guard_times, lib, clock
+        # The bounds compiled (NumPy without a compiler: the same bits), and the stage every
+        # command passes: the clamp and the clearance guard.
+        self._bounds = kernels.Bounds(self.transcription, kernels.library(), clock)
+        self._guard = StepGuard(
+            planned,
+            self.transcription,
+            self._positions,
+            self._d_min,
+            self._spheres,
+            points_entry,
+            spheres_entry,
+            clock,
         )
-        self._clamp = kernels.Clamp(
-            robot.q_min, robot.q_max, robot.v_max, problem.Ts, self._dv_max, lib, clock
-        )
-        self._bounds = kernels.Bounds(self.transcription, lib, clock)
-        self._guard_first = self._compiled_guard(points_entry, spheres_entry)
         self._spline_rows = _spline_rows(problem, clock)
         # The collision slots chosen along the plan in C (by the usual step's call).
         block = self._p[self.transcription.params.collision]  # a view: C writes into _p
@@ -219,28 +196,6 @@ class Controller:
         self._usual_stops: Counter[Stop] = Counter()
         self._usual_resolves = 0
         self.reset()
-
-    def _compiled_guard(
-        self, points: CodegenEntry | None, spheres: CodegenEntry | None
-    ) -> GuardFirst | None:
-        """The guard's usual step in one C call, where what it checks is compiled (the test
-        points' kinematics in the constraint modes, the sphere clearances with self-collision
-        or primitives): the same decision, and fixed-pose-obstacles' Python per step
-        120 → 69 µs (docs/solvers.md, session 18). ``None`` where not."""
-        points_checked = self.problem.obstacles.mode.constraint and len(self._d_min) > 0
-        if points_checked and points is None:
-            return None
-        columns = checked_columns(self.transcription)
-        extra = None
-        if columns is not None:
-            if spheres is None:
-                return None
-            size = self.transcription.collision.bodies.clearances_fun.nnz_out(0)
-            extra = Extra(spheres, size, columns)
-        entry = self._ramp_brake.entry
-        return guard_first(
-            entry, points if points_checked else None, self._d_min, extra, self._kernel_clock
-        )
 
     @property
     def robot(self):
@@ -274,10 +229,7 @@ class Controller:
         self._pose_refs: np.ndarray | None = None  # a pose target's rows, the same every step
         self._plan: np.ndarray | None = None  # velocities still usable after a failure
         self._last_v = self._start_velocity(v0)
-        # (t, q) the last command leads to at the next step, and the guard's margin for the
-        # plant's tracking [m] (see _expected_q).
-        self._expected: tuple[float, np.ndarray] | None = None
-        self._track_margin = 0.0
+        self._guard.reset()
         task = self.problem.task
         self._theta = (
             (task.theta_min if theta0 is None else float(theta0)) if isinstance(task, Path) else 0.0
@@ -312,7 +264,7 @@ class Controller:
             self.max_solve_time = budget
             self.backend, self._split = backend, split
         self._last_v, self._theta = last_v, theta  # nothing was sent
-        self._expected, self._track_margin = None, 0.0
+        self._guard.reset()
         self._guess_t = finite_time(t)
         if self._guess is not None and cmd.ok:
             self._plan = cmd.v_pred.copy()  # the first step's fallback
@@ -356,7 +308,7 @@ class Controller:
             )
         if v_sent is not None:
             self._last_v = self._start_velocity(v_sent)
-            self._expected = None  # another command moved the robot
+            self._guard.forget_expected()
         N, n = pb.horizon, robot.n_joints
 
         # The usual step runs in one C call (the same bits), which shifts the last plan itself
@@ -434,12 +386,12 @@ class Controller:
             )
 
         last = self._last_v
-        v, scale = self._guarded(self._clamp(v, q, last), q, last, obs, t)
+        v, scale = self._guard(v, q, last, obs, t)
         if scale < 1.0:
             status = StepStatus.GUARDED if status is StepStatus.SOLVED else status
         self._last_v = v
         q_next = q + 0.5 * pb.Ts * (last + v)  # the ramp's end
-        self._expected = (t + pb.Ts, q_next)
+        self._guard.sent(t + pb.Ts, q_next)
         theta_now = self._theta
         if pb.is_path:
             task = pb.task
@@ -479,10 +431,8 @@ class Controller:
             return None
         if self._bounds.entry is None:
             return None
-        guarded = self._collision_clearances is not None or (
-            self.problem.obstacles.mode.constraint and len(self._d_min) > 0
-        )
-        if guarded and self._guard_first is None:
+        guard = self._guard
+        if guard.may_check and guard.first is None:
             return None
         parts = usual_parts(self._bounds.entry.output)
         if parts is None:
@@ -491,7 +441,7 @@ class Controller:
         if parts.sqp is not None and sqp_lib is None:
             return None
         return UsualStep(lib, casadi, parts, self.transcription, self._shifts[1], self._p,
-                         self._bounds, self._clamp, self._guard_first,
+                         self._bounds, guard.clamp, guard.first,
                          self._spline_rows, self._slot_choice, self._point_choice,
                          sqp_lib)  # fmt: skip
 
@@ -543,14 +493,10 @@ class Controller:
         self, q: np.ndarray, t: float, obs: Obstacles, packs: bool, t_start: float
     ) -> tuple[Stop, float]:
         """The C call of a usual step that began at ``t_start`` (a ``perf_counter`` time [s];
-        the guard armed as :meth:`_guarded` would call it; the parameters that change packed
+        the guard armed as :class:`StepGuard` would check it; the parameters that change packed
         by the call when ``packs``), its time booked; where it stopped, and when its feedback
         began (a ``perf_counter`` time [s])."""
-        check = self._guard_checks(obs)
-        if check:
-            checked = obs if self._constraint else self._no_obstacles
-            margin = TRACKING_DECAY * self._track_margin
-            self._guard_first.arm(self._expected_q(t), checked.points, margin, checked.velocities)
+        check = self._guard.arm(obs, t)
         u = self._usual
         # An iterating step's damping, as prepare() starts it (from the initial one on a guess
         # without multipliers); the call changes the backend's only where its result is used.
@@ -632,11 +578,10 @@ class Controller:
             v_theta = _clip(float(w[self._v_theta_at]), pb.v_theta_min, pb.v_theta_max)
             task = pb.task
             self._theta = _clip(theta_now + pb.Ts * v_theta, task.theta_min, task.theta_max)
-        margin = TRACKING_DECAY * self._track_margin
-        self._track_margin = self._guard_first.finish(u.guard_ok) if u.checked else margin
+        self._guard.finish(u.checked, u.guard_ok)
         v = self._last_v = u.v.copy()
         q_next = u.q_next.copy()
-        self._expected = (t + pb.Ts, q_next)
+        self._guard.sent(t + pb.Ts, q_next)
         t_end = time.perf_counter()
         return Command(
             v=v,
@@ -662,62 +607,10 @@ class Controller:
             return False
         return (time.perf_counter() - t_start) * 1e3 > self.max_solve_time
 
-    def _guard_checks(self, obs: Obstacles) -> bool:
-        """Whether the guard checks anything this step (else it passes the command)."""
-        return self._collision_clearances is not None or bool(self._constraint and len(obs))
-
     def _kernel_time_s(self) -> float:
         """The running total of the time inside the compiled kernels, the controller's and
         the backend's (its obstacle-row screening) [s]."""
         return self._kernel_clock.total_s + getattr(self.backend, "kernel_time_s", 0.0)
-
-    def _guarded(
-        self, v: np.ndarray, q: np.ndarray, last: np.ndarray, obs: Obstacles, t: float
-    ) -> tuple[np.ndarray, float]:
-        """The clamped command ``v`` [rad/s or m/s] through the clearance guard (constraint
-        modes; self-collision and primitives whenever the OCP has them), and the scale it
-        applied; keeps the guard's tracking margin. The braking stop too: α = 0 is the
-        hardest braking."""
-        extra = self._collision_clearances
-        margin, expected = TRACKING_DECAY * self._track_margin, self._expected_q(t)
-        constraint = self._constraint
-        if not self._guard_checks(obs):  # nothing to check
-            self._track_margin = margin
-            return v, 1.0
-        first, checked = self._guard_first, obs if constraint else self._no_obstacles
-        check: Check | None = None
-
-        def family(alpha: float) -> np.ndarray:  # the scaled command, clamped
-            return self._clamp(alpha * v, q, last)
-
-        if first is not None:
-            quick = first(q, last, v, expected, checked.points, margin, checked.velocities)
-            if quick is not None:  # the usual step: every pair clear now and along the motion
-                self._track_margin = quick
-                return v, 1.0
-            check = _scaled_check(first, q, last, expected, checked, margin)
-            clear_margin = first.clear_now
-            if clear_margin is not None:  # clear now, not along v's motion: scale by C alone
-                scaled = scale_by_check(family, check, clear_margin)
-                if scaled is not None:
-                    self._track_margin = scaled.margin
-                    return scaled.v, scaled.scale
-        guarded = guard_velocity(
-            self._positions,
-            self._d_min,
-            checked,
-            q,
-            v,
-            self.problem.Ts,
-            motion=self._motion(q, last),
-            family=family,
-            extra=extra,
-            margin=margin,
-            expected=expected,
-            check=check,
-        )
-        self._track_margin = guarded.margin
-        return guarded.v, guarded.scale
 
     def _resolve_if_slots_change(
         self,
@@ -841,23 +734,6 @@ class Controller:
             index = self._shifts[stages] = shift_index(tr, stages)
         return shift_guess(tr, self._guess, q, self._last_v, stages, index)
 
-    def _motion(self, q: np.ndarray, v_last: np.ndarray) -> Motion:
-        """What the guard checks for a command ``v``: the servo stream's ramp from ``v_last``
-        to ``v`` over the sample, then the hardest braking to rest the limits allow (so that
-        braking stays a safe choice at the next step), at a few instants per sample."""
-        return self._ramp_brake.motion(q, v_last)
-
-    def _expected_q(self, t: float) -> np.ndarray | None:
-        """Where the last command should have taken the robot by ``t`` [s] (the stream's ramp,
-        exactly), if it was the last step's; the guard keeps room for how much nearer than
-        there the measured q is to anything it checks (the plant's tracking), the largest of
-        the last steps, fading by :data:`TRACKING_DECAY`: 0 for a plant that follows the
-        stream (the kinematic one)."""
-        expected = self._expected
-        if expected is None or abs(t - expected[0]) > 0.5 * self.problem.Ts:
-            return None
-        return expected[1]
-
     def _start_velocity(self, v0: object) -> np.ndarray:
         """``v0`` checked (finite, one per joint) and within the velocity limits; 0 if None."""
         robot = self.robot
@@ -912,25 +788,6 @@ def _spline_rows(problem: Problem, clock: NativeClock | None = None) -> SplineRo
     if lib is None:
         return None
     return SplineRows(task.spline, problem.horizon, problem.Ts, lib, clock)
-
-
-def _scaled_check(
-    first: GuardFirst,
-    q: np.ndarray,
-    last: np.ndarray,
-    expected: np.ndarray | None,
-    checked: Obstacles,
-    margin: float,
-) -> Check:
-    """The guard's compiled first check as ``guard_velocity``'s ``check``: whether a scaled
-    command's motion keeps every pair clear, from the same state (q, the last command, where
-    the robot was expected, the points and the margin [m])."""
-    points, velocities = checked.points, checked.velocities
-
-    def check(u: np.ndarray) -> bool:
-        return first(q, last, u, expected, points, margin, velocities, stop_early=True) is not None
-
-    return check
 
 
 def _clip(x: float, lo: float, hi: float) -> float:
