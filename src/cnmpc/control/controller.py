@@ -578,10 +578,9 @@ class Controller:
             v_theta = _clip(float(w[self._v_theta_at]), pb.v_theta_min, pb.v_theta_max)
             task = pb.task
             self._theta = _clip(theta_now + pb.Ts * v_theta, task.theta_min, task.theta_max)
-        self._guard.finish(u.checked, u.guard_ok)
         v = self._last_v = u.v.copy()
         q_next = u.q_next.copy()
-        self._guard.sent(t + pb.Ts, q_next)
+        self._guard.finish(u.checked, u.guard_ok, t + pb.Ts, q_next)
         t_end = time.perf_counter()
         return Command(
             v=v,

@@ -158,18 +158,21 @@ class StepGuard:
     def arm(self, obs: Obstacles, t: float) -> bool:
         """Arm the compiled check for the usual step's call at ``t`` [s], as :meth:`__call__`
         would run it; whether it checks anything (else it is left as it was)."""
-        if not self.checks(obs):
+        if self._pairs is None and not (self._constraint and len(obs)):  # checks(), inline
             return False
         checked = obs if self._constraint else self._no_obstacles
         margin = TRACKING_DECAY * self._track_margin
         self.first.arm(self.expected_q(t), checked.points, margin, checked.velocities)
         return True
 
-    def finish(self, checked: bool, ok: int) -> None:
-        """The margin after the usual step's call, which checked (``checked``) and found
-        every pair clear (``ok``, its flag), or checked nothing."""
+    def finish(self, checked: bool, ok: int, t_next: float, q_next: np.ndarray) -> None:
+        """The usual step's call ended with a command: the margin after its check (where it
+        checked, ``checked``, with ``ok`` its flag that every pair is clear), and where the
+        command leads the robot by ``t_next`` [s] (``q_next`` [rad or m], as :meth:`sent`).
+        One call: a step's Python is counted in µs."""
         margin = TRACKING_DECAY * self._track_margin
         self._track_margin = self.first.finish(ok) if checked else margin
+        self._expected = (t_next, q_next)
 
     def __call__(
         self, v: np.ndarray, q: np.ndarray, last: np.ndarray, obs: Obstacles, t: float
