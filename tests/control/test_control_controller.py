@@ -2,8 +2,6 @@
 
 from __future__ import annotations
 
-import dataclasses
-
 import numpy as np
 import pytest
 
@@ -173,40 +171,3 @@ def test_joint_measured_outside_limit_moves_back_inside(lwr_controller: cnmpc.Co
     cmd = lwr_controller.step(q, 0.0)
     assert cmd.ok
     assert cmd.v[1] < 0
-
-
-@pytest.mark.parametrize("stamped", [True, False])
-def test_a_trajectorys_references_are_each_stages_pose(stamped: bool) -> None:
-    """Over steps at the sample time, a late one and a jump back, the rows equal each stage's
-    :meth:`Trajectory.reference` packed (to the rounding of ``t + k·Ts`` from an earlier
-    ``t``), for time-stamped poses and for a callable."""
-    from cnmpc import Controller, Trajectory
-    from cnmpc.ocp.transcription import reference_row
-    from cnmpc.scenarios import get_scenario
-
-    pb = get_scenario("mobile-trajectory").problem
-    task = pb.task
-    if not stamped:
-        task = Trajectory.from_callable(task.reference, task.t_end, task.t_start)
-        pb = dataclasses.replace(pb, task=task)
-    assert (task.spline is not None) is stamped
-    ctl = Controller(pb, "rti", {"codegen": False})
-    for t in [0.0, 0.1, 0.2, 0.3, 0.43, 0.5, 29.5, 30.2, 3.0]:
-        want = [reference_row(task.reference(t + k * pb.Ts)) for k in range(1, pb.horizon + 1)]
-        np.testing.assert_allclose(ctl._references(t), want, rtol=0, atol=1e-12)
-    assert len(ctl._ref_cache) <= 3 * pb.horizon  # the past is dropped
-
-
-def test_a_pose_targets_references_are_packed_once() -> None:
-    """The pose target's rows, the same array every step, equal the per-stage packing."""
-    from cnmpc import Controller
-    from cnmpc.ocp.transcription import reference_row
-    from cnmpc.scenarios import get_scenario
-
-    pb = get_scenario("fixed-pose").problem
-    ctl = Controller(pb, "rti")
-    first, later = ctl._references(0.0), ctl._references(0.7)
-    assert first is later and first.shape == (pb.horizon, 12)
-    np.testing.assert_array_equal(
-        first, [reference_row(pb.task.reference(k * 0.1)) for k in range(1, 11)]
-    )

@@ -13,8 +13,7 @@ from hypothesis import strategies as st
 from scipy.spatial.transform import Rotation
 
 from cnmpc import Controller, Pose, Trajectory
-from cnmpc.control import controller as controller_module
-from cnmpc.control import reference_rows
+from cnmpc.control import reference_rows, stage_references
 from cnmpc.ocp.transcription import reference_rows as numpy_rows
 from cnmpc.scenarios import get_scenario
 
@@ -79,12 +78,12 @@ def test_the_controller_takes_them_for_a_spline_only(monkeypatch: pytest.MonkeyP
     by_callable = Controller(callable_pb, "rti", {"codegen": False})
     monkeypatch.setattr(reference_rows, "library", lambda: None)
     without_c = Controller(pb, "rti", {"codegen": False})
-    assert (fast._spline_rows is not None) is (LIB is not None)
-    assert by_callable._spline_rows is None and without_c._spline_rows is None
-    assert controller_module._spline_rows(get_scenario("fixed-pose").problem) is None
+    assert (fast._refs.spline is not None) is (LIB is not None)
+    assert by_callable._refs.spline is None and without_c._refs.spline is None
+    assert stage_references.spline_rows(get_scenario("fixed-pose").problem) is None
     for t in [0.0, 0.1, 0.2, 0.43, 29.5, 30.2, 3.0]:
-        want = fast._references(t)
+        want = fast._refs(t)
         np.testing.assert_array_equal(want, _expected(task, t, pb.horizon, pb.Ts))
         for other in (by_callable, without_c):
-            np.testing.assert_allclose(other._references(t), want, rtol=0, atol=1e-12)
-    assert not fast._ref_cache and without_c._ref_cache
+            np.testing.assert_allclose(other._refs(t), want, rtol=0, atol=1e-12)
+    assert not fast._refs.cached and without_c._refs.cached

@@ -15,13 +15,12 @@ import numpy as np
 from cnmpc import limits
 from cnmpc._validate import all_finite, as_array, finite_time, in_range
 from cnmpc.control import kernels, usual_step
-from cnmpc.control import reference_rows as reference_rows_c
 from cnmpc.control.budget import as_budget
 from cnmpc.control.clearance_guard import TOLERANCE
 from cnmpc.control.collision_guard import compiled_sphere_clearances
 from cnmpc.control.command import Command, StepStatus
-from cnmpc.control.reference_rows import SplineRows
 from cnmpc.control.safety import brake_within_limits, decelerate
+from cnmpc.control.stage_references import StageReferences
 from cnmpc.control.step_guard import StepGuard
 from cnmpc.control.usual_step import Stop, UsualStep
 from cnmpc.control.warm_start import Shift, shift_guess, shift_index
@@ -33,16 +32,15 @@ from cnmpc.ocp.obstacles import Obstacles, slot_clearances
 from cnmpc.ocp.point_choice import point_choice
 from cnmpc.ocp.problem import Problem, with_room
 from cnmpc.ocp.slot_choice import slot_choice
-from cnmpc.ocp.transcription import reference_row, reference_rows, transcribe
+from cnmpc.ocp.transcription import transcribe
 from cnmpc.robot.point_map import PointMap
 from cnmpc.solvers import Backend, Guess, SolveResult, available_backends, make_backend
 from cnmpc.solvers.base import SplitBackend
 from cnmpc.solvers.codegen import CodegenOptions, codegen_choice, compile_library
 from cnmpc.solvers.codegen_entry import CodegenEntry, codegen_entry
 from cnmpc.solvers.rti import sqp_loop
-from cnmpc.tasks import Path, Trajectory
+from cnmpc.tasks import Path
 from cnmpc.tasks.pose import Pose
-from cnmpc.tasks.pose_target import PoseTarget
 
 #: The solver's own time limit as a fraction of ``max_solve_time`` (IPOPT's and fatrop's wall
 #: time, rti's iterations): the rest of the step (parameters, guard, command) fits in the
@@ -177,7 +175,7 @@ class Controller:
             spheres_entry,
             clock,
         )
-        self._spline_rows = _spline_rows(problem, clock)
+        self._refs = StageReferences(problem, clock)  # of stages 1..N
         # The collision slots chosen along the plan in C (by the usual step's call).
         block = self._p[self.transcription.params.collision]  # a view: C writes into _p
         self._slot_choice = slot_choice(col, spheres_entry, problem.horizon + 1, block, clock)
@@ -225,8 +223,7 @@ class Controller:
         """
         self._guess: Guess | None = None
         self._guess_t = 0.0  # [s] the time of x_0 in the guess
-        self._ref_cache: dict[int, np.ndarray] = {}  # [µs] -> reference_row
-        self._pose_refs: np.ndarray | None = None  # a pose target's rows, the same every step
+        self._refs.reset()
         self._plan: np.ndarray | None = None  # velocities still usable after a failure
         self._last_v = self._start_velocity(v0)
         self._guard.reset()
@@ -442,7 +439,7 @@ class Controller:
             return None
         return UsualStep(lib, casadi, parts, self.transcription, self._shifts[1], self._p,
                          self._bounds, guard.clamp, guard.first,
-                         self._spline_rows, self._slot_choice, self._point_choice,
+                         self._refs.spline, self._slot_choice, self._point_choice,
                          sqp_lib)  # fmt: skip
 
     def _usual_applies(self, t: float) -> bool:
@@ -473,7 +470,7 @@ class Controller:
         shifted = guess.w if guess is not None else None
         if shifted is None and (points_slotted or self._predicts):
             shifted = self._shifted_w(q)
-        refs = None if pb.is_path else self._references(t)
+        refs = None if pb.is_path else self._refs(t)
         predicted = self._predicted_points(shifted) if points_slotted else None
         spheres = self._predicted_clearances(shifted) if self._predicts else None
         # A usual step's parameters hold what never changes (home, the stage times, a pose
@@ -481,7 +478,7 @@ class Controller:
         tr.pack_params(
             self._p,
             home=pb.robot.home,
-            ref_rows=None if usual and self._pose_refs is not None else refs,
+            ref_rows=None if usual and self._refs.constant else refs,
             obstacles=obs,
             predicted_points=predicted,
             predicted_clearances=spheres,
@@ -689,32 +686,6 @@ class Controller:
             nan = np.full(self.transcription.n_w, np.nan)
             return SolveResult(nan, nan, np.zeros(0), False, f"backend error: {exc}", 0, 0.0)
 
-    def _references(self, t: float) -> np.ndarray:
-        """Reference poses of stages 1..N, at ``t + k·Ts``, packed as the parameters want them
-        (N, 12) (:func:`~cnmpc.ocp.transcription.reference_row`). A pose target's are packed
-        once; a spline's come from C (:mod:`.reference_rows`); otherwise (a callable
-        trajectory, no compiler), as consecutive steps share N−1 of them, they are cached by
-        time [µs]."""
-        pb, cache = self.problem, self._ref_cache
-        task, N, Ts = pb.task, pb.horizon, pb.Ts
-        if isinstance(task, PoseTarget):  # one pose for every stage and step
-            if self._pose_refs is None:
-                self._pose_refs = np.tile(reference_row(task.target), (N, 1))
-            return self._pose_refs
-        if self._spline_rows is not None:  # in C, whatever the times: no cache
-            return self._spline_rows(t)
-        keys = [round((t + k * Ts) * 1e6) for k in range(1, N + 1)]  # [µs]
-        missing = [k for k, key in enumerate(keys, start=1) if key not in cache]
-        if missing:
-            rows = reference_rows(*task.reference_poses(np.array([t + k * Ts for k in missing])))
-            for k, row in zip(missing, rows, strict=True):
-                cache[keys[k - 1]] = row
-        if len(cache) > 2 * N:  # drop the past
-            now = round(t * 1e6)
-            for key in [key for key in cache if key <= now]:
-                del cache[key]
-        return np.array([cache[key] for key in keys])  # (N, 12); np.stack costs 4× more
-
     def _prepare(self, guess: Guess) -> None:
         """The preparation of a split backend; an error in it leaves nothing prepared, which
         makes the feedback fail (and the step fall back)."""
@@ -775,18 +746,6 @@ def _points_at(
         return fun, None
     lib = compile_library(fun.name(), [fun], codegen)
     return lib.functions[fun.name()], codegen_entry(lib.path, fun.name())
-
-
-def _spline_rows(problem: Problem, clock: NativeClock | None = None) -> SplineRows | None:
-    """The reference rows in C for a trajectory of time-stamped poses (its spline), timed by
-    ``clock``, or ``None`` (a pose target, a path, a callable trajectory, no C compiler)."""
-    task = problem.task
-    if not isinstance(task, Trajectory) or task.spline is None:
-        return None
-    lib = reference_rows_c.library()
-    if lib is None:
-        return None
-    return SplineRows(task.spline, problem.horizon, problem.Ts, lib, clock)
 
 
 def _clip(x: float, lo: float, hi: float) -> float:
