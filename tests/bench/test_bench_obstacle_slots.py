@@ -146,9 +146,10 @@ def test_a_second_solve_only_when_a_new_slot_is_in_the_plans_way(monkeypatch):
     controller solves again only when the new slots hold a point the solved plan does not keep
     clear of (the cold start's sweep), and otherwise keeps the first solve."""
     from cnmpc.control.controller import Controller
+    from cnmpc.control.slot_check import SlotCheck
 
     solves, verdicts = [], []
-    solve, clear = Controller._solve, Controller._plan_clear_of_slots
+    solve, clear = Controller._solve, SlotCheck.clear_of
 
     def counted_solve(self, *args):
         solves.append(len(verdicts))
@@ -159,7 +160,7 @@ def test_a_second_solve_only_when_a_new_slot_is_in_the_plans_way(monkeypatch):
         return verdicts[-1]
 
     monkeypatch.setattr(Controller, "_solve", counted_solve)
-    monkeypatch.setattr(Controller, "_plan_clear_of_slots", recorded)
+    monkeypatch.setattr(SlotCheck, "clear_of", recorded)
     scenario = with_cloud(get_scenario("mobile-trajectory-constrained"), 400)
     m = run_scenario(scenario, "rti", steps=240).metrics
     assert m["collision_steps"] == 0

@@ -8,7 +8,8 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from cnmpc.control.controller import SLOT_BARRIER_CLEARANCE, _points_at
+from cnmpc.control.controller import _points_at
+from cnmpc.control.slot_check import SLOT_BARRIER_CLEARANCE
 from cnmpc.ocp import transcribe
 from cnmpc.ocp.obstacles import Obstacles
 from cnmpc.ocp.point_choice import PointChoice, library, point_choice

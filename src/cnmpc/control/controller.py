@@ -20,6 +20,7 @@ from cnmpc.control.clearance_guard import TOLERANCE
 from cnmpc.control.collision_guard import compiled_sphere_clearances
 from cnmpc.control.command import Command, StepStatus
 from cnmpc.control.safety import brake_within_limits, decelerate
+from cnmpc.control.slot_check import SLOT_BARRIER_CLEARANCE, SlotCheck
 from cnmpc.control.stage_references import StageReferences
 from cnmpc.control.step_guard import StepGuard
 from cnmpc.control.usual_step import Stop, UsualStep
@@ -28,7 +29,7 @@ from cnmpc.errors import InputError
 from cnmpc.native_clock import NativeClock
 from cnmpc.ocp import point_distances
 from cnmpc.ocp.collision_bodies import SphereClearances
-from cnmpc.ocp.obstacles import Obstacles, slot_clearances
+from cnmpc.ocp.obstacles import Obstacles
 from cnmpc.ocp.point_choice import point_choice
 from cnmpc.ocp.problem import Problem, with_room
 from cnmpc.ocp.slot_choice import slot_choice
@@ -47,13 +48,6 @@ from cnmpc.tasks.pose import Pose
 #: remainder. At 0.9 two of 32 IPOPT runs of ``cnmpc verify`` stepped 0.5 ms over 100 ms on a
 #: loaded machine.
 SOLVER_TIME_FRACTION = 0.8
-#: In the cost modes a new obstacle slot needs no second solve when the plan keeps this many
-#: minimum distances clear of it (d ≥ 2·d_min): there the barrier's gradient is about 1 % of
-#: its gradient at 1.1·d_min. With 1000 points on mobile-trajectory-constrained, 0 (the
-#: constraint mode's rule) changed rti's largest tracking error from 289 to 367 mm (ipopt's
-#: from 285 to 309 mm), and 1.0 kept 289 mm with 1.23 instead of 1.58 solves per step
-#: (docs/solvers.md).
-SLOT_BARRIER_CLEARANCE = 1.0
 
 
 class Controller:
@@ -141,7 +135,7 @@ class Controller:
         codegen = codegen_choice(None)
         points_at, points_entry = _points_at(problem, codegen)
         self._positions = PointMap(points_at, clock)  # Q (m, n) -> (m, nR, 3) [m]
-        self._d_min = np.array([tp.d_min for tp in planned.test_points])
+        d_min = np.array([tp.d_min for tp in planned.test_points])
         # Sphere clearances (slot choice and guard, ~5 calls per step), compiled where generated
         # code is on by default ($CNMPC_CODEGEN, a working compiler), else interpreted.
         self._spheres, spheres_entry = compiled_sphere_clearances(
@@ -160,8 +154,6 @@ class Controller:
         self._shifts: dict[int, Shift] = {1: shift_index(self.transcription, 1)}
         if problem.test_points:  # the guard's distance kernels loaded now, not at step 1
             point_distances.library()
-        col = self.transcription.collision
-        self._predicts = col is not None and col.needs_prediction  # sphere pairs along the plan
         # The bounds compiled (NumPy without a compiler: the same bits), and the stage every
         # command passes: the clamp and the clearance guard.
         self._bounds = kernels.Bounds(self.transcription, kernels.library(), clock)
@@ -169,14 +161,19 @@ class Controller:
             planned,
             self.transcription,
             self._positions,
-            self._d_min,
+            d_min,
             self._spheres,
             points_entry,
             spheres_entry,
             clock,
         )
         self._refs = StageReferences(problem, clock)  # of stages 1..N
+        # The slots chosen again along a solved plan, where Python chose them before the solve.
+        self._slots = SlotCheck(
+            planned, self.transcription, self._positions, self._spheres, d_min, self._p
+        )
         # The collision slots chosen along the plan in C (by the usual step's call).
+        col = self.transcription.collision
         block = self._p[self.transcription.params.collision]  # a view: C writes into _p
         self._slot_choice = slot_choice(col, spheres_entry, problem.horizon + 1, block, clock)
         # A cloud's points (more than the slots) chosen along the plan in C, by the same call.
@@ -184,7 +181,7 @@ class Controller:
         self._point_choice = point_choice(
             points_entry,
             self.transcription,
-            self._d_min,
+            d_min,
             barrier,
             TOLERANCE,
             self._p[self.transcription.params.obstacles],
@@ -326,7 +323,7 @@ class Controller:
             # Where the call chose the slots it checked them along its QP's plan too, and
             # solved again where they missed; a plan it left that to Python with, or HPIPM's
             # rescue of a failed QP, is checked here.
-            chose = packs and (self._predicts or points_slotted)
+            chose = packs and (self._slots.predicts or points_slotted)
             again = (Stop.SLOTS_MISSED, Stop.QP_FAILED, Stop.SQP_REDO)
             slotted = slotted or (chose and stop in again)
             if stop is Stop.DONE and not slotted and not self._late(t_start):
@@ -468,11 +465,11 @@ class Controller:
         and the sphere clearances along that plan (``None`` where not used)."""
         tr, pb = self.transcription, self.problem
         shifted = guess.w if guess is not None else None
-        if shifted is None and (points_slotted or self._predicts):
+        if shifted is None and (points_slotted or self._slots.predicts):
             shifted = self._shifted_w(q)
         refs = None if pb.is_path else self._refs(t)
-        predicted = self._predicted_points(shifted) if points_slotted else None
-        spheres = self._predicted_clearances(shifted) if self._predicts else None
+        predicted = self._slots.points(shifted) if points_slotted else None
+        spheres = self._slots.clearances(shifted)
         # A usual step's parameters hold what never changes (home, the stage times, a pose
         # target's references) from the step before, which packed them.
         tr.pack_params(
@@ -617,55 +614,16 @@ class Controller:
         ubw: np.ndarray,
         points_slotted: bool,
     ) -> SolveResult:
-        """Choose the obstacle slots again along the new plan; if another point has become one
-        of a test point's K nearest, solve once more with it. Without this, a cold start (the
-        plan is the robot standing still) can give every slot to one nearby cluster and plan a
-        sweep into another that no slot sees. Collision slots (sphere pairs, primitives) are
-        chosen again only when the new plan violates a pair left out of them."""
-        tr, robot = self.transcription, self.robot
-        before = self._p[tr.params.obstacles].copy()
-        spheres = self._predicted_clearances(res.w)
-        missed = spheres is not None and tr.collision.missed(self._p[tr.params.collision], spheres)
-        if not points_slotted and not missed:
-            return res
-        plan_points = self._predicted_points(res.w) if points_slotted else None
-        tr.pack_params(
-            self._p,
-            home=robot.home,
-            ref_rows=refs,
-            obstacles=obs,
-            predicted_points=plan_points,
-            predicted_clearances=spheres,
-        )
-        same_obs = not points_slotted or _same_slots(
-            before, self._p[tr.params.obstacles], tr.params.n_points
-        )
-        if not missed and (same_obs or self._plan_clear_of_slots(plan_points)):
+        """``res`` solved once more, warm from itself, where the slots chosen again along its
+        plan changed in its way (:meth:`SlotCheck.changed`); ``res`` where they did not, or
+        where the second solve failed."""
+        if not self._slots.changed(res.w, obs, refs, points_slotted):
             return res
         guess = Guess(res.w, res.lam_w, res.lam_g)
         if self._split:
             self._prepare(guess)
         again = self._solve(lbw, ubw, guess)
         return again if again.success else res
-
-    def _plan_clear_of_slots(self, plan_points: np.ndarray) -> bool:
-        """Whether a plan whose test points pass ``plan_points`` (N+1, nR, 3) [m] keeps every
-        point of the new obstacle slots far enough away that solving again with them would
-        change little.
-
-        In the constraint mode that is outside the minimum distance: the plan meets the new
-        rows (37), and any point it dropped was farther than the new ones, so its row was
-        inactive too (to the solver's tolerance). In the cost modes every slot's barrier
-        pulls on the optimum, so a new point must be :data:`SLOT_BARRIER_CLEARANCE` minimum
-        distances clear. With a dense cloud the nearest few points of a cluster change nearly
-        every step: this keeps the second solve for the steps where a new point is in the
-        plan's way (a cold start's sweep into a cluster no slot saw)."""
-        tr, mode = self.transcription, self.problem.obstacles.mode
-        slots = self._p[tr.params.obstacles].reshape(tr.params.n_points, -1, 7)
-        clear = slot_clearances(plan_points, slots, self._d_min, self.problem.Ts)
-        if mode.cost:
-            clear -= SLOT_BARRIER_CLEARANCE * self._d_min[None, :, None]
-        return bool(clear.min(initial=np.inf) >= -TOLERANCE)
 
     def _time_for_another(self, t_start: float) -> bool:
         """Whether a second solve, warm from the first and so expected to take no longer, still
@@ -712,19 +670,6 @@ class Controller:
         v0 = as_array("v0", v0, (robot.n_joints,))
         return np.clip(v0, -robot.v_max, robot.v_max)
 
-    def _predicted_clearances(self, w: np.ndarray) -> SphereClearances | None:
-        """Every sphere pair's and sphere's clearance along the plan in ``w`` (N+1 stages),
-        when the collision slots need them to choose (``ocp/collision_slots.py``); else
-        ``None``."""
-        col = self.transcription.collision
-        if col is None or not col.needs_prediction:
-            return None
-        return self._spheres(w[self._qi])
-
-    def _predicted_points(self, w: np.ndarray) -> np.ndarray:
-        """Test-point positions (N+1, nR, 3) [m] along the plan in ``w``."""
-        return self._positions(w[self._qi])
-
 
 def _points_at(
     problem: Problem, codegen: CodegenOptions | None
@@ -756,17 +701,6 @@ def _clip(x: float, lo: float, hi: float) -> float:
 def as_pose(value: object) -> Pose:
     """A :class:`Pose` from a Pose or a 4×4 matrix."""
     return value if isinstance(value, Pose) else Pose.from_matrix(as_array("pose", value, (4, 4)))
-
-
-def _same_slots(a: np.ndarray, b: np.ndarray, n_points: int) -> bool:
-    """Whether two packed obstacle-slot blocks hold the same points per test point, in any
-    order."""
-    if np.array_equal(a, b):  # slots go nearest first: the same points mostly keep their order
-        return True
-    a, b = a.reshape(n_points, -1, 7).tolist(), b.reshape(n_points, -1, 7).tolist()
-    # Sets of rows: 100× faster than np.unique(axis=0) on these (K, 7) blocks (3 ms a step
-    # with 10 test points).
-    return all(set(map(tuple, x)) == set(map(tuple, y)) for x, y in zip(a, b, strict=True))
 
 
 def _mapping(options: object) -> bool:

@@ -4,7 +4,7 @@ usual step in one C call (``control/usual_step.py``).
 With more obstacle points than slots, each step gives every test point its K nearest over
 the plan shifted (``Transcription.pack_params`` with ``predicted_points``), and after the
 solve chooses again along the new plan: the step is solved again when the slots changed and
-the new plan does not keep clear of them (``Controller._resolve_if_slots_change``). In Python
+the new plan does not keep clear of them (``control/slot_check.py``). In Python
 that is the test points' mapped kinematics, the choice's call and NumPy's packing, twice a
 step, then the comparison: 0.17–0.25 ms a step on the bench's clouds (docs/solvers.md). Here
 all of it runs in C on the generated kinematics and the point-distance kernel's choice
@@ -67,7 +67,7 @@ class PointChoice:
             per test point (K) and its sample time (between stages) [s].
         d_min: the test points' minimum distances (nR,) [m].
         barrier: the minimum distances a new slot must keep clear of the plan in the cost
-            modes (``SLOT_BARRIER_CLEARANCE``), 0 in the constraint mode.
+            modes (``slot_check.SLOT_BARRIER_CLEARANCE``), 0 in the constraint mode.
         tol: the clearance the plan may lack [m].
         block: where the slots go (nR·k·7,), contiguous.
         lib, nearest: this module's and :mod:`.point_distances`' kernels (not ``None``).
