@@ -270,6 +270,13 @@ STEP_CASES: list[tuple[str, Callable[[cnmpc.Controller], object], type[Exception
         InputError,
         "obstacles must have shape (n, 3)",
     ),
+    (
+        "step-v-sent",
+        lambda c: c.step(np.zeros(7), 0.0, None, v_sent=[1.0, 2.0]),
+        InputError,
+        "v_sent must have shape (7,)",
+    ),
+    ("reset-v0", lambda c: c.reset(v0=[np.nan] * 7), InputError, "v0 must be finite"),
     ("sim-steps", lambda c: simulate(c, np.zeros(7), 0), InputError, "steps must be an integer"),
     ("sim-q0", lambda c: simulate(c, np.zeros(3), 2), InputError, "q0 must have shape (7,)"),
     ("sim-ctrl", lambda c: simulate("c", np.zeros(7), 2), InputError, "cnmpc.Controller"),

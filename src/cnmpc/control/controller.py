@@ -301,7 +301,7 @@ class Controller:
                 "build it with obstacles.slots ≥ 1 to keep clear of points"
             )
         if v_sent is not None:
-            self._last_v = self._start_velocity(v_sent)
+            self._last_v = self._start_velocity(v_sent, "v_sent")
             self._guard.forget_expected()
         N, n = pb.horizon, robot.n_joints
 
@@ -662,12 +662,13 @@ class Controller:
             index = self._shifts[stages] = shift_index(tr, stages)
         return shift_guess(tr, self._guess, q, self._last_v, stages, index)
 
-    def _start_velocity(self, v0: object) -> np.ndarray:
-        """``v0`` checked (finite, one per joint) and within the velocity limits; 0 if None."""
+    def _start_velocity(self, v0: object, name: str = "v0") -> np.ndarray:
+        """``v0`` checked (finite, one per joint; errors call it ``name``) and within the
+        velocity limits; 0 if None."""
         robot = self.robot
         if v0 is None:
             return np.zeros(robot.n_joints)
-        v0 = as_array("v0", v0, (robot.n_joints,))
+        v0 = as_array(name, v0, (robot.n_joints,))
         return np.clip(v0, -robot.v_max, robot.v_max)
 
 
