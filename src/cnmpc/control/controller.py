@@ -303,7 +303,6 @@ class Controller:
         if v_sent is not None:
             self._last_v = self._start_velocity(v_sent, "v_sent")
             self._guard.forget_expected()
-        N, n = pb.horizon, robot.n_joints
 
         # The usual step runs in one C call (the same bits), which shifts the last plan itself
         # and packs the parameters, the slots chosen along it included, where it has their
@@ -346,6 +345,26 @@ class Controller:
                 return self._usual_command(t, t_start, t_feedback, compiled_s, kernel_s)
             res = again
 
+        return self._python_command(res, q, t, obs, t_start, t_feedback, compiled_s, kernel_s)
+
+    def _python_command(
+        self,
+        res: SolveResult,
+        q: np.ndarray,
+        t: float,
+        obs: Obstacles,
+        t_start: float,
+        t_feedback: float,
+        compiled_s: float | None,
+        kernel_s: float,
+    ) -> Command:
+        """The command of a step the Python path finished with ``res``: its plan kept (the
+        next warm start, the fallback) where it solved in time, else the fallback plan's next
+        velocity or a stop, within the joints' braking distance; then the clamp and the guard
+        (:class:`StepGuard`). ``t_start`` and ``t_feedback`` are ``perf_counter`` times [s],
+        ``compiled_s`` and ``kernel_s`` the compiled time totals at ``t_start`` [s]."""
+        robot, tr, pb = self.robot, self.transcription, self.problem
+        N, n = pb.horizon, robot.n_joints
         late = self._late(t_start)
         w = res.w
         finite = all_finite(w)
