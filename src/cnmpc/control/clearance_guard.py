@@ -33,7 +33,7 @@ The usual step, every pair clear now and along the unscaled command's motion, is
 one call into C (:func:`~cnmpc.ocp.point_distances.guard_first_clear`) on the same numbers,
 the same margin to the bit; anything else (a pair inside, moving points, no compiler) goes
 through the NumPy checks. On fixed-pose-obstacles that took a step from 0.198 to 0.179 ms,
-and with a 1000-point cloud the guard from 144 to 73 µs (docs/solvers.md). When every pair
+and with a 1000-point cloud the guard from 144 to 73 µs (docs/solvers-history.md). When every pair
 is clear now, the bisection's scales can be decided by the controller's compiled chain too
 (``check``); the controller then runs the bisection by it alone (:func:`scale_by_check`),
 without the NumPy checks.
@@ -155,7 +155,7 @@ def guard_velocity(
             compiled chain, :mod:`cnmpc.control.guard_first`, given the same ``margin`` and
             ``expected``). When every pair is clear now, that is the rule, and the bisection
             asks it for each scale, without the checks' NumPy set-up: fixed-pose-obstacles'
-            guarded step took half the time (docs/solvers.md, session 20).
+            guarded step took half the time (docs/solvers-history.md, session 20).
     """
     use_points = len(obstacles) > 0 and len(d_min) > 0
     if not use_points and extra is None:

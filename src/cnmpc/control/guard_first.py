@@ -4,13 +4,13 @@ along it.
 
 :func:`~cnmpc.control.clearance_guard.guard_velocity` makes the same decision in four steps
 from Python (the motion, the configurations stacked, their kinematics, the check), each a
-call of 2–7 µs: 18 µs on fixed-pose-obstacles (docs/solvers.md, session 18). Here the motion's
-kernel (``kernels.c``), the generated kinematics and the check (``point_distances.c``) are
-chained in C on buffers made once, with the same inputs and so the same bits, and so are the
-extra pairs' clearances (the robot's sphere pairs, its spheres against primitives) from their
-generated code. Obstacle points may move (at their velocities over the motion's instants).
-When it finds a pair that is not clear, or does not apply (interpreted kinematics, no
-compiler), ``guard_velocity`` decides as before.
+call of 2–7 µs: 18 µs on fixed-pose-obstacles (docs/solvers-history.md, session 18). Here the
+motion's kernel (``kernels.c``), the generated kinematics and the check (``point_distances.c``)
+are chained in C on buffers made once, with the same inputs and so the same bits, and so are
+the extra pairs' clearances (the robot's sphere pairs, its spheres against primitives) from
+their generated code. Obstacle points may move (at their velocities over the motion's
+instants). When it finds a pair that is not clear, or does not apply (interpreted kinematics,
+no compiler), ``guard_velocity`` decides as before.
 """
 
 from __future__ import annotations
@@ -196,7 +196,7 @@ class GuardFirst:
                 takes an extra pair inside is refused at the first such configuration,
                 tried from the one that refused the last, so a bisection's refused scales
                 cost one configuration's kinematics instead of the whole motion's
-                (docs/solvers.md, session 21). The same decision; :attr:`points` and
+                (docs/solvers-history.md, session 21). The same decision; :attr:`points` and
                 :attr:`extra` then hold only the configurations evaluated, and
                 :attr:`clear_now` keeps the last full call's.
         """

@@ -4,7 +4,7 @@ fifth to a twentieth of the cost.
 
 In NumPy each is dozens of calls of 1–3 µs on arrays of a few dozen numbers: the motion cost
 90–95 µs per evaluation, and the guard evaluates it once per step and 14 times when it
-scales a command (docs/solvers.md). Built on first use with the C compiler (~0.3 s, cached,
+scales a command (docs/solvers-history.md). Built on first use with the C compiler (~0.3 s, cached,
 :mod:`cnmpc.native_build`); without one the NumPy code runs instead, with the same results.
 Each wrapper keeps its constants and buffers in C-ready arrays, made once (taking an array's
 address costs ~3 µs here, more than most kernels), and their addresses in one struct passed

@@ -6,7 +6,7 @@ obstacle point that moves by at most ``τ_max·‖v‖`` [m], from ``o`` now, st
 those two is still ≥ 0 is clear now and stays clear: it cannot break the guard's rule, nor
 add to a rule's excess, so the guard leaves out every obstacle point whose pairs all are.
 With a 1000-point cloud most points are left out; the guard's checks are then those of the
-few points near the robot (docs/solvers.md, "The controller's kernels and dense clouds").
+few points near the robot (docs/solvers-history.md, "The controller's kernels and dense clouds").
 """
 
 from __future__ import annotations

@@ -7,7 +7,7 @@ Every step the OCP needs the reference poses of stages 1..N at ``t + k·Ts``, pa
 controller caches rows by time; a real-time loop that passes measured times misses that cache
 at every stage. Here the rows cost one call whatever the times: on
 mobile-trajectory-constrained 1.7 µs a step, against 16.5 µs through the cache on the
-samples and 43.7 µs with ±1 ms of jitter (docs/solvers.md). Built on first use with the
+samples and 43.7 µs with ±1 ms of jitter (docs/solvers-history.md). Built on first use with the
 C compiler (cached, :mod:`cnmpc.native_build`); without one the controller's cached NumPy path
 runs, with the same rows.
 """

@@ -26,7 +26,7 @@ from cnmpc.robot.point_map import PointMap
 #: its gradient at 1.1·d_min. With 1000 points on mobile-trajectory-constrained, 0 (the
 #: constraint mode's rule) changed rti's largest tracking error from 289 to 367 mm (ipopt's
 #: from 285 to 309 mm), and 1.0 kept 289 mm with 1.23 instead of 1.58 solves per step
-#: (docs/solvers.md).
+#: (docs/solvers-history.md).
 SLOT_BARRIER_CLEARANCE = 1.0
 
 

@@ -90,7 +90,7 @@ class StepGuard:
         """The guard's usual step in one C call, where what it checks is compiled (the test
         points' kinematics in the constraint modes, the sphere clearances with self-collision
         or primitives): the same decision, and fixed-pose-obstacles' Python per step
-        120 → 69 µs (docs/solvers.md, session 18). ``None`` where not."""
+        120 → 69 µs (docs/solvers-history.md, session 18). ``None`` where not."""
         if self._points_checked and points is None:
             return None
         columns = checked_columns(self._tr)

@@ -2,9 +2,9 @@
 
 Most steps of a closed loop are alike: the last plan shifted by one sample, one linearisation,
 one riccati QP that its guessed active set solves, a command the guard finds clear. In Python
-that step is about thirty calls of 1–3 µs between the compiled pieces (docs/solvers.md). Here
-the pieces are chained in C on the arrays they already read and write, with the same inputs
-and so the same bits:
+that step is about thirty calls of 1–3 µs between the compiled pieces
+(docs/solvers-history.md). Here the pieces are chained in C on the arrays they already read and
+write, with the same inputs and so the same bits:
 - the parameters that change: a trajectory's reference rows, the obstacle slots (a cloud's
   chosen along the plan), the collision slots chosen along the plan;
 - the linearisation's ``casadi::FunctionBuffer``, the screening, the bounds, the QP's feedback;

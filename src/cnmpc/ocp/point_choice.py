@@ -6,7 +6,7 @@ the plan shifted (``Transcription.pack_params`` with ``predicted_points``), and 
 solve chooses again along the new plan: the step is solved again when the slots changed and
 the new plan does not keep clear of them (``control/slot_check.py``). In Python
 that is the test points' mapped kinematics, the choice's call and NumPy's packing, twice a
-step, then the comparison: 0.17–0.25 ms a step on the bench's clouds (docs/solvers.md). Here
+step, then the comparison: 0.17–0.25 ms a step on the bench's clouds (docs/solvers-history.md). Here
 all of it runs in C on the generated kinematics and the point-distance kernel's choice
 (:func:`~cnmpc.ocp.point_distances.nearest_k` in C), with the same values. Built on first
 use with the C compiler (cached, :mod:`cnmpc.native_build`); without one the controller

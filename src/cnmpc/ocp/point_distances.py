@@ -3,7 +3,7 @@
 Two questions are asked of every obstacle point each step: which are nearest over the predicted
 motion (the OCP's slots, :func:`nearest_k`) and how far each is from each test point
 now and along the guard's checked motions (:func:`pair_clearances`). With a 1000-point cloud
-NumPy answers them through matrix products at 0.2–0.35 ms a call (docs/solvers.md); the C
+NumPy answers them through matrix products at 0.2–0.35 ms a call (docs/solvers-history.md); the C
 kernels difference each pair in registers, exactly to rounding, at a third to a sixth of that.
 Built on first use with the C compiler (cached, :mod:`cnmpc.native_build`); without one the
 NumPy code runs, with the same answers to the products' rounding (~1e-15 m² in a squared

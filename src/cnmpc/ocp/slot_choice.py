@@ -6,7 +6,7 @@ chooses the nearest over the plan (:meth:`~cnmpc.ocp.collision_slots.CollisionSl
 and after the solve checks that none left out comes too near along the new plan
 (:meth:`~cnmpc.ocp.collision_slots.CollisionSlots.missed`). In Python that is the clearances'
 mapped call and a dozen NumPy reductions, twice a step: on panda-self-collision about 40 µs
-(docs/solvers.md). Here both run in C on the generated clearances, with the same values and
+(docs/solvers-history.md). Here both run in C on the generated clearances, with the same values and
 the same choice (ties to the lower index, as :func:`~cnmpc.ocp.collision_slots.nearest`).
 Built on first use with the C compiler (cached, :mod:`cnmpc.native_build`); without one the
 controller chooses in Python.

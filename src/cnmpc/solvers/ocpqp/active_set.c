@@ -22,7 +22,7 @@
  *   it. The backend clips the step onto the variable bounds, so a variable left outside its
  *   bound by e breaks its dynamics row by e once clipped; in a full SQP, 8.6e-10 of that,
  *   times that row's multiplier (3.4e3) in the merit, outweighed the cost the step saved,
- *   and the line search stalled (docs/solvers.md). */
+ *   and the line search stalled (docs/solvers-history.md). */
 #define GUESS_PASSES 4
 #define GUESS_FIRST_PASS 1e-3
 static int equality_lq(ws_t *w, const double *g, const double *lbx) {

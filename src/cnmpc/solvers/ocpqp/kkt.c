@@ -8,7 +8,7 @@
  * rows, which vectorise, where mv's short dot products end in horizontal sums. With the
  * vectorised P_k update in factorise: 11-13 % less time per QP on the captured closed loops of
  * fixed-pose, fixed-pose-obstacles and panda-self-collision, 3 % on
- * mobile-trajectory-constrained (docs/solvers.md, session 19). */
+ * mobile-trajectory-constrained (docs/solvers-history.md, session 19). */
 static void symv(int n, const double *restrict P, const double *restrict x, double *restrict y) {
   for (int j = 0; j < n; j++) y[j] = 0.0;
   for (int i = 0; i < n; i++) {

@@ -58,7 +58,7 @@ EXACT_FLOOR = 1e-6  # eigenvalue floor of the convexified exact Hessian (demonst
 #: Compiler flags for the stage Functions (up to 25 k operations each) unless the caller gives
 #: a ``CodegenOptions``: at -O2 the linearisation takes 0.092 ms on
 #: mobile-trajectory-constrained against 0.126 ms at the library's default -O1, for a first
-#: build of 7.6 s against 3.0 s (-O3: 0.092 ms, 9.1 s; 2026-12-18, docs/solvers.md).
+#: build of 7.6 s against 3.0 s (-O3: 0.092 ms, 9.1 s; 2026-12-18, docs/solvers-history.md).
 STAGE_FLAGS: tuple[str, ...] = ("-O2", "-march=native")
 
 

@@ -23,7 +23,7 @@ DEFAULT_ITERATIONS_BY_HORIZON: tuple[tuple[int, int], ...] = ((20, 1),)
 #: QPs per step beyond the horizons above, at most; the ``tol`` exit ends most steps after one
 #: or two. With the damping (:data:`DEFAULT_DAMPING`) mobile-trajectory-constrained takes 2.4
 #: QPs a step at Np = 40 (157.2 mm largest tracking error; ipopt 149.9 mm) and 2.0 at Np = 80
-#: (120.6 mm; ipopt 122.9 mm); without it, 4.2 and 6.6 (2026-12-18, docs/solvers.md).
+#: (120.6 mm; ipopt 122.9 mm); without it, 4.2 and 6.6 (2026-12-18, docs/solvers-history.md).
 DEFAULT_LONG_HORIZON_ITERATIONS = 8
 #: [units of w: rad, m, …] The default convergence test ``‖Δw‖∞ ≤ tol``, the first QP's step
 #: included: an early exit for the steps that need fewer QPs. On mobile-trajectory-constrained
@@ -40,7 +40,8 @@ DEFAULT_DAMPING = 0.1
 #: and 384 mm away (ipopt: 417 and 0.0 mm), fixed-pose-obstacles ends 128 mm away (was 480),
 #: and mobile-trajectory-constrained takes the same QPs. 0.5 also stops every iteration of
 #: mobile-path-constrained at Np = 80 (331 mm largest error, against 123 mm) (2026-12-18,
-#: docs/solvers.md). Undamped first steps were too long for it: 1.5 in the median at Np = 80.
+#: docs/solvers-history.md). Undamped first steps were too long for it: 1.5 in the median at
+#: Np = 80.
 DEFAULT_MAX_FIRST_STEP = 1.0
 
 

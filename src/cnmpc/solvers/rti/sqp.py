@@ -100,7 +100,7 @@ class Damping:
     [:data:`DAMPING_MIN`, :data:`DAMPING_MAX`]. A fixed ``μ`` has no good value for every
     stretch of a run: on mobile-trajectory-constrained at Np = 80 (the later QPs damped,
     ``tol`` 1e-2) ``μ`` = 0.3, 0.5 and 2 took 5.3, 3.3 and 5.9 QPs a step, against 6.6
-    undamped (docs/solvers.md).
+    undamped (docs/solvers-history.md).
 
     Args:
         initial: the ``μ`` of the first step and after :meth:`reset` [cost units per (unit of
